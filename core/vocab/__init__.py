@@ -1,0 +1,1 @@
+"""Behaviour vocabularies derived from one long motion (PDBV)."""

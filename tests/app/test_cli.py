@@ -1,0 +1,39 @@
+import json
+import subprocess
+import sys
+
+from app.cli import main
+
+
+def test_info_json(amc_01, capsys):
+    assert main(["info", str(amc_01), "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["frames"] == 4579 and out["fps"] == 120
+    assert len(out["channels"]) == 62 and out["joints"][0] == "root"
+
+
+def test_info_text(bvh_files, capsys):
+    assert main(["info", str(bvh_files[0])]) == 0
+    out = capsys.readouterr().out
+    assert "frames    69" in out and "fps       30" in out
+
+
+def test_convert_amc_to_bvh_and_csv(amc_01, tmp_path, capsys):
+    bvh = tmp_path / "a.bvh"
+    assert main(["convert", str(amc_01), str(bvh)]) == 0
+    assert main(["info", str(bvh), "--json"]) == 0
+    capsys.readouterr()
+    csv = tmp_path / "a.csv"
+    assert main(["convert", str(bvh), str(csv)]) == 0
+    assert csv.read_text().startswith("root.tx,root.ty,root.tz,root.rz")
+
+
+def test_bad_input_is_one_line_and_exit_2(tmp_path):
+    bad = tmp_path / "bad.bvh"
+    bad.write_text("HIERARCHY\nROOT a\n{\n OFFSET 0 0\n")
+    proc = subprocess.run([sys.executable, "-m", "app", "info", str(bad)],
+                          capture_output=True, text=True)
+    assert proc.returncode == 2
+    assert proc.stdout == ""
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1 and "bad.bvh:4" in lines[0] and "Traceback" not in proc.stderr

@@ -1,0 +1,50 @@
+"""Shared fixtures: paths of the real data shipped with the project."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+DATA = ROOT / "tests" / "data"
+DEMO = ROOT / "sessions" / "demo"
+
+
+@pytest.fixture(scope="session")
+def asf_path() -> Path:
+    return DEMO / "86.asf"
+
+
+@pytest.fixture(scope="session")
+def amc_01() -> Path:
+    return DEMO / "86_01.amc"
+
+
+@pytest.fixture(scope="session")
+def amc_09() -> Path:
+    return DATA / "cmu86" / "86_09.amc"
+
+
+@pytest.fixture(scope="session")
+def labels_path() -> Path:
+    return DATA / "cmu86" / "labels.json"
+
+
+@pytest.fixture(scope="session")
+def bvh_files() -> list[Path]:
+    return sorted((DATA / "bvh").glob("*.bvh"))
+
+
+@pytest.fixture(scope="session")
+def motion_01(amc_01):
+    from core.io import load_motion
+
+    return load_motion(amc_01)
+
+
+@pytest.fixture(scope="session")
+def motion_09(amc_09, asf_path):
+    from core.io import load_motion
+
+    return load_motion(amc_09, asf=asf_path)
