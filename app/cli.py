@@ -69,6 +69,69 @@ def cmd_convert(args: argparse.Namespace) -> int:
     return 0
 
 
+class ProgressBar:
+    """A one-line progress bar on stderr when it is a terminal; silent otherwise."""
+
+    def __init__(self, enabled: bool | None = None) -> None:
+        self.enabled = sys.stderr.isatty() if enabled is None else enabled
+
+    def __call__(self, fraction: float, message: str) -> None:
+        if not self.enabled:
+            return
+        width = 30
+        done = int(round(width * max(0.0, min(1.0, fraction))))
+        sys.stderr.write(f"\r[{'#' * done}{'.' * (width - done)}] {fraction * 100:3.0f}% "
+                         f"{message[:40]:<40}")
+        if fraction >= 1.0:
+            sys.stderr.write("\n")
+        sys.stderr.flush()
+
+
+def cmd_derive(args: argparse.Namespace) -> int:
+    import time
+
+    from core.vocab.derive import VocabularyLearner
+
+    t0 = time.perf_counter()
+    motion = read_motion(args, args.motion)
+    channels = None if args.channels is None else [c.strip() for c in args.channels.split(",")
+                                                   if c.strip()]
+    learner = VocabularyLearner(
+        method=args.method, n_samples=args.n, n_neighbors=args.k, c_ctn=args.c_ctn,
+        c_atn=args.c_atn, c_offset=args.c_offset, gap=args.gap, threshold=args.threshold,
+        min_run_s=args.min_run, refine_s=args.refine, channels=channels, n_jobs=args.jobs)
+    learner.fit(motion, progress=ProgressBar(), source={"file": Path(args.motion).name})
+    vocab = learner.vocabulary_
+    vocab.save(args.output)
+    if args.labels_out:
+        write_labels(vocab.frame_table(), args.labels_out)
+    elapsed = time.perf_counter() - t0
+    _out(f"{args.motion}: {motion.n_frames} frames, {vocab.n_segments} segments "
+         f"({learner.segmentation_.method})")
+    _out(f"{vocab.n_primitives} primitives:")
+    for p in vocab.primitives:
+        _out(f"  {p.id:3d}  {p.name:<16} {len(p.segments):3d} segments")
+    _out(f"{vocab.n_behaviors} behaviours:")
+    for b in vocab.behaviors:
+        seq = " -> ".join(str(p) for p in b.primitives)
+        _out(f"  {b.id:3d}  {b.name:<16} {len(b.segments):3d} segments  primitives {seq}")
+    if vocab.levels:
+        _out(f"higher levels: {[int(lv.max()) + 1 for lv in vocab.levels]} groups")
+    _out(f"wrote {args.output}" + (f" and {args.labels_out}" if args.labels_out else "")
+         + f" in {elapsed:.2f} s")
+    return 0
+
+
+def write_labels(table, path: str) -> None:
+    """LABELS.csv: ``frame,segment,primitive,behavior``, one row per input frame."""
+    from core.io._text import atomic_write_text
+
+    Path(path).parent.mkdir(parents=True, exist_ok=True)
+    lines = ["frame,segment,primitive,behavior"]
+    lines += [",".join(str(int(v)) for v in row) for row in table]
+    atomic_write_text(path, "\n".join(lines) + "\n")
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="p2v", description="From a human performance to "
                                      "a robot skill vocabulary.")
@@ -88,6 +151,34 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out-radians", action="store_true", help="write CSV angles in radians")
     add_motion_options(p)
     p.set_defaults(func=cmd_convert)
+
+    p = sub.add_parser("derive", help="derive a behaviour vocabulary from one long motion")
+    p.add_argument("motion", help="motion file: .amc .bvh .csv .npz")
+    p.add_argument("-o", "--output", required=True, metavar="VOCAB.json",
+                   help="vocabulary to write (its arrays go beside it as .npz)")
+    p.add_argument("--labels-out", metavar="LABELS.csv",
+                   help="per-frame table frame,segment,primitive,behavior")
+    g = p.add_argument_group("derivation parameters (defaults work across inputs)")
+    g.add_argument("--method", default="auto", choices=("auto", "kcs", "zfunction"),
+                   help="segmentation (auto: KCS with a skeleton, else z-function)")
+    g.add_argument("--n", type=int, default=50, help="frames per normalised segment")
+    g.add_argument("--k", type=int, default=4, help="ST-Isomap neighbours")
+    g.add_argument("--c-ctn", type=float, default=10.0, help="common temporal neighbour factor")
+    g.add_argument("--c-atn", type=float, default=50.0,
+                   help="adjacent temporal neighbour factor at the behaviour level")
+    g.add_argument("--c-offset", type=float, default=1.0,
+                   help="offset of non-spatial temporal neighbours (median neighbour distances)")
+    g.add_argument("--gap", type=float, default=0.5,
+                   help="sweep-and-prune gap in median neighbour distances")
+    g.add_argument("--threshold", type=float, help="absolute sweep-and-prune threshold")
+    g.add_argument("--min-run", type=float, default=1.0, help="shortest behaviour run [s]")
+    g.add_argument("--refine", type=float, default=0.5,
+                   help="how far behaviour boundaries may move to the best frame [s]")
+    g.add_argument("--channels", help="comma-separated channel names or patterns "
+                   "(default: every joint angle plus root.pitch,root.roll)")
+    g.add_argument("--jobs", type=int, default=1, help="processes (-1: one per core)")
+    add_motion_options(p)
+    p.set_defaults(func=cmd_derive)
     return parser
 
 

@@ -4,7 +4,8 @@ from __future__ import annotations
 
 import os
 
-__all__ = ["CoreError", "FormatError", "ParameterError", "NotFittedError", "DataError"]
+__all__ = ["CoreError", "FormatError", "ParameterError", "NotFittedError", "DataError",
+           "EditError"]
 
 
 class CoreError(Exception):
@@ -41,3 +42,7 @@ class NotFittedError(CoreError, AttributeError):
 
 class DataError(CoreError, ValueError):
     """Input data cannot be used as given (too short, NaN, constant...)."""
+
+
+class EditError(CoreError, ValueError):
+    """A vocabulary edit names something that is not there or cannot be done."""

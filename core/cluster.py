@@ -1,0 +1,110 @@
+"""Sweep-and-prune clustering: axis-aligned splits wherever sorted points leave a gap.
+
+Shared by vocabulary derivation (embedded segments) and capture (points of a spherical shell).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import numpy.typing as npt
+from scipy.spatial import cKDTree
+
+from core._validation import Interval, check_is_fitted, validate_params
+from core.errors import DataError
+
+__all__ = ["SweepAndPrune", "sweep_and_prune"]
+
+
+def _default_threshold(x: npt.NDArray[np.float64], factor: float) -> float:
+    # A gap counts when it is ``factor`` times the typical spacing of neighbouring points,
+    # floored at a small fraction of the data's extent so collapsed clusters (spacing ~ 0)
+    # are not shattered by round-off.
+    if len(x) < 2:
+        return np.inf
+    d, _ = cKDTree(x).query(x, k=2)
+    spacing = float(np.median(d[:, 1]))
+    extent = float(np.max(x.max(axis=0) - x.min(axis=0)))
+    return max(factor * spacing, 0.02 * extent, 1e-12)
+
+
+def sweep_and_prune(x: npt.ArrayLike, threshold: float) -> npt.NDArray[np.int64]:
+    """Cluster labels from recursive axis-aligned gap splitting.
+
+    A group is split on the first coordinate (in order) whose sorted values leave a gap
+    larger than ``threshold``; the parts are split again until no gap remains.
+
+    Args:
+        x: (N, d) points.
+        threshold: gap size in the points' unit.
+
+    Returns:
+        (N,) int64 labels, numbered by the order of each cluster's first point.
+    """
+    pts = np.asarray(x, dtype=np.float64)
+    if pts.ndim != 2:
+        raise DataError(f"sweep_and_prune needs (N, d) points; got shape {pts.shape}.")
+    n = len(pts)
+    labels = np.full(n, -1, dtype=np.int64)
+    stack = [np.arange(n)]
+    groups: list[npt.NDArray[np.int64]] = []
+    while stack:
+        idx = stack.pop()
+        for axis in range(pts.shape[1]):
+            order = idx[np.argsort(pts[idx, axis], kind="stable")]
+            gaps = np.diff(pts[order, axis])
+            cut = np.flatnonzero(gaps > threshold)
+            if len(cut):
+                stack.extend(np.split(order, cut + 1))
+                break
+        else:
+            groups.append(idx)
+    groups.sort(key=lambda g: int(g.min()))
+    for k, g in enumerate(groups):
+        labels[g] = k
+    return labels
+
+
+class SweepAndPrune:
+    """Sweep-and-prune clustering with a data-derived gap threshold.
+
+    Args:
+        threshold: gap in the data's unit; None derives it as
+            ``max(gap_factor * median nearest-neighbour distance, 0.02 * extent)``.
+        gap_factor: multiple of the typical spacing that makes a gap.
+
+    Attributes:
+        labels_: (N,) int64 cluster of each point.
+        threshold_: the gap threshold used.
+        n_clusters_: number of clusters.
+    """
+
+    _constraints = {
+        "threshold": [None, Interval("real", 0, None, open_low=True)],
+        "gap_factor": [Interval("real", 0, None, open_low=True)],
+    }
+
+    def __init__(self, *, threshold: float | None = None, gap_factor: float = 4.0) -> None:
+        self.threshold = threshold
+        self.gap_factor = gap_factor
+
+    def fit(self, x: npt.ArrayLike, y: object = None) -> SweepAndPrune:
+        validate_params("SweepAndPrune", self._constraints,
+                        {"threshold": self.threshold, "gap_factor": self.gap_factor})
+        pts = np.asarray(x, dtype=np.float64)
+        if pts.ndim != 2 or len(pts) == 0:
+            raise DataError(f"SweepAndPrune needs a non-empty (N, d) array; got shape "
+                            f"{pts.shape}.")
+        if not np.all(np.isfinite(pts)):
+            raise DataError("SweepAndPrune got NaN or infinite coordinates.")
+        self.threshold_ = (_default_threshold(pts, self.gap_factor) if self.threshold is None
+                           else float(self.threshold))
+        self.labels_ = sweep_and_prune(pts, self.threshold_)
+        self.n_clusters_ = int(self.labels_.max()) + 1
+        return self
+
+    def fit_predict(self, x: npt.ArrayLike, y: object = None) -> npt.NDArray[np.int64]:
+        return self.fit(x).labels_
+
+    def predict(self, x: npt.ArrayLike | None = None) -> npt.NDArray[np.int64]:
+        check_is_fitted(self, "labels_")
+        return self.labels_

@@ -1,0 +1,496 @@
+"""Isomap and spatio-temporal Isomap: neighbourhood graphs, geodesics, classical MDS.
+
+Shared by vocabulary derivation (segments in time) and markerless capture (voxels in space).
+
+References:
+    J. B. Tenenbaum, V. de Silva, J. C. Langford, "A global geometric framework for nonlinear
+    dimensionality reduction", Science 290, 2000.
+    V. de Silva, J. B. Tenenbaum, "Sparse multidimensional scaling using landmark points",
+    Stanford tech. report, 2004.
+    O. C. Jenkins, M. J. Mataric, "A spatio-temporal extension to Isomap nonlinear dimension
+    reduction", ICML 2004.
+"""
+
+from __future__ import annotations
+
+import multiprocessing as mp
+import os
+import warnings
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass
+
+import numpy as np
+import numpy.typing as npt
+import scipy.sparse as sp
+from scipy.linalg import eigh
+from scipy.sparse.csgraph import connected_components, shortest_path
+from scipy.sparse.linalg import eigsh
+from scipy.spatial import cKDTree
+
+from core._validation import Interval, Options, check_is_fitted, validate_params
+from core.errors import DataError
+
+__all__ = ["Isomap", "StIsomap", "classical_mds", "landmark_mds", "knn", "geodesic_distances",
+           "common_temporal_neighbours", "connect_components", "MdsResult"]
+
+_EPS_EDGE = 1e-12
+"""Weight given to zero-length edges: csgraph reads an explicit 0 as 'no edge'."""
+
+_DENSE_EIGH_MAX = 600
+"""Above this many points MDS uses ARPACK for the few leading eigenvectors."""
+
+
+@dataclass(frozen=True)
+class MdsResult:
+    """Classical MDS output."""
+
+    embedding: npt.NDArray[np.float64]
+    """(N, d) float64 coordinates, same unit as the input distances."""
+    eigenvalues: npt.NDArray[np.float64]
+    """(d,) float64 leading eigenvalues of the double-centred Gram matrix, descending."""
+
+
+def _check_points(x: npt.ArrayLike, what: str = "X") -> npt.NDArray[np.float64]:
+    arr = np.asarray(x, dtype=np.float64)
+    if arr.ndim != 2:
+        raise DataError(f"{what} must be a 2-D array (N points, F features); got shape "
+                        f"{arr.shape}.")
+    if not np.all(np.isfinite(arr)):
+        raise DataError(f"{what} holds NaN or infinite values; remove or interpolate them.")
+    return arr
+
+
+def knn(x: npt.NDArray[np.float64], k: int) -> tuple[npt.NDArray[np.float64],
+                                                     npt.NDArray[np.int64]]:
+    """The k nearest other points of every point (a KD-tree for few features, else dense).
+
+    Returns:
+        distances (N, k) and indices (N, k), nearest first, the point itself excluded.
+    """
+    n = len(x)
+    k = min(k, n - 1)
+    if x.shape[1] <= 20:
+        d, i = cKDTree(x).query(x, k=k + 1)
+    else:
+        sq = np.einsum("ij,ij->i", x, x)
+        d2 = np.maximum(sq[:, None] + sq[None, :] - 2.0 * x @ x.T, 0.0)
+        np.fill_diagonal(d2, -1.0)  # the point itself sorts first
+        i = np.argpartition(d2, k, axis=1)[:, : k + 1]
+        order = np.argsort(np.take_along_axis(d2, i, axis=1), axis=1)
+        i = np.take_along_axis(i, order, axis=1)
+        d = np.sqrt(np.maximum(np.take_along_axis(d2, i, axis=1), 0.0))
+    # Drop self (first column when all distances are distinct; duplicates handled explicitly).
+    keep_i = np.empty((n, k), dtype=np.int64)
+    keep_d = np.empty((n, k))
+    for r in range(n):
+        mask = i[r] != r
+        keep_i[r] = i[r][mask][:k]
+        keep_d[r] = d[r][mask][:k]
+    return keep_d, keep_i
+
+
+def classical_mds(distances: npt.ArrayLike, n_components: int) -> MdsResult:
+    """Classical (Torgerson) MDS of a full distance matrix.
+
+    .. math:: B = -\\tfrac12 J D^{\\circ 2} J, \\quad Y = V_d \\Lambda_d^{1/2}
+
+    Args:
+        distances: (N, N) symmetric distances.
+        n_components: d, the embedding dimension.
+    """
+    d = np.asarray(distances, dtype=np.float64)
+    n = len(d)
+    b = np.square(d)  # a fresh array, centred in place to spare N x N temporaries
+    row = b.mean(axis=1)
+    b -= row[:, None]
+    b -= row[None, :]
+    b += row.mean()
+    b *= -0.5
+    k = min(n_components, n - 1) if n > 1 else 1
+    if n <= _DENSE_EIGH_MAX or k >= n - 1:
+        w, v = eigh(b, subset_by_index=[n - k, n - 1])
+    else:
+        rng = np.random.default_rng(0)  # ARPACK's start vector, for repeatable output
+        w, v = eigsh(b, k=k, which="LA", v0=rng.uniform(-1, 1, n))
+    order = np.argsort(w)[::-1]
+    w, v = w[order], v[:, order]
+    # Sign convention: the largest-magnitude entry of each axis is positive (repeatable).
+    flip = np.sign(v[np.argmax(np.abs(v), axis=0), np.arange(v.shape[1])])
+    v = v * np.where(flip == 0, 1, flip)
+    y = v * np.sqrt(np.maximum(w, 0.0))
+    if y.shape[1] < n_components:
+        y = np.pad(y, ((0, 0), (0, n_components - y.shape[1])))
+        w = np.pad(w, (0, n_components - len(w)))
+    return MdsResult(y, w)
+
+
+def landmark_mds(landmark_distances: npt.ArrayLike, landmarks: npt.ArrayLike,
+                 n_components: int) -> MdsResult:
+    """Landmark MDS (de Silva and Tenenbaum): MDS on landmarks, the rest triangulated.
+
+    Args:
+        landmark_distances: (L, N) distances from each landmark to every point.
+        landmarks: (L,) indices of the landmarks among the N points.
+        n_components: d.
+    """
+    delta = np.asarray(landmark_distances, dtype=np.float64)
+    lm = np.asarray(landmarks)
+    core_d = delta[:, lm]  # (L, L)
+    base = classical_mds(core_d, n_components)
+    w = np.maximum(base.eigenvalues, 1e-12)
+    pinv = base.embedding / w  # (L, d): L^# transposed
+    d2 = delta**2
+    mean = (core_d**2).mean(axis=0)  # (L,)
+    y = -0.5 * (d2 - mean[:, None]).T @ pinv  # (N, d)
+    return MdsResult(y, base.eigenvalues)
+
+
+def connect_components(graph: sp.csr_matrix, x: npt.NDArray[np.float64] | None,
+                       owner: str) -> sp.csr_matrix:
+    """Join a disconnected graph by the shortest links between its components, with a warning."""
+    n_comp, labels = connected_components(graph, directed=False)
+    if n_comp == 1:
+        return graph
+    warnings.warn(f"{owner}: the neighbourhood graph has {n_comp} connected components; "
+                  "joining them by their closest points. Increase n_neighbors to avoid this.",
+                  stacklevel=3)
+    g = graph.tolil()
+    if x is None:
+        raise DataError(f"{owner}: the graph is disconnected and no coordinates were given "
+                        "to join it.")
+    for c in range(1, n_comp):
+        a = np.flatnonzero(labels < c)
+        b = np.flatnonzero(labels == c)
+        tree = cKDTree(x[a]) if x.shape[1] <= 20 else None
+        if tree is not None:
+            dist, idx = tree.query(x[b])
+        else:
+            dd = np.linalg.norm(x[b][:, None, :] - x[a][None, :, :], axis=-1)
+            idx = dd.argmin(axis=1)
+            dist = dd[np.arange(len(b)), idx]
+        j = int(np.argmin(dist))
+        w = max(float(dist[j]), _EPS_EDGE)
+        g[b[j], a[idx[j]]] = w
+        g[a[idx[j]], b[j]] = w
+    return g.tocsr()
+
+
+def _dijkstra_rows(graph: sp.csr_matrix, sources: npt.NDArray[np.int64]
+                   ) -> npt.NDArray[np.float64]:
+    # The graph is stored symmetric, so the directed search gives the undirected answer
+    # without scipy symmetrising it again for every call.
+    return shortest_path(graph, method="D", directed=True, indices=sources)
+
+
+def geodesic_distances(graph: sp.csr_matrix, sources: npt.ArrayLike | None = None,
+                       *, n_jobs: int = 1) -> npt.NDArray[np.float64]:
+    """Dijkstra shortest paths on a symmetric weighted graph; (S, N) or (N, N).
+
+    Args:
+        graph: sparse (N, N) graph holding both directions of every edge.
+        sources: indices to search from; all points when None.
+        n_jobs: worker processes for many sources (scipy's Dijkstra holds the GIL, so
+            threads would not help); -1 for one per core.
+    """
+    n = graph.shape[0]
+    src = np.arange(n) if sources is None else np.asarray(sources, dtype=np.int64)
+    jobs = (os.cpu_count() or 1) if n_jobs == -1 else max(1, int(n_jobs))
+    if jobs == 1 or len(src) < 500 or mp.get_start_method(allow_none=True) not in (None, "fork"):
+        return _dijkstra_rows(graph, src)
+    chunks = np.array_split(src, jobs)
+    with ProcessPoolExecutor(jobs, mp_context=mp.get_context("fork")) as pool:
+        parts = list(pool.map(_dijkstra_rows, [graph] * jobs, chunks))
+    return np.concatenate(parts, axis=0)
+
+
+def _symmetric_graph(rows, cols, weights, n: int) -> sp.csr_matrix:
+    w = np.maximum(np.asarray(weights, dtype=np.float64), _EPS_EDGE)
+    g = sp.coo_matrix((w, (rows, cols)), shape=(n, n)).tocsr()
+    gt = g.T.tocsr()
+    # Keep the smaller weight where both directions exist.
+    both = g.minimum(gt)
+    either = g.maximum(gt)
+    mask = (g > 0).multiply(gt > 0)
+    return (either - either.multiply(mask) + both.multiply(mask)).tocsr()
+
+
+def _radius_pairs(x: npt.NDArray[np.float64], radius: float) -> npt.NDArray[np.int64]:
+    sq = np.einsum("ij,ij->i", x, x)
+    d2 = sq[:, None] + sq[None, :] - 2.0 * x @ x.T
+    i, j = np.nonzero(np.triu(d2 <= radius * radius, k=1))
+    return np.stack([i, j], axis=1)
+
+
+def _choose_landmarks(n: int, n_landmarks: int, rng: np.random.Generator
+                      ) -> npt.NDArray[np.int64]:
+    return np.sort(rng.choice(n, size=min(n_landmarks, n), replace=False))
+
+
+class _IsomapBase:
+    """Shared fit machinery: build the graph, geodesics (all pairs or landmarks), MDS."""
+
+    _constraints: dict[str, list] = {}
+
+    def _validate(self) -> None:
+        validate_params(type(self).__name__, self._constraints,
+                        {k: getattr(self, k) for k in self._constraints})
+
+    def _embed(self, graph: sp.csr_matrix, n: int) -> None:
+        lm = self.landmarks
+        use_landmarks = lm is not None and (lm != "auto" or n > 3000)
+        if use_landmarks:
+            count = max(self.n_components + 1, 300 if lm == "auto" else int(lm))
+            rng = np.random.default_rng(self.random_state)
+            idx = _choose_landmarks(n, count, rng)
+            dist = geodesic_distances(graph, idx, n_jobs=self.n_jobs)
+            self.landmarks_ = idx
+            self.landmark_dist_ = dist
+            res = landmark_mds(dist, idx, self.n_components)
+        else:
+            dist = geodesic_distances(graph, n_jobs=self.n_jobs)
+            self.geodesic_dist_ = dist
+            res = classical_mds(dist, self.n_components)
+        self.embedding_ = res.embedding
+        self.eigenvalues_ = res.eigenvalues
+
+    def fit_transform(self, x: npt.ArrayLike, y: object = None) -> npt.NDArray[np.float64]:
+        return self.fit(x).embedding_
+
+    def transform(self, x: npt.ArrayLike | None = None) -> npt.NDArray[np.float64]:
+        """The embedding of the fitted points (out-of-sample points are not supported)."""
+        check_is_fitted(self, "embedding_")
+        return self.embedding_
+
+
+class Isomap(_IsomapBase):
+    """Isomap: k-nearest-neighbour graph, Dijkstra geodesics, classical MDS.
+
+    Args:
+        n_neighbors: k of the neighbourhood graph.
+        n_components: embedding dimension.
+        landmarks: None for all-pairs geodesics; an int L for landmark MDS with L landmarks;
+            ``"auto"`` for landmarks only above 3000 points.
+        random_state: seed of the landmark choice.
+        n_jobs: processes for the geodesic searches (-1: one per core).
+
+    Attributes:
+        embedding_: (N, n_components) float64.
+        graph_: sparse (N, N) neighbourhood graph, edge weights in input units.
+        geodesic_dist_: (N, N) float64 geodesic distances (all-pairs fits only).
+
+    Examples:
+        >>> import numpy as np
+        >>> x = np.stack(np.meshgrid(np.arange(5.0), np.arange(5.0)), -1).reshape(-1, 2)
+        >>> Isomap(n_neighbors=4, n_components=2).fit(x).embedding_.shape
+        (25, 2)
+    """
+
+    _constraints = {
+        "n_neighbors": [Interval("int", 1, None)],
+        "n_components": [Interval("int", 1, None)],
+        "landmarks": [None, Options(("auto",)), Interval("int", 2, None)],
+        "random_state": [None, Interval("int", 0, None)],
+        "n_jobs": [Interval("int", -1, None)],
+    }
+
+    def __init__(self, *, n_neighbors: int = 8, n_components: int = 3,
+                 landmarks: int | str | None = "auto", random_state: int | None = 0,
+                 n_jobs: int = 1) -> None:
+        self.n_neighbors = n_neighbors
+        self.n_components = n_components
+        self.landmarks = landmarks
+        self.random_state = random_state
+        self.n_jobs = n_jobs
+
+    def fit(self, x: npt.ArrayLike, y: object = None) -> Isomap:
+        self._validate()
+        pts = _check_points(x)
+        n = len(pts)
+        if n < 3:
+            raise DataError(f"Isomap needs at least 3 points; got {n}.")
+        d, i = knn(pts, self.n_neighbors)
+        rows = np.repeat(np.arange(n), i.shape[1])
+        graph = _symmetric_graph(rows, i.ravel(), d.ravel(), n)
+        self.graph_ = connect_components(graph, pts, "Isomap")
+        self._embed(self.graph_, n)
+        return self
+
+
+def common_temporal_neighbours(neighbours: sp.csr_matrix | npt.NDArray[np.int64],
+                               breaks: npt.NDArray[np.bool_]) -> sp.csr_matrix:
+    """The CTN relation: j is a CTN of i when j in nbhd(i) and j+1 in nbhd(i+1).
+
+    Args:
+        neighbours: spatial neighbourhoods, a sparse (N, N) bool matrix (row i marks
+            nbhd(i)) or an (N, k) array of neighbour indices.
+        breaks: (N,) bool, True where point i+1 does not follow point i in time.
+
+    Returns:
+        Symmetric boolean sparse (N, N) matrix, trivial pairs (|i - j| <= 1) left out.
+    """
+    n = len(breaks)
+    if sp.issparse(neighbours):
+        nb = sp.csr_matrix(neighbours, dtype=bool)
+    else:
+        idx = np.asarray(neighbours)
+        nb = sp.csr_matrix((np.ones(idx.size, dtype=bool),
+                            (np.repeat(np.arange(n), idx.shape[1]), idx.ravel())), shape=(n, n))
+    follows = (~np.asarray(breaks, dtype=bool)[:-1]).astype(np.float64)  # i+1 follows i
+    # Entry (i, j) of the product: j in nbhd(i) and j+1 in nbhd(i+1), both steps real.
+    keep_steps = sp.diags(follows)
+    ctn = keep_steps @ nb[:-1, :-1].multiply(nb[1:, 1:]).astype(np.float64) @ keep_steps
+    ctn = sp.csr_matrix(ctn)
+    ctn.resize((n, n))
+    ctn = (ctn + ctn.T).tocoo()
+    keep = (np.abs(ctn.row - ctn.col) > 1) & (ctn.data > 0)
+    return sp.csr_matrix((np.ones(keep.sum(), dtype=bool), (ctn.row[keep], ctn.col[keep])),
+                         shape=(n, n))
+
+
+class StIsomap(_IsomapBase):
+    """Spatio-temporal Isomap (Jenkins and Mataric 2004).
+
+    Points are ordered in time. Edge weights of the neighbourhood graph, with :math:`D_{ij}`
+    the input distance:
+
+    .. math::
+        W_{ij} = \\begin{cases}
+            D_{ij} / c_{CTN} & j \\text{ a common temporal neighbour of } i \\\\
+            D_{i,i+1} / c_{ATN} & j = i+1, \\text{ the pair has CTN} \\\\
+            D_{i,i+1} + c_{offset} \\bar d & j = i+1 \\text{ not a spatial neighbour} \\\\
+            D_{ij} & j \\in \\text{nbhd}(i)
+        \\end{cases}
+
+    where :math:`\\bar d` is the median k-nearest-neighbour distance, so ``c_offset`` is
+    unit-free. Geodesics by Dijkstra, embedding by classical MDS (or landmark MDS).
+
+    Args:
+        n_neighbors: k of the spatial neighbourhood.
+        n_components: embedding dimension.
+        c_ctn: factor by which distances to common temporal neighbours shrink (>= 1).
+        c_atn: factor by which adjacent temporal neighbours with CTN shrink (1: keep).
+        c_offset: extra distance, in median neighbour distances, of temporally adjacent
+            points that are not spatial neighbours.
+        radius: when given, nbhd(i) is every point within this distance (epsilon-Isomap)
+            instead of the k nearest; ``n_neighbors`` is then unused.
+        landmarks: as in :class:`Isomap`.
+        random_state: seed of the landmark choice.
+        n_jobs: processes for the geodesic searches (-1: one per core).
+
+    Attributes:
+        embedding_: (N, n_components) float64.
+        ctn_: sparse (N, N) bool, symmetric CTN relation.
+        ctn_components_: (N,) int64, connected components of the CTN relation.
+        n_ctn_components_: number of those components.
+        graph_: sparse (N, N) weighted graph.
+        geodesic_dist_: (N, N) float64 (all-pairs fits only).
+        scale_: median nearest-neighbour distance in the input, the natural unit of gaps
+            between groups that CTN did not collapse.
+
+    Examples:
+        >>> import numpy as np
+        >>> t = np.linspace(0, 8 * np.pi, 200)
+        >>> x = np.stack([np.cos(t), np.sin(t)], axis=1)
+        >>> StIsomap(n_neighbors=5, n_components=2).fit(x).embedding_.shape
+        (200, 2)
+    """
+
+    _constraints = {
+        "n_neighbors": [Interval("int", 1, None)],
+        "n_components": [Interval("int", 1, None)],
+        "c_ctn": [Interval("real", 1, None)],
+        "c_atn": [Interval("real", 1, None)],
+        "c_offset": [Interval("real", 0, None)],
+        "radius": [None, Interval("real", 0, None, open_low=True)],
+        "landmarks": [None, Options(("auto",)), Interval("int", 2, None)],
+        "random_state": [None, Interval("int", 0, None)],
+        "n_jobs": [Interval("int", -1, None)],
+    }
+
+    def __init__(self, *, n_neighbors: int = 8, n_components: int = 3, c_ctn: float = 10.0,
+                 c_atn: float = 1.0, c_offset: float = 1.0, radius: float | None = None,
+                 landmarks: int | str | None = "auto", random_state: int | None = 0,
+                 n_jobs: int = 1) -> None:
+        self.n_neighbors = n_neighbors
+        self.n_components = n_components
+        self.c_ctn = c_ctn
+        self.c_atn = c_atn
+        self.c_offset = c_offset
+        self.radius = radius
+        self.landmarks = landmarks
+        self.random_state = random_state
+        self.n_jobs = n_jobs
+
+    def fit(self, x: npt.ArrayLike, y: object = None, *,
+            breaks: npt.ArrayLike | None = None) -> StIsomap:
+        """Fit on time-ordered points.
+
+        Args:
+            x: (N, F) points in time order.
+            breaks: optional (N,) bool, True where point i+1 does not follow point i (the
+                end of one recording and the start of another).
+        """
+        self._validate()
+        pts = _check_points(x)
+        n = len(pts)
+        if n < 3:
+            raise DataError(f"StIsomap needs at least 3 points; got {n}.")
+        brk = np.zeros(n, dtype=bool) if breaks is None else np.asarray(breaks, dtype=bool)
+        if brk.shape != (n,):
+            raise DataError(f"breaks must have shape ({n},); got {brk.shape}.")
+        brk = brk.copy()
+        brk[-1] = True
+        d, nbr = knn(pts, self.n_neighbors if self.radius is None else 1)
+        scale = float(np.median(d[:, 0])) if d.size else 1.0
+        scale = scale if scale > 0 else float(np.mean(d)) or 1.0
+        self.scale_ = scale
+        if self.radius is None:
+            rows = np.repeat(np.arange(n), nbr.shape[1])
+            is_nbr = sp.csr_matrix((np.ones(nbr.size, dtype=bool), (rows, nbr.ravel())),
+                                   shape=(n, n))
+        else:
+            pairs = cKDTree(pts).query_pairs(self.radius, output_type="ndarray") \
+                if pts.shape[1] <= 20 else _radius_pairs(pts, self.radius)
+            is_nbr = sp.csr_matrix((np.ones(len(pairs), dtype=bool), (pairs[:, 0], pairs[:, 1])),
+                                   shape=(n, n))
+        is_nbr = (is_nbr + is_nbr.T).astype(bool)
+        ctn = common_temporal_neighbours(is_nbr, brk)
+        self.ctn_ = ctn
+        self.n_ctn_components_, self.ctn_components_ = connected_components(ctn,
+                                                                            directed=False)
+
+        def dist(a: npt.NDArray[np.int64], b: npt.NDArray[np.int64]) -> npt.NDArray[np.float64]:
+            return np.linalg.norm(pts[a] - pts[b], axis=1)
+
+        # Spatial edges, then CTN edges shrunk, then temporal edges; later ones win.
+        nb_coo = sp.triu(is_nbr, k=1).tocoo()
+        w_nb = dist(nb_coo.row, nb_coo.col)
+        edges_r = [nb_coo.row]
+        edges_c = [nb_coo.col]
+        edges_w = [w_nb]
+        ctn_coo = sp.triu(ctn, k=1).tocoo()
+        if ctn_coo.nnz:
+            edges_r.append(ctn_coo.row)
+            edges_c.append(ctn_coo.col)
+            edges_w.append(dist(ctn_coo.row, ctn_coo.col) / self.c_ctn)
+        i = np.flatnonzero(~brk)  # pairs (i, i+1)
+        if len(i):
+            w_t = dist(i, i + 1)
+            spatial = np.asarray(is_nbr[i, i + 1]).ravel()
+            has_ctn = np.asarray(ctn[i].sum(axis=1)).ravel() > 0
+            w_t = np.where(has_ctn, w_t / self.c_atn,
+                           np.where(spatial, w_t, w_t + self.c_offset * scale))
+            edges_r.append(i)
+            edges_c.append(i + 1)
+            edges_w.append(w_t)
+        r = np.concatenate(edges_r)
+        c = np.concatenate(edges_c)
+        w = np.concatenate(edges_w)
+        # Later edge kinds override earlier ones for the same pair.
+        key = r.astype(np.int64) * n + c
+        _, last = np.unique(key[::-1], return_index=True)
+        last = len(key) - 1 - last
+        graph = _symmetric_graph(r[last], c[last], w[last], n)
+        self.graph_ = connect_components(graph, pts, "StIsomap")
+        self._embed(self.graph_, n)
+        return self

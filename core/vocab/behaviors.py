@@ -1,0 +1,201 @@
+"""Meta-level behaviours: spatio-temporal Isomap over the primitive-labelled segment sequence.
+
+At the meta level every segment is its primitive (a one-hot point) plus a small share of its
+own embedding, so the spatial neighbours of a segment are the other instances of its
+primitive. A pair of consecutive segments then has common temporal neighbours exactly when
+the same primitive-to-primitive transition happens again elsewhere; ``c_atn`` collapses such
+pairs, so a recurring sequence ("walk" = left step, right step, ...) collapses to one group,
+while ``c_ctn`` keeps each primitive's instances together. Sweep-and-prune of that embedding
+gives the behaviours.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import numpy.typing as npt
+from scipy.ndimage import uniform_filter1d
+
+from core.cluster import SweepAndPrune
+from core.manifold import StIsomap
+from core.vocab.primitives import renumber
+
+__all__ = ["BehaviorResult", "derive_behaviors", "meta_level", "absorb_short_runs",
+           "refine_boundaries", "primitive_sequence"]
+
+_RADIUS = 0.5
+"""Neighbourhood radius at the meta level, in one-hot units: distinct labels lie sqrt(2)
+apart, instances of one label within a few hundredths."""
+_JITTER = 0.01
+"""Share of a segment's own (normalised) embedding added to its one-hot point, so that
+neighbours within a label are ranked by similarity."""
+
+
+@dataclass(frozen=True, eq=False)
+class BehaviorResult:
+    """Behaviours of one segmentation."""
+
+    segment_labels: npt.NDArray[np.int64]
+    """(S,) int64 behaviour of each segment."""
+    frame_labels: npt.NDArray[np.int64]
+    """(T,) int64 behaviour of each frame after boundary refinement, -1 outside segments."""
+    embedding: npt.NDArray[np.float64]
+    """(S, d) float64 meta-level ST-Isomap embedding (first meta level)."""
+    levels: tuple[npt.NDArray[np.int64], ...]
+    """Segment labels at each meta level above the behaviours, until nothing collapses."""
+
+
+def _one_hot_points(labels: npt.NDArray[np.int64], embedding: npt.NDArray[np.float64]
+                    ) -> npt.NDArray[np.float64]:
+    k = int(labels.max()) + 1
+    e = embedding - embedding.mean(axis=0)
+    e = e / (np.abs(e).max() or 1.0)
+    return np.concatenate([np.eye(k)[labels], _JITTER * e], axis=1)
+
+
+def meta_level(labels: npt.NDArray[np.int64], embedding: npt.NDArray[np.float64], *,
+               c_ctn: float, c_atn: float, c_offset: float, n_components: int,
+               breaks: npt.NDArray[np.bool_] | None = None
+               ) -> tuple[npt.NDArray[np.int64], StIsomap]:
+    """One meta level: labels of the level below in, grouped labels out."""
+    pts = _one_hot_points(labels, embedding)
+    if len(pts) < 3:
+        return np.zeros(len(pts), dtype=np.int64), None  # type: ignore[return-value]
+    st = StIsomap(radius=_RADIUS, n_components=n_components, c_ctn=c_ctn, c_atn=c_atn,
+                  c_offset=c_offset).fit(pts, breaks=breaks)
+    out = SweepAndPrune(threshold=_RADIUS).fit_predict(st.embedding_)
+    return renumber(out), st
+
+
+def _runs(labels: npt.NDArray[np.int64]) -> tuple[npt.NDArray[np.int64], npt.NDArray[np.int64]]:
+    starts = np.flatnonzero(np.r_[True, labels[1:] != labels[:-1]])
+    return starts, np.r_[starts[1:], len(labels)]
+
+
+def absorb_short_runs(labels: npt.ArrayLike, durations: npt.ArrayLike, min_run_s: float
+                      ) -> npt.NDArray[np.int64]:
+    """Runs of segments shorter than ``min_run_s`` join a neighbouring run (the longer one).
+
+    A behaviour is something done for a while; a lone segment between two runs is a
+    transition, not a behaviour of its own.
+    """
+    lab = np.asarray(labels, dtype=np.int64).copy()
+    dur = np.asarray(durations, dtype=np.float64)
+    while True:
+        starts, ends = _runs(lab)
+        if len(starts) <= 1:
+            break
+        run_d = np.array([dur[a:b].sum() for a, b in zip(starts, ends, strict=True)])
+        r = int(np.argmin(run_d))
+        if run_d[r] >= min_run_s:
+            break
+        a, b = starts[r], ends[r]
+        if r == 0:
+            lab[a:b] = lab[b]
+        elif r == len(starts) - 1:
+            lab[a:b] = lab[a - 1]
+        else:
+            lab[a:b] = lab[a - 1] if run_d[r - 1] >= run_d[r + 1] else lab[b]
+    return renumber(lab)
+
+
+def refine_boundaries(frame_labels: npt.ArrayLike, features: npt.ArrayLike, fps: float,
+                      window_s: float) -> npt.NDArray[np.int64]:
+    """Move each behaviour boundary to the best frame within ``window_s`` of it.
+
+    Segment edges are only as fine as the segmentation; each boundary between behaviours X
+    and Y moves to the frame that best splits the window into frames nearer X's mean
+    posture and frames nearer Y's (standardised, quarter-second smoothed features).
+    """
+    fl = np.asarray(frame_labels, dtype=np.int64)
+    f = np.asarray(features, dtype=np.float64)
+    z = (f - f.mean(axis=0)) / (f.std(axis=0) + 1e-6)
+    z = uniform_filter1d(z, max(1, int(fps * 0.25)), axis=0)
+    ids = np.unique(fl[fl >= 0])
+    means = {int(b): z[fl == b].mean(axis=0) for b in ids}
+    out = fl.copy()
+    w = max(1, int(window_s * fps))
+    cuts = np.flatnonzero((fl[1:] != fl[:-1]) & (fl[1:] >= 0) & (fl[:-1] >= 0)) + 1
+    for k, e in enumerate(cuts):
+        x, y = int(fl[e - 1]), int(fl[e])
+        # The window stays clear of the neighbouring boundaries so runs keep their order.
+        lo = (cuts[k - 1] + e) // 2 if k > 0 else 0
+        hi = (e + cuts[k + 1]) // 2 if k + 1 < len(cuts) else len(fl)
+        a, b = max(lo, e - w), min(hi, e + w)
+        dx = np.linalg.norm(z[a:b] - means[x], axis=1)
+        dy = np.linalg.norm(z[a:b] - means[y], axis=1)
+        cost = np.r_[0.0, np.cumsum(dx)] + (dy.sum() - np.r_[0.0, np.cumsum(dy)])
+        c = a + int(np.argmin(cost))
+        out[a:c] = x
+        out[c:b] = y
+    return out
+
+
+def primitive_sequence(primitives: npt.NDArray[np.int64], behaviors: npt.NDArray[np.int64],
+                       behavior: int) -> list[int]:
+    """The primitives a behaviour runs, in the order it usually runs them.
+
+    Primitives that make up at least a tenth of the behaviour's segments, ordered by the
+    transitions seen inside it, starting from the one it most often starts with.
+    """
+    idx = np.flatnonzero(behaviors == behavior)
+    if not len(idx):
+        return []
+    prims = primitives[idx]
+    counts = np.bincount(prims)
+    keep = [int(p) for p in np.flatnonzero(counts >= max(1, 0.1 * len(idx)))]
+    starts, _ = _runs(behaviors)
+    first = [int(primitives[s]) for s in starts if behaviors[s] == behavior]
+    start = max(keep, key=lambda p: (first.count(p), counts[p]))
+    seq = [start]
+    while len(seq) < len(keep):
+        cur = seq[-1]
+        nxt = [int(primitives[i + 1]) for i in idx if i + 1 < len(primitives)
+               and primitives[i] == cur and behaviors[i + 1] == behavior
+               and int(primitives[i + 1]) in keep and int(primitives[i + 1]) not in seq]
+        if nxt:
+            seq.append(max(set(nxt), key=nxt.count))
+        else:
+            seq.append(max((p for p in keep if p not in seq), key=lambda p: counts[p]))
+    return seq
+
+
+def derive_behaviors(primitives: npt.ArrayLike, embedding: npt.ArrayLike, bounds: npt.ArrayLike,
+                     features: npt.ArrayLike, fps: float, *, c_ctn: float, c_atn: float,
+                     c_offset: float, n_components: int, min_run_s: float, refine_s: float,
+                     max_levels: int = 5) -> BehaviorResult:
+    """Behaviours, refined frame labels and the higher meta levels.
+
+    Args:
+        primitives: (S,) primitive of each segment.
+        embedding: (S, d) primitive-level embedding of the segments.
+        bounds: (S, 2) [start, stop) frames.
+        features: (T, D) the vocabulary's channels per frame (for boundary refinement).
+        fps: frame rate in [Hz].
+    """
+    prim = np.asarray(primitives, dtype=np.int64)
+    emb = np.asarray(embedding, dtype=np.float64)
+    b = np.asarray(bounds, dtype=np.int64)
+    feats = np.asarray(features, dtype=np.float64)
+    dur = (b[:, 1] - b[:, 0]) / fps
+    kw = dict(c_ctn=c_ctn, c_atn=c_atn, c_offset=c_offset, n_components=n_components)
+    beh, st = meta_level(prim, emb, **kw)
+    beh = absorb_short_runs(beh, dur, min_run_s)
+    meta_emb = st.embedding_ if st is not None else np.zeros((len(prim), n_components))
+    frames = np.full(len(feats), -1, dtype=np.int64)
+    for s, (a, e) in enumerate(b):
+        frames[a:e] = beh[s]
+    if refine_s > 0 and beh.max() > 0:
+        frames = refine_boundaries(frames, feats, fps, refine_s)
+    levels: list[npt.NDArray[np.int64]] = []
+    cur = beh
+    for _ in range(max_levels):
+        if cur.max() == 0:
+            break
+        nxt, _ = meta_level(cur, meta_emb, **kw)
+        if nxt.max() >= cur.max():
+            break  # nothing collapsed further
+        levels.append(nxt)
+        cur = nxt
+    return BehaviorResult(beh, frames, meta_emb, tuple(levels))

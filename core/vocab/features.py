@@ -1,0 +1,145 @@
+"""The channels a vocabulary sees: joint angles, root tilt without heading, NaNs repaired."""
+
+from __future__ import annotations
+
+import fnmatch
+import warnings
+from collections.abc import Sequence
+
+import numpy as np
+import numpy.typing as npt
+from scipy.spatial.transform import Rotation
+
+from core.errors import DataError
+from core.motion import Motion, is_translation
+
+__all__ = ["vocabulary_features", "repair_nans", "limb_centroids", "find_limbs", "body_frame_positions"]
+
+
+def _root_tilt(motion: Motion) -> npt.NDArray[np.float64] | None:
+    """(T, 2) root pitch and roll with the heading (turn about world y) removed, radians."""
+    sk = motion.skeleton
+    if sk is None or not sk.rotation_orders[0]:
+        return None
+    rot, _ = sk.local_transforms(motion.values, motion.channels)
+    r = Rotation.from_matrix(rot[:, 0])
+    # Intrinsic Y-X-Z: heading about the up axis first, then pitch and roll.
+    ypr = r.as_euler("YXZ")
+    return ypr[:, 1:]
+
+
+def _repair_nans(values: npt.NDArray[np.float64], channels: Sequence[str]
+                 ) -> npt.NDArray[np.float64]:
+    bad = ~np.isfinite(values)
+    if not bad.any():
+        return values
+    full = [channels[c] for c in np.flatnonzero(bad.all(axis=0))]
+    if full:
+        raise DataError(f"channels {full[:5]} hold no numbers at all (all NaN); leave them "
+                        "out with the channel selection.")
+    out = values.copy()
+    t = np.arange(len(values))
+    for c in np.flatnonzero(bad.any(axis=0)):
+        ok = ~bad[:, c]
+        out[~ok, c] = np.interp(t[~ok], t[ok], values[ok, c])
+    cols = [channels[c] for c in np.flatnonzero(bad.any(axis=0))]
+    warnings.warn(f"{int(bad.sum())} NaN or infinite values in channels {cols[:5]} were "
+                  "interpolated linearly.", stacklevel=3)
+    return out
+
+
+def repair_nans(motion: Motion) -> Motion:
+    """The motion with NaN or infinite values interpolated over time (with a warning)."""
+    fixed = _repair_nans(motion.values, motion.channels)
+    if fixed is motion.values:
+        return motion
+    return Motion(fixed, motion.channels, motion.fps, motion.skeleton)
+
+
+def vocabulary_features(motion: Motion, channels: Sequence[str] | None = None) -> Motion:
+    """The motion as the vocabulary sees it.
+
+    Args:
+        motion: any motion; angles radians, translations metres.
+        channels: channel names or shell patterns (``"l*.r?"``); by default every angle
+            channel but the root's, plus ``root.pitch`` and ``root.roll`` (root orientation
+            without heading), so where the person walks and faces does not matter.
+
+    Returns:
+        A motion over the chosen channels (no skeleton), NaNs interpolated with a warning.
+    """
+    root = motion.skeleton.names[0] if motion.skeleton is not None else None
+    if channels is None:
+        names = [c for c in motion.channels if not is_translation(c)
+                 and (root is None or not c.startswith(root + "."))]
+        tilt = _root_tilt(motion)
+    else:
+        names = []
+        for pat in channels:
+            hits = [c for c in motion.channels if fnmatch.fnmatchcase(c, pat)]
+            if not hits and pat not in ("root.pitch", "root.roll"):
+                raise DataError(f"channel {pat!r} matches nothing. Available: "
+                                f"{list(motion.channels)}")
+            names.extend(h for h in hits if h not in names)
+        want_tilt = any(p in ("root.pitch", "root.roll") for p in channels)
+        tilt = _root_tilt(motion) if want_tilt else None
+    if not names and tilt is None:
+        raise DataError("no channels selected for the vocabulary.")
+    values = motion.select(names).values if names else np.zeros((motion.n_frames, 0))
+    out_names = list(names)
+    if tilt is not None:
+        values = np.concatenate([values, tilt], axis=1)
+        out_names += ["root.pitch", "root.roll"]
+    values = _repair_nans(np.asarray(values, dtype=np.float64), out_names)
+    values = np.unwrap(values, axis=0)
+    return Motion(values, tuple(out_names), motion.fps)
+
+
+def find_limbs(motion: Motion, min_reach: float = 0.15) -> list[list[int]]:
+    """Limbs of a skeleton: the subtrees hanging off its major branch points.
+
+    A branch point is major when at least two of its child subtrees reach further than
+    ``min_reach`` times the skeleton's height; a limb is a child subtree of a major branch
+    point that holds no major branch point itself (legs, arms, head of a humanoid).
+
+    Returns:
+        Per limb, the joint indices of its subtree, the limb root first.
+    """
+    sk = motion.skeleton
+    if sk is None:
+        raise DataError("limbs need a skeleton.")
+    rest = sk.rest_positions()
+    height = float(np.max(rest.max(axis=0) - rest.min(axis=0))) or 1.0
+    n = sk.n_joints
+    kids = [sk.children(j) for j in range(n)]
+    subtree: list[list[int]] = [[] for _ in range(n)]
+    for j in reversed(range(n)):
+        subtree[j] = [j] + [x for k in kids[j] for x in subtree[k]]
+    reach = [float(np.max(np.linalg.norm(rest[s] - rest[j], axis=1))) if len(s) > 1 else 0.0
+             for j, s in enumerate(subtree)]
+    major = [sum(reach[k] + np.linalg.norm(rest[k] - rest[j]) > min_reach * height
+                 for k in kids[j]) >= 2 for j in range(n)]
+    limbs = []
+    for j in range(n):
+        p = sk.parents[j]
+        if p >= 0 and major[p] and not any(major[x] for x in subtree[j]) and len(subtree[j]) > 1:
+            limbs.append(subtree[j])
+    return limbs
+
+
+def body_frame_positions(motion: Motion) -> npt.NDArray[np.float64]:
+    """(T, J, 3) joint positions in the root's frame (metres), so turning and travel vanish."""
+    pos, rot = motion.skeleton.forward_kinematics(motion.values, motion.channels,
+                                                  return_rotations=True)
+    rel = pos - pos[:, :1]
+    return np.einsum("tba,tjb->tja", rot[:, 0], rel)
+
+
+def limb_centroids(motion: Motion, limbs: list[list[int]] | None = None
+                   ) -> npt.NDArray[np.float64]:
+    """(T, L, 3) centroid of each limb's joints relative to the limb's root, body frame, m."""
+    limbs = find_limbs(motion) if limbs is None else limbs
+    if not limbs:
+        raise DataError("the skeleton has no limbs to segment by; use method='zfunction'.")
+    p = body_frame_positions(motion)
+    return np.stack([p[:, lb].mean(axis=1) - p[:, lb[0]] for lb in limbs], axis=1)

@@ -1,0 +1,59 @@
+"""Primitive feature groups: spatio-temporal Isomap of segments, then sweep-and-prune."""
+
+from __future__ import annotations
+
+import numpy as np
+import numpy.typing as npt
+
+from core.cluster import SweepAndPrune
+from core.manifold import StIsomap
+
+__all__ = ["cluster_primitives", "transition_matrix", "renumber"]
+
+
+def renumber(labels: npt.ArrayLike) -> npt.NDArray[np.int64]:
+    """Labels renumbered 0, 1, ... in order of first appearance."""
+    lab = np.asarray(labels, dtype=np.int64)
+    _, first, inv = np.unique(lab, return_index=True, return_inverse=True)
+    order = np.argsort(np.argsort(first))
+    return order[inv].astype(np.int64)
+
+
+def cluster_primitives(points: npt.NDArray[np.float64], *, n_neighbors: int, c_ctn: float,
+                       c_offset: float, n_components: int, gap: float,
+                       threshold: float | None, n_jobs: int = 1
+                       ) -> tuple[npt.NDArray[np.int64], StIsomap, float]:
+    """Primitive label of every segment.
+
+    Args:
+        points: (S, F) time-normalised segments, flattened, in time order.
+        gap: sweep-and-prune threshold in units of the median nearest-neighbour distance
+            (ST-Isomap collapses common temporal neighbours far below that unit, so a gap
+            of half of it separates groups and nothing inside one).
+        threshold: an absolute threshold instead, in embedding units.
+
+    Returns:
+        (S,) int64 labels numbered by first appearance, the fitted ST-Isomap, the threshold.
+    """
+    st = StIsomap(n_neighbors=n_neighbors, n_components=n_components, c_ctn=c_ctn, c_atn=1.0,
+                  c_offset=c_offset, n_jobs=n_jobs).fit(points)
+    thr = gap * st.scale_ if threshold is None else threshold
+    labels = SweepAndPrune(threshold=thr).fit_predict(st.embedding_)
+    return renumber(labels), st, float(thr)
+
+
+def transition_matrix(labels: npt.ArrayLike, n_states: int,
+                      breaks: npt.ArrayLike | None = None) -> npt.NDArray[np.float64]:
+    """Row-stochastic (P, P) transition probabilities between consecutive segments.
+
+    Row p is the distribution of the primitive that follows an instance of p; a primitive
+    that is never followed (the last one) has a row of zeros.
+    """
+    lab = np.asarray(labels, dtype=np.int64)
+    counts = np.zeros((n_states, n_states))
+    ok = np.ones(max(len(lab) - 1, 0), dtype=bool)
+    if breaks is not None:
+        ok &= ~np.asarray(breaks, dtype=bool)[:-1]
+    np.add.at(counts, (lab[:-1][ok], lab[1:][ok]), 1.0)
+    rows = counts.sum(axis=1, keepdims=True)
+    return np.divide(counts, rows, out=np.zeros_like(counts), where=rows > 0)

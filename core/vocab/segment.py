@@ -1,0 +1,223 @@
+"""Interval segmentation of a motion: z-function and Kinematic Centroid Segmentation.
+
+References:
+    A. Fod, M. J. Mataric, O. C. Jenkins, "Automated derivation of primitives for movement
+    classification", Autonomous Robots 12, 2002 (the z-function).
+    O. C. Jenkins, M. J. Mataric, "Performance-derived behavior vocabularies: data-driven
+    acquisition of skills from motion", Int. J. Humanoid Robotics 1(2), 2004 (KCS).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import numpy.typing as npt
+from scipy.ndimage import gaussian_filter1d
+
+from core._validation import Interval, Options, validate_params
+from core.errors import DataError
+from core.motion import Motion
+from core.vocab.features import find_limbs, limb_centroids, vocabulary_features
+
+__all__ = ["Segmentation", "Segmenter", "zfunction", "kcs_boundaries", "zfunction_boundaries"]
+
+
+@dataclass(frozen=True, eq=False)
+class Segmentation:
+    """Contiguous intervals covering a motion."""
+
+    bounds: npt.NDArray[np.int64]
+    """(S, 2) int64 [start, stop) frame of each segment, in order, covering every frame."""
+    method: str
+    """``"kcs"`` or ``"zfunction"``."""
+
+    def __post_init__(self) -> None:
+        b = np.asarray(self.bounds, dtype=np.int64).reshape(-1, 2)
+        b.setflags(write=False)
+        object.__setattr__(self, "bounds", b)
+
+    @property
+    def n_segments(self) -> int:
+        return len(self.bounds)
+
+    def frame_segments(self, n_frames: int) -> npt.NDArray[np.int64]:
+        """(T,) int64 segment index of each frame, -1 outside every segment."""
+        out = np.full(n_frames, -1, dtype=np.int64)
+        for s, (a, b) in enumerate(self.bounds):
+            out[a:b] = s
+        return out
+
+
+def _cuts_to_bounds(cuts: list[int], n_frames: int) -> npt.NDArray[np.int64]:
+    edges = np.unique(np.clip(np.asarray([0, *cuts, n_frames], dtype=np.int64), 0, n_frames))
+    return np.stack([edges[:-1], edges[1:]], axis=1)
+
+
+def zfunction(values: npt.ArrayLike, fps: float, smooth_s: float = 1 / 30
+              ) -> npt.NDArray[np.float64]:
+    """z(t) = sum over channels of squared angular velocity, lightly smoothed; (T,) [rad^2/s^2]."""
+    v = np.asarray(values, dtype=np.float64)
+    vel = np.gradient(v, axis=0) * fps
+    z = np.sum(vel * vel, axis=1)
+    return gaussian_filter1d(z, max(smooth_s * fps, 0.5))
+
+
+def zfunction_boundaries(z: npt.NDArray[np.float64], fps: float, threshold: float,
+                         min_len_s: float) -> list[int]:
+    """Cut at the quietest frame of every run where z is below ``threshold``."""
+    low = z < threshold
+    cuts: list[int] = []
+    t = 0
+    n = len(z)
+    while t < n:
+        if low[t]:
+            u = t
+            while u < n and low[u]:
+                u += 1
+            cuts.append(int(t + np.argmin(z[t:u])))
+            t = u
+        else:
+            t += 1
+    min_len = int(round(min_len_s * fps))
+    kept: list[int] = []
+    for c in cuts:
+        if c >= min_len and c <= n - min_len and (not kept or c - kept[-1] >= min_len):
+            kept.append(c)
+    return kept
+
+
+def kcs_boundaries(centroids: npt.NDArray[np.float64], fps: float, *, min_len_s: float,
+                   max_len_s: float, min_swing: float, drop: float = 0.1) -> list[int]:
+    """Kinematic Centroid Segmentation on limb centroid trajectories.
+
+    Each limb is a pendulum: from the segment's start, the distance of its centroid from
+    where it started grows during a swing and falls after. A limb's swing ends at the first
+    local maximum of that distance which exceeds ``min_swing`` and after which the distance
+    falls by ``drop`` of it. The segment ends where the limb with the largest such swing ends
+    it; with no swing within ``max_len_s`` the motion is at rest and the segment ends there.
+
+    Args:
+        centroids: (T, L, 3) limb centroids, metres, body frame.
+        fps: frame rate in [Hz].
+        min_len_s: shortest segment in [s].
+        max_len_s: longest segment in [s].
+        min_swing: smallest displacement that counts as a swing, in [m].
+        drop: relative fall after the maximum that confirms it.
+    """
+    n = len(centroids)
+    c = gaussian_filter1d(centroids, max(fps / 60.0, 0.5), axis=0)
+    min_len = max(1, int(round(min_len_s * fps)))
+    max_len = max(min_len + 1, int(round(max_len_s * fps)))
+    cuts: list[int] = []
+    t0 = 0
+    while n - t0 > 2 * min_len:
+        stop = min(n, t0 + max_len)
+        d = np.linalg.norm(c[t0:stop] - c[t0], axis=2)  # (W, L)
+        best_t, best_d = None, 0.0
+        for limb in range(d.shape[1]):
+            x = d[:, limb]
+            run_max = np.maximum.accumulate(x)
+            # First frame where the limb has swung far enough and come back by ``drop``.
+            ok = (run_max > min_swing) & (x < (1 - drop) * run_max)
+            ok[:min_len] = False
+            hits = np.flatnonzero(ok)
+            if not len(hits):
+                continue
+            back = hits[0]
+            peak = int(np.argmax(x[: back + 1]))
+            if peak < min_len:
+                continue
+            if run_max[back] > best_d:
+                best_d, best_t = float(run_max[back]), peak
+        cut = t0 + (best_t if best_t is not None else (stop - t0))
+        if n - cut < min_len:
+            break
+        cuts.append(int(cut))
+        t0 = int(cut)
+    return cuts
+
+
+class Segmenter:
+    """Cut a motion into intervals, by KCS (needs a skeleton) or by the z-function.
+
+    Args:
+        method: ``"kcs"``, ``"zfunction"``, or ``"auto"`` (KCS when the motion has a
+            skeleton with limbs, else the z-function).
+        min_len_s: shortest segment in [s].
+        max_len_s: longest segment in [s] (KCS: the rest interval).
+        min_swing: KCS, smallest limb centroid displacement that counts, in [m].
+        z_threshold: z-function, threshold as a fraction of the mean of z.
+
+    Attributes:
+        segmentation_: the :class:`Segmentation`.
+        method_: the method used.
+        signal_: (T,) z(t) for the z-function, or (T, L, 3) limb centroids for KCS.
+    """
+
+    _constraints = {
+        "method": [Options(("auto", "kcs", "zfunction"))],
+        "min_len_s": [Interval("real", 0, None, open_low=True)],
+        "max_len_s": [Interval("real", 0, None, open_low=True)],
+        "min_swing": [Interval("real", 0, None)],
+        "z_threshold": [Interval("real", 0, None, open_low=True)],
+    }
+
+    def __init__(self, *, method: str = "auto", min_len_s: float = 0.2, max_len_s: float = 1.5,
+                 min_swing: float = 0.03, z_threshold: float = 0.1) -> None:
+        self.method = method
+        self.min_len_s = min_len_s
+        self.max_len_s = max_len_s
+        self.min_swing = min_swing
+        self.z_threshold = z_threshold
+
+    def fit(self, motion: Motion, y: object = None) -> Segmenter:
+        validate_params("Segmenter", self._constraints,
+                        {k: getattr(self, k) for k in self._constraints})
+        if self.max_len_s <= self.min_len_s:
+            raise DataError(f"max_len_s ({self.max_len_s}) must exceed min_len_s "
+                            f"({self.min_len_s}).")
+        n = motion.n_frames
+        if n < 4 * self.min_len_s * motion.fps:
+            raise DataError(f"the motion has {n} frames ({motion.duration:.2f} s); "
+                            f"segmentation needs at least {4 * self.min_len_s:.1f} s.")
+        method = self.method
+        if method == "auto":
+            method = "kcs" if motion.skeleton is not None and find_limbs(motion) else \
+                "zfunction"
+        if method == "kcs":
+            if motion.skeleton is None:
+                raise DataError("KCS needs joint positions and this motion has no skeleton; "
+                                "use method='zfunction' (or load ASF/AMC or BVH).")
+            cen = limb_centroids(motion)
+            self.signal_ = cen
+            cuts = kcs_boundaries(cen, motion.fps, min_len_s=self.min_len_s,
+                                  max_len_s=self.max_len_s, min_swing=self.min_swing)
+        else:
+            feats = vocabulary_features(motion) if motion.skeleton is not None else motion
+            vals = feats.values[:, feats.rotation_mask()] if feats.rotation_mask().any() \
+                else feats.values
+            z = zfunction(vals, motion.fps)
+            self.signal_ = z
+            mean = float(np.mean(z))
+            if mean <= 0:
+                raise DataError("the motion does not move (every channel is constant), so "
+                                "there is nothing to segment.")
+            cuts = zfunction_boundaries(z, motion.fps, self.z_threshold * mean,
+                                        self.min_len_s)
+            cuts = _split_long(cuts, n, int(round(self.max_len_s * motion.fps)))
+        self.method_ = method
+        self.segmentation_ = Segmentation(_cuts_to_bounds(cuts, n), method)
+        return self
+
+
+def _split_long(cuts: list[int], n: int, max_len: int) -> list[int]:
+    """Split intervals longer than ``max_len`` evenly (continuous motion never stops)."""
+    out: list[int] = []
+    edges = [0, *cuts, n]
+    for a, b in zip(edges[:-1], edges[1:], strict=True):
+        if a > 0:
+            out.append(a)
+        parts = int(np.ceil((b - a) / max_len))
+        out.extend(a + (b - a) * k // parts for k in range(1, parts))
+    return out
