@@ -162,7 +162,7 @@ def build_parser() -> argparse.ArgumentParser:
     g.add_argument("--method", default="auto", choices=("auto", "kcs", "zfunction"),
                    help="segmentation (auto: KCS with a skeleton, else z-function)")
     g.add_argument("--n", type=int, default=50, help="frames per normalised segment")
-    g.add_argument("--k", type=int, default=4, help="ST-Isomap neighbours")
+    g.add_argument("--k", type=int, default=5, help="ST-Isomap neighbours")
     g.add_argument("--c-ctn", type=float, default=10.0, help="common temporal neighbour factor")
     g.add_argument("--c-atn", type=float, default=50.0,
                    help="adjacent temporal neighbour factor at the behaviour level")

@@ -33,7 +33,8 @@ class Interval:
         v = float(value)
         if self.low is not None and (v < self.low or (self.open_low and v == self.low)):
             return False
-        return not (self.high is not None and (v > self.high or (self.open_high and v == self.high)))
+        above = self.high is not None and (v > self.high or (self.open_high and v == self.high))
+        return not above
 
     def __str__(self) -> str:
         lo = "-inf" if self.low is None else f"{self.low:g}"

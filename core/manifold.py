@@ -317,13 +317,19 @@ class Isomap(_IsomapBase):
 
 
 def common_temporal_neighbours(neighbours: sp.csr_matrix | npt.NDArray[np.int64],
-                               breaks: npt.NDArray[np.bool_]) -> sp.csr_matrix:
+                               breaks: npt.NDArray[np.bool_], *, both_directions: bool = False,
+                               ends: bool = True) -> sp.csr_matrix:
     """The CTN relation: j is a CTN of i when j in nbhd(i) and j+1 in nbhd(i+1).
+
+    With ``both_directions`` also when j in nbhd(i) and j-1 in nbhd(i-1) (the relation of
+    Jenkins and Mataric, read backwards in time as well).
 
     Args:
         neighbours: spatial neighbourhoods, a sparse (N, N) bool matrix (row i marks
             nbhd(i)) or an (N, k) array of neighbour indices.
         breaks: (N,) bool, True where point i+1 does not follow point i in time.
+        both_directions: test the following and the preceding points.
+        ends: points with no successor take the preceding-point test.
 
     Returns:
         Symmetric boolean sparse (N, N) matrix, trivial pairs (|i - j| <= 1) left out.
@@ -338,9 +344,22 @@ def common_temporal_neighbours(neighbours: sp.csr_matrix | npt.NDArray[np.int64]
     follows = (~np.asarray(breaks, dtype=bool)[:-1]).astype(np.float64)  # i+1 follows i
     # Entry (i, j) of the product: j in nbhd(i) and j+1 in nbhd(i+1), both steps real.
     keep_steps = sp.diags(follows)
-    ctn = keep_steps @ nb[:-1, :-1].multiply(nb[1:, 1:]).astype(np.float64) @ keep_steps
-    ctn = sp.csr_matrix(ctn)
-    ctn.resize((n, n))
+    fwd = keep_steps @ nb[:-1, :-1].multiply(nb[1:, 1:]).astype(np.float64) @ keep_steps
+    fwd = sp.csr_matrix(fwd)  # (N-1, N-1): entry (i, j) for the pair i, j
+    ctn = sp.lil_matrix((n, n))
+    ctn[:-1, :-1] = fwd
+    ctn = ctn.tocsr()
+    back = sp.lil_matrix((n, n))
+    back[1:, 1:] = fwd  # (i, j): j-1 in nbhd(i-1) and j in nbhd(i)
+    back = back.tocsr()
+    if not both_directions and not ends:
+        back = sp.csr_matrix((n, n))
+    elif not both_directions:
+        # A point with no successor (the end of a recording) has no forward test; it takes
+        # the backward one, so the last repetition is not cut off from its group.
+        ends = np.flatnonzero(np.asarray(breaks, dtype=bool))
+        back = sp.diags(np.isin(np.arange(n), ends).astype(np.float64)) @ back
+    ctn = ctn + back
     ctn = (ctn + ctn.T).tocoo()
     keep = (np.abs(ctn.row - ctn.col) > 1) & (ctn.data > 0)
     return sp.csr_matrix((np.ones(keep.sum(), dtype=bool), (ctn.row[keep], ctn.col[keep])),
@@ -373,6 +392,8 @@ class StIsomap(_IsomapBase):
             points that are not spatial neighbours.
         radius: when given, nbhd(i) is every point within this distance (epsilon-Isomap)
             instead of the k nearest; ``n_neighbors`` is then unused.
+        ctn: ``"forward"`` (j+1 in nbhd(i+1), as published) or ``"both"`` (also j-1 in
+            nbhd(i-1), which links the last repetition of a run but chains more readily).
         landmarks: as in :class:`Isomap`.
         random_state: seed of the landmark choice.
         n_jobs: processes for the geodesic searches (-1: one per core).
@@ -402,6 +423,7 @@ class StIsomap(_IsomapBase):
         "c_atn": [Interval("real", 1, None)],
         "c_offset": [Interval("real", 0, None)],
         "radius": [None, Interval("real", 0, None, open_low=True)],
+        "ctn": [Options(("forward", "both"))],
         "landmarks": [None, Options(("auto",)), Interval("int", 2, None)],
         "random_state": [None, Interval("int", 0, None)],
         "n_jobs": [Interval("int", -1, None)],
@@ -409,7 +431,8 @@ class StIsomap(_IsomapBase):
 
     def __init__(self, *, n_neighbors: int = 8, n_components: int = 3, c_ctn: float = 10.0,
                  c_atn: float = 1.0, c_offset: float = 1.0, radius: float | None = None,
-                 landmarks: int | str | None = "auto", random_state: int | None = 0,
+                 ctn: str = "forward", landmarks: int | str | None = "auto",
+                 random_state: int | None = 0,
                  n_jobs: int = 1) -> None:
         self.n_neighbors = n_neighbors
         self.n_components = n_components
@@ -417,6 +440,7 @@ class StIsomap(_IsomapBase):
         self.c_atn = c_atn
         self.c_offset = c_offset
         self.radius = radius
+        self.ctn = ctn
         self.landmarks = landmarks
         self.random_state = random_state
         self.n_jobs = n_jobs
@@ -454,7 +478,11 @@ class StIsomap(_IsomapBase):
             is_nbr = sp.csr_matrix((np.ones(len(pairs), dtype=bool), (pairs[:, 0], pairs[:, 1])),
                                    shape=(n, n))
         is_nbr = (is_nbr + is_nbr.T).astype(bool)
-        ctn = common_temporal_neighbours(is_nbr, brk)
+        ctn = common_temporal_neighbours(is_nbr, brk, both_directions=self.ctn == "both",
+                                         ends=self.radius is None)
+        # A temporal pair (i, i+1) corresponds to another (j, j+1) only through the forward
+        # relation; that is what c_atn rewards.
+        pair_ctn = common_temporal_neighbours(is_nbr, brk, both_directions=False, ends=False)
         self.ctn_ = ctn
         self.n_ctn_components_, self.ctn_components_ = connected_components(ctn,
                                                                             directed=False)
@@ -477,7 +505,7 @@ class StIsomap(_IsomapBase):
         if len(i):
             w_t = dist(i, i + 1)
             spatial = np.asarray(is_nbr[i, i + 1]).ravel()
-            has_ctn = np.asarray(ctn[i].sum(axis=1)).ravel() > 0
+            has_ctn = np.asarray(pair_ctn[i].sum(axis=1)).ravel() > 0
             w_t = np.where(has_ctn, w_t / self.c_atn,
                            np.where(spatial, w_t, w_t + self.c_offset * scale))
             edges_r.append(i)

@@ -161,6 +161,25 @@ def primitive_sequence(primitives: npt.NDArray[np.int64], behaviors: npt.NDArray
     return seq
 
 
+def _recurring(labels: npt.NDArray[np.int64], embedding: npt.NDArray[np.float64]
+               ) -> npt.NDArray[np.int64]:
+    """Labels where a primitive seen only once stands for the nearest recurring one.
+
+    A behaviour is built from primitives that recur; a one-off segment has no common
+    temporal neighbour and would stand alone at the meta level.
+    """
+    counts = np.bincount(labels)
+    lone = counts[labels] < 2
+    if lone.all() or not lone.any():
+        return labels
+    ref = np.flatnonzero(~lone)
+    out = labels.copy()
+    for i in np.flatnonzero(lone):
+        j = ref[np.argmin(np.linalg.norm(embedding[ref] - embedding[i], axis=1))]
+        out[i] = labels[j]
+    return renumber(out)
+
+
 def derive_behaviors(primitives: npt.ArrayLike, embedding: npt.ArrayLike, bounds: npt.ArrayLike,
                      features: npt.ArrayLike, fps: float, *, c_ctn: float, c_atn: float,
                      c_offset: float, n_components: int, min_run_s: float, refine_s: float,
@@ -180,7 +199,7 @@ def derive_behaviors(primitives: npt.ArrayLike, embedding: npt.ArrayLike, bounds
     feats = np.asarray(features, dtype=np.float64)
     dur = (b[:, 1] - b[:, 0]) / fps
     kw = dict(c_ctn=c_ctn, c_atn=c_atn, c_offset=c_offset, n_components=n_components)
-    beh, st = meta_level(prim, emb, **kw)
+    beh, st = meta_level(_recurring(prim, emb), emb, **kw)
     beh = absorb_short_runs(beh, dur, min_run_s)
     meta_emb = st.embedding_ if st is not None else np.zeros((len(prim), n_components))
     frames = np.full(len(feats), -1, dtype=np.int64)

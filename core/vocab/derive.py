@@ -85,7 +85,7 @@ class VocabularyLearner:
         "n_jobs": [Interval("int", -1, None)],
     }
 
-    def __init__(self, *, method: str = "auto", n_samples: int = 50, n_neighbors: int = 4,
+    def __init__(self, *, method: str = "auto", n_samples: int = 50, n_neighbors: int = 5,
                  c_ctn: float = 10.0, c_atn: float = 50.0, c_offset: float = 1.0,
                  gap: float = 0.5, threshold: float | None = None, n_components: int = 6,
                  min_run_s: float = 1.0, refine_s: float = 0.5, min_len_s: float = 0.2,

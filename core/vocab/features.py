@@ -13,7 +13,8 @@ from scipy.spatial.transform import Rotation
 from core.errors import DataError
 from core.motion import Motion, is_translation
 
-__all__ = ["vocabulary_features", "repair_nans", "limb_centroids", "find_limbs", "body_frame_positions"]
+__all__ = ["vocabulary_features", "repair_nans", "limb_centroids", "find_limbs",
+           "body_frame_positions"]
 
 
 def _root_tilt(motion: Motion) -> npt.NDArray[np.float64] | None:

@@ -39,7 +39,30 @@ def cluster_primitives(points: npt.NDArray[np.float64], *, n_neighbors: int, c_c
                   c_offset=c_offset, n_jobs=n_jobs).fit(points)
     thr = gap * st.scale_ if threshold is None else threshold
     labels = SweepAndPrune(threshold=thr).fit_predict(st.embedding_)
+    geo = getattr(st, "geodesic_dist_", None)
+    if geo is not None:
+        labels = join_close_clusters(labels, geo, thr)
     return renumber(labels), st, float(thr)
+
+
+def join_close_clusters(labels: npt.NDArray[np.int64], geodesic: npt.NDArray[np.float64],
+                        threshold: float) -> npt.NDArray[np.int64]:
+    """Join clusters that some pair of points connects within ``threshold`` along the graph.
+
+    Classical MDS of geodesic distances is not exact (they are not Euclidean), and it can
+    spread a collapsed group over an extra axis; a split is kept only where the groups are
+    apart on the graph too.
+    """
+    from scipy.sparse.csgraph import connected_components
+
+    k = int(labels.max()) + 1
+    close = np.zeros((k, k), dtype=bool)
+    near = geodesic < threshold
+    for a in range(k):
+        rows = near[labels == a]
+        close[a] = np.bincount(labels[np.flatnonzero(rows.any(axis=0))], minlength=k) > 0
+    _, comp = connected_components(close | close.T, directed=False)
+    return comp[labels]
 
 
 def transition_matrix(labels: npt.ArrayLike, n_states: int,

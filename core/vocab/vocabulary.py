@@ -21,7 +21,7 @@ from scipy.cluster.vq import kmeans2
 from core.errors import EditError, FormatError
 from core.io._text import atomic_write_bytes, atomic_write_text
 from core.vocab.behaviors import derive_behaviors, primitive_sequence
-from core.vocab.primitives import renumber, transition_matrix
+from core.vocab.primitives import transition_matrix
 
 __all__ = ["Vocabulary", "Primitive", "Behavior", "Edit", "SCHEMA", "SCHEMA_VERSION",
            "load_vocabulary"]
@@ -209,7 +209,8 @@ class Vocabulary:
         """Merge primitives into the one with the smallest id (ids renumbered from 0)."""
         ids = sorted({self._check_primitive(p) for p in primitives})
         if len(ids) < 2:
-            raise EditError(f"merge needs at least two different primitives; got {list(primitives)}.")
+            raise EditError("merge needs at least two different primitives; got "
+                            f"{list(primitives)}.")
         lab = self.primitive_labels.copy()
         lab[np.isin(lab, ids)] = ids[0]
         keep = [p for p in range(self.n_primitives) if p not in ids[1:]]

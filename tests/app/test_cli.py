@@ -37,3 +37,23 @@ def test_bad_input_is_one_line_and_exit_2(tmp_path):
     assert proc.stdout == ""
     lines = proc.stderr.strip().splitlines()
     assert len(lines) == 1 and "bad.bvh:4" in lines[0] and "Traceback" not in proc.stderr
+
+
+def test_derive_writes_vocabulary_and_labels(tmp_path, capsys):
+    from core.io import save_motion
+    from tests.utils.synthetic import repeated_behaviours
+
+    motion, _ = repeated_behaviours(blocks=False)
+    src = tmp_path / "m.csv"
+    save_motion(motion, src)
+    out = tmp_path / "v.json"
+    labels = tmp_path / "labels.csv"
+    assert main(["derive", str(src), "--fps", "60", "-o", str(out), "--labels-out", str(labels)]) == 0
+    text = capsys.readouterr().out
+    assert "3 primitives" in text and "behaviours" in text
+    doc = json.loads(out.read_text())
+    assert [p["id"] for p in doc["primitives"]] == [0, 1, 2]
+    assert {"id", "name"} <= set(doc["behaviors"][0])
+    rows = labels.read_text().splitlines()
+    assert rows[0] == "frame,segment,primitive,behavior"
+    assert len(rows) == motion.n_frames + 1

@@ -1,0 +1,170 @@
+import warnings
+
+import numpy as np
+import pytest
+
+from core.errors import DataError, EditError, FormatError, ParameterError
+from core.motion import Motion
+from core.vocab.derive import VocabularyLearner
+from core.vocab.score import hungarian_accuracy, load_labels, score_trial
+from core.vocab.segment import Segmenter
+from core.vocab.vocabulary import load_vocabulary
+from tests.utils.synthetic import repeated_behaviours
+
+
+@pytest.fixture(scope="module")
+def synthetic():
+    # A, B, C, A, B, C, ...: three primitives that together make one behaviour.
+    motion, truth = repeated_behaviours(blocks=False)
+    learner = VocabularyLearner().fit(motion)
+    return motion, truth, learner
+
+
+def segment_truth(vocab, truth):
+    return truth[(vocab.bounds[:, 0] + vocab.bounds[:, 1]) // 2]
+
+
+def test_three_repeated_movements_give_exactly_three_primitives(synthetic):
+    motion, truth, learner = synthetic
+    vocab = learner.vocabulary_
+    assert learner.segmentation_.method == "zfunction"
+    assert learner.segmentation_.n_segments == 18
+    assert vocab.n_primitives == 3
+    assert hungarian_accuracy(vocab.primitive_labels, segment_truth(vocab, truth)) == 1.0
+    # The cycle recurs as a whole, so the meta level collapses it into one behaviour.
+    assert vocab.n_behaviors == 1
+    assert vocab.behaviors[0].primitives == (0, 1, 2)
+
+
+def test_three_behaviours_performed_one_after_another():
+    motion, truth = repeated_behaviours(blocks=True)
+    vocab = VocabularyLearner().fit(motion).vocabulary_
+    assert vocab.n_behaviors == 3
+    assert hungarian_accuracy(vocab.frame_behaviors, truth) > 0.95
+
+
+def test_transitions_follow_the_cycle(synthetic):
+    tr = synthetic[2].vocabulary_.transitions
+    np.testing.assert_allclose(tr, [[0, 1, 0], [0, 0, 1], [1, 0, 0]])
+
+
+def test_86_01_behaviours_match_the_human_labels(motion_01, labels_path):
+    vocab = VocabularyLearner().fit(motion_01).vocabulary_
+    scores = score_trial(vocab.frame_behaviors, load_labels(labels_path, "86_01"), 120)
+    assert scores["accuracy"] >= 0.85
+    assert scores["nmi"] >= 0.75
+    assert scores["boundary_f1"] >= 0.7
+    assert vocab.frame_table().shape == (4579, 4)
+
+
+def test_save_and_load_round_trip(synthetic, tmp_path):
+    vocab = synthetic[2].vocabulary_.rename(0, "swing")
+    path = vocab.save(tmp_path / "v.json")
+    back = load_vocabulary(path)
+    assert back.primitive_names == vocab.primitive_names
+    assert back.behavior_names == vocab.behavior_names
+    np.testing.assert_array_equal(back.primitive_labels, vocab.primitive_labels)
+    np.testing.assert_array_equal(back.frame_behaviors, vocab.frame_behaviors)
+    np.testing.assert_allclose(back.exemplars, vocab.exemplars)
+    assert back.to_dict() == vocab.to_dict()
+    assert [e.description for e in back.history] == ["rename primitive 0"]
+    assert back.undo().primitive_names[0] == "primitive 0"
+
+
+def consistent(vocab):
+    table = vocab.segment_table()
+    assert sorted(s for p in vocab.primitives for s in p.segments) == list(range(len(table)))
+    for p in vocab.primitives:
+        assert all(table[s]["primitive"] == p.id for s in p.segments)
+    assert [p.id for p in vocab.primitives] == list(range(vocab.n_primitives))
+    assert vocab.transitions.shape == (vocab.n_primitives,) * 2
+    assert len(vocab.behavior_names) == vocab.n_behaviors
+
+
+def test_merge_split_undo_redo_keep_the_table_consistent(synthetic):
+    vocab = synthetic[2].vocabulary_
+    merged = vocab.merge([0, 2])
+    consistent(merged)
+    assert merged.n_primitives == 2
+    assert set(merged.primitives[0].segments) == set(vocab.primitives[0].segments) | set(
+        vocab.primitives[2].segments)
+    split = merged.split(0, list(vocab.primitives[2].segments))
+    consistent(split)
+    assert split.n_primitives == 3
+    assert set(split.primitives[2].segments) == set(vocab.primitives[2].segments)
+    auto = vocab.split(1)
+    consistent(auto)
+    assert auto.n_primitives == 4
+    back = split.undo().undo()
+    consistent(back)
+    np.testing.assert_array_equal(back.primitive_labels, vocab.primitive_labels)
+    again = back.redo()
+    np.testing.assert_array_equal(again.primitive_labels, merged.primitive_labels)
+    assert [e.description for e in again.history] == ["merge primitives [0, 2]"]
+
+
+def test_edit_errors_say_what_is_there(synthetic):
+    vocab = synthetic[2].vocabulary_
+    with pytest.raises(EditError, match=r"no primitive 7; primitives are 0 to 2\."):
+        vocab.merge([0, 7])
+    with pytest.raises(EditError, match="at least two different primitives"):
+        vocab.merge([1, 1])
+    with pytest.raises(EditError, match=r"are not in primitive 0"):
+        vocab.split(0, list(vocab.primitives[1].segments))
+    with pytest.raises(EditError, match="nothing to undo"):
+        vocab.undo()
+    with pytest.raises(EditError, match="cannot be empty"):
+        vocab.rename(0, "  ")
+
+
+def test_short_constant_and_nan_motions():
+    short = Motion(np.random.default_rng(0).normal(size=(30, 3)), ("a.rx", "a.ry", "a.rz"), 60)
+    with pytest.raises(DataError, match="segmentation needs at least"):
+        VocabularyLearner(method="zfunction").fit(short)
+    still = Motion(np.ones((600, 3)), ("a.rx", "a.ry", "a.rz"), 60)
+    with pytest.raises(DataError, match="constant"):
+        VocabularyLearner().fit(still)
+    motion, _ = repeated_behaviours()
+    values = motion.values.copy()
+    values[100:105, 1] = np.nan
+    holes = Motion(values, motion.channels, motion.fps)
+    with pytest.warns(UserWarning, match="NaN or infinite values .* interpolated"):
+        vocab = VocabularyLearner(method="zfunction").fit(holes).vocabulary_
+    assert np.all(np.isfinite(vocab.exemplars))
+    nothing = Motion(np.full((600, 2), np.nan), ("a.rx", "a.ry"), 60)
+    with pytest.raises(DataError, match="hold no numbers at all"):
+        VocabularyLearner().fit(nothing)
+
+
+def test_too_few_segments():
+    motion, _ = repeated_behaviours(order=("A",), reps=4)
+    with pytest.raises(DataError, match="only 4 segments; a vocabulary needs at least 6"):
+        VocabularyLearner(method="zfunction").fit(motion)
+
+
+def test_learner_parameters_are_checked_in_fit():
+    learner = VocabularyLearner(n_samples=1)  # stored as given
+    assert learner.n_samples == 1
+    with pytest.raises(ParameterError, match=r"'n_samples' parameter of VocabularyLearner must "
+                                             r"be an int in \[2, inf\)\. Got 1 instead\."):
+        learner.fit(repeated_behaviours()[0])
+
+
+def test_kcs_cuts_walking_into_steps(motion_01):
+    seg = Segmenter(method="kcs").fit(motion_01.frames(0, 550)).segmentation_
+    lengths = np.diff(seg.bounds, axis=1).ravel() / 120
+    assert 4 <= seg.n_segments <= 12
+    assert np.all(lengths >= 0.2) and np.median(lengths) < 1.0
+    assert seg.bounds[0, 0] == 0 and seg.bounds[-1, 1] == 550
+
+
+def test_vocabulary_files_are_checked(tmp_path, synthetic):
+    bad = tmp_path / "v.json"
+    bad.write_text("{\"schema\": \"other\"}")
+    with pytest.raises(FormatError, match="not a p2v vocabulary"):
+        load_vocabulary(bad)
+    path = synthetic[2].vocabulary_.save(tmp_path / "w.json")
+    path.with_suffix(".npz").unlink()
+    with pytest.raises(FormatError, match=r"arrays file w\.npz is missing"):
+        load_vocabulary(path)
+    warnings.simplefilter("default")
