@@ -357,8 +357,9 @@ def common_temporal_neighbours(neighbours: sp.csr_matrix | npt.NDArray[np.int64]
     elif not both_directions:
         # A point with no successor (the end of a recording) has no forward test; it takes
         # the backward one, so the last repetition is not cut off from its group.
-        ends = np.flatnonzero(np.asarray(breaks, dtype=bool))
-        back = sp.diags(np.isin(np.arange(n), ends).astype(np.float64)) @ back
+        last = np.asarray(breaks, dtype=bool).copy()
+        last[-1] = True  # the final point never has a successor
+        back = sp.diags(last.astype(np.float64)) @ back
     ctn = ctn + back
     ctn = (ctn + ctn.T).tocoo()
     keep = (np.abs(ctn.row - ctn.col) > 1) & (ctn.data > 0)
