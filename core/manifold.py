@@ -71,22 +71,27 @@ def knn(x: npt.NDArray[np.float64], k: int) -> tuple[npt.NDArray[np.float64],
     k = min(k, n - 1)
     if x.shape[1] <= 20:
         d, i = cKDTree(x).query(x, k=k + 1)
-    else:
-        sq = np.einsum("ij,ij->i", x, x)
-        d2 = np.maximum(sq[:, None] + sq[None, :] - 2.0 * x @ x.T, 0.0)
-        np.fill_diagonal(d2, -1.0)  # the point itself sorts first
-        i = np.argpartition(d2, k, axis=1)[:, : k + 1]
-        order = np.argsort(np.take_along_axis(d2, i, axis=1), axis=1)
-        i = np.take_along_axis(i, order, axis=1)
-        d = np.sqrt(np.maximum(np.take_along_axis(d2, i, axis=1), 0.0))
-    # Drop self (first column when all distances are distinct; duplicates handled explicitly).
-    keep_i = np.empty((n, k), dtype=np.int64)
-    keep_d = np.empty((n, k))
-    for r in range(n):
-        mask = i[r] != r
-        keep_i[r] = i[r][mask][:k]
-        keep_d[r] = d[r][mask][:k]
-    return keep_d, keep_i
+        # Drop the point itself; with duplicate points it need not come first.
+        self_col = np.argmax(i == np.arange(n)[:, None], axis=1)
+        has_self = i[np.arange(n), self_col] == np.arange(n)
+        drop = np.where(has_self, self_col, k)
+        keep = np.ones_like(i, dtype=bool)
+        keep[np.arange(n), drop] = False
+        return d[keep].reshape(n, k), i[keep].reshape(n, k).astype(np.int64)
+    # Many features: exact brute force in row blocks (bounded memory), BLAS for the products.
+    sq = np.einsum("ij,ij->i", x, x)
+    out_d = np.empty((n, k))
+    out_i = np.empty((n, k), dtype=np.int64)
+    for a in range(0, n, 1024):
+        b = min(n, a + 1024)
+        d2 = sq[a:b, None] + sq[None, :] - 2.0 * (x[a:b] @ x.T)  # (B, N)
+        d2[np.arange(b - a), np.arange(a, b)] = np.inf  # never one's own neighbour
+        idx = np.argpartition(d2, k - 1, axis=1)[:, :k]
+        dd = np.take_along_axis(d2, idx, axis=1)
+        order = np.argsort(dd, axis=1)
+        out_i[a:b] = np.take_along_axis(idx, order, axis=1)
+        out_d[a:b] = np.sqrt(np.maximum(np.take_along_axis(dd, order, axis=1), 0.0))
+    return out_d, out_i
 
 
 def classical_mds(distances: npt.ArrayLike, n_components: int) -> MdsResult:
@@ -345,22 +350,25 @@ def common_temporal_neighbours(neighbours: sp.csr_matrix | npt.NDArray[np.int64]
     # Entry (i, j) of the product: j in nbhd(i) and j+1 in nbhd(i+1), both steps real.
     keep_steps = sp.diags(follows)
     fwd = keep_steps @ nb[:-1, :-1].multiply(nb[1:, 1:]).astype(np.float64) @ keep_steps
-    fwd = sp.csr_matrix(fwd)  # (N-1, N-1): entry (i, j) for the pair i, j
-    ctn = sp.lil_matrix((n, n))
-    ctn[:-1, :-1] = fwd
-    ctn = ctn.tocsr()
-    back = sp.lil_matrix((n, n))
-    back[1:, 1:] = fwd  # (i, j): j-1 in nbhd(i-1) and j in nbhd(i)
-    back = back.tocsr()
-    if not both_directions and not ends:
-        back = sp.csr_matrix((n, n))
-    elif not both_directions:
-        # A point with no successor (the end of a recording) has no forward test; it takes
-        # the backward one, so the last repetition is not cut off from its group.
-        last = np.asarray(breaks, dtype=bool).copy()
-        last[-1] = True  # the final point never has a successor
-        back = sp.diags(last.astype(np.float64)) @ back
-    ctn = ctn + back
+    fwd = sp.coo_matrix(fwd)  # (N-1, N-1): entry (i, j) for the pair i, j
+    fwd_on = fwd.data > 0
+    fr, fc = fwd.row[fwd_on], fwd.col[fwd_on]
+    rows, cols = [fr], [fc]
+    if both_directions or ends:
+        # The same test one step back, (i, j): j-1 in nbhd(i-1) and j in nbhd(i).
+        br, bc = fr + 1, fc + 1
+        if not both_directions:
+            # A point with no successor (the end of a recording) has no forward test; it
+            # takes the backward one, so the last repetition is not cut off from its group.
+            last = np.asarray(breaks, dtype=bool).copy()
+            last[-1] = True  # the final point never has a successor
+            on = last[br]
+            br, bc = br[on], bc[on]
+        rows.append(br)
+        cols.append(bc)
+    r = np.concatenate(rows)
+    c = np.concatenate(cols)
+    ctn = sp.coo_matrix((np.ones(len(r)), (r, c)), shape=(n, n)).tocsr()
     ctn = (ctn + ctn.T).tocoo()
     keep = (np.abs(ctn.row - ctn.col) > 1) & (ctn.data > 0)
     return sp.csr_matrix((np.ones(keep.sum(), dtype=bool), (ctn.row[keep], ctn.col[keep])),

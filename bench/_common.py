@@ -1,0 +1,46 @@
+"""Shared helpers of the benchmarks: the shipped data and a timing loop."""
+
+from __future__ import annotations
+
+import statistics
+import time
+import warnings
+from collections.abc import Callable
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+ASF = ROOT / "sessions" / "demo" / "86.asf"
+TRIALS = {"86_01": ROOT / "sessions" / "demo" / "86_01.amc",
+          "86_09": ROOT / "tests" / "data" / "cmu86" / "86_09.amc"}
+LABELS = ROOT / "tests" / "data" / "cmu86" / "labels.json"
+
+
+def load_trial(name: str):
+    from core.io import load_motion
+
+    return load_motion(TRIALS[name], asf=ASF)
+
+
+def median_time(fn: Callable[[], object], runs: int = 3) -> tuple[float, object]:
+    """Median wall time in [s] over ``runs`` calls, and the last result."""
+    times = []
+    out = None
+    for _ in range(runs):
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            t = time.perf_counter()
+            out = fn()
+            times.append(time.perf_counter() - t)
+    return statistics.median(times), out
+
+
+def table(headers: list[str], rows: list[list[object]]) -> str:
+    """A plain-text table, numbers formatted to 3 decimals."""
+    def fmt(v: object) -> str:
+        return f"{v:.3f}" if isinstance(v, float) else str(v)
+
+    cells = [headers] + [[fmt(v) for v in r] for r in rows]
+    widths = [max(len(c[i]) for c in cells) for i in range(len(headers))]
+    lines = ["  ".join(c.rjust(w) for c, w in zip(row, widths, strict=True)) for row in cells]
+    lines.insert(1, "  ".join("-" * w for w in widths))
+    return "\n".join(lines)

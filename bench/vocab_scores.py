@@ -1,0 +1,58 @@
+"""Behaviour vocabulary of CMU 86_01 and 86_09 against the human labels, with a baseline.
+
+Run: python bench/vocab_scores.py   (prints tables; about half a minute)
+"""
+
+from __future__ import annotations
+
+import sys
+
+sys.path.insert(0, str(__import__("pathlib").Path(__file__).resolve().parents[1]))
+
+from bench._common import LABELS, load_trial, median_time, table  # noqa: E402
+from core.vocab.derive import VocabularyLearner  # noqa: E402
+from core.vocab.score import kmeans_baseline, load_labels, score_trial  # noqa: E402
+
+PUBLISHED = {  # Krüger et al. 2017, strict / tolerant coverage
+    "86_01": {"Vögele 2014": (0.87, 0.94), "ACA": (0.82, 0.95), "HACA": (0.78, 0.91)},
+    "86_09": {"Vögele 2014": (0.91, 1.00), "ACA": (0.87, 0.98), "HACA": (0.87, 0.98)},
+}
+
+
+def main() -> None:
+    rows, cover, timing = [], [], []
+    for trial in ("86_01", "86_09"):
+        motion = load_trial(trial)
+        labels = load_labels(LABELS, trial)
+        t_derive, learner = median_time(lambda m=motion: VocabularyLearner().fit(m))
+        vocab = learner.vocabulary_
+        ours = score_trial(vocab.frame_behaviors, labels, motion.fps)
+        # The baseline of the issue: every angle channel of the file, standardised.
+        feats = motion.values[:, motion.rotation_mask()]
+        t_base, base_labels = median_time(
+            lambda f=feats: kmeans_baseline(f, len(labels.labels), motion.fps, seed=0))
+        base = score_trial(base_labels, labels, motion.fps)
+        for name, s, n in (("p2v", ours, vocab.n_behaviors),
+                           ("k-means baseline", base, len(labels.labels))):
+            rows.append([trial, name, n, s["accuracy"], s["nmi"], s["boundary_precision"],
+                         s["boundary_recall"], s["boundary_f1"]])
+        cover.append([trial, "p2v", ours["strict"], ours["tolerant"]])
+        cover.append([trial, "k-means baseline", base["strict"], base["tolerant"]])
+        for name, (a, b) in PUBLISHED[trial].items():
+            cover.append([trial, name + " (published)", a, b])
+        timing.append([trial, motion.n_frames, vocab.n_segments, vocab.n_primitives,
+                       vocab.n_behaviors, t_derive, t_base, t_derive / t_base])
+    print("Behaviour labels against the human labels (transition windows left out)")
+    print(table(["trial", "method", "behaviours", "accuracy", "NMI", "bnd P", "bnd R",
+                 "bnd F1"], rows))
+    print("\nKrüger et al. coverage scores (strict counts transition windows)")
+    print(table(["trial", "method", "strict", "tolerant"], cover))
+    print("\nTime to derive (median of 3 runs, 1 process)")
+    print(table(["trial", "frames", "segments", "primitives", "behaviours", "derive [s]",
+                 "k-means [s]", "ratio"], timing))
+    print("\nDefaults (one parameter set for both trials):",
+          {k: v for k, v in VocabularyLearner().get_params().items() if v is not None})
+
+
+if __name__ == "__main__":
+    main()
