@@ -110,6 +110,11 @@ class VocabularyLearner:
     def get_params(self) -> dict[str, Any]:
         return {k: getattr(self, k) for k in self._constraints}
 
+    def check_params(self) -> VocabularyLearner:
+        """Raise :class:`~core.errors.ParameterError` for a parameter out of range."""
+        validate_params(type(self).__name__, self._constraints, self.get_params())
+        return self
+
     def fit(self, motion: Motion, y: object = None, *, progress: Progress | None = None,
             source: dict[str, Any] | None = None) -> VocabularyLearner:
         """Derive the vocabulary of ``motion``."""

@@ -1,0 +1,109 @@
+"""Sessions: upload, list, show, delete, derive, open in the viewer."""
+
+from __future__ import annotations
+
+import shutil
+from pathlib import PurePath
+from typing import Annotated, Any
+
+from fastapi import APIRouter, File, Form, Request, UploadFile
+from fastapi.responses import RedirectResponse, Response
+
+from app.api.deps import CurrentSessionDep, JobsDep, SettingsDep, StoreDep
+from app.schemas import DeriveRequest, JobCreated, SessionPublic
+from app.services.store import Session, UploadRejected
+from app.services.tasks import learner_kwargs
+
+router = APIRouter(prefix="/api/sessions", tags=["sessions"])
+
+CHUNK = 1 << 20
+
+
+def public(request: Request, s: Session) -> SessionPublic:
+    store = request.app.state.store
+    base = str(request.base_url).rstrip("/")
+    return SessionPublic(id=s.id, name=s.name, created=s.created, inputs=s.inputs,
+                         state=s.state, error=s.error,
+                         viewer_url=f"{base}/api/sessions/{s.id}/viewer",
+                         has_vocabulary=store.vocabulary_path(s.id).is_file(),
+                         jobs=[{k: j.get(k) for k in ("id", "kind", "state", "progress",
+                                                      "message", "error")} for j in s.jobs])
+
+
+def _safe_name(name: str | None) -> str:
+    base = PurePath((name or "").replace("\\", "/")).name
+    if not base or base.startswith(".") or base != (name or "").replace("\\", "/").split("/")[-1]:
+        raise UploadRejected(f"unusable file name {name!r}; send plain names such as 86_01.amc.")
+    return base
+
+
+@router.post("", status_code=201, response_model=SessionPublic)
+async def create_session(request: Request, store: StoreDep, settings: SettingsDep,
+                         files: Annotated[list[UploadFile], File()],
+                         name: Annotated[str | None, Form()] = None) -> SessionPublic:
+    """Upload one or more motion files (``.bvh``, ``.amc`` with its ``.asf``, ``.csv``,
+    ``.npz``); they are read before the session is made."""
+    staged = store.staging_dir()
+    try:
+        names: list[str] = []
+        total = 0
+        for up in files:
+            fname = _safe_name(up.filename)
+            with open(staged / fname, "wb") as out:
+                while chunk := await up.read(CHUNK):
+                    total += len(chunk)
+                    if total > settings.max_upload:
+                        raise UploadRejected(f"the upload is larger than the limit of "
+                                             f"{settings.max_upload} bytes (--max-upload).", 413)
+                    out.write(chunk)
+            names.append(fname)
+        session = store.create(staged, names, name)
+    finally:
+        shutil.rmtree(staged, ignore_errors=True)
+    return public(request, session)
+
+
+@router.get("", response_model=list[SessionPublic])
+def list_sessions(request: Request, store: StoreDep) -> list[SessionPublic]:
+    return [public(request, s) for s in store.list()]
+
+
+@router.get("/{session_id}", response_model=SessionPublic)
+def get_session(request: Request, session: CurrentSessionDep) -> SessionPublic:
+    return public(request, session)
+
+
+@router.delete("/{session_id}", status_code=204)
+def delete_session(request: Request, session: CurrentSessionDep, store: StoreDep,
+                   jobs: JobsDep) -> Response:
+    if any(j["state"] in ("queued", "running") for j in jobs.jobs_of(session.id)):
+        from app.services.jobs import JobConflict
+
+        raise JobConflict(f"session {session.id} has a job running; wait for it to finish "
+                          "before deleting.")
+    store.delete(session.id)
+    request.app.state.vocab.forget(session.id)
+    return Response(status_code=204)
+
+
+@router.post("/{session_id}/derive", status_code=202, response_model=JobCreated)
+def derive(session: CurrentSessionDep, jobs: JobsDep,
+           params: DeriveRequest | None = None) -> JobCreated:
+    """Start deriving the vocabulary; poll ``/api/jobs/{job_id}`` or its ``/events``."""
+    from core.vocab.derive import VocabularyLearner
+
+    options: dict[str, Any] = (params or DeriveRequest()).model_dump()
+    VocabularyLearner(**learner_kwargs(options)).check_params()  # refuse bad ones now: 422
+    job = jobs.submit(session.id, "derive", options)
+    return JobCreated(job_id=job["id"])
+
+
+@router.get("/{session_id}/viewer", response_class=RedirectResponse, status_code=307)
+def open_viewer(request: Request, session: CurrentSessionDep) -> RedirectResponse:
+    """Open the 3D viewer on this session."""
+    viewer = getattr(request.app.state, "viewer", None)
+    if viewer is None:
+        raise UploadRejected("the viewer is not running in this server.", 409)
+    viewer.prefer(session.id)
+    return RedirectResponse(viewer.url, status_code=307)
+

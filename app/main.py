@@ -1,0 +1,102 @@
+"""The FastAPI application: routers, error mapping, static page."""
+
+from __future__ import annotations
+
+from contextlib import asynccontextmanager
+from pathlib import Path
+
+from fastapi import Depends, FastAPI, Request
+from fastapi.exceptions import RequestValidationError
+from fastapi.responses import FileResponse, JSONResponse
+from fastapi.staticfiles import StaticFiles
+
+from core.errors import CoreError, DataError, EditError, FormatError, ParameterError
+
+from app.api.deps import require_token
+from app.api.routes import health, jobs, sessions, vocabulary
+from app.config import Settings
+from app.services.jobs import JobConflict, JobNotFound, JobRunner
+from app.services.store import SessionNotFound, SessionStore, UploadRejected
+from app.services.vocab_service import NoVocabulary, VocabularyService
+
+__all__ = ["create_app", "STATIC", "status_of"]
+
+STATIC = Path(__file__).resolve().parents[1] / "static"
+VERSION = "0.1.0"
+
+
+def status_of(error: CoreError) -> int:
+    """The HTTP status of a core or service error."""
+    if isinstance(error, UploadRejected):
+        return error.status
+    if isinstance(error, (SessionNotFound, JobNotFound)):
+        return 404
+    if isinstance(error, (JobConflict, NoVocabulary)):
+        return 409
+    if isinstance(error, (EditError, ParameterError, FormatError, DataError)):
+        return 422
+    return 400
+
+
+def create_app(settings: Settings | None = None, *, viewer=None) -> FastAPI:
+    """Build the app over ``settings.sessions``; ``viewer`` is an optional running Viewer."""
+    settings = settings or Settings()
+    store = SessionStore(settings.sessions)
+    store.mark_interrupted_jobs()
+    vocab = VocabularyService(store)
+
+    def finished(sid: str, job: dict) -> None:
+        vocab.forget(sid)
+        vocab.notify(sid)
+
+    runner = JobRunner(store, settings.workers, on_finish=finished)
+
+    @asynccontextmanager
+    async def lifespan(app: FastAPI):
+        yield
+        runner.stop()
+
+    app = FastAPI(title="p2v", version=VERSION, lifespan=lifespan,
+                  description="Performance to vocabulary: sessions, derivation jobs and "
+                              "vocabulary refinement.")
+    app.state.settings = settings
+    app.state.store = store
+    app.state.jobs = runner
+    app.state.vocab = vocab
+    app.state.viewer = viewer
+    if viewer is not None:
+        viewer.attach(store, vocab)
+
+    @app.exception_handler(CoreError)
+    async def core_error(request: Request, exc: CoreError) -> JSONResponse:
+        return JSONResponse({"detail": str(exc)}, status_code=status_of(exc))
+
+    @app.exception_handler(RequestValidationError)
+    async def bad_request(request: Request, exc: RequestValidationError) -> JSONResponse:
+        parts = []
+        for err in exc.errors():
+            where = ".".join(str(x) for x in err.get("loc", ()) if x != "body")
+            parts.append(f"{where}: {err.get('msg')}" if where else str(err.get("msg")))
+        return JSONResponse({"detail": "; ".join(parts) or "invalid request"}, status_code=422)
+
+    @app.middleware("http")
+    async def upload_limit(request: Request, call_next):
+        # Refuse an oversized upload before reading a byte of it.
+        length = request.headers.get("content-length")
+        if request.method == "POST" and length and length.isdigit() and \
+                int(length) > settings.max_upload + (1 << 20):
+            return JSONResponse({"detail": f"the upload is larger than the limit of "
+                                 f"{settings.max_upload} bytes (--max-upload)."},
+                                status_code=413)
+        return await call_next(request)
+
+    guard = [Depends(require_token)]
+    for r in (health.router, sessions.router, jobs.router, vocabulary.router):
+        app.include_router(r, dependencies=guard)
+
+    @app.get("/", include_in_schema=False)
+    def index() -> FileResponse:
+        return FileResponse(STATIC / "index.html")
+
+    app.mount("/static", StaticFiles(directory=STATIC), name="static")
+    return app

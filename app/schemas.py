@@ -1,0 +1,79 @@
+"""Pydantic models of the HTTP boundary (the core keeps its own dataclasses)."""
+
+from __future__ import annotations
+
+from typing import Any, Literal
+
+from pydantic import BaseModel, ConfigDict, Field
+
+__all__ = ["SessionPublic", "JobPublic", "DeriveRequest", "MergeRequest", "SplitRequest",
+           "RenameRequest", "JobCreated", "Health"]
+
+
+class Health(BaseModel):
+    status: Literal["ok"] = "ok"
+    version: str
+    sessions: int
+    viewer: str | None
+
+
+class SessionPublic(BaseModel):
+    id: str
+    name: str
+    created: float
+    inputs: list[str]
+    state: str
+    error: str | None = None
+    viewer_url: str | None = None
+    has_vocabulary: bool = False
+    jobs: list[dict[str, Any]] = []
+
+
+class JobPublic(BaseModel):
+    id: str
+    session: str
+    kind: str
+    state: Literal["queued", "running", "done", "failed"]
+    progress: float = Field(ge=0, le=1)
+    message: str | None = None
+    error: str | None = None
+    result: dict[str, Any] | None = None
+
+
+class JobCreated(BaseModel):
+    job_id: str
+
+
+class DeriveRequest(BaseModel):
+    """The optional parameters of ``p2v derive``; omitted ones take the defaults."""
+
+    model_config = ConfigDict(extra="forbid")
+    method: Literal["auto", "kcs", "zfunction"] | None = None
+    n: int | None = None
+    k: int | None = None
+    c_ctn: float | None = None
+    c_atn: float | None = None
+    c_offset: float | None = None
+    gap: float | None = None
+    threshold: float | None = None
+    min_run: float | None = None
+    refine: float | None = None
+    channels: str | list[str] | None = None
+
+
+class MergeRequest(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+    primitives: list[int] = Field(min_length=2)
+
+
+class SplitRequest(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+    primitive: int
+    segments: list[int] | None = None
+
+
+class RenameRequest(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+    primitive: int | None = None
+    behavior: int | None = None
+    name: str = Field(min_length=1, max_length=200)

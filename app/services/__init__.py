@@ -1,0 +1,1 @@
+"""Services between the HTTP routes, the viewer and ``core``: sessions, jobs, vocabularies."""

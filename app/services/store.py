@@ -1,0 +1,221 @@
+"""Sessions on disk: one folder each, ``session.json`` written atomically, inputs, vocabulary."""
+
+from __future__ import annotations
+
+import json
+import os
+import secrets
+import shutil
+import threading
+import time
+from collections.abc import Iterable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from core.errors import CoreError, FormatError
+from core.io import MOTION_SUFFIXES, load_motion
+from core.io._text import atomic_write_text
+from core.motion import Motion
+
+__all__ = ["SessionStore", "SessionNotFound", "UploadRejected", "Session", "STAGING"]
+
+STAGING = ".staging"
+"""Folder under the sessions folder where uploads wait until they are validated."""
+ACCEPTED = (".amc", ".asf", ".bvh", ".csv", ".npz")
+VOCAB_FILE = "vocabulary.json"
+
+
+class SessionNotFound(CoreError):
+    """No session with that id."""
+
+
+class UploadRejected(CoreError):
+    """An upload that cannot become a session (bad file, wrong kind, too large)."""
+
+    def __init__(self, message: str, status: int = 422) -> None:
+        super().__init__(message)
+        self.status = status
+
+
+@dataclass
+class Session:
+    """A session's record, as in its ``session.json``."""
+
+    id: str
+    name: str
+    created: float
+    inputs: list[str]
+    state: str = "created"
+    """created | deriving | derived | failed"""
+    jobs: list[dict[str, Any]] = field(default_factory=list)
+    motion: str | None = None
+    """The input derivation reads (a motion file, not a skeleton)."""
+    asf: str | None = None
+    error: str | None = None
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"id": self.id, "name": self.name, "created": self.created,
+                "inputs": list(self.inputs), "state": self.state, "jobs": list(self.jobs),
+                "motion": self.motion, "asf": self.asf, "error": self.error}
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any]) -> Session:
+        return cls(id=d["id"], name=d["name"], created=float(d["created"]),
+                   inputs=list(d.get("inputs", [])), state=d.get("state", "created"),
+                   jobs=list(d.get("jobs", [])), motion=d.get("motion"), asf=d.get("asf"),
+                   error=d.get("error"))
+
+
+class SessionStore:
+    """Thread-safe access to the sessions folder."""
+
+    def __init__(self, root: str | os.PathLike[str]) -> None:
+        self.root = Path(root)
+        self.root.mkdir(parents=True, exist_ok=True)
+        self._lock = threading.RLock()
+        self._sessions: dict[str, Session] = {}
+        self._load_all()
+
+    # -- persistence -----------------------------------------------------------------------
+    def _load_all(self) -> None:
+        shutil.rmtree(self.root / STAGING, ignore_errors=True)  # half-done uploads
+        for meta in sorted(self.root.glob("*/session.json")):
+            try:
+                s = Session.from_dict(json.loads(meta.read_text(encoding="utf-8")))
+            except (OSError, ValueError, KeyError):
+                continue  # not ours, or damaged: left alone on disk
+            if s.id != meta.parent.name:
+                continue
+            self._sessions[s.id] = s
+
+    def _save(self, s: Session) -> None:
+        atomic_write_text(self.folder(s.id) / "session.json",
+                          json.dumps(s.to_dict(), indent=1) + "\n")
+
+    def folder(self, sid: str) -> Path:
+        return self.root / sid
+
+    # -- queries ---------------------------------------------------------------------------
+    def list(self) -> list[Session]:
+        with self._lock:
+            return sorted(self._sessions.values(), key=lambda s: s.created)
+
+    def get(self, sid: str) -> Session:
+        with self._lock:
+            s = self._sessions.get(sid)
+            if s is None:
+                raise SessionNotFound(f"no session {sid!r}; GET /api/sessions lists them.")
+            return s
+
+    def vocabulary_path(self, sid: str) -> Path:
+        return self.folder(sid) / VOCAB_FILE
+
+    def input_path(self, sid: str, name: str) -> Path:
+        return self.folder(sid) / "inputs" / name
+
+    def load_motion(self, sid: str) -> Motion:
+        s = self.get(sid)
+        if s.motion is None:
+            raise UploadRejected("this session has no motion file")
+        asf = self.input_path(sid, s.asf) if s.asf else None
+        return load_motion(self.input_path(sid, s.motion), asf=asf)
+
+    # -- changes ---------------------------------------------------------------------------
+    def update(self, sid: str, **changes: Any) -> Session:
+        with self._lock:
+            s = self.get(sid)
+            for k, v in changes.items():
+                setattr(s, k, v)
+            self._save(s)
+            return s
+
+    def update_job(self, sid: str, job: dict[str, Any]) -> None:
+        with self._lock:
+            s = self._sessions.get(sid)
+            if s is None:
+                return
+            s.jobs = [j for j in s.jobs if j["id"] != job["id"]] + [dict(job)]
+            self._save(s)
+
+    def staging_dir(self) -> Path:
+        d = self.root / STAGING / secrets.token_hex(8)
+        d.mkdir(parents=True)
+        return d
+
+    def create(self, staged: Path, files: Iterable[str], name: str | None) -> Session:
+        """Validate staged uploads and turn them into a session; on failure remove them."""
+        try:
+            files = list(files)
+            motion, asf = self._validate(staged, files)
+            sid = secrets.token_hex(6)
+            s = Session(id=sid, name=(name or "").strip() or Path(motion).stem,
+                        created=time.time(), inputs=files, motion=motion, asf=asf)
+            final = self.folder(sid)
+            (staged / "session.json").write_text(json.dumps(s.to_dict(), indent=1) + "\n")
+            inputs = staged / "inputs"
+            inputs.mkdir()
+            for f in files:
+                os.replace(staged / f, inputs / f)
+            with self._lock:
+                os.replace(staged, final)  # one rename: the session appears whole or not
+                self._sessions[sid] = s
+            return s
+        finally:
+            shutil.rmtree(staged, ignore_errors=True)
+
+    def _validate(self, staged: Path, files: list[str]) -> tuple[str, str | None]:
+        if not files:
+            raise UploadRejected("no files uploaded; send one or more motion files in the "
+                                 "'files' field (.bvh, .amc with its .asf, .csv, .npz).")
+        bad = [f for f in files if Path(f).suffix.lower() not in ACCEPTED]
+        if bad:
+            raise UploadRejected(f"{bad[0]}: not a motion file; expected one of "
+                                 f"{' '.join(ACCEPTED)}.")
+        if len(set(files)) != len(files):
+            raise UploadRejected("two uploaded files have the same name.")
+        asfs = [f for f in files if f.lower().endswith(".asf")]
+        motions = [f for f in files if Path(f).suffix.lower() in MOTION_SUFFIXES]
+        if not motions:
+            raise UploadRejected("no motion among the uploads (an .asf is a skeleton only); "
+                                 "add the .amc, .bvh, .csv or .npz.")
+        if any(f.lower().endswith(".amc") for f in motions) and len(asfs) != 1:
+            raise UploadRejected("an .amc file needs exactly one .asf skeleton uploaded with "
+                                 f"it; got {len(asfs)}.")
+        asf = asfs[0] if asfs else None
+        for f in motions:
+            try:
+                load_motion(staged / f, asf=(staged / asf) if asf else None)
+            except CoreError as e:
+                msg = str(e).replace(str(staged) + os.sep, "")
+                raise UploadRejected(msg) from None
+        return motions[0], asf
+
+    def delete(self, sid: str) -> None:
+        with self._lock:
+            self.get(sid)
+            del self._sessions[sid]
+            trash = self.root / STAGING / f"deleted-{sid}"
+            trash.parent.mkdir(parents=True, exist_ok=True)
+            os.replace(self.folder(sid), trash)  # gone at once, removed at leisure
+        shutil.rmtree(trash, ignore_errors=True)
+
+    def mark_interrupted_jobs(self) -> None:
+        """After a restart: jobs that were running are failed, with the reason."""
+        with self._lock:
+            for s in self._sessions.values():
+                changed = False
+                for j in s.jobs:
+                    if j.get("state") in ("queued", "running"):
+                        j.update(state="failed", error="the server stopped while this job "
+                                 "was running; run it again.", message="interrupted")
+                        changed = True
+                if changed:
+                    if s.state == "deriving":
+                        s.state = "failed"
+                        s.error = "derivation interrupted by a server restart"
+                    self._save(s)
+
+    def ensure_format(self, path: Path) -> None:
+        if not path.is_file():
+            raise FormatError("file not found", path=path)

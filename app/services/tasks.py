@@ -1,0 +1,62 @@
+"""What a worker process runs: one job, its progress sent back on a queue."""
+
+from __future__ import annotations
+
+import json
+import traceback
+from pathlib import Path
+from typing import Any
+
+__all__ = ["run_job", "DERIVE_OPTIONS", "learner_kwargs"]
+
+DERIVE_OPTIONS = {
+    # API/CLI name -> VocabularyLearner parameter
+    "method": "method", "n": "n_samples", "k": "n_neighbors", "c_ctn": "c_ctn",
+    "c_atn": "c_atn", "c_offset": "c_offset", "gap": "gap", "threshold": "threshold",
+    "min_run": "min_run_s", "refine": "refine_s", "channels": "channels",
+}
+
+
+def learner_kwargs(options: dict[str, Any]) -> dict[str, Any]:
+    """VocabularyLearner arguments from the options of ``p2v derive`` (None: default)."""
+    out = {DERIVE_OPTIONS[k]: v for k, v in options.items() if v is not None}
+    if isinstance(out.get("channels"), str):
+        out["channels"] = [c.strip() for c in out["channels"].split(",") if c.strip()]
+    return out
+
+
+def _derive(folder: Path, options: dict[str, Any], send) -> dict[str, Any]:
+    from core.io import load_motion
+    from core.vocab.derive import VocabularyLearner
+
+    meta = json.loads((folder / "session.json").read_text(encoding="utf-8"))
+    inputs = folder / "inputs"
+    asf = inputs / meta["asf"] if meta.get("asf") else None
+    send("progress", 0.01, "reading the motion")
+    motion = load_motion(inputs / meta["motion"], asf=asf)
+    learner = VocabularyLearner(**learner_kwargs(options))
+    learner.fit(motion, progress=lambda f, m: send("progress", 0.02 + 0.93 * f, m),
+                source={"file": meta["motion"]})
+    send("progress", 0.96, "saving the vocabulary")
+    learner.vocabulary_.save(folder / "vocabulary.json")
+    v = learner.vocabulary_
+    return {"segments": v.n_segments, "primitives": v.n_primitives, "behaviors": v.n_behaviors,
+            "seconds": round(learner.timings_["total"], 3)}
+
+
+def run_job(kind: str, folder: str, options: dict[str, Any], queue) -> None:
+    """Entry point of a worker process."""
+    def send(*msg: Any) -> None:
+        queue.put(msg)
+
+    try:
+        if kind == "derive":
+            result = _derive(Path(folder), options, send)
+        else:
+            raise ValueError(f"unknown job kind {kind!r}")
+        send("done", result)
+    except Exception as e:  # every failure goes back to the server as a message
+        from core.errors import CoreError
+
+        message = str(e) if isinstance(e, CoreError) else f"{type(e).__name__}: {e}"
+        send("error", message, traceback.format_exc(limit=5))
