@@ -132,6 +132,32 @@ def write_labels(table, path: str) -> None:
     atomic_write_text(path, "\n".join(lines) + "\n")
 
 
+def cmd_serve(args: argparse.Namespace) -> int:
+    import os
+
+    from app.config import Settings
+    from app.server import serve
+
+    settings = Settings(
+        sessions=Path(args.sessions or os.environ.get("P2V_SESSIONS", "sessions")),
+        host=args.host, port=args.port, viewer_port=args.viewer_port,
+        token=args.token or os.environ.get("P2V_TOKEN") or None, workers=args.workers,
+        max_upload=args.max_upload)
+    return serve(settings, demo=args.command == "demo")
+
+
+def _server_options(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--host", default="127.0.0.1", help="address to bind (default 127.0.0.1; "
+                   "any other needs --token)")
+    p.add_argument("--port", type=int, default=8000, help="API and page port (0: any free)")
+    p.add_argument("--viewer-port", type=int, default=8080, help="Viser viewer port (0: any)")
+    p.add_argument("--sessions", help="sessions folder (default sessions/, or P2V_SESSIONS)")
+    p.add_argument("--token", help="bearer token every API call must carry (or P2V_TOKEN)")
+    p.add_argument("--workers", type=int, default=1, help="jobs running at once")
+    p.add_argument("--max-upload", type=int, default=2 * 1024**3,
+                   help="largest upload in bytes (default 2 GB)")
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="p2v", description="From a human performance to "
                                      "a robot skill vocabulary.")
@@ -179,6 +205,13 @@ def build_parser() -> argparse.ArgumentParser:
     g.add_argument("--jobs", type=int, default=1, help="processes (-1: one per core)")
     add_motion_options(p)
     p.set_defaults(func=cmd_derive)
+
+    p = sub.add_parser("serve", help="the web application: sessions page, API and 3D viewer")
+    _server_options(p)
+    p.set_defaults(func=cmd_serve)
+    p = sub.add_parser("demo", help="the web application with the CMU 86_01 demo session")
+    _server_options(p)
+    p.set_defaults(func=cmd_serve)
     return parser
 
 

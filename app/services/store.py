@@ -143,12 +143,13 @@ class SessionStore:
         d.mkdir(parents=True)
         return d
 
-    def create(self, staged: Path, files: Iterable[str], name: str | None) -> Session:
+    def create(self, staged: Path, files: Iterable[str], name: str | None,
+               sid: str | None = None) -> Session:
         """Validate staged uploads and turn them into a session; on failure remove them."""
         try:
             files = list(files)
             motion, asf = self._validate(staged, files)
-            sid = secrets.token_hex(6)
+            sid = sid or secrets.token_hex(6)
             s = Session(id=sid, name=(name or "").strip() or Path(motion).stem,
                         created=time.time(), inputs=files, motion=motion, asf=asf)
             final = self.folder(sid)

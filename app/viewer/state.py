@@ -1,0 +1,52 @@
+"""What one connected browser tab is looking at, and the colours shared by the panels."""
+
+from __future__ import annotations
+
+import colorsys
+import threading
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+
+__all__ = ["ClientState", "palette", "EMBEDDING_SIZE", "EMBEDDING_CENTRE", "FIGURE_OFFSET",
+           "GRAPH_OFFSET"]
+
+EMBEDDING_SIZE = 1.6
+"""Edge of the cube the embedding is scaled into, in viewer metres."""
+EMBEDDING_CENTRE = np.array([0.0, 0.0, 1.0])
+FIGURE_OFFSET = np.array([2.0, 0.0, 0.0])
+"""Where the stick figure stands, beside the embedding (metres)."""
+GRAPH_OFFSET = np.array([-2.0, 0.0, 1.0])
+"""Centre of the transition graph."""
+
+
+def palette(n: int) -> npt.NDArray[np.uint8]:
+    """(n, 3) uint8 distinct colours (golden-angle hues)."""
+    out = np.empty((max(n, 1), 3), dtype=np.uint8)
+    for i in range(max(n, 1)):
+        r, g, b = colorsys.hsv_to_rgb((i * 0.618034) % 1.0, 0.65, 0.92)
+        out[i] = (int(r * 255), int(g * 255), int(b * 255))
+    return out[:n]
+
+
+@dataclass
+class ClientState:
+    """One browser tab's view; guarded by ``lock`` (viser callbacks run on a thread pool)."""
+
+    client: Any
+    session: str | None = None
+    color_by: str = "primitive"
+    selected: set[int] = field(default_factory=set)
+    """Selected segments."""
+    checked: set[int] = field(default_factory=set)
+    """Primitives ticked in the primitives panel."""
+    playing: int | None = None
+    """Segment being played, if any."""
+    frame: int = 0
+    gui: dict[str, Any] = field(default_factory=dict)
+    primitive_boxes: dict[int, Any] = field(default_factory=dict)
+    lock: threading.Lock = field(default_factory=threading.Lock)
+    version: int = 0
+    """Bumped at every redraw; stale work items compare it and give up."""

@@ -1,0 +1,287 @@
+"""The Viewer: one Viser server, a view per browser tab, edits through the shared service."""
+
+from __future__ import annotations
+
+import queue
+import threading
+import time
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+
+from core.errors import CoreError
+
+from app.viewer.clusters_panel import (fill_primitives, populate_clusters_tab, session_of,
+                                       update_sessions)
+from app.viewer.embedding_panel import draw_embedding, draw_transition_graph
+from app.viewer.playback_panel import bones, draw_figure, figure_frames
+from app.viewer.state import ClientState, palette
+
+__all__ = ["Viewer"]
+
+FPS = 30.0
+
+
+class Viewer:
+    """Owns the ViserServer. Callbacks only queue work; a worker thread does it.
+
+    Args:
+        host: address to bind (127.0.0.1 unless told otherwise).
+        port: port; 0 picks a free one.
+    """
+
+    def __init__(self, host: str = "127.0.0.1", port: int = 8080) -> None:
+        import viser
+
+        self.server = viser.ViserServer(host=host, port=port, label="p2v", verbose=False)
+        self.port = self.server.get_port()
+        self.url = f"http://{'127.0.0.1' if host in ('0.0.0.0', '') else host}:{self.port}"
+        self.store = None
+        self.vocab = None
+        self._lock = threading.Lock()
+        self._clients: dict[int, ClientState] = {}
+        self._preferred: str | None = None
+        self._motions: dict[str, tuple[np.ndarray, np.ndarray]] = {}
+        self._tasks: queue.Queue[Callable[[], None] | None] = queue.Queue()
+        self._stop = threading.Event()
+        self._worker = threading.Thread(target=self._run_tasks, name="p2v-viewer", daemon=True)
+        self._player = threading.Thread(target=self._play_loop, name="p2v-player", daemon=True)
+        self._worker.start()
+        self._player.start()
+        self.server.on_client_connect(self._on_connect)
+        self.server.on_client_disconnect(self._on_disconnect)
+
+    # -- wiring ----------------------------------------------------------------------------
+    def attach(self, store, vocab_service) -> None:
+        self.store = store
+        self.vocab = vocab_service
+        vocab_service.subscribe(self._on_vocab_change)
+
+    def prefer(self, session_id: str) -> None:
+        """The next tab to connect opens this session."""
+        with self._lock:
+            self._preferred = session_id
+
+    def stop(self) -> None:
+        self._stop.set()
+        self._tasks.put(None)
+        self.server.stop()
+        self._worker.join(timeout=5)
+        self._player.join(timeout=5)
+
+    @property
+    def n_clients(self) -> int:
+        with self._lock:
+            return len(self._clients)
+
+    def wait_idle(self, timeout: float = 10.0) -> None:
+        """Block until queued work is done (tests)."""
+        done = threading.Event()
+        self._tasks.put(done.set)
+        done.wait(timeout)
+
+    # -- work queue ------------------------------------------------------------------------
+    def _run_tasks(self) -> None:
+        while not self._stop.is_set():
+            task = self._tasks.get()
+            if task is None:
+                return
+            try:
+                task()
+            except Exception as e:  # a failed redraw must not kill the viewer
+                self._notify_all(f"viewer error: {e}")
+
+    def _submit(self, fn: Callable[[], None]) -> None:
+        self._tasks.put(fn)
+
+    def _notify_all(self, text: str) -> None:
+        with self._lock:
+            states = list(self._clients.values())
+        for st in states:
+            if "selection" in st.gui:
+                st.gui["selection"].content = text
+
+    # -- clients ---------------------------------------------------------------------------
+    def _derived_sessions(self) -> list[tuple[str, str]]:
+        if self.store is None:
+            return []
+        return [(s.id, s.name) for s in self.store.list()
+                if self.store.vocabulary_path(s.id).is_file()]
+
+    def _on_connect(self, client) -> None:
+        sessions = self._derived_sessions()
+        with self._lock:
+            sid = self._preferred if self._preferred in dict(sessions) else \
+                (sessions[-1][0] if sessions else None)
+            state = ClientState(client=client, session=sid)
+            self._clients[client.client_id] = state
+        client.camera.position = (0.0, -4.5, 2.4)
+        client.camera.look_at = (0.0, 0.0, 0.9)
+        client.scene.add_grid("/grid", width=8.0, height=4.0, cell_size=0.5,
+                              position=(0.0, 0.0, 0.0))
+        populate_clusters_tab(state, sessions, self._act)
+        self._submit(lambda: self.redraw(state))
+
+    def _on_disconnect(self, client) -> None:
+        with self._lock:
+            self._clients.pop(client.client_id, None)
+
+    def _on_vocab_change(self, sid: str, vocab) -> None:
+        with self._lock:
+            states = list(self._clients.values())
+        for st in states:
+            if st.session == sid or st.session is None:
+                if st.session is None:
+                    st.session = sid
+                self._submit(lambda st=st: self.redraw(st))
+            else:
+                self._submit(lambda st=st: update_sessions(st, self._derived_sessions()))
+
+    # -- drawing ---------------------------------------------------------------------------
+    def _motion(self, sid: str) -> tuple[np.ndarray, np.ndarray]:
+        hit = self._motions.get(sid)
+        if hit is None:
+            motion = self.store.load_motion(sid)
+            hit = (motion.positions(), bones(motion)) if motion.skeleton is not None else \
+                (np.zeros((motion.n_frames, 0, 3)), np.zeros((0, 2), dtype=np.int64))
+            self._motions[sid] = hit
+        return hit
+
+    def redraw(self, state: ClientState) -> None:
+        update_sessions(state, self._derived_sessions())
+        if state.session is None or self.vocab is None:
+            state.gui["status"].content = "No derived session yet: derive one on the page."
+            return
+        try:
+            vocab = self.vocab.get(state.session)
+        except CoreError as e:
+            state.gui["status"].content = str(e)
+            return
+        with state.lock:
+            state.version += 1
+            state.selected &= set(range(vocab.n_segments))
+        draw_embedding(state, vocab, lambda s: self._act("pick", state, {"segment": s}))
+        draw_transition_graph(state, vocab)
+        fill_primitives(state, vocab, self._act)
+        self._describe_selection(state, vocab)
+
+    def _describe_selection(self, state: ClientState, vocab) -> None:
+        if not state.selected:
+            state.gui["selection"].content = "Click a point to play its segment."
+            return
+        s = max(state.selected) if state.playing is None else state.playing
+        a, b = vocab.bounds[s]
+        p = int(vocab.primitive_labels[s])
+        state.gui["selection"].content = (
+            f"Selected {len(state.selected)} segment(s). Playing segment {s}: frames {a}–{b} "
+            f"({(b - a) / vocab.fps:.2f} s), P{p} {vocab.primitive_names[p]}, "
+            f"B{int(vocab.behavior_labels[s])}")
+
+    # -- actions (queued from callbacks) -----------------------------------------------------
+    def _act(self, action: str, state: ClientState, args: dict[str, Any]) -> None:
+        self._submit(lambda: self._do(action, state, args))
+
+    def _edit(self, state: ClientState, op: str, **kw: Any) -> None:
+        try:
+            self.vocab.edit(state.session, op, **kw)  # listeners redraw every open view
+        except CoreError as e:
+            state.gui["selection"].content = f"**Not done:** {e}"
+
+    def _do(self, action: str, state: ClientState, args: dict[str, Any]) -> None:
+        if action == "select_session":
+            sid = session_of(args["value"])
+            if sid and sid != state.session:
+                state.session, state.selected, state.checked, state.playing = sid, set(), set(), \
+                    None
+                self.redraw(state)
+            return
+        if state.session is None:
+            return
+        if action == "color":
+            state.color_by = "primitive" if args["value"] == "primitive" else "behaviour"
+            self.redraw(state)
+        elif action == "pick":
+            s = int(args["segment"])
+            with state.lock:
+                state.selected ^= {s}
+                state.playing = s if s in state.selected else None
+                state.frame = 0
+            self._start_playback(state)
+            self.redraw(state)
+        elif action == "clear":
+            with state.lock:
+                state.selected.clear()
+                state.playing = None
+            self.redraw(state)
+        elif action == "tick":
+            with state.lock:
+                (state.checked.add if args["value"] else state.checked.discard)(args["primitive"])
+        elif action == "merge":
+            self._edit(state, "merge", primitives=sorted(state.checked))
+            state.checked.clear()
+        elif action == "rename":
+            if len(state.checked) != 1:
+                state.gui["selection"].content = "**Tick exactly one primitive to rename.**"
+                return
+            self._edit(state, "rename", primitive=next(iter(state.checked)), name=args["name"])
+        elif action == "split_selected":
+            vocab = self.vocab.get(state.session)
+            segs = sorted(state.selected)
+            prims = {int(vocab.primitive_labels[s]) for s in segs}
+            if len(prims) != 1:
+                state.gui["selection"].content = ("**Select points of one primitive to split "
+                                                  "them off.**")
+                return
+            self._edit(state, "split", primitive=prims.pop(), segments=segs)
+            state.selected.clear()
+        elif action == "split_auto":
+            if len(state.checked) != 1:
+                state.gui["selection"].content = "**Tick exactly one primitive to split.**"
+                return
+            self._edit(state, "split", primitive=next(iter(state.checked)))
+            state.checked.clear()
+        elif action in ("undo", "redo"):
+            self._edit(state, action)
+        elif action == "seek":
+            with state.lock:
+                state.frame = int(args["frame"])
+
+    # -- playback --------------------------------------------------------------------------
+    def _start_playback(self, state: ClientState) -> None:
+        if state.playing is None:
+            state.client.scene.remove_by_name("/figure")
+            return
+        vocab = self.vocab.get(state.session)
+        positions, bone_index = self._motion(state.session)
+        if not len(bone_index):
+            return
+        a, b = (int(x) for x in vocab.bounds[state.playing])
+        frames = figure_frames(positions, a, b)
+        state.gui["figure_frames"] = frames
+        state.gui["bones"] = bone_index
+        colour = palette(vocab.n_primitives)[int(vocab.primitive_labels[state.playing])]
+        state.gui["figure_colour"] = tuple(int(c) for c in colour)
+        tl = state.gui["timeline"]
+        tl.max = max(1, len(frames) - 1)
+        tl.value = 0
+        draw_figure(state, frames[0], bone_index, state.gui["figure_colour"])
+
+    def _play_loop(self) -> None:
+        period = 1.0 / FPS
+        while not self._stop.is_set():
+            t0 = time.perf_counter()
+            with self._lock:
+                states = list(self._clients.values())
+            for st in states:
+                frames = st.gui.get("figure_frames")
+                if st.playing is None or frames is None:
+                    continue
+                try:
+                    if st.gui["play"].value:
+                        st.frame = (st.frame + 1) % len(frames)
+                    draw_figure(st, frames[min(st.frame, len(frames) - 1)], st.gui["bones"],
+                                st.gui["figure_colour"])
+                except Exception:  # the tab went away mid-frame
+                    continue
+            self._stop.wait(max(0.0, period - (time.perf_counter() - t0)))

@@ -1,0 +1,79 @@
+def test_vocabulary_shape(derived):
+    c, sid, _ = derived
+    v = c.get(f"/api/sessions/{sid}/vocabulary").json()
+    assert {"primitives", "behaviors", "transitions", "segments"} <= set(v)
+    p = len(v["primitives"])
+    assert p >= 2 and len(v["transitions"]) == p
+    assert all({"id", "name", "segments"} <= set(x) for x in v["primitives"])
+    assert sum(len(x["segments"]) for x in v["primitives"]) == len(v["segments"])
+
+
+def test_edits_undo_redo(derived):
+    c, sid, _ = derived
+    base = c.get(f"/api/sessions/{sid}/vocabulary").json()
+    n = len(base["primitives"])
+    merged = c.post(f"/api/sessions/{sid}/vocabulary/merge", json={"primitives": [0, 1]})
+    assert merged.status_code == 200 and len(merged.json()["primitives"]) == n - 1
+    seg = merged.json()["primitives"][0]["segments"][:2]
+    split = c.post(f"/api/sessions/{sid}/vocabulary/split", json={"primitive": 0,
+                                                                  "segments": seg})
+    assert split.status_code == 200 and len(split.json()["primitives"]) == n
+    assert split.json()["primitives"][-1]["segments"] == seg
+    auto = c.post(f"/api/sessions/{sid}/vocabulary/split", json={"primitive": 0})
+    assert len(auto.json()["primitives"]) == n + 1
+    named = c.post(f"/api/sessions/{sid}/vocabulary/rename", json={"primitive": 1, "name": "step"})
+    assert named.json()["primitives"][1]["name"] == "step"
+    beh = c.post(f"/api/sessions/{sid}/vocabulary/rename", json={"behavior": 0, "name": "walk"})
+    assert beh.json()["behaviors"][0]["name"] == "walk"
+    for _ in range(5):
+        assert c.post(f"/api/sessions/{sid}/vocabulary/undo").status_code == 200
+    back = c.get(f"/api/sessions/{sid}/vocabulary").json()
+    assert back["primitives"] == base["primitives"]
+    assert c.post(f"/api/sessions/{sid}/vocabulary/undo").status_code == 422
+    redo = c.post(f"/api/sessions/{sid}/vocabulary/redo").json()
+    assert len(redo["primitives"]) == n - 1
+    c.post(f"/api/sessions/{sid}/vocabulary/undo")
+
+
+def test_refused_edits(derived):
+    c, sid, _ = derived
+    r = c.post(f"/api/sessions/{sid}/vocabulary/merge", json={"primitives": [0, 999]})
+    assert r.status_code == 422 and "no primitive 999" in r.json()["detail"]
+    r = c.post(f"/api/sessions/{sid}/vocabulary/merge", json={"primitives": [0]})
+    assert r.status_code == 422
+    r = c.post(f"/api/sessions/{sid}/vocabulary/split", json={"primitive": 0,
+                                                              "segments": [10**6]})
+    assert r.status_code == 422 and "not in primitive 0" in r.json()["detail"]
+    r = c.post(f"/api/sessions/{sid}/vocabulary/rename", json={"name": "x"})
+    assert r.status_code == 422 and "exactly one" in r.json()["detail"]
+    c.post(f"/api/sessions/{sid}/vocabulary/rename", json={"primitive": 0, "name": "a"})
+    r = c.post(f"/api/sessions/{sid}/vocabulary/redo")  # a new edit clears the redo stack
+    assert r.status_code == 422 and "nothing to redo" in r.json()["detail"]
+
+
+def test_no_vocabulary_before_derive(client):
+    from tests.app.conftest import upload_files
+
+    sid = client.post("/api/sessions", files=upload_files("86_01.amc", "86.asf")).json()["id"]
+    r = client.get(f"/api/sessions/{sid}/vocabulary")
+    assert r.status_code == 409 and "derive first" in r.json()["detail"]
+
+
+def test_download(derived, tmp_path):
+    c, sid, _ = derived
+    r = c.get(f"/api/sessions/{sid}/vocabulary/download")
+    assert r.status_code == 200 and r.json()["schema"] == "p2v.vocabulary"
+    assert "attachment" in r.headers["content-disposition"]
+    arrays = c.get(f"/api/sessions/{sid}/vocabulary/download/arrays")
+    assert arrays.status_code == 200 and arrays.content[:2] == b"PK"
+    # The two files together load as a vocabulary.
+    (tmp_path / "v.json").write_bytes(r.content)
+    (tmp_path / "v.npz").write_bytes(arrays.content)
+    from core.vocab.vocabulary import load_vocabulary
+
+    doc = r.json()
+    doc["arrays"] = "v.npz"
+    import json
+
+    (tmp_path / "v.json").write_text(json.dumps(doc))
+    assert load_vocabulary(tmp_path / "v.json").n_segments == len(doc["segments"])

@@ -1,0 +1,42 @@
+"""App fixtures: a TestClient over a sessions folder in tmp_path, and uploads."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+from fastapi.testclient import TestClient
+
+from app.config import Settings
+from app.main import create_app
+
+ROOT = Path(__file__).resolve().parents[2]
+DEMO = ROOT / "sessions" / "demo"
+
+
+def upload_files(*names: str) -> list[tuple[str, tuple[str, bytes]]]:
+    return [("files", (n, (DEMO / n).read_bytes())) for n in names]
+
+
+@pytest.fixture
+def settings(tmp_path) -> Settings:
+    return Settings(sessions=tmp_path / "sessions")
+
+
+@pytest.fixture
+def client(settings):
+    with TestClient(create_app(settings)) as c:
+        yield c
+
+
+@pytest.fixture(scope="module")
+def derived(tmp_path_factory):
+    """A client whose store holds the demo clip, derived once for the module."""
+    settings = Settings(sessions=tmp_path_factory.mktemp("derived") / "sessions")
+    with TestClient(create_app(settings)) as c:
+        r = c.post("/api/sessions", files=upload_files("86_01.amc", "86.asf"),
+                   data={"name": "walk"})
+        sid = r.json()["id"]
+        job = c.post(f"/api/sessions/{sid}/derive").json()["job_id"]
+        c.app.state.jobs.wait(job)
+        yield c, sid, settings
