@@ -10,14 +10,13 @@ from fastapi.exceptions import RequestValidationError
 from fastapi.responses import FileResponse, JSONResponse
 from fastapi.staticfiles import StaticFiles
 
-from core.errors import CoreError, DataError, EditError, FormatError, ParameterError
-
 from app.api.deps import require_token
 from app.api.routes import health, jobs, sessions, vocabulary
 from app.config import Settings
 from app.services.jobs import JobConflict, JobNotFound, JobRunner
 from app.services.store import SessionNotFound, SessionStore, UploadRejected
 from app.services.vocab_service import NoVocabulary, VocabularyService
+from core.errors import CoreError, DataError, EditError, FormatError, ParameterError
 
 __all__ = ["create_app", "STATIC", "status_of"]
 

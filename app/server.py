@@ -6,9 +6,8 @@ import shutil
 import sys
 from pathlib import Path
 
-from core.errors import CoreError
-
 from app.config import Settings
+from core.errors import CoreError
 
 __all__ = ["serve", "ensure_demo", "DEMO_ID", "DEMO_FILES"]
 

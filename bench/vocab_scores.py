@@ -30,7 +30,8 @@ def main() -> None:
         # The baseline of the issue: every angle channel of the file, standardised.
         feats = motion.values[:, motion.rotation_mask()]
         t_base, base_labels = median_time(
-            lambda f=feats: kmeans_baseline(f, len(labels.labels), motion.fps, seed=0))
+            lambda f=feats, k=len(labels.labels), fps=motion.fps: kmeans_baseline(f, k, fps,
+                                                                                 seed=0))
         base = score_trial(base_labels, labels, motion.fps)
         for name, s, n in (("p2v", ours, vocab.n_behaviors),
                            ("k-means baseline", base, len(labels.labels))):

@@ -10,10 +10,9 @@ import time
 from collections.abc import Callable
 from typing import Any
 
-from core.errors import CoreError
-
 from app.services.store import SessionStore
 from app.services.tasks import run_job
+from core.errors import CoreError
 
 __all__ = ["JobRunner", "JobNotFound", "JobConflict"]
 

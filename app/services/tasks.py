@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import os
 import traceback
 from pathlib import Path
 from typing import Any
@@ -44,8 +45,21 @@ def _derive(folder: Path, options: dict[str, Any], send) -> dict[str, Any]:
             "seconds": round(learner.timings_["total"], 3)}
 
 
+def _be_a_background_process() -> None:
+    # Jobs yield the CPU to the API: a lower priority, and one BLAS thread (set before
+    # numpy loads) so a job takes one core, not all of them.
+    for var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+        os.environ.setdefault(var, "1")
+    try:
+        os.nice(10)
+    except OSError:
+        pass
+
+
 def run_job(kind: str, folder: str, options: dict[str, Any], queue) -> None:
     """Entry point of a worker process."""
+    _be_a_background_process()
+
     def send(*msg: Any) -> None:
         queue.put(msg)
 

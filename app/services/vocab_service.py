@@ -7,10 +7,9 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
+from app.services.store import SessionStore
 from core.errors import CoreError
 from core.vocab.vocabulary import Vocabulary, load_vocabulary
-
-from app.services.store import SessionStore
 
 __all__ = ["VocabularyService", "NoVocabulary", "vocabulary_public"]
 

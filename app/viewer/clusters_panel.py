@@ -5,9 +5,8 @@ from __future__ import annotations
 from collections.abc import Callable
 from typing import Any
 
-from core.vocab.vocabulary import Vocabulary
-
 from app.viewer.state import ClientState
+from core.vocab.vocabulary import Vocabulary
 
 __all__ = ["populate_clusters_tab", "fill_primitives"]
 

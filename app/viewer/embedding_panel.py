@@ -7,9 +7,8 @@ from collections.abc import Callable
 import numpy as np
 import numpy.typing as npt
 
-from core.vocab.vocabulary import Vocabulary
-
 from app.viewer.state import EMBEDDING_CENTRE, EMBEDDING_SIZE, GRAPH_OFFSET, ClientState, palette
+from core.vocab.vocabulary import Vocabulary
 
 __all__ = ["embedding_positions", "draw_embedding", "draw_transition_graph"]
 

@@ -5,9 +5,8 @@ from __future__ import annotations
 import numpy as np
 import numpy.typing as npt
 
-from core.motion import Motion
-
 from app.viewer.state import FIGURE_OFFSET, ClientState
+from core.motion import Motion
 
 __all__ = ["figure_frames", "draw_figure", "bones"]
 

@@ -10,13 +10,16 @@ from typing import Any
 
 import numpy as np
 
-from core.errors import CoreError
-
-from app.viewer.clusters_panel import (fill_primitives, populate_clusters_tab, session_of,
-                                       update_sessions)
+from app.viewer.clusters_panel import (
+    fill_primitives,
+    populate_clusters_tab,
+    session_of,
+    update_sessions,
+)
 from app.viewer.embedding_panel import draw_embedding, draw_transition_graph
 from app.viewer.playback_panel import bones, draw_figure, figure_frames
 from app.viewer.state import ClientState, palette
+from core.errors import CoreError
 
 __all__ = ["Viewer"]
 

@@ -81,7 +81,7 @@ def load_labels(path: str | Path, trial: str) -> TrialLabels:
         raise FormatError(f"trial {trial!r}: malformed entry ({exc!r})", path=path) from exc
     if frames < 1 or not segments or not all(isinstance(n, str) for n in names):
         raise FormatError(f"trial {trial!r}: need frames >= 1 and named segments", path=path)
-    if any(b <= a for a, b in zip([0] + ends, ends)) or ends[-1] != frames:
+    if any(b <= a for a, b in zip([0] + ends, ends, strict=False)) or ends[-1] != frames:
         raise FormatError(f"trial {trial!r}: segment ends must increase up to frames", path=path)
     if any(len(w) != 2 or not 1 <= w[0] <= w[1] <= frames for w in wins):
         raise FormatError(f"trial {trial!r}: bad transition window", path=path)
@@ -259,7 +259,8 @@ def coverage_scores(pred_frame_labels: npt.ArrayLike, trial: TrialLabels) -> tup
             np.add.at(covered, best, ok[b] - ok[a] if tolerant else b - a)
         total = (ok[g_end] - ok[g_start]) if tolerant else (g_end - g_start)
         valid = total > 0
-        scores.append(float(np.mean(covered[valid] / total[valid])) if valid.any() else float("nan"))
+        scores.append(float(np.mean(covered[valid] / total[valid])) if valid.any()
+                      else float("nan"))
     return scores[0], scores[1]
 
 

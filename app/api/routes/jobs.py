@@ -21,7 +21,7 @@ def _public(job: dict) -> dict:
 
 
 @router.get("/{job_id}", response_model=JobPublic)
-def get_job(job_id: str, jobs: JobsDep) -> dict:
+async def get_job(job_id: str, jobs: JobsDep) -> dict:
     return _public(jobs.get(job_id))
 
 

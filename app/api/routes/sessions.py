@@ -69,7 +69,7 @@ def list_sessions(request: Request, store: StoreDep) -> list[SessionPublic]:
 
 
 @router.get("/{session_id}", response_model=SessionPublic)
-def get_session(request: Request, session: CurrentSessionDep) -> SessionPublic:
+async def get_session(request: Request, session: CurrentSessionDep) -> SessionPublic:
     return public(request, session)
 
 

@@ -1,0 +1,119 @@
+"""End to end in headless Chromium: upload, derive, viewer drawn, merge in the viewer."""
+
+from __future__ import annotations
+
+import io
+import json
+import os
+import re
+import shutil
+import socket
+import subprocess
+import sys
+import time
+import urllib.request
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+ROOT = Path(__file__).resolve().parents[2]
+DEMO = ROOT / "sessions" / "demo"
+CHROMIUM = shutil.which("chromium") or "/usr/bin/chromium"
+ARGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-background-networking",
+        "--no-first-run", "--disable-component-update", "--disable-sync", "--disable-quic"]
+
+playwright = pytest.importorskip("playwright.sync_api")
+if not Path(CHROMIUM).exists():
+    if os.environ.get("CI"):
+        raise RuntimeError("CI needs Chromium for the browser test: apt-get install chromium")
+    pytest.skip("no Chromium here (apt-get install chromium)", allow_module_level=True)
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def get_json(url: str):
+    with urllib.request.urlopen(url, timeout=5) as r:
+        return json.loads(r.read())
+
+
+@pytest.fixture(scope="module")
+def server(tmp_path_factory):
+    port, vport = free_port(), free_port()
+    folder = tmp_path_factory.mktemp("browser") / "sessions"
+    proc = subprocess.Popen([sys.executable, "-m", "app", "serve", "--sessions", str(folder),
+                             "--port", str(port), "--viewer-port", str(vport)],
+                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, cwd=ROOT)
+    base = f"http://127.0.0.1:{port}"
+    deadline = time.monotonic() + 60
+    while True:
+        try:
+            get_json(base + "/api/health")
+            break
+        except OSError:
+            if time.monotonic() > deadline or proc.poll() is not None:
+                proc.kill()
+                raise RuntimeError("server did not start: "
+                                   + proc.stdout.read().decode()) from None
+            time.sleep(0.2)
+    yield base
+    proc.terminate()
+    proc.wait(timeout=20)
+
+
+def image_spread(png: bytes) -> tuple[float, int]:
+    from PIL import Image
+
+    img = np.asarray(Image.open(io.BytesIO(png)).convert("RGB"), dtype=np.float64)
+    colours = len(np.unique((img // 16).reshape(-1, 3), axis=0))
+    return float(img.std()), colours
+
+
+def test_upload_derive_view_and_merge(server, tmp_path):
+    shots = os.environ.get("P2V_SCREENSHOTS")  # a folder to keep the pictures in
+    with playwright.sync_playwright() as p:
+        browser = p.chromium.launch(executable_path=CHROMIUM, args=ARGS)
+        page = browser.new_page(viewport={"width": 1200, "height": 640})
+        page.goto(server + "/")
+        page.set_input_files("#files", [str(DEMO / "86_01.amc"), str(DEMO / "86.asf")])
+        page.fill("#name", "CMU 86_01")
+        page.click("#upload-button")
+        page.wait_for_selector("tr[data-session]", timeout=30_000)
+        page.click("button[data-action=derive]")
+        page.wait_for_selector("[data-state=derived]", timeout=120_000)
+        if shots:
+            page.screenshot(path=str(Path(shots) / "sessions-page.png"))
+        sid = page.get_attribute("tr[data-session]", "data-session")
+        before = len(get_json(f"{server}/api/sessions/{sid}/vocabulary")["primitives"])
+        assert before >= 2
+
+        with page.expect_popup() as popup:
+            page.click("a[data-action=viewer]")
+        viewer = popup.value
+        viewer.set_viewport_size({"width": 1400, "height": 850})
+        viewer.get_by_text(re.compile(r"^P0 ")).first.wait_for(timeout=60_000)
+        viewer.wait_for_timeout(3000)  # let the scene draw
+        canvas = viewer.locator("canvas").first
+        spread, colours = image_spread(canvas.screenshot())
+        assert spread > 5 and colours > 8, "the 3D view looks blank"
+        if shots:
+            viewer.screenshot(path=str(Path(shots) / "viewer.png"))
+
+        labels = viewer.locator("label", has_text=re.compile(r"^P[01] "))
+        for i in range(2):
+            viewer.get_by_label(labels.nth(i).inner_text()).check()
+        viewer.get_by_role("button", name="Merge ticked primitives").click()
+        deadline = time.monotonic() + 30
+        after = before
+        while time.monotonic() < deadline and after == before:
+            time.sleep(0.3)
+            after = len(get_json(f"{server}/api/sessions/{sid}/vocabulary")["primitives"])
+        assert after == before - 1
+        # The viewer redraws from the same stored vocabulary.
+        viewer.get_by_text(re.compile(rf"\*?{after}\*? primitives|{after} primitives")).first \
+            .wait_for(timeout=20_000)
+        browser.close()
