@@ -1,0 +1,60 @@
+import socket
+
+from fastapi.testclient import TestClient
+
+from app.config import Settings
+from app.main import create_app
+from app.viewer import Viewer
+from app.viewer.embedding_panel import embedding_positions
+from app.viewer.state import EMBEDDING_CENTRE, EMBEDDING_SIZE, palette
+
+
+def port_is_free(port: int) -> bool:
+    with socket.socket() as s:
+        try:
+            s.bind(("127.0.0.1", port))
+        except OSError:
+            return False
+    return True
+
+
+def test_viewer_serves_redirects_and_frees_its_port(tmp_path):
+    viewer = Viewer(port=0)
+    port = viewer.port
+    try:
+        assert not port_is_free(port)
+        assert viewer.url == f"http://127.0.0.1:{port}"
+        app = create_app(Settings(sessions=tmp_path / "s"), viewer=viewer)
+        with TestClient(app) as c:
+            from tests.app.conftest import upload_files
+
+            sid = c.post("/api/sessions", files=upload_files("86_01.amc", "86.asf")).json()["id"]
+            r = c.get(f"/api/sessions/{sid}/viewer", follow_redirects=False)
+            assert r.status_code == 307 and r.headers["location"] == viewer.url
+            assert viewer._preferred == sid
+            assert c.get("/api/health").json()["viewer"] == viewer.url
+    finally:
+        viewer.stop()
+    assert port_is_free(port)
+
+
+def test_viewer_redirect_without_a_viewer_is_409(client):
+    from tests.app.conftest import upload_files
+
+    sid = client.post("/api/sessions", files=upload_files("86_01.amc", "86.asf")).json()["id"]
+    r = client.get(f"/api/sessions/{sid}/viewer", follow_redirects=False)
+    assert r.status_code == 409 and "viewer is not running" in r.json()["detail"]
+
+
+def test_embedding_fits_the_viewer_cube(derived):
+    c, sid, _ = derived
+    vocab = c.app.state.vocab.get(sid)
+    pos = embedding_positions(vocab)
+    assert pos.shape == (vocab.n_segments, 3)
+    assert abs(pos - EMBEDDING_CENTRE).max() <= EMBEDDING_SIZE / 2 + 1e-9
+
+
+def test_palette_colours_are_distinct():
+    colours = palette(12)
+    assert colours.shape == (12, 3)
+    assert len({tuple(c) for c in colours}) == 12
