@@ -14,9 +14,32 @@ from core.io._text import atomic_write_bytes
 from core.motion import Motion
 from core.skeleton import Skeleton
 
-__all__ = ["read_npz", "write_npz"]
+__all__ = ["read_npz", "write_npz", "skeleton_arrays", "skeleton_from_arrays"]
 
 FORMAT_VERSION = 1
+
+
+def skeleton_arrays(sk: Skeleton) -> dict[str, np.ndarray]:
+    """A skeleton as named arrays (``skeleton_*``), for ``.npz`` files."""
+    return {
+        "skeleton_names": np.array(sk.names, dtype=str),
+        "skeleton_parents": np.array(sk.parents, dtype=np.int64),
+        "skeleton_offsets": sk.offsets,
+        "skeleton_axes": sk.axes,
+        "skeleton_channels": np.array(json.dumps([list(c) for c in sk.channels])),
+        "skeleton_rotation_orders": np.array(json.dumps(list(sk.rotation_orders))),
+    }
+
+
+def skeleton_from_arrays(data: dict[str, np.ndarray]) -> Skeleton | None:
+    """The skeleton stored by :func:`skeleton_arrays`, or None."""
+    if "skeleton_names" not in data:
+        return None
+    return Skeleton(tuple(data["skeleton_names"].tolist()),
+                    tuple(int(p) for p in data["skeleton_parents"]), data["skeleton_offsets"],
+                    tuple(tuple(c) for c in json.loads(str(data["skeleton_channels"]))),
+                    tuple(json.loads(str(data["skeleton_rotation_orders"]))),
+                    data["skeleton_axes"])
 
 
 def write_npz(motion: Motion, path: str | os.PathLike[str]) -> None:
@@ -27,16 +50,8 @@ def write_npz(motion: Motion, path: str | os.PathLike[str]) -> None:
         "channels": np.array(motion.channels, dtype=str),
         "fps": np.array(motion.fps),
     }
-    sk = motion.skeleton
-    if sk is not None:
-        arrays.update({
-            "skeleton_names": np.array(sk.names, dtype=str),
-            "skeleton_parents": np.array(sk.parents, dtype=np.int64),
-            "skeleton_offsets": sk.offsets,
-            "skeleton_axes": sk.axes,
-            "skeleton_channels": np.array(json.dumps([list(c) for c in sk.channels])),
-            "skeleton_rotation_orders": np.array(json.dumps(list(sk.rotation_orders))),
-        })
+    if motion.skeleton is not None:
+        arrays.update(skeleton_arrays(motion.skeleton))
     buf = io.BytesIO()
     np.savez_compressed(buf, **arrays)
     atomic_write_bytes(path, buf.getvalue())
@@ -56,15 +71,7 @@ def read_npz(path: str | os.PathLike[str]) -> Motion:
         raise FormatError(f"missing arrays {missing}; a p2v motion .npz holds values, "
                           "channels and fps", path=path)
     try:
-        skeleton = None
-        if "skeleton_names" in data:
-            skeleton = Skeleton(
-                tuple(data["skeleton_names"].tolist()),
-                tuple(int(p) for p in data["skeleton_parents"]),
-                data["skeleton_offsets"],
-                tuple(tuple(c) for c in json.loads(str(data["skeleton_channels"]))),
-                tuple(json.loads(str(data["skeleton_rotation_orders"]))),
-                data["skeleton_axes"])
+        skeleton = skeleton_from_arrays(data)
         return Motion(data["values"], tuple(data["channels"].tolist()), float(data["fps"]),
                       skeleton)
     except FormatError:

@@ -27,6 +27,18 @@ MIN_SEGMENTS = 6
 """Fewer segments than this cannot show a primitive performed more than once."""
 
 
+def _root_position(motion: Motion) -> tuple[float, float, float] | None:
+    if motion.skeleton is None:
+        return None
+    root = motion.skeleton.names[0]
+    out = []
+    for axis in ("tx", "ty", "tz"):
+        ch = f"{root}.{axis}"
+        out.append(float(np.median(motion.values[:, motion.index(ch)]))
+                   if ch in motion.channels else 0.0)
+    return (0.0, out[1], 0.0)  # stand at the origin, at the performer's height
+
+
 class VocabularyLearner:
     """Performance-derived behaviour vocabulary, in five steps.
 
@@ -175,7 +187,8 @@ class VocabularyLearner:
             behavior_labels=res.segment_labels, frame_behaviors=res.frame_labels,
             behavior_embedding=res.embedding,
             behavior_names=tuple(f"behavior {b}" for b in range(n_b)), levels=res.levels,
-            params=params, source=dict(source or {}, frames=motion.n_frames, fps=motion.fps))
+            params=params, source=dict(source or {}, frames=motion.n_frames, fps=motion.fps),
+            skeleton=motion.skeleton, root_position=_root_position(motion))
         self.segmentation_ = seg.segmentation_
         self.st_isomap_ = st
         timings["total"] = time.perf_counter() - t0

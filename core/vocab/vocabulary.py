@@ -21,6 +21,8 @@ from scipy.cluster.vq import kmeans2
 from core.errors import EditError, FormatError
 from core.io._text import atomic_write_bytes, atomic_write_text
 from core.vocab.behaviors import derive_behaviors, primitive_sequence
+from core.io.npz import skeleton_arrays, skeleton_from_arrays
+from core.skeleton import Skeleton
 from core.vocab.primitives import transition_matrix
 
 __all__ = ["Vocabulary", "Primitive", "Behavior", "Edit", "SCHEMA", "SCHEMA_VERSION",
@@ -101,6 +103,10 @@ class Vocabulary:
     """Where the motion came from (file name, frames, fps)."""
     history: tuple[Edit, ...] = ()
     redo_stack: tuple[Edit, ...] = ()
+    skeleton: Skeleton | None = None
+    """The source motion's skeleton, so synthesised motion can be written as BVH."""
+    root_position: tuple[float, float, float] | None = None
+    """Median root position of the source motion in [m] (where synthesis stands)."""
 
     def __post_init__(self) -> None:
         for name, dtype in (("bounds", np.int64), ("exemplars", np.float64),
@@ -331,6 +337,8 @@ class Vocabulary:
                   "behavior_embedding": self.behavior_embedding}
         for i, lv in enumerate(self.levels):
             arrays[f"level_{i}"] = lv
+        if self.skeleton is not None:
+            arrays.update(skeleton_arrays(self.skeleton))
         for kind, stack in (("history", self.history), ("redo", self.redo_stack)):
             for i, e in enumerate(stack):
                 arrays[f"{kind}_{i}_labels"] = np.asarray(e.primitive_labels, dtype=np.int64)
@@ -338,6 +346,7 @@ class Vocabulary:
         np.savez_compressed(buf, **arrays)
         doc = self.to_dict()
         doc["arrays"] = side.name
+        doc["root_position"] = None if self.root_position is None else list(self.root_position)
         doc["history"] = [{"description": e.description, "primitive_names":
                            list(e.primitive_names), "behavior_names": list(e.behavior_names)}
                           for e in self.history]
@@ -386,7 +395,10 @@ def load_vocabulary(path: str | os.PathLike[str]) -> Vocabulary:
             behavior_embedding=arr["behavior_embedding"],
             behavior_names=tuple(x["name"] for x in doc["behaviors"]), levels=levels,
             params=doc.get("parameters", {}), source=doc.get("source", {}),
-            history=edits("history"), redo_stack=edits("redo"))
+            history=edits("history"), redo_stack=edits("redo"),
+            skeleton=skeleton_from_arrays(arr),
+            root_position=None if doc.get("root_position") is None
+            else tuple(float(x) for x in doc["root_position"]))
     except FormatError as e:
         raise FormatError(e.message, path=p) from None
     except (KeyError, ValueError, TypeError, OSError) as e:

@@ -1,0 +1,165 @@
+"""A primitive's flow field: the next posture from the current one.
+
+Sampled trajectories give (posture, displacement) pairs; the flow at any posture is the
+distance-weighted mean displacement of its nearest samples (a KD-tree lookup). Each sample
+also carries its phase (0 at the start of the trajectory, 1 at its end), so a posture that
+a primitive passes twice (out and back) is told apart by where in the movement it is.
+
+.. math:: f(x, \\tau) = \\frac{\\sum_{i \\in N_k} w_i v_i}{\\sum w_i}, \\quad
+          w_i = 1 / (\\lVert (Px, c\\tau) - (Px_i, c\\tau_i) \\rVert + \\epsilon)
+
+with :math:`P` the projection onto the vocabulary's principal axes.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import numpy.typing as npt
+from scipy.spatial import cKDTree
+
+from core.errors import DataError
+
+__all__ = ["FlowField", "Projection"]
+
+
+@dataclass(frozen=True, eq=False)
+class Projection:
+    """Principal axes of postures, for fast neighbour lookups."""
+
+    mean: npt.NDArray[np.float64]
+    """(d,) mean posture, radians."""
+    components: npt.NDArray[np.float64]
+    """(q, d) orthonormal principal directions."""
+
+    @classmethod
+    def fit(cls, postures: npt.ArrayLike, n_components: int) -> Projection:
+        x = np.asarray(postures, dtype=np.float64)
+        mean = x.mean(axis=0)
+        _, _, vt = np.linalg.svd(x - mean, full_matrices=False)
+        return cls(mean, vt[: min(n_components, vt.shape[0])])
+
+    def __call__(self, x: npt.ArrayLike) -> npt.NDArray[np.float64]:
+        return (np.asarray(x, dtype=np.float64) - self.mean) @ self.components.T
+
+
+@dataclass(frozen=True, eq=False)
+class FlowField:
+    """Flow samples of one primitive and the tree to find them."""
+
+    postures: npt.NDArray[np.float64]
+    """(M, d) sample postures, radians."""
+    phases: npt.NDArray[np.float64]
+    """(M,) phase of each sample in [0, 1]."""
+    steps: npt.NDArray[np.float64]
+    """(M, d) displacement to the next posture, radians per frame."""
+    phase_steps: npt.NDArray[np.float64]
+    """(M,) phase advance per frame."""
+    trajectory: npt.NDArray[np.int64]
+    """(M,) which sampled trajectory each sample comes from."""
+    index_in_trajectory: npt.NDArray[np.int64]
+    """(M,) frame of the sample within its trajectory."""
+    lengths: npt.NDArray[np.int64]
+    """(R,) frames of each sampled trajectory."""
+    starts: npt.NDArray[np.int64]
+    """(R,) index of each trajectory's first sample."""
+    projection: Projection
+    phase_weight: float
+    """Scale of phase against projected posture in the lookup, radians."""
+    n_neighbors: int
+    tree: cKDTree
+
+    @classmethod
+    def from_trajectories(cls, trajectories: npt.ArrayLike, projection: Projection, *,
+                          n_neighbors: int = 8, phase_weight: float | None = None
+                          ) -> FlowField:
+        """Args: trajectories (R, L, d), radians, one frame apart."""
+        traj = np.asarray(trajectories, dtype=np.float64)
+        if traj.ndim != 3 or traj.shape[1] < 2:
+            raise DataError(f"flow fields need (R, L >= 2, d) trajectories; got {traj.shape}.")
+        r, length, d = traj.shape
+        post = traj.reshape(-1, d)
+        steps = np.concatenate([np.diff(traj, axis=1), np.diff(traj, axis=1)[:, -1:]],
+                               axis=1).reshape(-1, d)
+        phase = np.tile(np.linspace(0.0, 1.0, length), r)
+        dphase = np.full(r * length, 1.0 / (length - 1))
+        dphase.reshape(r, length)[:, -1] = 0.0
+        proj = projection(post)
+        if phase_weight is None:
+            # Phase counts as much as the spread of postures along the movement.
+            phase_weight = float(np.linalg.norm(proj.std(axis=0))) or 1.0
+        keys = np.concatenate([proj, phase_weight * phase[:, None]], axis=1)
+        return cls(post, phase, steps, dphase, np.repeat(np.arange(r), length),
+                   np.tile(np.arange(length), r), np.full(r, length, dtype=np.int64),
+                   np.arange(r, dtype=np.int64) * length, projection, float(phase_weight),
+                   int(n_neighbors), cKDTree(keys))
+
+    def _keys(self, x: npt.NDArray[np.float64], phase: npt.NDArray[np.float64]
+              ) -> npt.NDArray[np.float64]:
+        return np.concatenate([self.projection(x), self.phase_weight * phase[:, None]], axis=1)
+
+    def neighbours(self, x: npt.ArrayLike, phase: npt.ArrayLike | None = None
+                   ) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.int64]]:
+        """Weights (Q, k) summing to 1 and sample indices (Q, k) of the nearest samples.
+
+        Without ``phase`` the lookup is by posture alone.
+        """
+        xq = np.atleast_2d(np.asarray(x, dtype=np.float64))
+        k = min(self.n_neighbors, len(self.postures))
+        if phase is None:
+            keys = self.projection(xq)
+            tree = self._posture_tree()
+        else:
+            keys = self._keys(xq, np.atleast_1d(np.asarray(phase, dtype=np.float64)))
+            tree = self.tree
+        dist, idx = tree.query(keys, k=k, workers=-1 if len(keys) > 256 else 1)
+        dist = dist.reshape(len(xq), k)
+        idx = idx.reshape(len(xq), k)
+        w = 1.0 / (dist + 1e-9)
+        return w / w.sum(axis=1, keepdims=True), idx
+
+    def _posture_tree(self) -> cKDTree:
+        tree = self.__dict__.get("_ptree")
+        if tree is None:
+            tree = cKDTree(self.projection(self.postures))
+            object.__setattr__(self, "_ptree", tree)
+        return tree
+
+    def phase_of(self, x: npt.ArrayLike) -> npt.NDArray[np.float64]:
+        """(Q,) phase of the samples nearest each posture."""
+        w, idx = self.neighbours(x)
+        return np.sum(w * self.phases[idx], axis=1)
+
+    def __call__(self, x: npt.ArrayLike, phase: npt.ArrayLike
+                 ) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]]:
+        """Flow at postures (Q, d) and phases (Q,): displacements (Q, d), phase steps (Q,)."""
+        w, idx = self.neighbours(x, phase)
+        return (np.einsum("qk,qkd->qd", w, self.steps[idx]),
+                np.sum(w * self.phase_steps[idx], axis=1))
+
+    def projected_postures(self) -> npt.NDArray[np.float64]:
+        """(M, q) sample postures on the projection's axes (cached)."""
+        proj = self.__dict__.get("_proj")
+        if proj is None:
+            proj = self.projection(self.postures)
+            object.__setattr__(self, "_proj", proj)
+        return proj
+
+    def lookahead(self, x: npt.ArrayLike, horizon: int, *, projected: bool = False,
+                  neighbours: tuple[npt.NDArray[np.float64], npt.NDArray[np.int64]] | None
+                  = None) -> npt.NDArray[np.float64]:
+        """(Q, horizon + 1, d) the nearest samples' own posture and next ``horizon``
+        postures, weighted (with ``projected``, on the projection's q axes).
+
+        The flow integrated along the sampled trajectories themselves: one lookup per
+        posture instead of one per step, for classifying many frames at once.
+        """
+        w, idx = self.neighbours(x) if neighbours is None else neighbours
+        traj = self.trajectory[idx]  # (Q, k)
+        pos = self.index_in_trajectory[idx]
+        ahead = pos[..., None] + np.arange(0, horizon + 1)  # (Q, k, H+1)
+        ahead = np.minimum(ahead, (self.lengths[traj] - 1)[..., None])
+        rows = self.starts[traj][..., None] + ahead
+        source = self.projected_postures() if projected else self.postures
+        return np.einsum("qk,qkhd->qhd", w, source[rows])

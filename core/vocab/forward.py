@@ -1,0 +1,327 @@
+"""Primitives as forward models: synthesis, prediction and classification of motion.
+
+Each primitive's exemplars are densely sampled by interpolation inside the group's
+ellipsoid, resampled to the primitive's typical duration, and turned into a flow field
+(:mod:`core.vocab.flow`). Integrating the flow synthesises motion; a behaviour runs its
+primitives one after another; predictions from every primitive classify observed motion,
+by a sliding window of prediction errors or by Kalman filters whose process model is
+each primitive's flow.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+import numpy.typing as npt
+from scipy.interpolate import CubicSpline
+from scipy.ndimage import uniform_filter1d
+from scipy.spatial import cKDTree
+
+from core._validation import Interval, Options, check_is_fitted, validate_params
+from core.errors import DataError, ParameterError
+from core.vocab.flow import FlowField, Projection
+from core.vocab.interpolate import PrimitiveInterpolator
+from core.vocab.vocabulary import Vocabulary
+
+__all__ = ["ForwardModels", "PrimitiveModel", "Synthesis"]
+
+
+@dataclass(frozen=True, eq=False)
+class PrimitiveModel:
+    """The forward model of one primitive."""
+
+    primitive: int
+    interpolator: PrimitiveInterpolator
+    flow: FlowField
+    start_posture: npt.NDArray[np.float64]
+    """(d,) mean first posture of the exemplars, radians."""
+    end_postures: npt.NDArray[np.float64]
+    """(R, d) last postures of the sampled trajectories: the end region."""
+    end_radius: float
+    """Distance to the nearest end posture that counts as arrived, radians."""
+    length: int
+    """Frames of a typical instance at the motion's rate."""
+    end_tree: cKDTree
+
+
+@dataclass(frozen=True, eq=False)
+class Synthesis:
+    """A synthesised motion."""
+
+    values: npt.NDArray[np.float64]
+    """(F, d) postures over the vocabulary's channels, radians, one frame apart."""
+    primitives: npt.NDArray[np.int64]
+    """(F,) primitive driving each frame."""
+    reached_end: bool
+    """The last primitive reached its end region before the frame limit."""
+
+
+def _resample(traj: npt.NDArray[np.float64], length: int) -> npt.NDArray[np.float64]:
+    """(R, n, d) -> (R, length, d) along time."""
+    n = traj.shape[1]
+    if n == length:
+        return traj
+    return CubicSpline(np.linspace(0, 1, n), traj, axis=1)(np.linspace(0, 1, length))
+
+
+class ForwardModels:
+    """Flow-field forward models of every primitive of a vocabulary.
+
+    Args:
+        n_samples: trajectories drawn inside each primitive's ellipsoid (besides its
+            exemplars).
+        n_neighbors: flow samples averaged per lookup.
+        n_components: principal axes of posture used for lookups.
+        max_dims: local dimensions of a primitive's interpolation.
+        window: frames of prediction compared with the observation when classifying.
+        random_state: seed of the sampling.
+
+    Attributes:
+        models_: one :class:`PrimitiveModel` per primitive.
+        projection_: the posture projection of lookups.
+        behavior_of_: (P,) behaviour most of each primitive's segments belong to.
+    """
+
+    _constraints = {
+        "n_samples": [Interval("int", 0, None)],
+        "n_neighbors": [Interval("int", 1, None)],
+        "n_components": [Interval("int", 1, None)],
+        "max_dims": [Interval("int", 0, None)],
+        "window": [Interval("int", 1, None)],
+        "random_state": [None, Interval("int", 0, None)],
+    }
+
+    def __init__(self, *, n_samples: int = 60, n_neighbors: int = 6, n_components: int = 10,
+                 max_dims: int = 3, window: int = 10, random_state: int | None = 0) -> None:
+        self.n_samples = n_samples
+        self.n_neighbors = n_neighbors
+        self.n_components = n_components
+        self.max_dims = max_dims
+        self.window = window
+        self.random_state = random_state
+
+    def fit(self, vocab: Vocabulary, segments: Sequence[int] | None = None) -> ForwardModels:
+        """Build the models from ``vocab`` (only from ``segments`` when given)."""
+        validate_params(type(self).__name__, self._constraints,
+                        {k: getattr(self, k) for k in self._constraints})
+        use = np.arange(vocab.n_segments) if segments is None else \
+            np.asarray(sorted(set(int(s) for s in segments)), dtype=np.int64)
+        if not len(use):
+            raise DataError("no segments to build forward models from.")
+        rng = np.random.default_rng(self.random_state)
+        self.vocabulary_ = vocab
+        self.projection_ = Projection.fit(vocab.exemplars[use].reshape(-1, len(vocab.channels)),
+                                          self.n_components)
+        durations = vocab.bounds[:, 1] - vocab.bounds[:, 0]
+        models = []
+        for p in range(vocab.n_primitives):
+            members = use[vocab.primitive_labels[use] == p]
+            if not len(members):
+                members = np.flatnonzero(vocab.primitive_labels == p)  # keep every id usable
+            interp = PrimitiveInterpolator.fit(vocab.embedding[members],
+                                               vocab.exemplars[members], self.max_dims)
+            length = max(3, int(round(np.median(durations[members]))))
+            traj = _resample(interp.sample(self.n_samples, rng), length)  # (R, L, d)
+            flow = FlowField.from_trajectories(traj, self.projection_,
+                                               n_neighbors=self.n_neighbors)
+            ends = traj[:, -1]
+            spread = np.linalg.norm(vocab.exemplars[members, -1]
+                                    - vocab.exemplars[members, -1].mean(axis=0), axis=1)
+            radius = float(max(np.median(spread), 0.05 * np.linalg.norm(
+                traj[:, -1].mean(axis=0) - traj[:, 0].mean(axis=0)), 1e-3))
+            models.append(PrimitiveModel(p, interp, flow, vocab.exemplars[members, 0].mean(0),
+                                         ends, radius, length, cKDTree(ends)))
+        self.models_ = models
+        counts = np.zeros((vocab.n_primitives, max(vocab.n_behaviors, 1)))
+        np.add.at(counts, (vocab.primitive_labels, vocab.behavior_labels), 1)
+        self.behavior_of_ = counts.argmax(axis=1)
+        return self
+
+    def _model(self, primitive: int) -> PrimitiveModel:
+        check_is_fitted(self, "models_")
+        if not 0 <= int(primitive) < len(self.models_):
+            raise ParameterError(f"no primitive {primitive}; primitives are 0 to "
+                                 f"{len(self.models_) - 1}.")
+        return self.models_[int(primitive)]
+
+    # -- synthesis ---------------------------------------------------------------------------
+    def _run(self, m: PrimitiveModel, x: npt.NDArray[np.float64], phase: float,
+             max_frames: int) -> tuple[list[npt.NDArray[np.float64]], bool]:
+        out = [x]
+        done = False
+        for _ in range(max_frames - 1):
+            dx, dp = m.flow(x[None], np.array([phase]))
+            x = x + dx[0]
+            phase = min(1.0, phase + float(dp[0]))
+            out.append(x)
+            near_end = phase > 0.5 and m.end_tree.query(x)[0] <= m.end_radius
+            if phase >= 1.0 - 0.5 / m.length or near_end:
+                done = True
+                break
+        return out, done
+
+    def synthesize(self, primitive: int, start: npt.ArrayLike | None = None,
+                   max_frames: int | None = None) -> Synthesis:
+        """Integrate ``x_{t+1} = x_t + f(x_t)`` from ``start`` (default: the mean start
+        posture) until the end region or ``max_frames`` (default three typical lengths)."""
+        m = self._model(primitive)
+        if start is None:
+            x, phase = m.start_posture.copy(), 0.0
+        else:
+            x = np.asarray(start, dtype=np.float64).copy()
+            phase = float(m.flow.phase_of(x[None])[0])
+        frames = max_frames or 3 * m.length
+        out, done = self._run(m, x, phase, frames)
+        return Synthesis(np.array(out), np.full(len(out), m.primitive, dtype=np.int64), done)
+
+    def synthesize_behavior(self, behavior: int, start: npt.ArrayLike | None = None,
+                            frames: int | None = None, *, mode: str = "likely",
+                            seed: int | None = None) -> Synthesis:
+        """Run a behaviour's primitives in sequence, switching when one reaches its end.
+
+        ``mode="likely"`` takes the most likely next primitive among the behaviour's own,
+        ``"sample"`` draws it from the transition probabilities.
+        """
+        check_is_fitted(self, "models_")
+        vocab = self.vocabulary_
+        if not 0 <= int(behavior) < vocab.n_behaviors:
+            raise ParameterError(f"no behaviour {behavior}; behaviours are 0 to "
+                                 f"{vocab.n_behaviors - 1}.")
+        if mode not in ("likely", "sample"):
+            raise ParameterError(f"mode must be 'likely' or 'sample'; got {mode!r}.")
+        seq = list(vocab.behaviors[int(behavior)].primitives)
+        if not seq:
+            raise DataError(f"behaviour {behavior} has no primitives.")
+        rng = np.random.default_rng(seed)
+        total = frames or 2 * sum(self.models_[p].length for p in seq)
+        tr = vocab.transitions
+        p = seq[0]
+        x = self.models_[p].start_posture.copy() if start is None else \
+            np.asarray(start, dtype=np.float64).copy()
+        values, labels = [], []
+        done = False
+        while len(values) < total:
+            m = self.models_[p]
+            part, done = self._run(m, x, 0.0, min(3 * m.length, total - len(values) + 1))
+            part = part if not values else part[1:]
+            values.extend(part)
+            labels.extend([p] * len(part))
+            x = values[-1]
+            row = tr[p, seq].copy() if len(seq) > 1 else np.ones(1)
+            if row.sum() <= 0:
+                row = np.ones(len(seq))
+            if mode == "likely":
+                here = seq.index(p) if p in seq else -1
+                p = seq[(here + 1) % len(seq)] if tr[p, seq].sum() <= 0 else \
+                    seq[int(np.argmax(row))]
+                if p == m.primitive and len(seq) > 1 and not done:
+                    p = seq[(seq.index(p) + 1) % len(seq)]
+            else:
+                p = seq[int(rng.choice(len(seq), p=row / row.sum()))]
+        return Synthesis(np.array(values[:total]), np.array(labels[:total], dtype=np.int64),
+                         done)
+
+    # -- prediction and classification -------------------------------------------------------
+    def predict(self, posture: npt.ArrayLike, horizon: int,
+                previous: npt.ArrayLike | None = None) -> npt.NDArray[np.float64]:
+        """(P, horizon, d): each primitive's next ``horizon`` postures from ``posture``.
+
+        The phase is that of the nearest flow samples of each primitive.
+        """
+        check_is_fitted(self, "models_")
+        x0 = np.asarray(posture, dtype=np.float64)
+        out = np.empty((len(self.models_), horizon, len(x0)))
+        for m in self.models_:
+            x, phase = x0.copy(), float(m.flow.phase_of(x0[None])[0])
+            for h in range(horizon):
+                dx, dp = m.flow(x[None], np.array([phase]))
+                x = x + dx[0]
+                phase = min(1.0, phase + float(dp[0]))
+                out[m.primitive, h] = x
+        return out
+
+    def window_errors(self, values: npt.ArrayLike) -> npt.NDArray[np.float64]:
+        """(T, P) how badly each primitive predicts the next ``window`` frames of each frame
+        (mean squared error on the principal axes, radians^2, the frame's own posture
+        included)."""
+        check_is_fitted(self, "models_")
+        v = np.asarray(values, dtype=np.float64)
+        n = len(v)
+        w = self.window
+        if n < 2:
+            raise DataError("classification needs at least 2 frames.")
+        idx = np.minimum(np.arange(n)[:, None] + np.arange(0, w + 1), n - 1)  # (T, W+1)
+        # Compared on the principal axes: most of the variance, a sixth of the work.
+        target = self.projection_(v)[idx]  # (T, W+1, q)
+        errors = np.empty((n, len(self.models_)))
+        for m in self.models_:
+            pred = m.flow.lookahead(v, w, projected=True)  # (T, W+1, q)
+            errors[:, m.primitive] = np.mean(np.sum((target - pred) ** 2, axis=2), axis=1)
+        return errors
+
+    def kalman_loglik(self, values: npt.ArrayLike, measurement_std: float = 0.02
+                      ) -> npt.NDArray[np.float64]:
+        """(T, P) innovation log-likelihood of each frame under each primitive's Kalman
+        filter (process model: the primitive's flow; diagonal covariances)."""
+        check_is_fitted(self, "models_")
+        v = np.asarray(values, dtype=np.float64)
+        n, d = v.shape
+        r = measurement_std**2
+        out = np.empty((n, len(self.models_)))
+        for m in self.models_:
+            q = np.var(m.flow.steps, axis=0) + 1e-8  # (d,) process noise per frame
+            x = v[0].copy()
+            var = np.full(d, r)
+            phase = float(m.flow.phase_of(x[None])[0])
+            ll = np.empty(n)
+            ll[0] = 0.0
+            for t in range(1, n):
+                dx, dp = m.flow(x[None], np.array([phase]))
+                x_pred = x + dx[0]
+                var_pred = var + q
+                s = var_pred + r
+                nu = v[t] - x_pred
+                ll[t] = -0.5 * float(np.sum(nu * nu / s + np.log(2 * np.pi * s))) / d
+                k = var_pred / s
+                x = x_pred + k * nu
+                var = (1 - k) * var_pred
+                phase = phase + float(dp[0])
+                if phase >= 1.0:  # a new instance starts: find where the posture is
+                    phase = float(m.flow.phase_of(x[None])[0])
+            out[:, m.primitive] = ll
+        return out
+
+    def classify(self, values: npt.ArrayLike, method: str = "window",
+                 smooth: int | None = None) -> npt.NDArray[np.int64]:
+        """(T,) primitive best modelling each frame of ``values`` (the vocabulary's channels).
+
+        Args:
+            method: ``"window"`` (prediction errors over a sliding window) or ``"kalman"``.
+            smooth: frames of the sliding window over which evidence is summed (default:
+                half the shortest typical primitive length).
+        """
+        if method not in ("window", "kalman"):
+            raise ParameterError(f"method must be 'window' or 'kalman'; got {method!r}.")
+        check_is_fitted(self, "models_")
+        width = smooth or max(3, min(m.length for m in self.models_) // 2)
+        if method == "window":
+            cost = self.window_errors(values)
+        else:
+            cost = -self.kalman_loglik(values)
+        cost = uniform_filter1d(cost, width, axis=0, mode="nearest")
+        return np.argmin(cost, axis=1).astype(np.int64)
+
+    def behaviors_of(self, primitives: npt.ArrayLike, fps: float,
+                     min_run_s: float = 1.0) -> npt.NDArray[np.int64]:
+        """(T,) behaviour of each frame from its primitive, short runs absorbed."""
+        from core.vocab.score import majority_filter
+
+        check_is_fitted(self, "models_")
+        beh = self.behavior_of_[np.asarray(primitives, dtype=np.int64)]
+        width = max(1, int(round(min_run_s * fps)) | 1)
+        return majority_filter(beh, width) if len(beh) > width else beh
+
+
+_ = Options
