@@ -146,6 +146,99 @@ def cmd_serve(args: argparse.Namespace) -> int:
     return serve(settings, demo=args.command == "demo")
 
 
+def _forward_models(path: str):
+    from core.vocab.forward import ForwardModels
+    from core.vocab.vocabulary import load_vocabulary
+
+    vocab = load_vocabulary(path)
+    return vocab, ForwardModels().fit(vocab)
+
+
+def _observed(args: argparse.Namespace, vocab, path: str):
+    """A motion as the vocabulary sees it (its channels, radians)."""
+    from core.errors import DataError
+    from core.vocab.features import repair_nans, vocabulary_features
+
+    motion = repair_nans(read_motion(args, path))
+    feats = vocabulary_features(motion, vocab.params.get("channels"))
+    missing = [c for c in vocab.channels if c not in feats.channels]
+    if missing:
+        raise DataError(f"{path} lacks the vocabulary's channels {missing[:5]}; classify "
+                        "motions of the same skeleton.")
+    return feats.select(vocab.channels)
+
+
+def cmd_synthesize(args: argparse.Namespace) -> int:
+    from core.vocab.export import to_motion
+
+    vocab, models = _forward_models(args.vocab)
+    start = None
+    if args.start:
+        path, _, frame = args.start.rpartition(":")
+        if not path or not frame.lstrip("-").isdigit():
+            from core.errors import DataError
+
+            raise DataError(f"--from takes MOTION:FRAME (e.g. walk.bvh:120); got {args.start!r}")
+        obs = _observed(args, vocab, path)
+        f = int(frame)
+        if not -obs.n_frames <= f < obs.n_frames:
+            from core.errors import DataError
+
+            raise DataError(f"frame {f} is outside {path} (0 to {obs.n_frames - 1}).")
+        start = obs.values[f]
+    if args.primitive is not None:
+        synth = models.synthesize(args.primitive, start, args.frames)
+        what = f"primitive {args.primitive} ({vocab.primitive_names[args.primitive]})"
+    else:
+        synth = models.synthesize_behavior(args.behavior, start, args.frames, seed=args.seed,
+                                           mode="sample" if args.seed is not None else "likely")
+        what = f"behaviour {args.behavior} ({vocab.behavior_names[args.behavior]})"
+    motion = to_motion(synth.values, vocab)
+    save_motion(motion, args.output, units=args.out_units or "m")
+    _out(f"wrote {args.output}: {what}, {motion.n_frames} frames "
+         f"({motion.duration:.2f} s), end region {'reached' if synth.reached_end else 'not reached'}")
+    return 0
+
+
+def cmd_predict(args: argparse.Namespace) -> int:
+    import numpy as np
+
+    from core.errors import DataError
+
+    vocab, models = _forward_models(args.vocab)
+    obs = _observed(args, vocab, args.motion)
+    f, k = args.frame, args.horizon
+    if not 1 <= f < obs.n_frames - k:
+        raise DataError(f"--frame must leave {k} frames after it and one before: 1 to "
+                        f"{obs.n_frames - k - 1}; got {f}.")
+    pred = models.predict(obs.values[f], k, previous=obs.values[f - 1])
+    truth = obs.values[f + 1:f + 1 + k]
+    cv = obs.values[f] + np.arange(1, k + 1)[:, None] * (obs.values[f] - obs.values[f - 1])
+    err = np.sqrt(np.mean(np.sum((pred - truth) ** 2, axis=2), axis=1))
+    _out(f"{k}-frame prediction from frame {f} of {args.motion} (RMS over frames, radians):")
+    for p in np.argsort(err):
+        _out(f"  P{p:<3d} {vocab.primitive_names[p]:<20} {err[p]:.4f}")
+    _out(f"  constant velocity          {np.sqrt(np.mean(np.sum((cv - truth) ** 2, axis=1))):.4f}")
+    return 0
+
+
+def cmd_classify(args: argparse.Namespace) -> int:
+    from core.io._text import atomic_write_text
+
+    vocab, models = _forward_models(args.vocab)
+    obs = _observed(args, vocab, args.motion)
+    prims = models.classify(obs.values, method=args.method)
+    behs = models.behaviors_of(prims, obs.fps)
+    Path(args.output).parent.mkdir(parents=True, exist_ok=True)
+    lines = ["frame,primitive,behavior"] + [f"{t},{int(p)},{int(b)}"
+                                            for t, (p, b) in enumerate(zip(prims, behs,
+                                                                          strict=True))]
+    atomic_write_text(args.output, "\n".join(lines) + "\n")
+    runs = 1 + int((prims[1:] != prims[:-1]).sum())
+    _out(f"wrote {args.output}: {obs.n_frames} frames in {runs} intervals ({args.method})")
+    return 0
+
+
 def _server_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--host", default="127.0.0.1", help="address to bind (default 127.0.0.1; "
                    "any other needs --token)")
@@ -206,6 +299,37 @@ def build_parser() -> argparse.ArgumentParser:
     add_motion_options(p)
     p.set_defaults(func=cmd_derive)
 
+    p = sub.add_parser("synthesize", help="motion from a primitive's or behaviour's flow field")
+    p.add_argument("vocab", metavar="VOCAB.json")
+    which = p.add_mutually_exclusive_group(required=True)
+    which.add_argument("--primitive", type=int, metavar="ID")
+    which.add_argument("--behavior", type=int, metavar="ID")
+    p.add_argument("--from", dest="start", metavar="MOTION:FRAME",
+                   help="start from this frame of a motion (default: the mean start posture)")
+    p.add_argument("--frames", type=int, help="frame limit")
+    p.add_argument("--seed", type=int, help="sample behaviour transitions with this seed")
+    p.add_argument("-o", "--output", required=True, metavar="OUT.bvh", help=".bvh .csv .npz")
+    p.add_argument("--out-units", choices=tuple(UNITS), help="length unit of a .bvh output")
+    p.add_argument("--out-radians", action="store_true", help=argparse.SUPPRESS)
+    add_motion_options(p)
+    p.set_defaults(func=cmd_synthesize)
+
+    p = sub.add_parser("predict", help="each primitive's prediction error from a frame")
+    p.add_argument("vocab", metavar="VOCAB.json")
+    p.add_argument("motion", help="motion file")
+    p.add_argument("--frame", type=int, required=True)
+    p.add_argument("--horizon", type=int, default=10)
+    add_motion_options(p)
+    p.set_defaults(func=cmd_predict)
+
+    p = sub.add_parser("classify", help="label each frame with the primitive that models it")
+    p.add_argument("vocab", metavar="VOCAB.json")
+    p.add_argument("motion", help="motion file")
+    p.add_argument("--method", choices=("window", "kalman"), default="window")
+    p.add_argument("-o", "--output", required=True, metavar="LABELS.csv")
+    add_motion_options(p)
+    p.set_defaults(func=cmd_classify)
+
     p = sub.add_parser("serve", help="the web application: sessions page, API and 3D viewer")
     _server_options(p)
     p.set_defaults(func=cmd_serve)
@@ -229,6 +353,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     except KeyboardInterrupt:
         sys.stderr.write("p2v: interrupted\n")
         return 130
+    except BrokenPipeError:  # the reader went away (| head): not an error of ours
+        sys.stderr.close()
+        return 0
 
 
 if __name__ == "__main__":

@@ -228,11 +228,18 @@ class ForwardModels:
                 previous: npt.ArrayLike | None = None) -> npt.NDArray[np.float64]:
         """(P, horizon, d): each primitive's next ``horizon`` postures from ``posture``.
 
-        The phase is that of the nearest flow samples of each primitive.
+        With the ``previous`` posture (one frame earlier) the samples are matched in
+        posture and velocity and followed along their trajectories; without it the flow
+        is integrated from the phase of the nearest samples.
         """
         check_is_fitted(self, "models_")
         x0 = np.asarray(posture, dtype=np.float64)
         out = np.empty((len(self.models_), horizon, len(x0)))
+        if previous is not None:
+            for m in self.models_:
+                out[m.primitive] = m.flow.predict_from_motion(x0, previous, horizon,
+                                                              2.0 * m.length)
+            return out
         for m in self.models_:
             x, phase = x0.copy(), float(m.flow.phase_of(x0[None])[0])
             for h in range(horizon):
@@ -242,24 +249,26 @@ class ForwardModels:
                 out[m.primitive, h] = x
         return out
 
-    def window_errors(self, values: npt.ArrayLike) -> npt.NDArray[np.float64]:
+    def window_errors(self, values: npt.ArrayLike, stride: int = 2) -> npt.NDArray[np.float64]:
         """(T, P) how badly each primitive predicts the next ``window`` frames of each frame
         (mean squared error on the principal axes, radians^2, the frame's own posture
-        included)."""
+        included). Evaluated every ``stride`` frames and held in between: neighbouring
+        frames of a 60 Hz or faster motion tell the same story."""
         check_is_fitted(self, "models_")
         v = np.asarray(values, dtype=np.float64)
         n = len(v)
         w = self.window
         if n < 2:
             raise DataError("classification needs at least 2 frames.")
-        idx = np.minimum(np.arange(n)[:, None] + np.arange(0, w + 1), n - 1)  # (T, W+1)
+        at = np.arange(0, n, max(1, int(stride)))
+        idx = np.minimum(at[:, None] + np.arange(0, w + 1), n - 1)  # (T', W+1)
         # Compared on the principal axes: most of the variance, a sixth of the work.
-        target = self.projection_(v)[idx]  # (T, W+1, q)
-        errors = np.empty((n, len(self.models_)))
+        target = self.projection_(v)[idx]  # (T', W+1, q)
+        errors = np.empty((len(at), len(self.models_)))
         for m in self.models_:
-            pred = m.flow.lookahead(v, w, projected=True)  # (T, W+1, q)
+            pred = m.flow.lookahead(v[at], w, projected=True)  # (T', W+1, q)
             errors[:, m.primitive] = np.mean(np.sum((target - pred) ** 2, axis=2), axis=1)
-        return errors
+        return np.repeat(errors, np.diff(np.r_[at, n]), axis=0)
 
     def kalman_loglik(self, values: npt.ArrayLike, measurement_std: float = 0.02
                       ) -> npt.NDArray[np.float64]:

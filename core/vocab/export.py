@@ -1,0 +1,49 @@
+"""Vocabulary postures back to a motion over the source skeleton (for BVH and the viewer)."""
+
+from __future__ import annotations
+
+import numpy as np
+import numpy.typing as npt
+from scipy.spatial.transform import Rotation
+
+from core.motion import Motion
+from core.vocab.vocabulary import Vocabulary
+
+__all__ = ["to_motion"]
+
+
+def to_motion(values: npt.ArrayLike, vocab: Vocabulary) -> Motion:
+    """A motion over the vocabulary's source skeleton from (F, d) vocabulary postures.
+
+    Joint angles are copied; ``root.pitch`` and ``root.roll`` become the root's rotation
+    with no heading; the root stands still at the performer's median height. Without a
+    skeleton the motion keeps the vocabulary's own channels.
+    """
+    v = np.atleast_2d(np.asarray(values, dtype=np.float64))
+    if vocab.skeleton is None:
+        return Motion(v, vocab.channels, vocab.fps)
+    sk = vocab.skeleton
+    names = sk.channel_names()
+    col = {c: i for i, c in enumerate(vocab.channels)}
+    out = np.zeros((len(v), len(names)))
+    for j, c in enumerate(names):
+        if c in col:
+            out[:, j] = v[:, col[c]]
+    root = sk.names[0]
+    if "root.pitch" in col and sk.rotation_orders[0]:
+        order = sk.rotation_orders[0]
+        tilt = Rotation.from_euler("YXZ", np.stack([np.zeros(len(v)), v[:, col["root.pitch"]],
+                                                    v[:, col["root.roll"]]], axis=1))
+        c_axes = sk.axes[0]
+        local = np.einsum("ab,tbc,cd->tad", c_axes.T, tilt.as_matrix(), c_axes)
+        angles = Rotation.from_matrix(local).as_euler(order)
+        for k, a in enumerate(order):
+            name = f"{root}.r{a.lower()}"
+            if name in names:
+                out[:, names.index(name)] = angles[:, k]
+    if vocab.root_position is not None:
+        for k, axis in enumerate(("tx", "ty", "tz")):
+            name = f"{root}.{axis}"
+            if name in names:
+                out[:, names.index(name)] = vocab.root_position[k]
+    return Motion(out, names, vocab.fps, sk)
