@@ -162,6 +162,20 @@ class ForwardModels:
                 break
         return out, done
 
+    @staticmethod
+    def _start_phase(m: PrimitiveModel, x: npt.NDArray[np.float64]) -> float:
+        """Phase to start from: 0 near the primitive's start postures (a cyclic primitive
+        ends where it began, so the nearest sample alone cannot tell), else the nearest
+        samples' phase."""
+        flow = m.flow
+        px = flow.projection(x[None])
+        starts = flow.projected_postures()[flow.starts]
+        d_start = float(np.min(np.linalg.norm(starts - px, axis=1)))
+        d_any = float(flow._posture_tree().query(px)[0][0])
+        if d_start <= 1.5 * d_any + 1e-9:
+            return 0.0
+        return float(flow.phase_of(x[None])[0])
+
     def synthesize(self, primitive: int, start: npt.ArrayLike | None = None,
                    max_frames: int | None = None) -> Synthesis:
         """Integrate ``x_{t+1} = x_t + f(x_t)`` from ``start`` (default: the mean start
@@ -171,7 +185,7 @@ class ForwardModels:
             x, phase = m.start_posture.copy(), 0.0
         else:
             x = np.asarray(start, dtype=np.float64).copy()
-            phase = float(m.flow.phase_of(x[None])[0])
+            phase = self._start_phase(m, x)
         frames = max_frames or 3 * m.length
         out, done = self._run(m, x, phase, frames)
         return Synthesis(np.array(out), np.full(len(out), m.primitive, dtype=np.int64), done)

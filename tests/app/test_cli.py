@@ -57,3 +57,28 @@ def test_derive_writes_vocabulary_and_labels(tmp_path, capsys):
     rows = labels.read_text().splitlines()
     assert rows[0] == "frame,segment,primitive,behavior"
     assert len(rows) == motion.n_frames + 1
+
+
+def test_synthesize_predict_classify(tmp_path, capsys):
+    from core.io import save_motion
+    from tests.utils.synthetic import repeated_behaviours
+
+    motion, _ = repeated_behaviours(blocks=False)
+    src = tmp_path / "m.csv"
+    save_motion(motion, src)
+    vocab = tmp_path / "v.json"
+    assert main(["derive", str(src), "--fps", "60", "-o", str(vocab)]) == 0
+    out = tmp_path / "p0.csv"
+    assert main(["synthesize", str(vocab), "--primitive", "0", "-o", str(out)]) == 0
+    assert "end region reached" in capsys.readouterr().out
+    assert out.read_text().startswith("a.rx,a.ry,b.rx,c.rz")
+    assert main(["synthesize", str(vocab), "--behavior", "0", "--from", f"{src}:10",
+                 "--fps", "60", "--frames", "120", "-o", str(tmp_path / "b.npz")]) == 0
+    assert main(["predict", str(vocab), str(src), "--fps", "60", "--frame", "30"]) == 0
+    assert "constant velocity" in capsys.readouterr().out
+    labels = tmp_path / "labels.csv"
+    assert main(["classify", str(vocab), str(src), "--fps", "60", "-o", str(labels)]) == 0
+    rows = labels.read_text().splitlines()
+    assert rows[0] == "frame,primitive,behavior" and len(rows) == motion.n_frames + 1
+    assert main(["synthesize", str(vocab), "--primitive", "0", "--from", "nope", "-o",
+                 str(out)]) == 2

@@ -1,0 +1,104 @@
+import numpy as np
+import pytest
+
+from core.errors import NotFittedError, ParameterError
+from core.motion import Motion
+from core.vocab.derive import VocabularyLearner
+from core.vocab.flow import FlowField, Projection
+from core.vocab.forward import ForwardModels
+from core.vocab.interpolate import PrimitiveInterpolator, sample_ellipsoid
+from tests.utils.synthetic import repeated_behaviours
+
+
+def arcs(amplitudes, length=60):
+    t = np.linspace(0, 1, length)
+    return np.stack([np.stack([a * np.sin(np.pi * t), a * (1 - np.cos(np.pi * t)), 0 * t], 1)
+                     for a in amplitudes])  # (R, L, 3)
+
+
+def test_flow_field_reproduces_sinusoid_arcs():
+    traj = arcs(np.linspace(0.8, 1.2, 9))
+    flow = FlowField.from_trajectories(traj, Projection.fit(traj.reshape(-1, 3), 3))
+    target = arcs([1.0])[0]
+    x, phase = target[0].copy(), 0.0
+    path = [x]
+    for _ in range(len(target) - 1):
+        dx, dp = flow(x[None], np.array([phase]))
+        x = x + dx[0]
+        phase += float(dp[0])
+        path.append(x)
+    err = np.linalg.norm(np.array(path) - target, axis=1)
+    assert err.max() < 0.05  # the unit arc, within 5% of its size
+
+
+def test_lookahead_follows_the_samples():
+    traj = arcs([1.0])
+    flow = FlowField.from_trajectories(traj, Projection.fit(traj.reshape(-1, 3), 3))
+    ahead = flow.lookahead(traj[0, 10], 5)
+    np.testing.assert_allclose(ahead[0, 1:], traj[0, 11:16], atol=1e-6)
+
+
+def test_ellipsoid_samples_stay_inside():
+    rng = np.random.default_rng(0)
+    axes = np.diag([2.0, 0.5])
+    pts = sample_ellipsoid(np.zeros(2), axes, 2000, rng)
+    assert np.all((pts[:, 0] / 2) ** 2 + (pts[:, 1] / 0.5) ** 2 <= 1 + 1e-9)
+    assert abs(pts[:, 0]).max() > 1.8  # and fill it
+
+
+def test_rbf_interpolation_returns_the_exemplars_at_their_points():
+    rng = np.random.default_rng(1)
+    emb = rng.normal(size=(6, 3))
+    ex = rng.normal(size=(6, 20, 4))
+    interp = PrimitiveInterpolator.fit(emb, ex, max_dims=3)
+    np.testing.assert_allclose(interp.trajectories(interp.local), ex, atol=1e-3)
+    assert interp.sample(10, rng).shape == (16, 20, 4)
+
+
+@pytest.fixture(scope="module")
+def cyclic():
+    motion, _ = repeated_behaviours(blocks=False)
+    vocab = VocabularyLearner().fit(motion).vocabulary_
+    return vocab, ForwardModels().fit(vocab)
+
+
+def test_synthesis_from_an_exemplar_start_stays_near_it(cyclic):
+    vocab, models = cyclic
+    for p in vocab.primitives:
+        s = p.segments[1]
+        a, b = vocab.bounds[s]
+        syn = models.synthesize(p.id, vocab.features[a])
+        assert syn.reached_end
+        # Compared in normalised time: the model runs at the primitive's typical pace.
+        same = Motion(syn.values, vocab.channels, 60).resample(n_frames=b - a).values
+        err = np.linalg.norm(same - vocab.features[a:b], axis=1).mean()
+        size = np.linalg.norm(vocab.features[a:b] - vocab.features[a:b].mean(0), axis=1).mean()
+        assert err < 0.35 * size  # within a third of the movement's own size
+
+
+def test_behaviour_runs_its_primitives_in_order(cyclic):
+    vocab, models = cyclic
+    syn = models.synthesize_behavior(0, frames=400)
+    runs = syn.primitives[np.r_[True, syn.primitives[1:] != syn.primitives[:-1]]]
+    assert len(syn.values) == 400
+    assert list(runs[:4]) == [0, 1, 2, 0]
+
+
+def test_classification_of_the_own_motion(cyclic):
+    vocab, models = cyclic
+    truth = vocab.frame_table()[:, 2]
+    assert np.mean(models.classify(vocab.features) == truth) > 0.9
+    assert np.mean(models.classify(vocab.features, method="kalman") == truth) > 0.6
+
+
+def test_prediction_shapes_and_errors(cyclic):
+    vocab, models = cyclic
+    x = vocab.features[30]
+    assert models.predict(x, 5).shape == (3, 5, len(vocab.channels))
+    assert models.predict(x, 5, previous=vocab.features[29]).shape == (3, 5, len(vocab.channels))
+    with pytest.raises(ParameterError, match="no primitive 9; primitives are 0 to 2"):
+        models.synthesize(9)
+    with pytest.raises(ParameterError, match="method must be 'window' or 'kalman'"):
+        models.classify(vocab.features, method="hmm")
+    with pytest.raises(NotFittedError, match="not fitted yet"):
+        ForwardModels().synthesize(0)
