@@ -11,10 +11,11 @@ from fastapi.responses import FileResponse, JSONResponse
 from fastapi.staticfiles import StaticFiles
 
 from app.api.deps import require_token
-from app.api.routes import health, jobs, sessions, vocabulary
+from app.api.routes import health, jobs, sessions, synthesis, vocabulary
 from app.config import Settings
 from app.services.jobs import JobConflict, JobNotFound, JobRunner
 from app.services.store import SessionNotFound, SessionStore, UploadRejected
+from app.services.synthesis import SynthesisService
 from app.services.vocab_service import NoVocabulary, VocabularyService
 from core.errors import CoreError, DataError, EditError, FormatError, ParameterError
 
@@ -62,9 +63,10 @@ def create_app(settings: Settings | None = None, *, viewer=None) -> FastAPI:
     app.state.store = store
     app.state.jobs = runner
     app.state.vocab = vocab
+    app.state.synthesis = SynthesisService(vocab)
     app.state.viewer = viewer
     if viewer is not None:
-        viewer.attach(store, vocab)
+        viewer.attach(store, vocab, app.state.synthesis)
 
     @app.exception_handler(CoreError)
     async def core_error(request: Request, exc: CoreError) -> JSONResponse:
@@ -90,7 +92,7 @@ def create_app(settings: Settings | None = None, *, viewer=None) -> FastAPI:
         return await call_next(request)
 
     guard = [Depends(require_token)]
-    for r in (health.router, sessions.router, jobs.router, vocabulary.router):
+    for r in (health.router, sessions.router, jobs.router, vocabulary.router, synthesis.router):
         app.include_router(r, dependencies=guard)
 
     @app.get("/", include_in_schema=False)

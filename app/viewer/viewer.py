@@ -19,6 +19,8 @@ from app.viewer.clusters_panel import (
 from app.viewer.embedding_panel import draw_embedding, draw_transition_graph
 from app.viewer.playback_panel import bones, draw_figure, figure_frames
 from app.viewer.state import ClientState, palette
+from app.viewer.synthesis_panel import (fill_synthesis_choices, populate_synthesis_tab,
+                                        synthesised_figure)
 from core.errors import CoreError
 
 __all__ = ["Viewer"]
@@ -42,6 +44,7 @@ class Viewer:
         self.url = f"http://{'127.0.0.1' if host in ('0.0.0.0', '') else host}:{self.port}"
         self.store = None
         self.vocab = None
+        self.synthesis = None
         self._lock = threading.Lock()
         self._clients: dict[int, ClientState] = {}
         self._preferred: str | None = None
@@ -56,9 +59,10 @@ class Viewer:
         self.server.on_client_disconnect(self._on_disconnect)
 
     # -- wiring ----------------------------------------------------------------------------
-    def attach(self, store, vocab_service) -> None:
+    def attach(self, store, vocab_service, synthesis=None) -> None:
         self.store = store
         self.vocab = vocab_service
+        self.synthesis = synthesis
         vocab_service.subscribe(self._on_vocab_change)
 
     def prefer(self, session_id: str) -> None:
@@ -119,11 +123,12 @@ class Viewer:
                 (sessions[-1][0] if sessions else None)
             state = ClientState(client=client, session=sid)
             self._clients[client.client_id] = state
-        client.camera.position = (0.0, -4.5, 2.4)
-        client.camera.look_at = (0.0, 0.0, 0.9)
+        client.camera.position = (0.3, -5.2, 2.3)
+        client.camera.look_at = (0.3, 0.0, 0.9)
         client.scene.add_grid("/grid", width=8.0, height=4.0, cell_size=0.5,
                               position=(0.0, 0.0, 0.0))
         populate_clusters_tab(state, sessions, self._act)
+        populate_synthesis_tab(state, self._act)
         self._submit(lambda: self.redraw(state))
 
     def _on_disconnect(self, client) -> None:
@@ -167,6 +172,7 @@ class Viewer:
         draw_embedding(state, vocab, lambda s: self._act("pick", state, {"segment": s}))
         draw_transition_graph(state, vocab)
         fill_primitives(state, vocab, self._act)
+        fill_synthesis_choices(state, vocab)
         self._describe_selection(state, vocab)
 
     def _describe_selection(self, state: ClientState, vocab) -> None:
@@ -246,9 +252,35 @@ class Viewer:
             state.checked.clear()
         elif action in ("undo", "redo"):
             self._edit(state, action)
+        elif action == "synthesize":
+            self._synthesize(state, args["choice"])
         elif action == "seek":
             with state.lock:
                 state.frame = int(args["frame"])
+
+    def _synthesize(self, state: ClientState, choice: str) -> None:
+        if self.synthesis is None or not choice or choice[0] not in "PB":
+            return
+        kind, ident = choice[0], int(choice[1:].split()[0])
+        vocab = self.vocab.get(state.session)
+        start = int(vocab.bounds[max(state.selected)][0]) if state.selected else None
+        try:
+            _, synth = self.synthesis.synthesize(
+                state.session, primitive=ident if kind == "P" else None,
+                behavior=ident if kind == "B" else None, start_frame=start)
+        except CoreError as e:
+            state.gui["synth_info"].content = f"**Not done:** {e}"
+            return
+        fig = synthesised_figure(synth.values, vocab)
+        if fig is None:
+            state.gui["synth_info"].content = "This vocabulary has no skeleton to show."
+            return
+        state.gui["synth_frames"], state.gui["synth_bones"] = fig
+        state.gui["synth_frame"] = 0
+        state.gui["synth_info"].content = (
+            f"Synthesised {choice}: {len(synth.values)} frames, end region "
+            f"{'reached' if synth.reached_end else 'not reached'}"
+            + (f", from segment {max(state.selected)}" if state.selected else ""))
 
     # -- playback --------------------------------------------------------------------------
     def _start_playback(self, state: ClientState) -> None:
@@ -277,6 +309,18 @@ class Viewer:
             with self._lock:
                 states = list(self._clients.values())
             for st in states:
+                synth = st.gui.get("synth_frames")
+                if synth is not None:
+                    try:
+                        k = st.gui["synth_frame"] = (st.gui["synth_frame"] + 1) % len(synth)
+                        b = st.gui["synth_bones"]
+                        seg = np.stack([synth[k][b[:, 0]], synth[k][b[:, 1]]], axis=1)
+                        st.client.scene.add_line_segments("/synth/bones",
+                                                          points=seg.astype(np.float32),
+                                                          colors=(240, 240, 240),
+                                                          thickness=0.025)
+                    except Exception:
+                        pass
                 frames = st.gui.get("figure_frames")
                 if st.playing is None or frames is None:
                     continue

@@ -77,3 +77,21 @@ def test_download(derived, tmp_path):
 
     (tmp_path / "v.json").write_text(json.dumps(doc))
     assert load_vocabulary(tmp_path / "v.json").n_segments == len(doc["segments"])
+
+
+def test_synthesize_returns_a_motion_and_a_bvh(derived):
+    c, sid, _ = derived
+    r = c.post(f"/api/sessions/{sid}/synthesize", json={"primitive": 0})
+    assert r.status_code == 200, r.text
+    doc = r.json()
+    assert len(doc["values"]) >= 3 and len(doc["values"][0]) == len(doc["channels"])
+    bvh = c.get(doc["download"])
+    assert bvh.status_code == 200 and bvh.text.startswith("HIERARCHY")
+    r = c.post(f"/api/sessions/{sid}/synthesize", json={"behavior": 0, "start_frame": 100,
+                                                        "frames": 90, "seed": 1})
+    assert r.status_code == 200 and len(r.json()["values"]) == 90
+    bad = c.post(f"/api/sessions/{sid}/synthesize", json={"primitive": 99})
+    assert bad.status_code == 422 and "no primitive 99" in bad.json()["detail"]
+    both = c.post(f"/api/sessions/{sid}/synthesize", json={})
+    assert both.status_code == 422 and "exactly one" in both.json()["detail"]
+    assert c.get(f"/api/sessions/{sid}/synthesized/nope.bvh").status_code == 404
