@@ -1,0 +1,176 @@
+"""Calibrated cameras: intrinsics, distortion, extrinsics; calibration files; the volume
+every camera sees.
+
+``calibration.toml`` follows the layout of anipose, FreeMoCap and Pose2Sim: a ``[cam_N]``
+table per camera with ``name``, ``size`` = [width, height], ``matrix`` (3x3), ``distortions``
+(OpenCV's k1 k2 p1 p2 k3), ``rotation`` (Rodrigues vector) and ``translation`` (world to
+camera). p2v adds an optional top-level ``unit`` ("m" by default, or "mm", "cm").
+"""
+
+from __future__ import annotations
+
+import os
+import tomllib
+from dataclasses import dataclass
+from pathlib import Path
+
+import cv2
+import numpy as np
+import numpy.typing as npt
+
+from core.capture.errors import CalibrationError
+from core.io._text import atomic_write_text
+
+__all__ = ["Camera", "read_calibration", "write_calibration", "common_bounds", "UNIT_SCALE"]
+
+UNIT_SCALE = {"m": 1.0, "cm": 0.01, "mm": 0.001}
+
+
+@dataclass(frozen=True, eq=False)
+class Camera:
+    """A pinhole camera with OpenCV distortion. World units are metres."""
+
+    name: str
+    size: tuple[int, int]
+    """(width, height) in pixels."""
+    matrix: npt.NDArray[np.float64]
+    """(3, 3) intrinsics K, pixels."""
+    distortions: npt.NDArray[np.float64]
+    """(5,) k1 k2 p1 p2 k3."""
+    rotation: npt.NDArray[np.float64]
+    """(3,) Rodrigues vector of R_cam_world."""
+    translation: npt.NDArray[np.float64]
+    """(3,) t_cam_world in metres: x_cam = R x_world + t."""
+
+    def __post_init__(self) -> None:
+        for field, shape in (("matrix", (3, 3)), ("distortions", (5,)), ("rotation", (3,)),
+                             ("translation", (3,))):
+            arr = np.array(getattr(self, field), dtype=np.float64)
+            if field == "distortions" and arr.shape in ((4,), (8,), (0,)):
+                arr = np.pad(arr, (0, max(0, 5 - len(arr))))[:5]
+            if arr.shape != shape:
+                raise CalibrationError(f"camera {self.name!r}: {field} must have shape {shape}; "
+                                       f"got {arr.shape}")
+            arr.setflags(write=False)
+            object.__setattr__(self, field, arr)
+        w, h = (int(x) for x in self.size)
+        if w <= 0 or h <= 0:
+            raise CalibrationError(f"camera {self.name!r}: size must be positive; got "
+                                   f"{self.size}")
+        object.__setattr__(self, "size", (w, h))
+
+    @property
+    def R_cam_world(self) -> npt.NDArray[np.float64]:  # noqa: N802 - the house convention
+        return cv2.Rodrigues(self.rotation)[0]
+
+    @property
+    def centre(self) -> npt.NDArray[np.float64]:
+        """(3,) camera centre in the world, metres."""
+        return -self.R_cam_world.T @ self.translation
+
+    def depth(self, points: npt.ArrayLike) -> npt.NDArray[np.float64]:
+        """(N,) z of world points in the camera frame, metres (positive in front)."""
+        p = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+        return p @ self.R_cam_world[2] + self.translation[2]
+
+    def project(self, points: npt.ArrayLike) -> npt.NDArray[np.float64]:
+        """(N, 2) pixel coordinates (x right, y down) of (N, 3) world points."""
+        p = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+        if not np.any(self.distortions):
+            cam = p @ self.R_cam_world.T + self.translation
+            uvw = cam @ self.matrix.T
+            with np.errstate(divide="ignore", invalid="ignore"):
+                return uvw[:, :2] / uvw[:, 2:3]
+        uv, _ = cv2.projectPoints(p, self.rotation, self.translation, self.matrix,
+                                  self.distortions)
+        return uv.reshape(-1, 2)
+
+    def pixel_index(self, points: npt.ArrayLike) -> npt.NDArray[np.int64]:
+        """(N,) flat pixel index ``y * width + x`` of each point, -1 outside the image or
+        behind the camera."""
+        p = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+        uv = np.floor(self.project(p) + 0.0)
+        w, h = self.size
+        with np.errstate(invalid="ignore"):
+            ok = (self.depth(p) > 0) & (uv[:, 0] >= 0) & (uv[:, 0] < w) & \
+                (uv[:, 1] >= 0) & (uv[:, 1] < h)
+        idx = np.full(len(p), -1, dtype=np.int64)
+        idx[ok] = uv[ok, 1].astype(np.int64) * w + uv[ok, 0].astype(np.int64)
+        return idx
+
+
+def _get(table: dict, key: str, cam: str, path: str | os.PathLike[str]):
+    if key not in table:
+        raise CalibrationError(f"[{cam}] has no {key!r}; each camera needs name, size, matrix, "
+                               "distortions, rotation and translation", path=path)
+    return table[key]
+
+
+def read_calibration(path: str | os.PathLike[str]) -> list[Camera]:
+    """Cameras of a ``calibration.toml``, translations converted to metres."""
+    p = Path(path)
+    if not p.is_file():
+        raise CalibrationError("file not found", path=p)
+    try:
+        doc = tomllib.loads(p.read_text(encoding="utf-8"))
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as e:
+        raise CalibrationError(f"not valid TOML ({e})", path=p) from None
+    unit = str(doc.get("unit", "m"))
+    if unit not in UNIT_SCALE:
+        raise CalibrationError(f"unit {unit!r}: expected one of {sorted(UNIT_SCALE)}", path=p)
+    tables = [(k, v) for k, v in doc.items() if isinstance(v, dict) and k.startswith("cam")]
+    if not tables:
+        raise CalibrationError("no [cam_N] tables", path=p)
+    cams = []
+    for key, t in tables:
+        try:
+            cams.append(Camera(
+                name=str(_get(t, "name", key, p)), size=tuple(_get(t, "size", key, p)),
+                matrix=_get(t, "matrix", key, p), distortions=_get(t, "distortions", key, p),
+                rotation=_get(t, "rotation", key, p),
+                translation=np.asarray(_get(t, "translation", key, p), dtype=float)
+                * UNIT_SCALE[unit]))
+        except CalibrationError as e:
+            raise CalibrationError(f"[{key}] {e.message}", path=p) from None
+        except (TypeError, ValueError) as e:
+            raise CalibrationError(f"[{key}] has a value of the wrong kind ({e})", path=p) \
+                from None
+    names = [c.name for c in cams]
+    if len(set(names)) != len(names):
+        raise CalibrationError(f"camera names repeat: {names}", path=p)
+    return cams
+
+
+def _fmt(values) -> str:
+    return "[" + ", ".join(f"{float(v):.10g}" for v in values) + "]"
+
+
+def write_calibration(cameras: list[Camera], path: str | os.PathLike[str]) -> None:
+    """Write ``calibration.toml`` (metres)."""
+    lines = ['unit = "m"', ""]
+    for i, c in enumerate(cameras):
+        lines += [f"[cam_{i}]", f'name = "{c.name}"', f"size = [{c.size[0]}, {c.size[1]}]",
+                  "matrix = [" + ", ".join(_fmt(r) for r in c.matrix) + "]",
+                  f"distortions = {_fmt(c.distortions)}", f"rotation = {_fmt(c.rotation)}",
+                  f"translation = {_fmt(c.translation)}", ""]
+    atomic_write_text(path, "\n".join(lines))
+
+
+def common_bounds(cameras: list[Camera], samples: int = 48) -> npt.NDArray[np.float64]:
+    """(2, 3) box of the points every camera sees (min, max), metres.
+
+    Searched in the box spanned by the camera centres and the points they look at.
+    """
+    centres = np.array([c.centre for c in cameras])
+    look = np.array([c.centre + c.R_cam_world[2] * np.linalg.norm(c.centre - centres.mean(0))
+                     for c in cameras])
+    pts = np.concatenate([centres, look])
+    lo, hi = pts.min(axis=0), pts.max(axis=0)
+    axes = [np.linspace(a, b, samples) for a, b in zip(lo, hi, strict=True)]
+    grid = np.stack(np.meshgrid(*axes, indexing="ij"), -1).reshape(-1, 3)
+    seen = np.ones(len(grid), dtype=bool)
+    for c in cameras:
+        seen &= c.pixel_index(grid) >= 0
+    if not seen.any():
+        raise CalibrationError("no point is seen by every camera; check the extrinsics")
+    return np.stack([grid[seen].min(axis=0), grid[seen].max(axis=0)])

@@ -1,0 +1,19 @@
+"""Errors of capture sessions."""
+
+from __future__ import annotations
+
+from core.errors import CoreError, FormatError
+
+__all__ = ["CaptureError", "CalibrationError", "EmptyVolumeError"]
+
+
+class CaptureError(CoreError):
+    """A capture session cannot be used as given."""
+
+
+class CalibrationError(FormatError):
+    """A calibration file is missing keys or has values of the wrong shape."""
+
+
+class EmptyVolumeError(CaptureError):
+    """Carving left no voxel: the subject is outside the volume or the masks disagree."""
