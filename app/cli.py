@@ -239,6 +239,103 @@ def cmd_classify(args: argparse.Namespace) -> int:
     return 0
 
 
+def _frame_range(text: str | None, n: int) -> tuple[int, int]:
+    from core.errors import DataError
+
+    if not text:
+        return 0, n
+    a, sep, b = text.partition(":")
+    try:
+        lo = int(a) if a else 0
+        hi = int(b) if b else n
+    except ValueError:
+        raise DataError(f"--frames takes a:b (e.g. 0:300); got {text!r}") from None
+    if not sep or not 0 <= lo < hi <= n:
+        raise DataError(f"--frames {text!r} must lie within 0:{n}")
+    return lo, hi
+
+
+def cmd_make_session(args: argparse.Namespace) -> int:
+    from core.capture.synth import make_session
+
+    motion = read_motion(args, args.motion)
+    w, _, h = args.size.partition("x")
+    frames = _frame_range(args.frames, motion.n_frames)
+    out = make_session(motion, args.output, cameras=args.cameras, size=(int(w), int(h)),
+                       frames=frames, progress=ProgressBar())
+    _out(f"wrote {out}: {args.cameras} cameras, frames {frames[0]}:{frames[1]}")
+    return 0
+
+
+def cmd_carve(args: argparse.Namespace) -> int:
+    import numpy as np
+
+    from core.capture.cameras import common_bounds
+    from core.capture.carve import Carver
+    from core.capture.errors import EmptyVolumeError
+    from core.capture.session import open_session
+    from core.capture.volumes import save_volumes
+
+    session = open_session(args.session)
+    a, b = _frame_range(args.frames, session.n_frames)
+    if args.bounds:
+        bounds = np.array(args.bounds, dtype=float).reshape(2, 3)
+    elif session.bounds is not None:
+        bounds = session.bounds
+    else:
+        bounds = common_bounds(session.cameras)
+    carver = Carver(session.cameras, bounds, resolution=args.resolution,
+                    tolerance=args.tolerance)
+    bar = ProgressBar()
+    volumes, empty = [], []
+    for k, f in enumerate(range(a, b)):
+        try:
+            volumes.append(carver.carve(session.masks(f)))
+        except EmptyVolumeError:
+            volumes.append(None)
+            empty.append(f)
+        bar((k + 1) / (b - a), f"frame {f}")
+    save_volumes(volumes, list(range(a, b)), args.output)
+    sizes = [len(v.points) for v in volumes if v is not None]
+    _out(f"wrote {args.output}: {b - a} frames at {args.resolution}^3, voxel "
+         f"{carver.fine.voxel_size * 1000:.1f} mm, {int(np.median(sizes)) if sizes else 0} "
+         "voxels per frame (median)" + (f"; empty frames: {empty}" if empty else ""))
+    return 0
+
+
+def cmd_convert_session(args: argparse.Namespace) -> int:
+    import shutil
+
+    import cv2
+
+    from core.capture.cameras import write_calibration
+    from core.capture.session import open_session
+
+    session = open_session(args.source)
+    out = Path(args.output)
+    if out.exists() and any(out.iterdir()):
+        from core.errors import DataError
+
+        raise DataError(f"{out} exists and is not empty; choose a new folder.")
+    tmp = out.parent / f".{out.name}.partial"
+    shutil.rmtree(tmp, ignore_errors=True)
+    tmp.mkdir(parents=True)
+    for i, cam in enumerate(session.cameras):
+        (tmp / cam.name).mkdir()
+        (tmp / f"{cam.name}_masks").mkdir()
+        for f in range(session.n_frames):
+            cv2.imwrite(str(tmp / cam.name / f"{f + 1:06d}.png"), session.image(i, f))
+        for f in range(session.n_frames):
+            cv2.imwrite(str(tmp / f"{cam.name}_masks" / f"{f + 1:06d}.png"),
+                        session.masks(f)[i].astype("uint8") * 255)
+    write_calibration(session.cameras, tmp / "calibration.toml")
+    if out.exists():
+        out.rmdir()
+    tmp.rename(out)
+    _out(f"wrote {out}: {len(session.cameras)} cameras, {session.n_frames} frame(s)")
+    return 0
+
+
 def _server_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--host", default="127.0.0.1", help="address to bind (default 127.0.0.1; "
                    "any other needs --token)")
@@ -329,6 +426,34 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("-o", "--output", required=True, metavar="LABELS.csv")
     add_motion_options(p)
     p.set_defaults(func=cmd_classify)
+
+    p = sub.add_parser("make-session", help="render a synthetic multi-camera session "
+                       "(MuJoCo CMU humanoid) with ground truth")
+    p.add_argument("motion", help="CMU .amc motion")
+    p.add_argument("-o", "--output", required=True, metavar="DIR")
+    p.add_argument("--cameras", type=int, default=8)
+    p.add_argument("--size", default="640x480", help="WIDTHxHEIGHT")
+    p.add_argument("--frames", metavar="a:b", help="frame range of the motion")
+    add_motion_options(p)
+    p.set_defaults(func=cmd_make_session)
+
+    p = sub.add_parser("carve", help="voxel carving (visual hull) of a session's frames")
+    p.add_argument("session", help="session folder, or a Middlebury folder")
+    p.add_argument("-o", "--output", required=True, metavar="VOLUMES.npz")
+    p.add_argument("--frames", metavar="a:b")
+    p.add_argument("--resolution", type=int, default=128)
+    p.add_argument("--tolerance", type=int, default=0,
+                   help="cameras that may reject a voxel without carving it")
+    p.add_argument("--bounds", type=float, nargs=6,
+                   metavar=("XMIN", "YMIN", "ZMIN", "XMAX", "YMAX", "ZMAX"),
+                   help="capture volume in metres (default: session.toml, else the volume "
+                        "every camera sees)")
+    p.set_defaults(func=cmd_carve)
+
+    p = sub.add_parser("convert-session", help="write a Middlebury folder as a session folder")
+    p.add_argument("source", help="Middlebury folder (*_par.txt and images)")
+    p.add_argument("-o", "--output", required=True, metavar="DIR")
+    p.set_defaults(func=cmd_convert_session)
 
     p = sub.add_parser("serve", help="the web application: sessions page, API and 3D viewer")
     _server_options(p)

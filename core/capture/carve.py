@@ -77,6 +77,15 @@ class Volume:
         return occ.reshape(self.grid.shape)
 
 
+def _grow(mask: npt.NDArray[np.bool_], radius: int) -> npt.NDArray[np.bool_]:
+    """The mask dilated by a square of half-side ``radius`` px (it holds the round
+    footprint; OpenCV dilates squares separably, so this is cheap)."""
+    if radius <= 0:
+        return mask
+    k = np.ones((2 * radius + 1, 2 * radius + 1), np.uint8)
+    return cv2.dilate(np.ascontiguousarray(mask).view(np.uint8), k).view(bool)
+
+
 def _lut(cameras: list[Camera], centres: npt.NDArray[np.float64]) -> npt.NDArray[np.int32]:
     """(C, N) int32 flat pixel index of each voxel centre in each camera, -1 unseen."""
     out = np.empty((len(cameras), len(centres)), dtype=np.int32)
@@ -91,7 +100,8 @@ def _votes(lut: npt.NDArray[np.int32], masks: list[npt.NDArray[np.bool_]], unsee
     rejects it only when ``unseen`` is True."""
     rejected = np.zeros(lut.shape[1], dtype=np.int16)
     for i, mask in enumerate(masks):
-        flat = np.concatenate([mask.reshape(-1), [not unseen]])  # index -1: outside the image
+        # Index -1: outside the image; -2: outside the bounds (always rejected).
+        flat = np.concatenate([mask.reshape(-1), [False, not unseen]])
         rejected += ~flat[lut[i]]
     return rejected
 
@@ -108,10 +118,14 @@ class Carver:
             directly.
         reject_unseen: a camera rejects voxels outside its image (False: only cameras that
             see a voxel vote on it, for subjects partly out of some views).
+        margin: how far around a voxel's centre the masks are searched, in voxel edges
+            (masks dilated by that much of the voxel's projected size): 0 tests centres only
+            (tightest, can cut the subject's surface), 0.87 the voxel's whole footprint.
     """
 
     def __init__(self, cameras: list[Camera], bounds: npt.ArrayLike, *, resolution: int = 128,
-                 tolerance: int = 0, levels: int = 2, reject_unseen: bool = False) -> None:
+                 tolerance: int = 0, levels: int = 2, reject_unseen: bool = False,
+                 margin: float = 0.5) -> None:
         if not cameras:
             raise CaptureError("carving needs at least one camera.")
         if resolution < 8 or resolution % 4:
@@ -122,6 +136,7 @@ class Carver:
         self.cameras = list(cameras)
         self.tolerance = int(tolerance)
         self.reject_unseen = bool(reject_unseen)
+        self.margin = float(margin)
         self.levels = int(levels)
         self.factor = 4
         self.fine = VoxelGrid.covering(bounds, resolution)
@@ -130,7 +145,12 @@ class Carver:
                                 self.fine.voxel_size * self.factor,
                                 tuple(int(np.ceil(s / self.factor)) for s in self.fine.shape))
         self.fine = self.coarse.refined(self.factor)
-        self.fine_lut = _lut(self.cameras, self.fine.centres())  # (C, N_fine)
+        self.bounds = np.asarray(bounds, dtype=np.float64).reshape(2, 3)
+        centres = self.fine.centres()
+        # The grid is rounded up to whole coarse voxels; voxels outside the bounds never count.
+        outside = np.any((centres < self.bounds[0]) | (centres > self.bounds[1]), axis=1)
+        self.fine_lut = _lut(self.cameras, centres)  # (C, N_fine)
+        self.fine_lut[:, outside] = -2
         if self.levels > 1:
             self.coarse_lut = _lut(self.cameras, self.coarse.centres())
             # Children of each coarse voxel, as flat fine indices (n_coarse, factor^3).
@@ -141,14 +161,18 @@ class Carver:
             child = cijk[:, None, :] * f + off[None]
             self.children = np.ravel_multi_index(tuple(child.reshape(-1, 3).T),
                                                  self.fine.shape).reshape(len(cijk), -1)
-            # Footprint of a coarse voxel in each camera, for the conservative coarse test.
-            centre = self.coarse.centres().mean(axis=0)
-            self.radius_px = []
-            for c in self.cameras:
-                depth = max(float(c.depth(centre[None])[0]), 1e-6)
-                focal = float(np.mean(np.diag(c.matrix)[:2]))
-                self.radius_px.append(int(np.ceil(focal * self.coarse.voxel_size * 0.87
-                                                  / depth)) + 1)
+        # Footprints of a coarse and a fine voxel in each camera, in pixels.
+        self.radius_px = self._footprints(self.coarse, 0.87)
+        self.fine_radius_px = self._footprints(self.fine, self.margin)
+
+    def _footprints(self, grid: VoxelGrid, share: float) -> list[int]:
+        centre = grid.centres().mean(axis=0)
+        out = []
+        for c in self.cameras:
+            depth = max(float(c.depth(centre[None])[0]), 1e-6)
+            focal = float(np.mean(np.diag(c.matrix)[:2]))
+            out.append(int(np.ceil(focal * grid.voxel_size * share / depth - 0.25)))
+        return out
 
     def _check(self, masks: list[npt.NDArray]) -> list[npt.NDArray[np.bool_]]:
         if len(masks) != len(self.cameras):
@@ -165,12 +189,13 @@ class Carver:
     def carve(self, masks: list[npt.ArrayLike]) -> Volume:
         """The visual hull of one frame's masks (one (H, W) bool mask per camera)."""
         ms = self._check(list(masks))
+        if self.margin > 0:
+            ms = [_grow(m, r) for m, r in zip(ms, self.fine_radius_px, strict=True)]
         if self.levels == 1:
             keep = np.flatnonzero(_votes(self.fine_lut, ms, self.reject_unseen) <= self.tolerance)
         else:
-            # A square footprint holds the round one; OpenCV dilates squares separably.
-            grown = [cv2.dilate(m.view(np.uint8), np.ones((2 * r + 1, 2 * r + 1), np.uint8))
-                     .view(bool) for m, r in zip(ms, self.radius_px, strict=True)]
+            grown = [_grow(m, r + 1) for m, r in zip(ms, self.radius_px, strict=True)]
+            # (the masks may already carry the fine margin; the coarse test stays a superset)
             coarse = np.flatnonzero(_votes(self.coarse_lut, grown, self.reject_unseen) <= self.tolerance)
             cand = self.children[coarse].reshape(-1)  # only where the coarse grid is occupied
             keep = np.sort(cand[_votes(self.fine_lut[:, cand], ms, self.reject_unseen) <= self.tolerance])
