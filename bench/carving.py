@@ -150,11 +150,36 @@ def synthetic_rows(frames: int, folder: Path, cameras: int) -> tuple[list, list]
              [cameras, f"{s.cameras[0].size[0]}x{s.cameras[0].size[1]}",
               "project every voxel", naive_fps, 1.0]]
     try:
-        import open3d  # noqa: F401
-
-        speed.append([cameras, "", "Open3D carve_silhouette", "see note", ""])
+        import open3d as o3d
     except ImportError:
+        o3d = None
+    if o3d is None:
         speed.append([cameras, "", "Open3D carve_silhouette", "not installed", ""])
+    else:
+        b = carver.bounds
+        ext = b[1] - b[0]
+        times = []
+        for f in range(0, s.n_frames, 10):
+            masks = s.masks(f)
+            t = time.perf_counter()
+            grid = o3d.geometry.VoxelGrid.create_dense(
+                origin=b[0], color=[0.5, 0.5, 0.5], voxel_size=carver.fine.voxel_size,
+                width=ext[0], height=ext[1], depth=ext[2])
+            for c, m in zip(s.cameras, masks, strict=True):
+                par = o3d.camera.PinholeCameraParameters()
+                par.intrinsic = o3d.camera.PinholeCameraIntrinsic(c.size[0], c.size[1],
+                                                                  c.matrix)
+                ext_m = np.eye(4)
+                ext_m[:3, :3] = c.R_cam_world
+                ext_m[:3, 3] = c.translation
+                par.extrinsic = ext_m
+                grid.carve_silhouette(o3d.geometry.Image(m.astype(np.float32)), par,
+                                      keep_voxels_outside_image=True)
+            times.append(time.perf_counter() - t)
+        o3d_fps = 1 / float(np.median(times))
+        speed.append([cameras, f"{s.cameras[0].size[0]}x{s.cameras[0].size[1]}",
+                      "Open3D VoxelGrid.carve_silhouette", o3d_fps, o3d_fps / naive_fps])
+        speed.append(["", "", "p2v / Open3D", lut_fps / o3d_fps, ""])
     return quality, speed
 
 
