@@ -26,6 +26,7 @@ class SessionPublic(BaseModel):
     error: str | None = None
     viewer_url: str | None = None
     has_vocabulary: bool = False
+    kind: str = "motion"
     jobs: list[dict[str, Any]] = []
 
 

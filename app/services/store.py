@@ -22,7 +22,8 @@ __all__ = ["SessionStore", "SessionNotFound", "UploadRejected", "Session", "STAG
 
 STAGING = ".staging"
 """Folder under the sessions folder where uploads wait until they are validated."""
-ACCEPTED = (".amc", ".asf", ".bvh", ".csv", ".npz")
+ACCEPTED = (".amc", ".asf", ".bvh", ".csv", ".npz", ".zip")
+MAX_ZIP_MEMBERS = 200_000
 VOCAB_FILE = "vocabulary.json"
 
 
@@ -53,18 +54,21 @@ class Session:
     """The input derivation reads (a motion file, not a skeleton)."""
     asf: str | None = None
     error: str | None = None
+    kind: str = "motion"
+    """motion (motion files) or capture (a multi-camera session folder in ``capture/``)"""
 
     def to_dict(self) -> dict[str, Any]:
         return {"id": self.id, "name": self.name, "created": self.created,
                 "inputs": list(self.inputs), "state": self.state, "jobs": list(self.jobs),
-                "motion": self.motion, "asf": self.asf, "error": self.error}
+                "motion": self.motion, "asf": self.asf, "error": self.error,
+                "kind": self.kind}
 
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> Session:
         return cls(id=d["id"], name=d["name"], created=float(d["created"]),
                    inputs=list(d.get("inputs", [])), state=d.get("state", "created"),
                    jobs=list(d.get("jobs", [])), motion=d.get("motion"), asf=d.get("asf"),
-                   error=d.get("error"))
+                   error=d.get("error"), kind=d.get("kind", "motion"))
 
 
 class SessionStore:
@@ -148,6 +152,8 @@ class SessionStore:
         """Validate staged uploads and turn them into a session; on failure remove them."""
         try:
             files = list(files)
+            if any(f.lower().endswith(".zip") for f in files):
+                return self._create_capture(staged, files, name, sid)
             motion, asf = self._validate(staged, files)
             sid = sid or secrets.token_hex(6)
             s = Session(id=sid, name=(name or "").strip() or Path(motion).stem,
@@ -164,6 +170,57 @@ class SessionStore:
             return s
         finally:
             shutil.rmtree(staged, ignore_errors=True)
+
+    def _create_capture(self, staged: Path, files: list[str], name: str | None,
+                        sid: str | None) -> Session:
+        """A multi-camera session uploaded as one ``.zip``: unpacked safely, then opened."""
+        import zipfile
+
+        from core.capture.session import open_session
+
+        if len(files) != 1:
+            raise UploadRejected("upload a capture session as one .zip on its own.")
+        archive = staged / files[0]
+        target = staged / "capture"
+        try:
+            with zipfile.ZipFile(archive) as z:
+                members = z.infolist()
+                if len(members) > MAX_ZIP_MEMBERS:
+                    raise UploadRejected(f"{files[0]}: more than {MAX_ZIP_MEMBERS} entries.")
+                for m in members:
+                    parts = Path(m.filename).parts
+                    if m.filename.startswith(("/", "\\")) or ".." in parts or \
+                            (len(m.filename) > 1 and m.filename[1] == ":"):
+                        raise UploadRejected(f"{files[0]}: entry {m.filename!r} points outside "
+                                             "the archive; refused.")
+                    if (m.external_attr >> 16) & 0o170000 == 0o120000:
+                        raise UploadRejected(f"{files[0]}: entry {m.filename!r} is a link; "
+                                             "links are refused.")
+                z.extractall(target)
+        except zipfile.BadZipFile:
+            raise UploadRejected(f"{files[0]}: not a readable zip archive.") from None
+        # A session zipped as one top folder is opened inside it.
+        entries = [p for p in target.iterdir() if not p.name.startswith("__MACOSX")]
+        root = entries[0] if len(entries) == 1 and entries[0].is_dir() else target
+        try:
+            cap = open_session(root)
+            cap.masks(0)  # the first frame must load: sizes, images, calibration agree
+        except CoreError as e:
+            raise UploadRejected(f"{files[0]}: {str(e).replace(str(root) + os.sep, '')}") \
+                from None
+        if root != target:
+            for item in root.iterdir():
+                os.replace(item, target / item.name)
+            root.rmdir()
+        archive.unlink()
+        sid = sid or secrets.token_hex(6)
+        s = Session(id=sid, name=(name or "").strip() or Path(files[0]).stem,
+                    created=time.time(), inputs=files, kind="capture")
+        (staged / "session.json").write_text(json.dumps(s.to_dict(), indent=1) + "\n")
+        with self._lock:
+            os.replace(staged, self.folder(sid))
+            self._sessions[sid] = s
+        return s
 
     def _validate(self, staged: Path, files: list[str]) -> tuple[str, str | None]:
         if not files:

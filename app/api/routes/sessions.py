@@ -25,7 +25,7 @@ def public(request: Request, s: Session) -> SessionPublic:
     return SessionPublic(id=s.id, name=s.name, created=s.created, inputs=s.inputs,
                          state=s.state, error=s.error,
                          viewer_url=f"{base}/api/sessions/{s.id}/viewer",
-                         has_vocabulary=store.vocabulary_path(s.id).is_file(),
+                         has_vocabulary=store.vocabulary_path(s.id).is_file(), kind=s.kind,
                          jobs=[{k: j.get(k) for k in ("id", "kind", "state", "progress",
                                                       "message", "error")} for j in s.jobs])
 
@@ -92,6 +92,11 @@ def derive(session: CurrentSessionDep, jobs: JobsDep,
     """Start deriving the vocabulary; poll ``/api/jobs/{job_id}`` or its ``/events``."""
     from core.vocab.derive import VocabularyLearner
 
+    if session.kind == "capture":
+        raise UploadRejected("this is a multi-camera capture session: it needs the capture "
+                             "job (markerless capture) before a vocabulary can be derived, "
+                             "and p2v does not run that in the web application yet; run "
+                             "p2v carve on it from the command line.", 409)
     options: dict[str, Any] = (params or DeriveRequest()).model_dump()
     VocabularyLearner(**learner_kwargs(options)).check_params()  # refuse bad ones now: 422
     job = jobs.submit(session.id, "derive", options)
