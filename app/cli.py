@@ -196,7 +196,8 @@ def cmd_synthesize(args: argparse.Namespace) -> int:
     motion = to_motion(synth.values, vocab)
     save_motion(motion, args.output, units=args.out_units or "m")
     _out(f"wrote {args.output}: {what}, {motion.n_frames} frames "
-         f"({motion.duration:.2f} s), end region {'reached' if synth.reached_end else 'not reached'}")
+         f"({motion.duration:.2f} s), end region "
+         + ("reached" if synth.reached_end else "not reached"))
     return 0
 
 

@@ -8,13 +8,12 @@ from typing import Any
 
 import numpy as np
 
+from app.services.vocab_service import VocabularyService
 from core.errors import DataError
 from core.io import save_motion
 from core.vocab.export import to_motion
 from core.vocab.forward import ForwardModels, Synthesis
 from core.vocab.vocabulary import Vocabulary
-
-from app.services.vocab_service import VocabularyService
 
 __all__ = ["SynthesisService"]
 

@@ -7,11 +7,10 @@ from typing import Any
 
 import numpy as np
 
-from core.vocab.export import to_motion
-from core.vocab.vocabulary import Vocabulary
-
 from app.viewer.playback_panel import bones, figure_frames
 from app.viewer.state import ClientState
+from core.vocab.export import to_motion
+from core.vocab.vocabulary import Vocabulary
 
 __all__ = ["populate_synthesis_tab", "fill_synthesis_choices", "synthesised_figure",
            "SYNTH_SHIFT"]

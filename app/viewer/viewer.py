@@ -19,8 +19,11 @@ from app.viewer.clusters_panel import (
 from app.viewer.embedding_panel import draw_embedding, draw_transition_graph
 from app.viewer.playback_panel import bones, draw_figure, figure_frames
 from app.viewer.state import ClientState, palette
-from app.viewer.synthesis_panel import (fill_synthesis_choices, populate_synthesis_tab,
-                                        synthesised_figure)
+from app.viewer.synthesis_panel import (
+    fill_synthesis_choices,
+    populate_synthesis_tab,
+    synthesised_figure,
+)
 from core.errors import CoreError
 
 __all__ = ["Viewer"]

@@ -195,10 +195,11 @@ class Carver:
             keep = np.flatnonzero(_votes(self.fine_lut, ms, self.reject_unseen) <= self.tolerance)
         else:
             grown = [_grow(m, r + 1) for m, r in zip(ms, self.radius_px, strict=True)]
-            # (the masks may already carry the fine margin; the coarse test stays a superset)
-            coarse = np.flatnonzero(_votes(self.coarse_lut, grown, self.reject_unseen) <= self.tolerance)
+            votes = _votes(self.coarse_lut, grown, self.reject_unseen)
+            coarse = np.flatnonzero(votes <= self.tolerance)
             cand = self.children[coarse].reshape(-1)  # only where the coarse grid is occupied
-            keep = np.sort(cand[_votes(self.fine_lut[:, cand], ms, self.reject_unseen) <= self.tolerance])
+            fine = _votes(self.fine_lut[:, cand], ms, self.reject_unseen)
+            keep = np.sort(cand[fine <= self.tolerance])
         if not len(keep):
             raise EmptyVolumeError("no voxel survived carving: the subject is outside the "
                                    "capture volume, or the masks are empty.")

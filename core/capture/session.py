@@ -136,7 +136,8 @@ def open_session(path: str | os.PathLike[str]) -> CaptureSession:
         masks = root / f"{c.name}_masks"
         frames = root / c.name
         bg_path = root / f"{c.name}_background.png"
-        videos = [root / f"{c.name}{s}" for s in VIDEO_SUFFIXES if (root / f"{c.name}{s}").is_file()]
+        videos = [root / f"{c.name}{s}" for s in VIDEO_SUFFIXES
+                  if (root / f"{c.name}{s}").is_file()]
         background = cv2.imread(str(bg_path), cv2.IMREAD_COLOR) if bg_path.is_file() else None
         if masks.is_dir() and _images(masks):
             src = _Source("masks", _images(masks))

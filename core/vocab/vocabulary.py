@@ -20,9 +20,9 @@ from scipy.cluster.vq import kmeans2
 
 from core.errors import EditError, FormatError
 from core.io._text import atomic_write_bytes, atomic_write_text
-from core.vocab.behaviors import derive_behaviors, primitive_sequence
 from core.io.npz import skeleton_arrays, skeleton_from_arrays
 from core.skeleton import Skeleton
+from core.vocab.behaviors import derive_behaviors, primitive_sequence
 from core.vocab.primitives import transition_matrix
 
 __all__ = ["Vocabulary", "Primitive", "Behavior", "Edit", "SCHEMA", "SCHEMA_VERSION",
