@@ -13,6 +13,7 @@ Run: python bench/api_load.py [--seconds 10] [--clients 20]
 from __future__ import annotations
 
 import argparse
+import os
 import socket
 import subprocess
 import sys
@@ -35,61 +36,56 @@ def free_port() -> int:
         return s.getsockname()[1]
 
 
-def poll(base: str, urls: list[str], stop: threading.Event, out: list[float],
-         interval: float, offset: float) -> None:
-    with httpx.Client(base_url=base, timeout=10) as c:
-        i = 0
-        time.sleep(offset)  # clients out of step, as real ones are
-        next_t = time.perf_counter()
-        while not stop.is_set():
+async def _client(host: str, port: int, urls: list[str], interval: float, offset: float,
+                  until: float, out: list[float]) -> None:
+    """One client: a keep-alive connection, a GET every ``interval`` seconds."""
+    import asyncio
+
+    reader, writer = await asyncio.open_connection(host, port)
+    await asyncio.sleep(offset)  # clients out of step, as real ones are
+    loop = asyncio.get_running_loop()
+    next_t = loop.time()
+    i = 0
+    try:
+        while loop.time() < until:
+            url = urls[i % len(urls)]
             t = time.perf_counter()
-            r = c.get(urls[i % len(urls)])
+            writer.write(f"GET {url} HTTP/1.1\r\nHost: {host}\r\n\r\n".encode())
+            head = await reader.readuntil(b"\r\n\r\n")
+            length = int(next(line.split(b":")[1] for line in head.split(b"\r\n")
+                              if line.lower().startswith(b"content-length")))
+            await reader.readexactly(length)
             out.append(time.perf_counter() - t)
-            r.raise_for_status()
+            if not head.startswith(b"HTTP/1.1 200"):
+                raise RuntimeError(f"{url}: {head.splitlines()[0]!r}")
             i += 1
             next_t += interval
-            time.sleep(max(0.0, next_t - time.perf_counter()))
-
-
-def _client_process(base: str, urls: list[str], n: int, seconds: float, interval: float,
-                    first: int, total: int, out) -> None:
-    stop = threading.Event()
-    results: list[list[float]] = [[] for _ in range(n)]
-    threads = [threading.Thread(target=poll, args=(base, urls, stop, results[i], interval,
-                                                   interval * (first + i) / total))
-               for i in range(n)]
-    for t in threads:
-        t.start()
-    time.sleep(seconds)
-    stop.set()
-    for t in threads:
-        t.join()
-    out.put([x for r in results for x in r])
+            await asyncio.sleep(max(0.0, next_t - loop.time()))
+    finally:
+        writer.close()
 
 
 def phase(base: str, urls: list[str], clients: int, seconds: float, interval: float,
-          during=None, processes: int = 4) -> np.ndarray:
-    """Clients spread over a few processes, so the load generator's own GIL does not
-    show up as server latency."""
-    import multiprocessing as mp
+          during=None) -> np.ndarray:
+    """All clients as coroutines of one event loop in this process: the load generator
+    costs little CPU and no thread switching, so what it measures is the server."""
+    import asyncio
+    from urllib.parse import urlparse
 
-    ctx = mp.get_context("spawn")
-    q = ctx.Queue()
-    per = [clients // processes + (1 if i < clients % processes else 0)
-           for i in range(processes)]
-    procs, first = [], 0
-    for n in per:
-        procs.append(ctx.Process(target=_client_process, args=(base, list(urls), n, seconds,
-                                                                interval, first, clients, q)))
-        first += n
-    for p in procs:
-        p.start()
+    u = urlparse(base)
+    out: list[float] = []
+
+    async def run() -> None:
+        loop = asyncio.get_running_loop()
+        until = loop.time() + seconds
+        await asyncio.gather(*[_client(u.hostname, u.port, urls, interval,
+                                       interval * i / clients if interval else 0.0, until,
+                                       out) for i in range(clients)])
+
     if during is not None:
         during(time.monotonic() + seconds + 1.0)
-    lat = [x for _ in procs for x in q.get()]
-    for p in procs:
-        p.join()
-    return np.array(lat)
+    asyncio.run(run())
+    return np.array(out)
 
 
 def main() -> None:
@@ -100,8 +96,11 @@ def main() -> None:
     args = ap.parse_args()
     port, vport = free_port(), free_port()
     folder = Path(tempfile.mkdtemp()) / "sessions"
-    proc = subprocess.Popen([sys.executable, "-m", "app", "serve", "--sessions", str(folder),
-                             "--port", str(port), "--viewer-port", str(vport)], cwd=ROOT,
+    cmd = [sys.executable, "-m", "app", "serve", "--sessions", str(folder), "--port",
+           str(port), "--viewer-port", str(vport)]
+    if os.environ.get("P2V_BENCH_SERVER"):
+        cmd = [sys.executable, os.environ["P2V_BENCH_SERVER"], str(folder), str(port)]
+    proc = subprocess.Popen(cmd, cwd=ROOT,
                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     base = f"http://127.0.0.1:{port}"
     try:

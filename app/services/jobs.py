@@ -11,7 +11,7 @@ from collections.abc import Callable
 from typing import Any
 
 from app.services.store import SessionStore
-from app.services.tasks import run_job
+from app.services.tasks import worker_main
 from core.errors import CoreError
 
 __all__ = ["JobRunner", "JobNotFound", "JobConflict"]
@@ -25,11 +25,31 @@ class JobConflict(CoreError):
     """The session already has a job queued or running."""
 
 
+class _Worker:
+    """A persistent worker process and its two queues."""
+
+    def __init__(self, ctx) -> None:
+        self.inbox = ctx.Queue()
+        self.outbox = ctx.Queue()
+        self.proc = ctx.Process(target=worker_main, args=(self.inbox, self.outbox),
+                                name="p2v-worker", daemon=True)
+        self.proc.start()
+        self.job: str | None = None
+
+    def stop(self) -> None:
+        if self.job is None and self.proc.is_alive():
+            self.inbox.put(None)
+            self.proc.join(timeout=3)
+        if self.proc.is_alive():
+            self.proc.terminate()
+            self.proc.join(timeout=5)
+
+
 class JobRunner:
-    """Starts jobs in spawned processes and collects their progress.
+    """Runs jobs in persistent worker processes and collects their progress.
 
     Spawned, not forked: the server has threads (uvicorn, viser), and a fork would copy
-    their locks mid-flight.
+    their locks mid-flight. A worker that dies fails its job and is replaced.
     """
 
     def __init__(self, store: SessionStore, workers: int = 1,
@@ -42,7 +62,8 @@ class JobRunner:
         self._lock = threading.Lock()
         self._jobs: dict[str, dict[str, Any]] = {}
         self._pending: list[str] = []
-        self._running: dict[str, tuple[Any, Any]] = {}
+        self._running: dict[str, _Worker] = {}
+        self._idle: list[_Worker] = []
         self._stop = threading.Event()
         self._poll_s = poll_s
         for s in store.list():  # finished jobs of earlier runs stay visible
@@ -94,10 +115,10 @@ class JobRunner:
         self._stop.set()
         self._thread.join(timeout=5)
         with self._lock:
-            for proc, _ in self._running.values():
-                proc.terminate()
-            for proc, _ in self._running.values():
-                proc.join(timeout=5)
+            workers = self._idle + list(self._running.values())
+            self._idle, self._running = [], {}
+        for w in workers:
+            w.stop()
 
     # -- the loop --------------------------------------------------------------------------
     def _update(self, job_id: str, persist: bool = False, **changes: Any) -> dict[str, Any]:
@@ -109,29 +130,36 @@ class JobRunner:
             self.store.update_job(snapshot["session"], snapshot)
         return snapshot
 
+    def _worker(self) -> _Worker:
+        """An idle worker process, started if there is none (under ``_lock``)."""
+        while self._idle:
+            w = self._idle.pop()
+            if w.proc.is_alive():
+                return w
+        return _Worker(self._ctx)
+
     def _start_ready(self) -> None:
+        started = []
         with self._lock:
             while self._pending and len(self._running) < self.workers:
                 job_id = self._pending.pop(0)
                 job = self._jobs[job_id]
-                q = self._ctx.Queue()
-                folder = str(self.store.folder(job["session"]))
-                proc = self._ctx.Process(target=run_job, args=(job["kind"], folder,
-                                                               job["options"], q),
-                                         name=f"p2v-job-{job_id}", daemon=True)
-                proc.start()
-                self._running[job_id] = (proc, q)
+                w = self._worker()
+                w.inbox.put((job_id, job["kind"], str(self.store.folder(job["session"])),
+                             job["options"]))
+                w.job = job_id
+                self._running[job_id] = w
                 job.update(state="running", started=time.time(), message="starting")
-                snapshot = dict(job)
-            else:
-                snapshot = None
-        if snapshot is not None:
+                started.append(dict(job))
+        for snapshot in started:
             self.store.update_job(snapshot["session"], snapshot)
 
     def _finish(self, job_id: str, ok: bool, **changes: Any) -> None:
         with self._lock:
-            proc, q = self._running.pop(job_id)
-        proc.join(timeout=5)
+            w = self._running.pop(job_id)
+            w.job = None
+            if w.proc.is_alive() and not self._stop.is_set():
+                self._idle.append(w)  # kept for the next job
         job = self._update(job_id, persist=True, finished=time.time(),
                            state="done" if ok else "failed", **changes)
         self.store.update(job["session"], state="derived" if ok else "failed",
@@ -145,36 +173,31 @@ class JobRunner:
     def _drain(self) -> None:
         with self._lock:
             running = list(self._running.items())
-        for job_id, (proc, q) in running:
+        for job_id, w in running:
             finished = False
             while True:
                 try:
-                    msg = q.get_nowait()
+                    msg = w.outbox.get_nowait()
                 except queue_mod.Empty:
                     break
-                if msg[0] == "progress":
-                    self._update(job_id, progress=float(msg[1]), message=str(msg[2]))
-                elif msg[0] == "done":
-                    self._finish(job_id, True, progress=1.0, message="done", result=msg[1])
+                tag, kind, *rest = msg
+                if tag != job_id:
+                    continue  # "ready" and the like
+                if kind == "progress":
+                    self._update(job_id, progress=float(rest[0]), message=str(rest[1]))
+                elif kind == "done":
+                    self._finish(job_id, True, progress=1.0, message="done", result=rest[0])
                     finished = True
                     break
-                elif msg[0] == "error":
-                    self._finish(job_id, False, message="failed", error=msg[1])
+                elif kind == "error":
+                    self._finish(job_id, False, message="failed", error=rest[0])
                     finished = True
                     break
-            if not finished and not proc.is_alive():
+            if not finished and not w.proc.is_alive():
                 # Died without a word: killed, out of memory, a crash in native code.
-                time.sleep(0.05)
-                try:
-                    msg = q.get_nowait()
-                    if msg[0] == "done":
-                        self._finish(job_id, True, progress=1.0, message="done", result=msg[1])
-                        continue
-                except queue_mod.Empty:
-                    pass
                 self._finish(job_id, False, message="failed",
                              error=f"the worker process ended unexpectedly (exit code "
-                                   f"{proc.exitcode}); run the job again.")
+                                   f"{w.proc.exitcode}); run the job again.")
 
     def _loop(self) -> None:
         while not self._stop.is_set():

@@ -78,6 +78,9 @@ class SessionStore:
         self.root = Path(root)
         self.root.mkdir(parents=True, exist_ok=True)
         self._lock = threading.RLock()
+        self._write_lock = threading.Lock()
+        self._versions: dict[str, int] = {}
+        self._written: dict[str, int] = {}
         self._sessions: dict[str, Session] = {}
         self._load_all()
 
@@ -93,9 +96,26 @@ class SessionStore:
                 continue
             self._sessions[s.id] = s
 
+    def _snapshot(self, s: Session) -> tuple[str, int, str]:
+        """Under ``_lock``: the record as text, with a version number."""
+        v = self._versions.get(s.id, 0) + 1
+        self._versions[s.id] = v
+        return s.id, v, json.dumps(s.to_dict(), indent=1) + "\n"
+
+    def _write(self, snap: tuple[str, int, str]) -> None:
+        """Outside ``_lock``: readers never wait for the disk (an fsync can take a while).
+        Writes are serialised, and an older snapshot never overwrites a newer one."""
+        sid, version, text = snap
+        with self._write_lock:
+            if self._written.get(sid, 0) >= version or sid not in self._sessions:
+                return
+            atomic_write_text(self.folder(sid) / "session.json", text)
+            self._written[sid] = version
+
     def _save(self, s: Session) -> None:
-        atomic_write_text(self.folder(s.id) / "session.json",
-                          json.dumps(s.to_dict(), indent=1) + "\n")
+        with self._lock:
+            snap = self._snapshot(s)
+        self._write(snap)
 
     def folder(self, sid: str) -> Path:
         return self.root / sid
@@ -131,8 +151,9 @@ class SessionStore:
             s = self.get(sid)
             for k, v in changes.items():
                 setattr(s, k, v)
-            self._save(s)
-            return s
+            snap = self._snapshot(s)
+        self._write(snap)
+        return s
 
     def update_job(self, sid: str, job: dict[str, Any]) -> None:
         with self._lock:
@@ -140,7 +161,8 @@ class SessionStore:
             if s is None:
                 return
             s.jobs = [j for j in s.jobs if j["id"] != job["id"]] + [dict(job)]
-            self._save(s)
+            snap = self._snapshot(s)
+        self._write(snap)
 
     def staging_dir(self) -> Path:
         d = self.root / STAGING / secrets.token_hex(8)

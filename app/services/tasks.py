@@ -8,7 +8,7 @@ import traceback
 from pathlib import Path
 from typing import Any
 
-__all__ = ["run_job", "DERIVE_OPTIONS", "learner_kwargs"]
+__all__ = ["run_job", "worker_main", "DERIVE_OPTIONS", "learner_kwargs"]
 
 DERIVE_OPTIONS = {
     # API/CLI name -> VocabularyLearner parameter
@@ -56,9 +56,40 @@ def _be_a_background_process() -> None:
         pass
 
 
-def run_job(kind: str, folder: str, options: dict[str, Any], queue) -> None:
-    """Entry point of a worker process."""
+class _Tagged:
+    """A queue whose messages carry the job they belong to."""
+
+    def __init__(self, queue, job_id: str) -> None:
+        self.queue = queue
+        self.job_id = job_id
+
+    def put(self, msg: tuple) -> None:
+        self.queue.put((self.job_id, *msg))
+
+
+def worker_main(inbox, outbox) -> None:
+    """A persistent worker process: jobs from ``inbox`` one at a time, until ``None``.
+
+    Started once and kept, so a job starts at once and the API does not pay for starting
+    Python and importing numpy every time.
+    """
     _be_a_background_process()
+    import core.vocab.derive  # noqa: F401 - warm: the first job starts without imports
+
+    outbox.put(("", "ready"))
+    while True:
+        item = inbox.get()
+        if item is None:
+            return
+        job_id, kind, folder, options = item
+        run_job(kind, folder, options, _Tagged(outbox, job_id), background=False)
+
+
+def run_job(kind: str, folder: str, options: dict[str, Any], queue, *,
+            background: bool = True) -> None:
+    """Run one job, sending ("progress", f, msg), ("done", result) or ("error", msg, tb)."""
+    if background:
+        _be_a_background_process()
 
     def send(*msg: Any) -> None:
         queue.put(msg)

@@ -139,3 +139,21 @@ def test_index_page_is_served(client):
     assert r.status_code == 200 and "<title>p2v" in r.text
     assert client.get("/static/app.js").status_code == 200
     assert "/api/sessions" in client.get("/openapi.json").text
+
+
+def test_a_crashed_worker_fails_its_job_and_is_replaced(client):
+    import os
+    import signal
+
+    sid = client.post("/api/sessions", files=upload_files("86_01.amc", "86.asf")).json()["id"]
+    runner = client.app.state.jobs
+    job_id = client.post(f"/api/sessions/{sid}/derive").json()["job_id"]
+    deadline = time.monotonic() + 30
+    while job_id not in runner._running and time.monotonic() < deadline:
+        time.sleep(0.01)
+    os.kill(runner._running[job_id].proc.pid, signal.SIGKILL)
+    job = runner.wait(job_id)
+    assert job["state"] == "failed" and "ended unexpectedly" in job["error"]
+    assert client.get("/api/health").status_code == 200  # the API goes on
+    again = client.post(f"/api/sessions/{sid}/derive").json()["job_id"]
+    assert runner.wait(again)["state"] == "done"
