@@ -3,7 +3,7 @@ import importlib
 import pytest
 
 
-@pytest.mark.parametrize("name", ["core", "core.io"])
+@pytest.mark.parametrize("name", ["core", "core.io", "core.capture", "app.viewer"])
 def test_all_names_exist(name):
     mod = importlib.import_module(name)
     assert set(mod.__all__) <= set(dir(mod))

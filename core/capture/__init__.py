@@ -9,6 +9,9 @@ from core.capture.carve import VoxelGrid as VoxelGrid
 from core.capture.errors import CalibrationError as CalibrationError
 from core.capture.errors import CaptureError as CaptureError
 from core.capture.errors import EmptyVolumeError as EmptyVolumeError
+from core.capture.nss import NonlinearSphericalShells as NonlinearSphericalShells
+from core.capture.nss import SkeletonCurve as SkeletonCurve
 
 __all__ = ["Camera", "read_calibration", "write_calibration", "Carver", "Volume", "VoxelGrid",
-           "CalibrationError", "CaptureError", "EmptyVolumeError"]
+           "CalibrationError", "CaptureError", "EmptyVolumeError", "NonlinearSphericalShells",
+           "SkeletonCurve"]

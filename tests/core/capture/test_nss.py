@@ -1,0 +1,56 @@
+import numpy as np
+import pytest
+
+from core.capture.errors import EmptyVolumeError
+from core.capture.nss import NonlinearSphericalShells
+
+VS = 0.02  # voxel edge [m]
+
+
+def stick(a, b, r):
+    a, b = np.array(a, float), np.array(b, float)
+    lo, hi = np.minimum(a, b) - r, np.maximum(a, b) + r
+    g = np.stack(np.meshgrid(*[np.arange(x, y, VS) for x, y in zip(lo, hi, strict=True)],
+                             indexing="ij"), -1).reshape(-1, 3)
+    d = b - a
+    t = np.clip(((g - a) @ d) / (d @ d), 0, 1)
+    return g[np.linalg.norm(g - (a + t[:, None] * d), axis=1) <= r]
+
+
+def figure():
+    """A stick person: torso, head, one arm out, one arm bent down, two legs."""
+    parts = [stick((0, 0, 0.9), (0, 0, 1.5), 0.12), stick((0, 0, 1.45), (0, 0, 1.75), 0.07),
+             stick((0, 0, 1.4), (0.3, 0, 1.4), 0.04), stick((0.3, 0, 1.4), (0.3, 0, 1.1), 0.04),
+             stick((0, 0, 1.4), (-0.6, 0, 1.4), 0.04),
+             stick((0.08, 0, 0.9), (0.1, 0, 0.0), 0.06),
+             stick((-0.08, 0, 0.9), (-0.1, 0, 0.0), 0.06)]
+    return np.unique(np.round(np.concatenate(parts) / VS).astype(int), axis=0) * VS
+
+
+def test_a_stick_person_has_five_ends_where_its_limbs_end():
+    curve = NonlinearSphericalShells().fit(figure(), VS)
+    ends = np.array([(0, 0, 1.75), (0.3, 0, 1.1), (-0.6, 0, 1.4), (0.1, 0, 0), (-0.1, 0, 0)])
+    leaves = curve.nodes[curve.leaves]
+    assert len(leaves) == 5
+    d = np.linalg.norm(leaves[:, None] - ends[None], axis=2)
+    assert np.all(d.min(axis=0) < 0.1)  # every limb's end has a leaf within 10 cm
+    # A tree over the nodes it keeps (pruned bumps drop out), every voxel on a node.
+    assert len(curve.edges) == len(np.unique(curve.edges)) - 1
+    assert np.all(curve.point_node >= 0)
+
+
+def test_the_bent_arm_is_straight_in_the_da_vinci_posture():
+    pts = figure()
+    curve = NonlinearSphericalShells().fit(pts, VS)
+    hand = np.argmin(np.linalg.norm(pts - (0.3, 0, 1.1), axis=1))
+    elbow = np.argmin(np.linalg.norm(pts - (0.3, 0, 1.4), axis=1))
+    shoulder = np.argmin(np.linalg.norm(pts - (0.05, 0, 1.4), axis=1))
+    e = curve.embedding[[shoulder, elbow, hand]]
+    bend = np.dot(e[1] - e[0], e[2] - e[1]) / (np.linalg.norm(e[1] - e[0])
+                                               * np.linalg.norm(e[2] - e[1]))
+    assert bend > 0.8  # nearly straight (90 degrees in the pose)
+
+
+def test_too_small_a_volume():
+    with pytest.raises(EmptyVolumeError, match="too small"):
+        NonlinearSphericalShells().fit(np.zeros((3, 3)), VS)
