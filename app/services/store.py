@@ -13,7 +13,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from core.errors import CoreError, FormatError
+from core.errors import CoreError
 from core.io import MOTION_SUFFIXES, load_motion
 from core.io._text import atomic_write_text
 from core.motion import Motion
@@ -295,7 +295,3 @@ class SessionStore:
                         s.state = "failed"
                         s.error = "derivation interrupted by a server restart"
                     self._save(s)
-
-    def ensure_format(self, path: Path) -> None:
-        if not path.is_file():
-            raise FormatError("file not found", path=path)

@@ -19,7 +19,7 @@ from scipy.interpolate import CubicSpline
 from scipy.ndimage import uniform_filter1d
 from scipy.spatial import cKDTree
 
-from core._validation import Interval, Options, check_is_fitted, validate_params
+from core._validation import Interval, check_is_fitted, validate_params
 from core.errors import DataError, ParameterError
 from core.vocab.flow import FlowField, Projection
 from core.vocab.interpolate import PrimitiveInterpolator
@@ -346,5 +346,3 @@ class ForwardModels:
         width = max(1, int(round(min_run_s * fps)) | 1)
         return majority_filter(beh, width) if len(beh) > width else beh
 
-
-_ = Options
