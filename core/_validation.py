@@ -10,7 +10,7 @@ from typing import Any
 
 from core.errors import NotFittedError, ParameterError
 
-__all__ = ["Interval", "Options", "validate_params", "check_is_fitted"]
+__all__ = ["Interval", "Options", "validate_params", "check_params", "check_is_fitted"]
 
 
 @dataclass(frozen=True)
@@ -89,6 +89,13 @@ def validate_params(owner: str, constraints: Mapping[str, list[Any]],
         wanted = " or ".join(_describe(c) for c in allowed)
         raise ParameterError(
             f"The {name!r} parameter of {owner} must be {wanted}. Got {value!r} instead.")
+
+
+def check_params(estimator: Any) -> None:
+    """Validate a learner's parameters against its class-level ``_constraints`` table."""
+    constraints = type(estimator)._constraints
+    validate_params(type(estimator).__name__, constraints,
+                    {k: getattr(estimator, k) for k in constraints})
 
 
 def check_is_fitted(estimator: Any, attribute: str) -> None:

@@ -9,7 +9,7 @@ import numpy as np
 import numpy.typing as npt
 from scipy.spatial import cKDTree
 
-from core._validation import Interval, check_is_fitted, validate_params
+from core._validation import Interval, check_is_fitted, check_params
 from core.errors import DataError
 
 __all__ = ["SweepAndPrune", "sweep_and_prune"]
@@ -88,8 +88,7 @@ class SweepAndPrune:
         self.gap_factor = gap_factor
 
     def fit(self, x: npt.ArrayLike, y: object = None) -> SweepAndPrune:
-        validate_params("SweepAndPrune", self._constraints,
-                        {"threshold": self.threshold, "gap_factor": self.gap_factor})
+        check_params(self)
         pts = np.asarray(x, dtype=np.float64)
         if pts.ndim != 2 or len(pts) == 0:
             raise DataError(f"SweepAndPrune needs a non-empty (N, d) array; got shape "

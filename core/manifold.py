@@ -27,7 +27,7 @@ from scipy.sparse.csgraph import connected_components, shortest_path
 from scipy.sparse.linalg import eigsh
 from scipy.spatial import cKDTree
 
-from core._validation import Interval, Options, check_is_fitted, validate_params
+from core._validation import Interval, Options, check_is_fitted, check_params
 from core.errors import DataError
 
 __all__ = ["Isomap", "StIsomap", "classical_mds", "landmark_mds", "knn", "geodesic_distances",
@@ -237,8 +237,7 @@ class _IsomapBase:
     _constraints: dict[str, list] = {}
 
     def _validate(self) -> None:
-        validate_params(type(self).__name__, self._constraints,
-                        {k: getattr(self, k) for k in self._constraints})
+        check_params(self)
 
     def _embed(self, graph: sp.csr_matrix, n: int) -> None:
         lm = self.landmarks

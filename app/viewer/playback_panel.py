@@ -31,8 +31,9 @@ def figure_frames(positions: npt.NDArray[np.float64], start: int, stop: int
 
 
 def draw_figure(state: ClientState, frame: npt.NDArray[np.float64],
-                bone_index: npt.NDArray[np.int64], colour: tuple[int, int, int]) -> None:
-    """Bones of one frame as line segments, under ``/figure``."""
+                bone_index: npt.NDArray[np.int64], colour: tuple[int, int, int],
+                name: str = "/figure/bones") -> None:
+    """Bones of one frame as line segments, under ``name``."""
     seg = np.stack([frame[bone_index[:, 0]], frame[bone_index[:, 1]]], axis=1)
-    state.client.scene.add_line_segments("/figure/bones", points=seg.astype(np.float32),
+    state.client.scene.add_line_segments(name, points=seg.astype(np.float32),
                                          colors=colour, thickness=0.025)

@@ -316,12 +316,8 @@ class Viewer:
                 if synth is not None:
                     try:
                         k = st.gui["synth_frame"] = (st.gui["synth_frame"] + 1) % len(synth)
-                        b = st.gui["synth_bones"]
-                        seg = np.stack([synth[k][b[:, 0]], synth[k][b[:, 1]]], axis=1)
-                        st.client.scene.add_line_segments("/synth/bones",
-                                                          points=seg.astype(np.float32),
-                                                          colors=(240, 240, 240),
-                                                          thickness=0.025)
+                        draw_figure(st, synth[k], st.gui["synth_bones"], (240, 240, 240),
+                                    name="/synth/bones")
                     except Exception:
                         pass
                 frames = st.gui.get("figure_frames")

@@ -18,7 +18,7 @@ import scipy.sparse as sp
 from scipy.sparse.csgraph import connected_components
 from scipy.spatial import cKDTree
 
-from core._validation import Interval, validate_params
+from core._validation import Interval, check_params
 from core.capture.errors import EmptyVolumeError
 from core.cluster import sweep_and_prune
 from core.manifold import geodesic_distances, landmark_mds
@@ -82,8 +82,7 @@ class NonlinearSphericalShells:
 
     def fit(self, points: npt.ArrayLike, voxel_size: float) -> SkeletonCurve:
         """The skeleton curve of (N, 3) voxel centres of edge ``voxel_size`` [m]."""
-        validate_params(type(self).__name__, self._constraints,
-                        {k: getattr(self, k) for k in self._constraints})
+        check_params(self)
         pts = np.asarray(points, dtype=np.float64)
         if len(pts) < 10:
             raise EmptyVolumeError(f"a volume of {len(pts)} voxels is too small for a "

@@ -8,7 +8,8 @@ from typing import Any
 
 import numpy as np
 
-from core._validation import Interval, Options, validate_params
+from core._validation import Interval, Options
+from core._validation import check_params as _check_params
 from core.errors import DataError
 from core.motion import Motion
 from core.vocab.behaviors import derive_behaviors
@@ -124,13 +125,13 @@ class VocabularyLearner:
 
     def check_params(self) -> VocabularyLearner:
         """Raise :class:`~core.errors.ParameterError` for a parameter out of range."""
-        validate_params(type(self).__name__, self._constraints, self.get_params())
+        _check_params(self)
         return self
 
     def fit(self, motion: Motion, y: object = None, *, progress: Progress | None = None,
             source: dict[str, Any] | None = None) -> VocabularyLearner:
         """Derive the vocabulary of ``motion``."""
-        validate_params(type(self).__name__, self._constraints, self.get_params())
+        self.check_params()
         report = progress or (lambda f, m: None)
         timings: dict[str, float] = {}
         t0 = time.perf_counter()

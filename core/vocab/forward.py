@@ -19,7 +19,7 @@ from scipy.interpolate import CubicSpline
 from scipy.ndimage import uniform_filter1d
 from scipy.spatial import cKDTree
 
-from core._validation import Interval, check_is_fitted, validate_params
+from core._validation import Interval, check_is_fitted, check_params
 from core.errors import DataError, ParameterError
 from core.vocab.flow import FlowField, Projection
 from core.vocab.interpolate import PrimitiveInterpolator
@@ -104,8 +104,7 @@ class ForwardModels:
 
     def fit(self, vocab: Vocabulary, segments: Sequence[int] | None = None) -> ForwardModels:
         """Build the models from ``vocab`` (only from ``segments`` when given)."""
-        validate_params(type(self).__name__, self._constraints,
-                        {k: getattr(self, k) for k in self._constraints})
+        check_params(self)
         use = np.arange(vocab.n_segments) if segments is None else \
             np.asarray(sorted(set(int(s) for s in segments)), dtype=np.int64)
         if not len(use):

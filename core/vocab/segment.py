@@ -15,7 +15,7 @@ import numpy as np
 import numpy.typing as npt
 from scipy.ndimage import gaussian_filter1d
 
-from core._validation import Interval, Options, validate_params
+from core._validation import Interval, Options, check_params
 from core.errors import DataError
 from core.motion import Motion
 from core.vocab.features import find_limbs, limb_centroids, vocabulary_features
@@ -172,8 +172,7 @@ class Segmenter:
         self.z_threshold = z_threshold
 
     def fit(self, motion: Motion, y: object = None) -> Segmenter:
-        validate_params("Segmenter", self._constraints,
-                        {k: getattr(self, k) for k in self._constraints})
+        check_params(self)
         if self.max_len_s <= self.min_len_s:
             raise DataError(f"max_len_s ({self.max_len_s}) must exceed min_len_s "
                             f"({self.min_len_s}).")
