@@ -132,7 +132,7 @@ def timing_rows(vocabs) -> list[list[object]]:
     frames = np.concatenate([vocabs["86_01"].features, vocabs["86_09"].features])[:5000]
     t_win, _ = median_time(lambda: models.classify(frames, method="window"))
     t_kal, _ = median_time(lambda: models.classify(frames, method="kalman"), runs=1)
-    return [["flow step, 1 posture, %d channels" % x.shape[1], step_ms, 1000 / step_ms, ""],
+    return [[f"flow step, 1 posture, {x.shape[1]} channels", step_ms, 1000 / step_ms, ""],
             [f"classify 5000 frames, {vocab.n_primitives} primitives, window", t_win * 1000,
              "", "target <= 2000 ms"],
             [f"classify 5000 frames, {vocab.n_primitives} primitives, kalman", t_kal * 1000,

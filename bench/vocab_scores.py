@@ -29,9 +29,9 @@ def main() -> None:
         ours = score_trial(vocab.frame_behaviors, labels, motion.fps)
         # The baseline of the issue: every angle channel of the file, standardised.
         feats = motion.values[:, motion.rotation_mask()]
+        n_true = len(labels.labels)
         t_base, base_labels = median_time(
-            lambda f=feats, k=len(labels.labels), fps=motion.fps: kmeans_baseline(f, k, fps,
-                                                                                 seed=0))
+            lambda f=feats, k=n_true, fps=motion.fps: kmeans_baseline(f, k, fps, seed=0))
         base = score_trial(base_labels, labels, motion.fps)
         for name, s, n in (("p2v", ours, vocab.n_behaviors),
                            ("k-means baseline", base, len(labels.labels))):

@@ -27,6 +27,9 @@ __all__ = ["BehaviorResult", "derive_behaviors", "meta_level", "absorb_short_run
 _RADIUS = 0.5
 """Neighbourhood radius at the meta level, in one-hot units: distinct labels lie sqrt(2)
 apart, instances of one label within a few hundredths."""
+_TYPICAL = 0.95
+"""Share of a behaviour's own frames that count as typical of it: a boundary moves back
+to where frames stop being that likely under the behaviour it ends."""
 _JITTER = 0.01
 """Share of a segment's own (normalised) embedding added to its one-hot point, so that
 neighbours within a label are ranked by similarity."""
@@ -100,13 +103,21 @@ def absorb_short_runs(labels: npt.ArrayLike, durations: npt.ArrayLike, min_run_s
     return renumber(lab)
 
 
+def _neg_loglik(z: npt.NDArray[np.float64], mean: npt.NDArray[np.float64],
+                sd: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
+    """(n,) negative log-likelihood of frames under a diagonal Gaussian (up to a constant)."""
+    return 0.5 * (((z - mean) / sd) ** 2).sum(axis=1) + np.log(sd).sum()
+
+
 def refine_boundaries(frame_labels: npt.ArrayLike, features: npt.ArrayLike, fps: float,
                       window_s: float) -> npt.NDArray[np.int64]:
     """Move each behaviour boundary to the best frame within ``window_s`` of it.
 
     Segment edges are only as fine as the segmentation; each boundary between behaviours X
-    and Y moves to the frame that best splits the window into frames nearer X's mean
-    posture and frames nearer Y's (standardised, quarter-second smoothed features).
+    and Y moves to the frame that best splits the window into frames likelier under X and
+    frames likelier under Y (a diagonal Gaussian per behaviour over standardised,
+    quarter-second smoothed features), then back to where the frames stop being typical of
+    X: a behaviour ends when the performer leaves it, not halfway into the next one.
     """
     fl = np.asarray(frame_labels, dtype=np.int64)
     f = np.asarray(features, dtype=np.float64)
@@ -114,19 +125,27 @@ def refine_boundaries(frame_labels: npt.ArrayLike, features: npt.ArrayLike, fps:
     z = uniform_filter1d(z, max(1, int(fps * 0.25)), axis=0)
     ids = np.unique(fl[fl >= 0])
     means = {int(b): z[fl == b].mean(axis=0) for b in ids}
-    out = fl.copy()
+    # Each behaviour's own spread (floored so a still channel does not dominate).
+    spread = {int(b): np.maximum(z[fl == b].std(axis=0), 0.1) for b in ids}
+    # How unlikely a behaviour's own frames get under it: beyond this a frame has left it.
+    typical = {int(b): float(np.quantile(_neg_loglik(z[fl == b], means[b], spread[b]),
+                                         _TYPICAL)) for b in ids}
     w = max(1, int(window_s * fps))
     cuts = np.flatnonzero((fl[1:] != fl[:-1]) & (fl[1:] >= 0) & (fl[:-1] >= 0)) + 1
+    out = fl.copy()
     for k, e in enumerate(cuts):
         x, y = int(fl[e - 1]), int(fl[e])
         # The window stays clear of the neighbouring boundaries so runs keep their order.
         lo = (cuts[k - 1] + e) // 2 if k > 0 else 0
         hi = (e + cuts[k + 1]) // 2 if k + 1 < len(cuts) else len(fl)
         a, b = max(lo, e - w), min(hi, e + w)
-        dx = np.linalg.norm(z[a:b] - means[x], axis=1)
-        dy = np.linalg.norm(z[a:b] - means[y], axis=1)
+        dx = _neg_loglik(z[a:b], means[x], spread[x])
+        dy = _neg_loglik(z[a:b], means[y], spread[y])
         cost = np.r_[0.0, np.cumsum(dx)] + (dy.sum() - np.r_[0.0, np.cumsum(dy)])
         c = a + int(np.argmin(cost))
+        # The behaviour ends where the performer leaves it, not halfway into the next one.
+        while c > a and dx[c - 1 - a] > typical[x]:
+            c -= 1
         out[a:c] = x
         out[c:b] = y
     return out

@@ -204,8 +204,8 @@ def brute_accuracy(pred, truth):
     p_ids, t_ids = sorted(set(pred) - {-1}), sorted(set(truth))
     best = 0
     for perm in itertools.permutations(t_ids + [None] * len(p_ids), len(p_ids)):
-        m = dict(zip(p_ids, perm))
-        best = max(best, sum(m.get(p) == t for p, t in zip(pred, truth)))
+        m = dict(zip(p_ids, perm, strict=True))
+        best = max(best, sum(m.get(p) == t for p, t in zip(pred, truth, strict=True)))
     return best / len(pred)
 
 
@@ -220,7 +220,8 @@ def test_accuracy_properties(pair, perm):
     pred, truth = np.array(pair[0]), np.array(pair[1])
     acc = hungarian_accuracy(pred, truth)
     assert acc == pytest.approx(brute_accuracy(list(pred), list(truth)))
-    relabel = np.where(pred >= 0, np.array([10 + p for p in perm if p >= 0])[np.maximum(pred, 0)], -1)
+    new_ids = np.array([10 + p for p in perm if p >= 0])
+    relabel = np.where(pred >= 0, new_ids[np.maximum(pred, 0)], -1)
     assert hungarian_accuracy(relabel, truth) == pytest.approx(acc)
 
 
