@@ -22,19 +22,14 @@ from core.capture.cameras import Camera, write_calibration
 from core.capture.errors import CaptureError
 from core.io._text import atomic_write_text
 from core.motion import Motion
+from core.sim.errors import RetargetError
+from core.sim.humanoid import HUMANOID_XML, R_MJ_ASF, load_spec, mujoco_module
+from core.sim.retarget import retarget_direct
 
-__all__ = ["HUMANOID_XML", "ring_cameras", "humanoid_qpos", "make_session", "load_humanoid"]
+__all__ = ["HUMANOID_XML", "R_MJ_ASF", "ring_cameras", "humanoid_qpos", "make_session",
+           "load_humanoid"]
 
-HUMANOID_XML = Path(__file__).resolve().parents[1] / "assets" / "dm_control" / "humanoid_CMU.xml"
-R_MJ_ASF = Rotation.from_euler("x", 90, degrees=True).as_matrix()
-"""The humanoid's root frame: the ASF's y-up world turned into MuJoCo's z-up world."""
-
-
-def _mujoco():
-    os.environ.setdefault("MUJOCO_GL", "egl")
-    import mujoco
-
-    return mujoco
+_mujoco = mujoco_module
 
 
 def ring_cameras(n: int, size: tuple[int, int], *, radius: tuple[float, float] = (2.5, 4.0),
@@ -65,8 +60,7 @@ def ring_cameras(n: int, size: tuple[int, int], *, radius: tuple[float, float] =
 
 def load_humanoid(cameras: list[Camera] = (), xml: str | os.PathLike[str] = HUMANOID_XML):
     """The MuJoCo model with a fixed camera for each of ``cameras``."""
-    mujoco = _mujoco()
-    spec = mujoco.MjSpec.from_file(str(xml))
+    spec = load_spec(xml)
     for c in cameras:
         r = c.R_cam_world
         # MuJoCo cameras look down their -z with y up: columns right, up, back.
@@ -81,38 +75,15 @@ def load_humanoid(cameras: list[Camera] = (), xml: str | os.PathLike[str] = HUMA
 
 
 def humanoid_qpos(model, motion: Motion) -> npt.NDArray[np.float64]:
-    """(T, nq) humanoid joint positions from an ASF/AMC motion (radians, metres)."""
-    mujoco = _mujoco()
-    if motion.skeleton is None or "root.tx" not in motion.channels:
-        raise CaptureError("the humanoid is driven by CMU ASF/AMC motion (root.tx ... and "
-                           "bone rotations); this motion has no such channels.")
-    col = {c: i for i, c in enumerate(motion.channels)}
-    qpos = np.tile(model.qpos0, (motion.n_frames, 1))
-    for j in range(model.njnt):
-        jt = model.joint(j)
-        adr = int(model.jnt_qposadr[j])
-        if jt.type == mujoco.mjtJoint.mjJNT_FREE:
-            pos = motion.values[:, [col["root.tx"], col["root.ty"], col["root.tz"]]]
-            angles = motion.values[:, [col["root.rx"], col["root.ry"], col["root.rz"]]]
-            r = R_MJ_ASF @ Rotation.from_euler("xyz", angles).as_matrix()  # (T, 3, 3)
-            qpos[:, adr:adr + 3] = pos @ R_MJ_ASF.T
-            q = Rotation.from_matrix(r).as_quat()
-            qpos[:, adr + 3:adr + 7] = q[:, [3, 0, 1, 2]]
-            continue
-        name = jt.name  # e.g. lfemurrx -> lfemur.rx
-        channel = f"{name[:-2]}.{name[-2:]}"
-        if channel in col:
-            qpos[:, adr] = motion.values[:, col[channel]]
-    # Stand on the floor: lowest foot of the first frame at z = 0.
-    data = mujoco.MjData(model)
-    data.qpos[:] = qpos[0]
-    mujoco.mj_kinematics(model, data)
-    lowest = float(np.min(data.geom_xpos[model.geom_bodyid > 0][:, 2]))
-    free = [j for j in range(model.njnt) if model.jnt_type[j] == 0]
-    if free:
-        adr = int(model.jnt_qposadr[free[0]])
-        qpos[:, adr + 2] -= lowest - 0.05
-    return qpos
+    """(T, nq) humanoid joint positions from an ASF/AMC motion (radians, metres).
+
+    The direct retargeting of :func:`core.sim.retarget_direct`: angles clipped to the joint
+    ranges, the first frame standing on the floor.
+    """
+    try:
+        return retarget_direct(model, motion).qpos.copy()
+    except RetargetError as err:
+        raise CaptureError(str(err)) from err
 
 
 def make_session(motion: Motion, out: str | os.PathLike[str], *, cameras: int = 8,
