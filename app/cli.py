@@ -168,10 +168,13 @@ def _observed(args: argparse.Namespace, vocab, path: str):
     return feats.select(vocab.channels)
 
 
-def cmd_synthesize(args: argparse.Namespace) -> int:
+def _synthesis(args: argparse.Namespace, path: str, limit: int | None
+               ) -> tuple[Motion, str, bool]:
+    """The motion of ``--primitive``/``--behavior`` of a vocabulary, what it is, and
+    whether it reached its end region."""
     from core.vocab.export import to_motion
 
-    vocab, models = _forward_models(args.vocab)
+    vocab, models = _forward_models(path)
     start = None
     if args.start:
         path, _, frame = args.start.rpartition(":")
@@ -187,17 +190,69 @@ def cmd_synthesize(args: argparse.Namespace) -> int:
             raise DataError(f"frame {f} is outside {path} (0 to {obs.n_frames - 1}).")
         start = obs.values[f]
     if args.primitive is not None:
-        synth = models.synthesize(args.primitive, start, args.frames)
+        synth = models.synthesize(args.primitive, start, limit)
         what = f"primitive {args.primitive} ({vocab.primitive_names[args.primitive]})"
     else:
-        synth = models.synthesize_behavior(args.behavior, start, args.frames, seed=args.seed,
+        synth = models.synthesize_behavior(args.behavior, start, limit, seed=args.seed,
                                            mode="sample" if args.seed is not None else "likely")
         what = f"behaviour {args.behavior} ({vocab.behavior_names[args.behavior]})"
-    motion = to_motion(synth.values, vocab)
+    return to_motion(synth.values, vocab), what, bool(synth.reached_end)
+
+
+def cmd_synthesize(args: argparse.Namespace) -> int:
+    motion, what, reached = _synthesis(args, args.vocab, args.frames)
     save_motion(motion, args.output, units=args.out_units or "m")
     _out(f"wrote {args.output}: {what}, {motion.n_frames} frames "
-         f"({motion.duration:.2f} s), end region "
-         + ("reached" if synth.reached_end else "not reached"))
+         f"({motion.duration:.2f} s), end region " + ("reached" if reached else "not reached"))
+    return 0
+
+
+def _size(text: str) -> tuple[int, int]:
+    from core.errors import DataError
+
+    w, sep, h = text.lower().partition("x")
+    if not sep or not w.isdigit() or not h.isdigit():
+        raise DataError(f"--size takes WIDTHxHEIGHT (e.g. 640x480); got {text!r}")
+    return int(w), int(h)
+
+
+def cmd_render(args: argparse.Namespace) -> int:
+    import numpy as np
+
+    from core.errors import DataError
+    from core.sim import load_humanoid, render_gif, render_mp4, retarget, track
+
+    size = _size(args.size)
+    is_vocab = args.input.lower().endswith(".json")
+    if is_vocab:
+        if args.primitive is None and args.behavior is None:
+            raise DataError(f"{args.input} is a vocabulary: give --primitive ID or --behavior ID "
+                            "to say which skill to render.")
+        args.start = None
+        motion, what, _ = _synthesis(args, args.input, None)
+    else:
+        if args.primitive is not None or args.behavior is not None:
+            raise DataError("--primitive and --behavior go with a VOCAB.json, not a motion file.")
+        motion, what = read_motion(args, args.input), args.input
+    a, b = _frame_range(args.frames, motion.n_frames)
+    motion = motion.frames(a, b)
+    model = load_humanoid(args.model) if args.model else load_humanoid()
+    ref = retarget(model, motion)
+    qpos = np.asarray(ref.qpos)
+    note = "kinematic"
+    if args.physics:
+        res = track(model, qpos, motion.fps, support=not args.no_support)
+        qpos = np.asarray(res.qpos)
+        note = f"physics, joint RMS {res.rms_total:.3f} rad, " + (
+            "root supported" if not args.no_support else
+            f"no support: fell after {res.fall_time:.2f} s" if res.fall_time is not None
+            else "no support: stayed up")
+    step = max(1, int(round(motion.fps / args.video_fps)))
+    fps = motion.fps / step
+    render = render_gif if args.output.lower().endswith(".gif") else render_mp4
+    out = render(model, qpos[::step], fps, args.output, size=size, camera=args.camera)
+    _out(f"wrote {out}: {what}, {len(qpos[::step])} frames at {fps:g} fps, {size[0]}x{size[1]}"
+         f" ({note})")
     return 0
 
 
@@ -411,6 +466,25 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out-radians", action="store_true", help=argparse.SUPPRESS)
     add_motion_options(p)
     p.set_defaults(func=cmd_synthesize)
+
+    p = sub.add_parser("render", help="a motion or a skill on the MuJoCo humanoid, as MP4 or GIF")
+    p.add_argument("input", metavar="MOTION|VOCAB.json", help="motion file, or a vocabulary "
+                   "with --primitive/--behavior")
+    which = p.add_mutually_exclusive_group()
+    which.add_argument("--primitive", type=int, metavar="ID")
+    which.add_argument("--behavior", type=int, metavar="ID")
+    p.add_argument("-o", "--output", required=True, metavar="OUT.mp4", help=".mp4 or .gif")
+    p.add_argument("--physics", action="store_true", help="PD tracking under physics")
+    p.add_argument("--no-support", action="store_true",
+                   help="with --physics: no root support; report when the humanoid falls")
+    p.add_argument("--camera", help="a camera of the model (default: follow the root)")
+    p.add_argument("--size", default="640x480", help="WIDTHxHEIGHT")
+    p.add_argument("--video-fps", type=float, default=30.0, help="frames per second of video")
+    p.add_argument("--frames", metavar="a:b", help="frame range of the motion")
+    p.add_argument("--model", metavar="MJCF", help="another MJCF humanoid")
+    p.add_argument("--seed", type=int, help="sample behaviour transitions with this seed")
+    add_motion_options(p)
+    p.set_defaults(func=cmd_render)
 
     p = sub.add_parser("predict", help="each primitive's prediction error from a frame")
     p.add_argument("vocab", metavar="VOCAB.json")

@@ -83,3 +83,32 @@ def test_synthesize_predict_classify(tmp_path, capsys):
     assert rows[0] == "frame,primitive,behavior" and len(rows) == motion.n_frames + 1
     assert main(["synthesize", str(vocab), "--primitive", "0", "--from", "nope", "-o",
                  str(out)]) == 2
+
+
+def test_render_writes_a_playable_mp4(amc_09, asf_path, tmp_path, capsys):
+    import cv2
+
+    out = tmp_path / "walk.mp4"
+    assert main(["render", str(amc_09), "--asf", str(asf_path), "--frames", "0:60",
+                 "--size", "160x120", "-o", str(out)]) == 0
+    assert "15 frames at 30 fps" in capsys.readouterr().out
+    video = cv2.VideoCapture(str(out))
+    n = 0
+    while True:
+        ok, frame = video.read()
+        if not ok:
+            break
+        n += 1
+        assert frame.shape == (120, 160, 3)
+    assert n == 15
+    assert not list(tmp_path.glob(".*partial*"))  # no half-written file left
+
+
+def test_render_refuses_a_vocabulary_without_a_skill(tmp_path, capsys):
+    vocab = tmp_path / "v.json"
+    vocab.write_text("{}")
+    assert main(["render", str(vocab), "-o", str(tmp_path / "x.mp4")]) == 2
+    assert "--primitive ID or --behavior ID" in capsys.readouterr().err
+    assert main(["render", str(vocab), "--size", "big", "--primitive", "0",
+                 "-o", str(tmp_path / "x.mp4")]) == 2
+    assert "WIDTHxHEIGHT" in capsys.readouterr().err
