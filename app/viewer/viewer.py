@@ -17,18 +17,28 @@ from app.viewer.clusters_panel import (
     update_sessions,
 )
 from app.viewer.embedding_panel import draw_embedding, draw_transition_graph
+from app.viewer.humanoid_panel import (
+    HumanoidFigure,
+    HumanoidGeometry,
+    motion_qpos,
+    populate_humanoid_tab,
+    segment_qpos,
+)
 from app.viewer.playback_panel import bones, draw_figure, figure_frames
-from app.viewer.state import ClientState, palette
+from app.viewer.state import FIGURE_OFFSET, ClientState, palette
 from app.viewer.synthesis_panel import (
+    SYNTH_SHIFT,
     fill_synthesis_choices,
     populate_synthesis_tab,
     synthesised_figure,
 )
 from core.errors import CoreError
+from core.vocab.export import to_motion
 
 __all__ = ["Viewer"]
 
-FPS = 30.0
+FPS = 40.0
+"""Playback ticks per second (poses sent to each tab)."""
 
 
 class Viewer:
@@ -52,6 +62,8 @@ class Viewer:
         self._clients: dict[int, ClientState] = {}
         self._preferred: str | None = None
         self._motions: dict[str, tuple[np.ndarray, np.ndarray]] = {}
+        self._qpos: dict[str, np.ndarray | None] = {}
+        self._geometry: HumanoidGeometry | None = None
         self._tasks: queue.Queue[Callable[[], None] | None] = queue.Queue()
         self._stop = threading.Event()
         self._worker = threading.Thread(target=self._run_tasks, name="p2v-viewer", daemon=True)
@@ -132,7 +144,9 @@ class Viewer:
                               position=(0.0, 0.0, 0.0))
         populate_clusters_tab(state, sessions, self._act)
         populate_synthesis_tab(state, self._act)
+        populate_humanoid_tab(state, self._act)
         self._submit(lambda: self.redraw(state))
+        self._submit(lambda: self._autoplay(state))
 
     def _on_disconnect(self, client) -> None:
         with self._lock:
@@ -159,6 +173,23 @@ class Viewer:
             self._motions[sid] = hit
         return hit
 
+    def geometry(self) -> HumanoidGeometry:
+        """The humanoid's meshes, built on first use (a tenth of a second)."""
+        if self._geometry is None:
+            from core.sim import load_humanoid
+
+            self._geometry = HumanoidGeometry(load_humanoid())
+        return self._geometry
+
+    def _session_qpos(self, sid: str) -> np.ndarray | None:
+        """(T, nq) the session's motion on the humanoid, or None if it cannot be mapped."""
+        if sid not in self._qpos:
+            try:
+                self._qpos[sid] = motion_qpos(self.geometry().model, self.store.load_motion(sid))
+            except CoreError:
+                self._qpos[sid] = None
+        return self._qpos[sid]
+
     def redraw(self, state: ClientState) -> None:
         update_sessions(state, self._derived_sessions())
         if state.session is None or self.vocab is None:
@@ -177,6 +208,18 @@ class Viewer:
         fill_primitives(state, vocab, self._act)
         fill_synthesis_choices(state, vocab)
         self._describe_selection(state, vocab)
+
+    def _autoplay(self, state: ClientState) -> None:
+        """A fresh tab plays the first segment of P0, so there is motion from the start."""
+        if state.session is None or self.vocab is None or state.playing is not None:
+            return
+        try:
+            vocab = self.vocab.get(state.session)
+        except CoreError:
+            return
+        first = np.flatnonzero(vocab.primitive_labels == 0)
+        if len(first):
+            self._do("pick", state, {"segment": int(first[0])})
 
     def _describe_selection(self, state: ClientState, vocab) -> None:
         if not state.selected:
@@ -260,6 +303,8 @@ class Viewer:
         elif action == "seek":
             with state.lock:
                 state.frame = int(args["frame"])
+        elif action == "preview_mode":
+            self._start_playback(state)
 
     def _synthesize(self, state: ClientState, choice: str) -> None:
         if self.synthesis is None or not choice or choice[0] not in "PB":
@@ -274,6 +319,23 @@ class Viewer:
         except CoreError as e:
             state.gui["synth_info"].content = f"**Not done:** {e}"
             return
+        if self._humanoid_on(state):
+            try:
+                q = motion_qpos(self.geometry().model, to_motion(synth.values, vocab))
+            except CoreError:
+                q = None
+            if q is not None:
+                state.gui["synth_frames"] = None
+                state.client.scene.remove_by_name("/synth")
+                q = self._preview(state, segment_qpos(q, 0, len(q)), vocab.fps)
+                state.gui["synth_frame"] = 0
+                self._show_humanoid(state, "synth", q, FIGURE_OFFSET + SYNTH_SHIFT, vocab.fps)
+                state.gui["synth_info"].content = (
+                    f"Synthesised {choice} on the humanoid: {len(q)} frames, end region "
+                    f"{'reached' if synth.reached_end else 'not reached'}"
+                    + (f", from segment {max(state.selected)}" if state.selected else ""))
+                return
+        self._hide_humanoid(state, "synth")
         fig = synthesised_figure(synth.values, vocab)
         if fig is None:
             state.gui["synth_info"].content = "This vocabulary has no skeleton to show."
@@ -286,24 +348,104 @@ class Viewer:
             + (f", from segment {max(state.selected)}" if state.selected else ""))
 
     # -- playback --------------------------------------------------------------------------
+    def _humanoid_on(self, state: ClientState) -> bool:
+        box = state.gui.get("humanoid_on")
+        return bool(box is not None and box.value)
+
+    def _preview(self, state: ClientState, qpos: np.ndarray, fps: float) -> np.ndarray:
+        """The frames to show: the reference itself, or the humanoid tracking it under
+        physics (run here, on the worker thread, before playback starts)."""
+        if state.gui["preview"].value != "physics":
+            state.gui["tracking"].content = ""
+            state.gui["track_error"] = None
+            return qpos
+        from core.sim import track
+
+        support = bool(state.gui["support"].value)
+        res = track(self.geometry().model, qpos, fps, support=support)
+        err = np.sqrt(np.mean((res.qpos[:, 7:] - qpos[:, 7:]) ** 2, axis=1))  # (F,) rad
+        state.gui["track_error"] = err
+        fall = "" if support else (
+            f", fell after {res.fall_time:.2f} s" if res.fall_time is not None
+            else ", stayed up")
+        state.gui["tracking_summary"] = (
+            f"Physics ({'root supported' if support else 'no support'}): joint RMS "
+            f"{res.rms_total:.3f} rad{fall}")
+        state.gui["tracking"].content = state.gui["tracking_summary"]
+        return np.asarray(res.qpos)
+
+    def _show_humanoid(self, state: ClientState, key: str, qpos: np.ndarray,
+                       offset: np.ndarray, fps: float) -> None:
+        fig = state.gui.get(key + "_fig")
+        if fig is None:
+            fig = HumanoidFigure(state.client.scene, self.geometry(), f"/{key}", offset)
+            state.gui[key + "_fig"] = fig
+        state.gui[key + "_q"] = qpos
+        state.gui[key + "_step"] = max(1, int(round(fps / FPS)))  # real time at FPS ticks
+        fig.show(qpos[0])
+
+    def _hide_humanoid(self, state: ClientState, key: str) -> None:
+        fig = state.gui.pop(key + "_fig", None)
+        state.gui.pop(key + "_q", None)
+        if fig is not None:
+            fig.remove()
+
     def _start_playback(self, state: ClientState) -> None:
         if state.playing is None:
             state.client.scene.remove_by_name("/figure")
+            self._hide_humanoid(state, "humanoid")
             return
         vocab = self.vocab.get(state.session)
+        a, b = (int(x) for x in vocab.bounds[state.playing])
+        qpos = self._session_qpos(state.session) if self._humanoid_on(state) else None
+        tl = state.gui["timeline"]
+        if qpos is not None:
+            state.client.scene.remove_by_name("/figure")
+            state.gui["figure_frames"] = None
+            q = self._preview(state, segment_qpos(qpos, a, b), vocab.fps)
+            self._show_humanoid(state, "humanoid", q, FIGURE_OFFSET, vocab.fps)
+            tl.max = max(1, len(q) - 1)
+            tl.value = 0
+            return
+        self._hide_humanoid(state, "humanoid")
         positions, bone_index = self._motion(state.session)
         if not len(bone_index):
             return
-        a, b = (int(x) for x in vocab.bounds[state.playing])
         frames = figure_frames(positions, a, b)
         state.gui["figure_frames"] = frames
         state.gui["bones"] = bone_index
         colour = palette(vocab.n_primitives)[int(vocab.primitive_labels[state.playing])]
         state.gui["figure_colour"] = tuple(int(c) for c in colour)
-        tl = state.gui["timeline"]
         tl.max = max(1, len(frames) - 1)
         tl.value = 0
         draw_figure(state, frames[0], bone_index, state.gui["figure_colour"])
+
+    def _tick_humanoids(self, st: ClientState) -> None:
+        q = st.gui.get("synth_q")
+        if q is not None:
+            k = st.gui["synth_frame"] = (st.gui.get("synth_frame", 0) + st.gui["synth_step"]) \
+                % len(q)
+            st.gui["synth_fig"].show(q[k])
+        q = st.gui.get("humanoid_q")
+        if q is None or st.playing is None:
+            return
+        if st.gui["play"].value:
+            st.frame = (st.frame + st.gui["humanoid_step"]) % len(q)
+        k = min(st.frame, len(q) - 1)
+        st.gui["humanoid_fig"].show(q[k])
+        err = st.gui.get("track_error")
+        if err is not None:
+            st.gui["tracking"].content = (f"{st.gui['tracking_summary']}  \nnow "
+                                          f"{err[k]:.3f} rad")
+        # Frames drawn per second, shown once a second.
+        now = time.perf_counter()
+        t0, n = st.gui.get("fps_clock", (now, 0))
+        if now - t0 >= 1.0:
+            st.gui["shown_fps"] = n / (now - t0)
+            st.gui["fps_info"].content = f"{st.gui['shown_fps']:.0f} frames/s"
+            st.gui["fps_clock"] = (now, 0)
+        else:
+            st.gui["fps_clock"] = (t0, n + 1)
 
     def _play_loop(self) -> None:
         period = 1.0 / FPS
@@ -312,6 +454,10 @@ class Viewer:
             with self._lock:
                 states = list(self._clients.values())
             for st in states:
+                try:
+                    self._tick_humanoids(st)
+                except Exception:  # the tab went away mid-frame
+                    pass
                 synth = st.gui.get("synth_frames")
                 if synth is not None:
                     try:

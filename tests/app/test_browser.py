@@ -117,3 +117,35 @@ def test_upload_derive_view_and_merge(server, tmp_path):
         viewer.get_by_text(re.compile(rf"\*?{after}\*? primitives|{after} primitives")).first \
             .wait_for(timeout=20_000)
         browser.close()
+
+
+def test_humanoid_plays_in_the_viewer(server):
+    """A fresh viewer tab plays P0's first segment on the MuJoCo humanoid: the poses
+    stream at >= 30 frames per second and the picture changes."""
+    files = {n: (DEMO / n).read_bytes() for n in ("86_01.amc", "86.asf")}
+    import httpx
+
+    with httpx.Client(base_url=server, timeout=30) as c:
+        sid = c.post("/api/sessions", files=[("files", (n, b)) for n, b in files.items()]
+                     ).json()["id"]
+        c.post(f"/api/sessions/{sid}/derive")
+        deadline = time.monotonic() + 120
+        while c.get(f"/api/sessions/{sid}").json()["state"] != "derived":
+            assert time.monotonic() < deadline, "derive did not finish"
+            time.sleep(0.3)
+        viewer_url = c.get(f"/api/sessions/{sid}/viewer", follow_redirects=False
+                           ).headers["location"]
+    with playwright.sync_playwright() as p:
+        browser = p.chromium.launch(executable_path=CHROMIUM, args=ARGS)
+        page = browser.new_page(viewport={"width": 1000, "height": 700})
+        page.goto(viewer_url)
+        rate = page.get_by_text(re.compile(r"^\d+ frames/s$")).first
+        rate.wait_for(timeout=60_000)
+        page.wait_for_timeout(2500)  # a few more one-second windows
+        fps = int(rate.inner_text().split()[0])
+        assert fps >= 30, f"the humanoid plays at {fps} frames/s"
+        canvas = page.locator("canvas").first
+        first = canvas.screenshot()
+        page.wait_for_timeout(700)
+        assert canvas.screenshot() != first, "the humanoid does not move"
+        browser.close()

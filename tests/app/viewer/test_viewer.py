@@ -58,3 +58,19 @@ def test_palette_colours_are_distinct():
     colours = palette(12)
     assert colours.shape == (12, 3)
     assert len({tuple(c) for c in colours}) == 12
+
+
+def test_humanoid_geometry_poses_every_body():
+    import numpy as np
+
+    from app.viewer.humanoid_panel import HumanoidGeometry, segment_qpos
+    from core.sim import load_humanoid
+
+    geo = HumanoidGeometry(load_humanoid())
+    assert len(geo.meshes) >= 40 and len(geo.bodies) == geo.model.nbody - 1
+    pos, quat = geo.poses(geo.model.qpos0)
+    assert pos.shape == (len(geo.bodies), 3) and np.allclose(np.linalg.norm(quat, axis=1), 1)
+    q = np.tile(geo.model.qpos0, (5, 1))
+    q[:, 0] += np.arange(5)
+    moved = segment_qpos(q, 1, 4)
+    assert moved.shape == (3, geo.model.nq) and moved[0, 0] == 0 and moved[2, 0] == 2
