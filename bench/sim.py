@@ -107,6 +107,37 @@ def main() -> None:
                  f"joint RMS {free.rms_total:.3f} rad (head < 0.6 x reference)"])
     print("CMU 86_01 on the MuJoCo CMU humanoid (2 cores, mean / max)\n")
     print(markdown(["what", "over", "mean", "max", "unit", "note"], rows))
+    print(f"\nEach primitive of the demo vocabulary (86_01, default derivation), synthesised "
+          f"from its mean start posture and then held to {HOLD_S:g} s\n")
+    print(markdown(["primitive", "skill [s]", "supported joint RMS [rad]",
+                    "unsupported: time to fall [s]"], primitive_rows(model, motion)))
+
+
+HOLD_S = 3.0
+"""Each synthesised primitive is followed by its last posture, held, up to this long."""
+
+
+def primitive_rows(model, motion) -> list[list[object]]:
+    import numpy as np
+
+    from core.vocab.derive import VocabularyLearner
+    from core.vocab.export import to_motion
+    from core.vocab.forward import ForwardModels
+
+    vocab = VocabularyLearner().fit(motion).vocabulary_
+    models = ForwardModels().fit(vocab)
+    rows: list[list[object]] = []
+    for p in vocab.primitives:
+        values = models.synthesize(p.id).values  # (F, d)
+        hold = max(0, int(HOLD_S * vocab.fps) - len(values))
+        values = np.concatenate([values, np.repeat(values[-1:], hold, axis=0)])
+        qpos = retarget_direct(model, to_motion(values, vocab)).qpos
+        held = track(model, qpos, vocab.fps, support=True)
+        free = track(model, qpos, vocab.fps, support=False)
+        rows.append([f"P{p.id} ({len(p.segments)} segments)",
+                     f"{(len(values) - hold) / vocab.fps:.2f}", f"{held.rms_total:.3f}",
+                     "stayed up" if free.fall_time is None else f"{free.fall_time:.2f}"])
+    return rows
 
 
 if __name__ == "__main__":
