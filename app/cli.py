@@ -237,7 +237,14 @@ def cmd_render(args: argparse.Namespace) -> int:
     a, b = _frame_range(args.frames, motion.n_frames)
     motion = motion.frames(a, b)
     model = load_humanoid(args.model) if args.model else load_humanoid()
-    ref = retarget(model, motion)
+    mapping = {}
+    for item in args.map or ():
+        src, sep, body = item.partition("=")
+        if not sep or not src or not body:
+            raise DataError(f"--map takes SOURCE_JOINT=HUMANOID_BODY (e.g. Hips=root); got "
+                            f"{item!r}")
+        mapping[src] = body
+    ref = retarget(model, motion, mapping=mapping or None)
     qpos = np.asarray(ref.qpos)
     note = "kinematic"
     if args.physics:
@@ -482,6 +489,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--video-fps", type=float, default=30.0, help="frames per second of video")
     p.add_argument("--frames", metavar="a:b", help="frame range of the motion")
     p.add_argument("--model", metavar="MJCF", help="another MJCF humanoid")
+    p.add_argument("--map", action="append", metavar="JOINT=BODY",
+                   help="for non-CMU skeletons: match a source joint to a humanoid body "
+                        "(repeatable; overrides the automatic matching)")
     p.add_argument("--seed", type=int, help="sample behaviour transitions with this seed")
     add_motion_options(p)
     p.set_defaults(func=cmd_render)
