@@ -51,3 +51,18 @@ def motion_09(amc_09, asf_path):
     from core.io import load_motion
 
     return load_motion(amc_09, asf=asf_path)
+
+
+@pytest.fixture(scope="session")
+def tiny_session(tmp_path_factory, amc_01):
+    """4 frames of 86_01 with the arms away from the body, 6 cameras of 160x120."""
+    pytest.importorskip("mujoco")
+    from core.capture.synth import make_session
+    from core.io import load_motion
+    from core.motion import Motion
+
+    m = load_motion(amc_01)
+    sub = Motion(m.values[[600, 640, 680, 720]], m.channels, 10.0, m.skeleton)
+    out = tmp_path_factory.mktemp("capture") / "s"
+    make_session(sub, out, cameras=6, size=(160, 120))
+    return out

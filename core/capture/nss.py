@@ -6,6 +6,25 @@ pose-invariant "Da Vinci" posture with the limbs straight out from the centre; c
 spherical shells around its centre of mass are cut into clusters by sweep-and-prune; the
 clusters' centroids, linked across adjacent shells where their voxels touch, form a tree,
 placed back in the original pose at the centroids of each cluster's voxels.
+
+Engineering choices (over the paper's text), each for robustness on carved hulls:
+
+* Landmarks are chosen by geodesic farthest-point sampling (each landmark's Dijkstra row is
+  needed anyway), so every limb's end holds one and landmark MDS does not fold a limb that
+  random landmarks missed; 40 of them keep a 128^3 frame near 0.05 s.
+* Clusters are linked wherever their voxels touch, not only on adjacent shells: the
+  embedding squeezes the short, thick head into one or two shells, and its voxels then touch
+  the neck's two shells away (with adjacent shells only the head was an isolated node and
+  no limb end). Links within a shell count three times their length.
+* The links are reduced to their minimum spanning tree (lengths in the embedding), so a
+  hand that touches the hip cannot close a loop, and side branches shorter than
+  ``min_branch`` nodes that hold less than ``min_share`` of the voxels (surface bumps,
+  carving ghosts), or that point inward (a leaf no further out than its junction, such as
+  the centre's own cluster), are pruned; the head, short in the embedding but heavy, is kept.
+
+On carved frames of the synthetic 86_01 session (128^3, 8 cameras, carving margin 0) this
+gives five leaves in 23 of 30 spread-out frames (most others: an arm carved into the torso),
+against 15 of 30 with adjacent-shell links, node-count pruning and random landmarks.
 """
 
 from __future__ import annotations
@@ -56,10 +75,11 @@ class NonlinearSphericalShells:
 
     Args:
         n_shells: concentric shells from the centre of mass to the furthest voxel.
-        landmarks: Isomap landmarks (landmark MDS keeps a frame well under a second).
+        landmarks: Isomap landmarks, by geodesic farthest-point sampling.
         gap: sweep-and-prune gap inside a shell, in voxel edges.
         min_branch: side branches of fewer nodes than this are pruned (bumps of the
-            surface, not limbs).
+            surface, not limbs) ...
+        min_share: ... unless they hold at least this fraction of the voxels.
         max_points: larger volumes are merged 2x2x2 until they have at most this many
             voxels (speed; the curve follows the shape, not the voxel count).
     """
@@ -69,11 +89,14 @@ class NonlinearSphericalShells:
         "landmarks": [Interval("int", 4, None)],
         "gap": [Interval("real", 0, None, open_low=True)],
         "min_branch": [Interval("int", 0, None)],
+        "min_share": [Interval("real", 0, 1)],
         "max_points": [Interval("int", 10, None)],
     }
 
-    def __init__(self, *, n_shells: int = 16, landmarks: int = 80, gap: float = 2.0,
-                 min_branch: int = 3, max_points: int = 8000) -> None:
+    def __init__(self, *, n_shells: int = 16, landmarks: int = 40, gap: float = 2.0,
+                 min_branch: int = 3, max_points: int = 8000, min_share: float = 0.02
+                 ) -> None:
+        self.min_share = min_share
         self.max_points = max_points
         self.n_shells = n_shells
         self.landmarks = landmarks
@@ -122,16 +145,22 @@ class NonlinearSphericalShells:
             base = len(node_shell)
             node_of[idx] = base + lab
             node_shell.extend([s] * (int(lab.max()) + 1))
-        # Nodes joined where their voxels touch (adjacent shells, or the same shell).
-        a, b = node_of[np.asarray(g.nonzero()[0])], node_of[np.asarray(g.nonzero()[1])]
-        link = a != b
-        shells = np.asarray(node_shell)
-        near = np.abs(shells[a[link]] - shells[b[link]]) == 1
-        e = np.unique(np.sort(np.stack([a[link][near], b[link][near]], axis=1), axis=1), axis=0)
+        # Nodes joined where their voxels touch: on adjacent shells as in the paper, but also
+        # two shells apart (the embedding squeezes short thick parts such as the head, whose
+        # voxels then skip a shell) and within a shell (at a cost), so no node is isolated;
+        # the spanning tree keeps the shortest links.
+        gc = g.tocoo()
+        a, b = node_of[gc.row], node_of[gc.col]
+        shells = np.asarray(node_shell, dtype=np.int64)
         m = len(node_shell)
-        nodes = np.stack([sub[node_of == k].mean(axis=0) for k in range(m)])
-        embedded = np.stack([emb[node_of == k].mean(axis=0) for k in range(m)])
-        e = _prune(_spanning_tree(e, embedded, m), m, self.min_branch)
+        near = a < b
+        key = np.unique(a[near] * m + b[near])  # unique links as one int64 key each
+        e = np.stack([key // m, key % m], axis=1)
+        counts = np.bincount(node_of, minlength=m).astype(np.float64)[:, None]
+        nodes = np.stack([np.bincount(node_of, sub[:, k], m) for k in range(3)], 1) / counts
+        embedded = np.stack([np.bincount(node_of, emb[:, k], m) for k in range(3)], 1) / counts
+        e = _prune(_spanning_tree(e, embedded, shells, m), m, self.min_branch,
+                   counts[:, 0] / len(sub), self.min_share, shells)
         point_node = np.full(n, -1, dtype=np.int64)
         point_node[keep] = node_of
         full_emb = np.full((n, 3), np.nan)
@@ -143,14 +172,26 @@ class NonlinearSphericalShells:
 
 
 def _davinci(graph: sp.csr_matrix, n: int, landmarks: int) -> npt.NDArray[np.float64]:
-    """(n, 3) Isomap of the voxels on their adjacency graph (landmark MDS of geodesics)."""
-    rng = np.random.default_rng(0)  # repeatable landmark choice
-    lm = np.sort(rng.choice(n, size=min(landmarks, n), replace=False))
-    return landmark_mds(geodesic_distances(graph, lm), lm, 3).embedding
+    """(n, 3) Isomap of the voxels on their adjacency graph (landmark MDS of geodesics),
+    landmarks by geodesic farthest-point sampling from the point furthest from point 0."""
+    k = min(landmarks, n)
+    rows = np.empty((k, n))
+    start = int(np.argmax(geodesic_distances(graph, [0])[0]))
+    lm = [start]
+    nearest = np.full(n, np.inf)
+    for i in range(k):
+        rows[i] = geodesic_distances(graph, [lm[i]])[0]
+        nearest = np.minimum(nearest, rows[i])
+        if i + 1 < k:
+            lm.append(int(np.argmax(nearest)))
+    return landmark_mds(rows, np.asarray(lm), 3).embedding
 
 
-def _prune(edges: npt.NDArray[np.int64], m: int, min_branch: int) -> npt.NDArray[np.int64]:
-    """Drop side branches shorter than ``min_branch`` nodes (from a leaf to a junction)."""
+def _prune(edges: npt.NDArray[np.int64], m: int, min_branch: int,
+           share: npt.NDArray[np.float64], min_share: float, shells: npt.NDArray[np.int64]
+           ) -> npt.NDArray[np.int64]:
+    """Drop side branches shorter than ``min_branch`` nodes (from a leaf to a junction)
+    holding less than ``min_share`` of the voxels (``share`` per node), or pointing inward."""
     if min_branch <= 1 or not len(edges):
         return edges
     adj: dict[int, set[int]] = {i: set() for i in range(m)}
@@ -169,7 +210,9 @@ def _prune(edges: npt.NDArray[np.int64], m: int, min_branch: int) -> npt.NDArray
                     break
                 prev, cur = cur, nxt[0]
                 path.append(cur)
-            if len(adj[cur]) >= 3 and len(path) - 1 < min_branch:
+            inward = shells[leaf] <= shells[cur]  # a limb's end lies outward of its base
+            if len(adj[cur]) >= 3 and len(path) - 1 < min_branch \
+                    and (inward or share[path[:-1]].sum() < min_share):
                 for a, b in zip(path[:-1], path[1:], strict=True):
                     adj[a].discard(b)
                     adj[b].discard(a)
@@ -180,14 +223,16 @@ def _prune(edges: npt.NDArray[np.int64], m: int, min_branch: int) -> npt.NDArray
 
 
 def _spanning_tree(edges: npt.NDArray[np.int64], embedded: npt.NDArray[np.float64],
-                   m: int) -> npt.NDArray[np.int64]:
-    """The minimum spanning forest of the node links (lengths in the embedding): the curve
-    is a tree even where a limb touches the body."""
+                   shells: npt.NDArray[np.int64], m: int) -> npt.NDArray[np.int64]:
+    """The minimum spanning forest of the node links (lengths in the embedding, links
+    within a shell counted three times): the curve is a tree even where a limb touches the
+    body."""
     from scipy.sparse.csgraph import minimum_spanning_tree
 
     if not len(edges):
         return np.zeros((0, 2), dtype=np.int64)
     w = np.linalg.norm(embedded[edges[:, 0]] - embedded[edges[:, 1]], axis=1) + 1e-9
+    w = w * np.where(shells[edges[:, 0]] == shells[edges[:, 1]], 3.0, 1.0)
     g = sp.coo_matrix((w, (edges[:, 0], edges[:, 1])), shape=(m, m)).tocsr()
     t = minimum_spanning_tree(g).tocoo()
     return np.stack([t.row, t.col], axis=1).astype(np.int64)

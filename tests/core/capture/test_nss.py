@@ -54,3 +54,25 @@ def test_the_bent_arm_is_straight_in_the_da_vinci_posture():
 def test_too_small_a_volume():
     with pytest.raises(EmptyVolumeError, match="too small"):
         NonlinearSphericalShells().fit(np.zeros((3, 3)), VS)
+
+
+def test_a_head_squeezed_into_one_node_is_kept_as_a_limb_end(person):
+    """The embedding squeezes the short thick head into one shell: its node still links to
+    the torso (shells may be skipped) and is not pruned as a bump (it is heavy)."""
+    curve = NonlinearSphericalShells().fit(person(bend=-0.45), VS)
+    leaves = curve.nodes[curve.leaves]
+    assert len(leaves) == 5
+    head = leaves[np.argmin(np.abs(leaves[:, 0]) + np.abs(leaves[:, 2] - 1.6))]
+    assert abs(head[0]) < 0.05 and 1.5 < head[2] < 1.85
+    assert (curve.degrees() == 0).sum() <= 1  # only the pruned centre ball is left alone
+
+
+def test_landmarks_and_parameters():
+    from core.errors import ParameterError
+
+    pts = figure()
+    few = NonlinearSphericalShells(landmarks=8).fit(pts, VS)
+    assert len(few.leaves) >= 4  # farthest-point landmarks hold the limbs' ends
+    with pytest.raises(ParameterError, match="The 'min_share' parameter of "
+                       "NonlinearSphericalShells must be a float in"):
+        NonlinearSphericalShells(min_share=2.0).fit(pts, VS)

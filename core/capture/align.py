@@ -1,0 +1,187 @@
+"""Alignment of frame models across time: which chain is which, in common coordinates.
+
+Chu, Jenkins and Mataric align the frames with one Isomap over every frame's skeleton
+points, linking corresponding points of adjacent frames at distance zero so they collapse
+onto each other. With a template of named chains that alignment reduces to two questions,
+answered here directly:
+
+* which arm (leg) of frame t is which arm (leg) of frame t-1: the pairing with the smaller
+  summed distance between the chains' resampled points (temporal continuity, the zero
+  distance links of the paper), carried across frames where a chain is missing;
+* where along a chain a point lies: its arc-length fraction from the chain's base, the
+  coordinate in which the same point of every frame collapses to one value.
+
+Chains whose length strays more than ``length_tolerance`` from the chain's median length
+(a limb cut short by the volume's edge, an arm merged into the torso, a head taken for an
+arm) are marked invalid; invalid samples are interpolated in time from the valid ones.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+import numpy.typing as npt
+
+from core._validation import Interval, validate_params
+from core.capture.errors import CaptureError
+from core.capture.kinematic import CHAINS, FrameModel
+
+__all__ = ["AlignedChains", "align_frames", "resample_polyline"]
+
+NEW_TRACK = 0.25
+"""A lone chain further than this, in [m] (mean over its samples), from the one track seen
+so far starts the other track."""
+
+
+@dataclass(frozen=True, eq=False)
+class AlignedChains:
+    """Every frame's chains in common coordinates."""
+
+    names: tuple[str, ...]
+    """The C chain names (:data:`~core.capture.kinematic.CHAINS`)."""
+    fractions: npt.NDArray[np.float64]
+    """(S,) arc-length fractions of the samples along each chain, 0 at its base."""
+    samples: npt.NDArray[np.float64]
+    """(T, C, S, 3) chain points at ``fractions``, world frame, metres; interpolated in
+    time where ``valid`` is False (NaN when a chain is never valid)."""
+    valid: npt.NDArray[np.bool_]
+    """(T, C) chain observed and plausible in that frame."""
+    lengths: npt.NDArray[np.float64]
+    """(T, C) chain lengths along the curve in [m], NaN when absent."""
+    joints: tuple[npt.NDArray[np.float64], ...]
+    """Per chain, the (n,) fractions of the joints found on it in its valid frames."""
+    frame_joints: tuple[dict[str, npt.NDArray[np.float64]], ...] = ()
+    """Per frame, chain name -> (n,) fractions of the joints found on it (valid chains)."""
+    centre: npt.NDArray[np.float64] | None = None
+    """(T,) fraction along the torso nearest the volume's centre, NaN where unknown."""
+
+    @property
+    def n_frames(self) -> int:
+        return int(self.samples.shape[0])
+
+    def index(self, chain: str) -> int:
+        try:
+            return self.names.index(chain)
+        except ValueError:
+            raise CaptureError(f"chain {chain!r} not in the alignment. Available: "
+                               f"{list(self.names)}") from None
+
+
+def resample_polyline(poly: npt.ArrayLike, fractions: npt.ArrayLike) -> npt.NDArray[np.float64]:
+    """(S, 3) points at arc-length ``fractions`` (S,) of a (K, 3) polyline, K >= 2."""
+    p = np.asarray(poly, dtype=np.float64)
+    f = np.asarray(fractions, dtype=np.float64)
+    arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(p, axis=0), axis=1))])
+    s = f * arc[-1]
+    return np.stack([np.interp(s, arc, p[:, k]) for k in range(3)], axis=1)
+
+
+def _interpolate(samples: npt.NDArray[np.float64], valid: npt.NDArray[np.bool_]) -> None:
+    """Fill invalid frames of (T, C, S, 3) in place, linearly in time (held at the ends)."""
+    t = np.arange(samples.shape[0])
+    for c in range(samples.shape[1]):
+        ok = np.flatnonzero(valid[:, c])
+        if not len(ok):
+            samples[:, c] = np.nan
+            continue
+        flat = samples[:, c].reshape(len(t), -1)
+        for k in range(flat.shape[1]):
+            flat[:, k] = np.interp(t, ok, flat[ok, k])
+        samples[:, c] = flat.reshape(samples[:, c].shape)
+
+
+def align_frames(models: Sequence[FrameModel | None], *, n_samples: int = 41,
+                 length_tolerance: float = 0.3) -> AlignedChains:
+    """Match the chains of every frame and put them in common coordinates.
+
+    Args:
+        models: one frame model per frame, None for a frame without a volume.
+        n_samples: samples per chain.
+        length_tolerance: a chain whose length differs from its median over the valid
+            frames by more than this fraction is invalid in that frame.
+
+    Returns:
+        The aligned chains; raises :class:`CaptureError` when no frame has any chain.
+    """
+    validate_params("align_frames", {"n_samples": [Interval("int", 2, None)],
+                                     "length_tolerance": [Interval("real", 0, None,
+                                                                   open_low=True)]},
+                    {"n_samples": n_samples, "length_tolerance": length_tolerance})
+    n = len(models)
+    if n == 0 or all(m is None or not m.chains for m in models):
+        raise CaptureError(f"none of the {n} frames has a skeleton curve with limbs; check "
+                           "the silhouettes, the capture bounds and the carving resolution.")
+    frac = np.linspace(0.0, 1.0, n_samples)
+    names = CHAINS
+    col = {c: i for i, c in enumerate(names)}
+    samples = np.full((n, len(names), n_samples, 3), np.nan)
+    lengths = np.full((n, len(names)), np.nan)
+    joint_lists: list[list[npt.NDArray[np.float64]]] = [[] for _ in names]
+    per_frame: list[dict[str, npt.NDArray[np.float64]]] = [{} for _ in range(n)]
+    last: dict[str, npt.NDArray[np.float64]] = {}
+    centre = np.full(n, np.nan)
+    for t, m in enumerate(models):
+        if m is None:
+            continue
+        centre[t] = m.centre
+        res = {c: resample_polyline(p, frac) for c, p in m.chains.items()}
+        lens = {c: float(np.sum(np.linalg.norm(np.diff(p, axis=0), axis=1)))
+                for c, p in m.chains.items()}
+        jts = dict(m.joints)
+        for pair in (("arm1", "arm2"), ("leg1", "leg2")):
+            found = [c for c in pair if c in res]
+            order = _match(found, pair, res, last)
+            moved = [(new, res[c], lens[c], jts[c]) for new, c in zip(order, found, strict=True)]
+            for c in pair:
+                res.pop(c, None)
+                lens.pop(c, None)
+                jts.pop(c, None)
+            for new, r, length, j in moved:
+                res[new], lens[new], jts[new] = r, length, j
+        for c, r in res.items():
+            samples[t, col[c]] = r
+            lengths[t, col[c]] = lens[c]
+            last[c] = r
+        per_frame[t] = jts
+    valid = np.isfinite(lengths)
+    for c in range(len(names)):
+        if valid[:, c].any():
+            med = float(np.median(lengths[valid[:, c], c]))
+            valid[:, c] &= np.abs(lengths[:, c] / med - 1.0) <= length_tolerance
+    frame_joints = []
+    for t in range(n):
+        kept = {}
+        for c, f in per_frame[t].items():
+            if valid[t, col[c]]:
+                kept[c] = np.asarray(f, dtype=np.float64)
+                joint_lists[col[c]].append(kept[c])
+        frame_joints.append(kept)
+    centre[~valid[:, col["torso"]]] = np.nan
+    _interpolate(samples, valid)
+    joints = tuple(np.concatenate(j) if j else np.zeros(0) for j in joint_lists)
+    return AlignedChains(names, frac, samples, valid, lengths, joints, tuple(frame_joints),
+                         centre)
+
+
+def _match(found: list[str], pair: tuple[str, str], res: dict[str, npt.NDArray[np.float64]],
+           last: dict[str, npt.NDArray[np.float64]]) -> list[str]:
+    """Track names for the ``found`` chains of a pair: the pairing nearest to the chains
+    last seen under each name."""
+    if not found:
+        return []
+
+    def cost(name: str, c: str) -> float:
+        if name not in last:
+            return 0.0
+        return float(np.mean(np.linalg.norm(res[c] - last[name], axis=1)))
+
+    if len(found) == 1:
+        seen = [name for name in pair if name in last]
+        if len(seen) == 1 and cost(seen[0], found[0]) > NEW_TRACK:
+            return [next(name for name in pair if name not in last)]
+        return [min(pair, key=lambda name: (name not in last, cost(name, found[0])))]
+    straight = cost(pair[0], found[0]) + cost(pair[1], found[1])
+    swapped = cost(pair[0], found[1]) + cost(pair[1], found[0])
+    return list(pair) if straight <= swapped else [pair[1], pair[0]]

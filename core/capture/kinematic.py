@@ -1,0 +1,292 @@
+"""A frame's kinematic model: the skeleton curve split into a torso and five chains, each
+chain split into rigid parts where it bends.
+
+Chu, Jenkins and Mataric (CVPR 2003) walk each section of the skeleton curve and start a new
+rigid part where the skewness of the part's volume points exceeds a threshold. Here the
+sections are fixed by a template (a torso and five chains, found from the tree's leaves) and a
+part ends where its curve nodes leave the straight line through them by more than
+``tolerance``: a Douglas-Peucker split of the section, the joint at the node of greatest
+deviation. That is the same test (a straight part has no spread off its axis) on the nodes,
+which are the centroids of the part's volume points, and it is repeatable where a voxel
+count is not.
+
+The template, from the tree's largest piece with at most ``n_limbs`` leaves after pruning
+light short branches and then the lightest ones:
+
+* the legs are the two lowest leaves (the session's world is z up: the subject stands);
+* the hip node ``H`` is where the legs' paths and the path to the highest leaf meet;
+* of the other leaves the head is the thickest (most voxels on the nodes of its branch's
+  last ``end_length`` metres), the rest are arms; the head is not the highest leaf when the
+  arms are raised, nor the nearest to ``H`` when an arm hangs against the body;
+* the torso runs from ``H`` to ``S``, the furthest from ``H`` of the points where an arm's
+  path leaves the head's path (the base of the neck); an arm whose path leaves the torso
+  more than ``max_fork`` of the torso's length below ``S`` is an arm lying against the body,
+  whose curve runs inside the torso, and is left out;
+* chains run from ``S`` (head, arms) or ``H`` (legs) to their leaf; the torso's point
+  nearest the volume's centre (NSS's innermost shell) is recorded for the root.
+
+A frame where the template cannot be found keeps the chains it has (see ``FrameModel``).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+import numpy.typing as npt
+
+from core._validation import Interval, check_params
+from core.capture.nss import SkeletonCurve
+
+__all__ = ["CHAINS", "FrameModel", "FrameKinematics"]
+
+CHAINS = ("torso", "head", "arm1", "arm2", "leg1", "leg2")
+"""Chain names of the template; ``arm1``/``arm2`` (and legs) are matched across frames later."""
+
+
+@dataclass(frozen=True, eq=False)
+class FrameModel:
+    """One frame's kinematic model: chain polylines with the joints found on them."""
+
+    chains: dict[str, npt.NDArray[np.float64]] = field(default_factory=dict)
+    """Chain name -> (K, 3) curve nodes from the chain's base to its end, world frame,
+    metres. Missing chains are absent; arms and legs are in no particular order yet."""
+    joints: dict[str, npt.NDArray[np.float64]] = field(default_factory=dict)
+    """Chain name -> (n,) arc-length fractions in (0, 1) of the joints found on the chain."""
+    note: str = ""
+    """Why chains are missing, empty when all six were found."""
+    centre: float = float("nan")
+    """Arc-length fraction along the torso of the point nearest the volume's centre (the
+    node of the skeleton curve's innermost shell): where the root goes. NaN without torso."""
+
+    @property
+    def complete(self) -> bool:
+        return all(c in self.chains for c in CHAINS)
+
+
+def _adjacency(edges: npt.NDArray[np.int64], m: int) -> list[list[int]]:
+    adj: list[list[int]] = [[] for _ in range(m)]
+    for a, b in edges:
+        adj[int(a)].append(int(b))
+        adj[int(b)].append(int(a))
+    return adj
+
+
+def _bfs(adj: list[list[int]], lengths: dict[tuple[int, int], float], src: int
+         ) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.int64]]:
+    """Tree distances from ``src`` and the parent of every node on the way (-1 unreached)."""
+    m = len(adj)
+    dist = np.full(m, np.inf)
+    parent = np.full(m, -1, dtype=np.int64)
+    dist[src] = 0.0
+    stack = [src]
+    while stack:
+        u = stack.pop()
+        for v in adj[u]:
+            if not np.isfinite(dist[v]):
+                dist[v] = dist[u] + lengths[(min(u, v), max(u, v))]
+                parent[v] = u
+                stack.append(v)
+    return dist, parent
+
+
+def _path(parent: npt.NDArray[np.int64], src: int, dst: int) -> list[int]:
+    """Nodes from ``src`` to ``dst`` given parents of a search from ``src``."""
+    out = [dst]
+    while out[-1] != src:
+        out.append(int(parent[out[-1]]))
+    return out[::-1]
+
+
+def _nearest_fraction(poly: npt.NDArray[np.float64], p: npt.NDArray[np.float64]) -> float:
+    """Arc-length fraction of the point of polyline ``poly`` (K, 3) nearest to ``p`` (3,)."""
+    a, b = poly[:-1], poly[1:]
+    ab = b - a
+    w = np.clip(np.einsum("ki,ki->k", p - a, ab) / np.maximum(np.einsum("ki,ki->k", ab, ab),
+                                                                1e-12), 0, 1)
+    k = int(np.argmin(np.linalg.norm(a + w[:, None] * ab - p, axis=1)))
+    seg = np.linalg.norm(ab, axis=1)
+    total = float(seg.sum())
+    return float((seg[:k].sum() + w[k] * seg[k]) / total) if total > 0 else 0.0
+
+
+def _split(points: npt.NDArray[np.float64], tolerance: float, rel: float) -> list[int]:
+    """Douglas-Peucker: interior indices where the polyline bends off its chord."""
+    out: list[int] = []
+    stack = [(0, len(points) - 1)]
+    while stack:
+        a, b = stack.pop()
+        if b - a < 2:
+            continue
+        chord = points[b] - points[a]
+        length = float(np.linalg.norm(chord))
+        mid = points[a + 1:b] - points[a]
+        if length < 1e-9:
+            dev = np.linalg.norm(mid, axis=1)
+        else:
+            u = chord / length
+            dev = np.linalg.norm(mid - np.outer(mid @ u, u), axis=1)
+        k = int(np.argmax(dev))
+        if dev[k] > max(tolerance, rel * length):
+            out.append(a + 1 + k)
+            stack.extend([(a, a + 1 + k), (a + 1 + k, b)])
+    return sorted(out)
+
+
+class FrameKinematics:
+    """Kinematic models of skeleton curves (torso + five chains, joints where chains bend).
+
+    Args:
+        tolerance: a part ends where its nodes leave its chord by more than this, in [m]
+            (above the nodes' jitter, about a voxel edge).
+        relative: ... or by more than this fraction of the chord's length.
+        min_branch: leaf branches shorter than this, in [m], holding less than
+            ``min_share`` of the voxels, are bumps, not limbs.
+        min_share: see ``min_branch``.
+        n_limbs: leaves kept (the shortest branches are pruned first), 5 for a person.
+        end_length: length in [m] of a branch's end over which its thickness is measured.
+        max_fork: an arm may leave the torso at most this fraction of the torso's length
+            below the neck.
+    """
+
+    _constraints = {
+        "tolerance": [Interval("real", 0, None, open_low=True)],
+        "relative": [Interval("real", 0, 1)],
+        "min_branch": [Interval("real", 0, None)],
+        "n_limbs": [Interval("int", 3, None)],
+        "min_share": [Interval("real", 0, 1)],
+        "end_length": [Interval("real", 0, None, open_low=True)],
+        "max_fork": [Interval("real", 0, 1)],
+    }
+
+    def __init__(self, *, tolerance: float = 0.04, relative: float = 0.12,
+                 min_branch: float = 0.1, n_limbs: int = 5, end_length: float = 0.15,
+                 max_fork: float = 0.3, min_share: float = 0.02) -> None:
+        self.min_share = min_share
+        self.end_length = end_length
+        self.max_fork = max_fork
+        self.tolerance = tolerance
+        self.relative = relative
+        self.min_branch = min_branch
+        self.n_limbs = n_limbs
+
+    def fit(self, curve: SkeletonCurve) -> FrameModel:
+        """The frame model of one skeleton curve (nodes in the world frame, z up)."""
+        check_params(self)
+        nodes = curve.nodes
+        m = len(nodes)
+        if m < 3 or not len(curve.edges):
+            return FrameModel(note="the skeleton curve has fewer than three nodes")
+        adj = _adjacency(curve.edges, m)
+        lengths = {(int(min(a, b)), int(max(a, b))): float(np.linalg.norm(nodes[a] - nodes[b]))
+                   for a, b in curve.edges}
+        # Keep the biggest tree of the forest.
+        deg = np.array([len(a) for a in adj])
+        start = int(np.argmax(deg))
+        dist, _ = _bfs(adj, lengths, start)
+        alive = np.isfinite(dist)
+        adj = [a if alive[i] else [] for i, a in enumerate(adj)]
+        size = np.bincount(curve.point_node[curve.point_node >= 0], minlength=m)
+        adj = self._prune(adj, lengths, size)
+        leaves = [i for i, a in enumerate(adj) if len(a) == 1]
+        if len(leaves) < 3:
+            return FrameModel(note=f"{len(leaves)} limb ends found, at least 3 needed")
+        z = nodes[leaves, 2]
+        order = np.argsort(z)
+        legs = [leaves[order[0]], leaves[order[1]]]
+        uppers = [leaves[k] for k in order[2:]]
+        top = uppers[int(np.argmax(nodes[uppers, 2]))]
+        # H: the node on all three paths between the legs and the highest leaf.
+        d0, p0 = _bfs(adj, lengths, legs[0])
+        d1, _ = _bfs(adj, lengths, legs[1])
+        dt, _ = _bfs(adj, lengths, top)
+        on = [n for n in _path(p0, legs[0], legs[1])]
+        hip = min(on, key=lambda n: d0[n] + d1[n] + dt[n])
+        dh, ph = _bfs(adj, lengths, hip)
+        thick = []
+        for u in uppers:
+            du, _ = _bfs(adj, lengths, u)
+            end = [n for n in _path(ph, hip, u) if du[n] <= self.end_length]
+            thick.append(float(np.mean(size[end])))
+        head = uppers[int(np.argmax(thick))]
+        arms = [u for u in uppers if u != head]
+        chains: dict[str, npt.NDArray[np.float64]] = {}
+        for name, leg in zip(("leg1", "leg2"), legs, strict=True):
+            chains[name] = nodes[_path(ph, hip, leg)]
+        note = ""
+        if arms:
+            head_path = set(_path(ph, hip, head))
+            # Where each arm's path leaves the head's path; the neck is the furthest of these.
+            forks = [max((n for n in _path(ph, hip, a) if n in head_path), key=lambda n: dh[n])
+                     for a in arms]
+            neck = max(forks, key=lambda n: dh[n])
+            chains["torso"] = nodes[_path(ph, hip, neck)]
+            _, pn = _bfs(adj, lengths, neck)
+            chains["head"] = nodes[_path(pn, neck, head)]
+            kept = [a for a, f in zip(arms, forks, strict=True)
+                    if dh[neck] - dh[f] <= self.max_fork * dh[neck]]
+            for name, arm in zip(("arm1", "arm2"), kept, strict=False):
+                chains[name] = nodes[_path(pn, neck, arm)]
+            if len(kept) < 2:
+                note = f"{2 - len(kept)} arm(s) not found (touching the body?)"
+        else:
+            note = "no arm found, so no neck: torso and head are left out"
+        joints = {}
+        for name, poly in list(chains.items()):
+            if len(poly) < 2:
+                del chains[name]
+                continue
+            seg = np.linalg.norm(np.diff(poly, axis=0), axis=1)
+            arc = np.concatenate([[0.0], np.cumsum(seg)])
+            if arc[-1] <= 0:
+                del chains[name]
+                continue
+            cut = _split(poly, self.tolerance, self.relative)
+            joints[name] = arc[cut] / arc[-1]
+        centre = float("nan")
+        if "torso" in chains:
+            inner = np.flatnonzero(curve.shell == 0)
+            c0 = nodes[inner[np.argmax(size[inner])]] if len(inner) else nodes[hip]
+            centre = _nearest_fraction(chains["torso"], c0)
+        if not note and len(chains) < len(CHAINS):
+            note = f"chains {sorted(set(CHAINS) - set(chains))} of a single node left out"
+        return FrameModel(chains, joints, note, centre)
+
+    def _prune(self, adj: list[list[int]], lengths: dict[tuple[int, int], float],
+               size: npt.NDArray[np.int64]) -> list[list[int]]:
+        """Drop light leaf branches shorter than ``min_branch``, then the lightest ones (fewest
+        voxels: the head is short but heavy, a bump light) until at most ``n_limbs`` leaves
+        are left."""
+        adj = [list(a) for a in adj]
+
+        def branches() -> list[tuple[float, list[int]]]:
+            out = []
+            for leaf in (i for i, a in enumerate(adj) if len(a) == 1):
+                path, prev, cur, total = [leaf], -1, leaf, 0.0
+                while True:
+                    nxt = [x for x in adj[cur] if x != prev]
+                    if len(adj[cur]) > 2 or not nxt or (cur != leaf and len(adj[cur]) != 2):
+                        break
+                    prev, cur = cur, nxt[0]
+                    total += lengths[(min(prev, cur), max(prev, cur))]
+                    path.append(cur)
+                if len(adj[cur]) > 2:  # a branch ends at a junction, else the tree is a path
+                    out.append((total, float(size[path[:-1]].sum()), path))
+            return out
+
+        while True:
+            found = branches()
+            n_leaves = sum(len(a) == 1 for a in adj)
+            if not found:
+                return adj
+            heavy = self.min_share * float(size.sum())
+            short = [b for b in found if b[0] < self.min_branch and b[1] < heavy]
+            if short:
+                path = min(short, key=lambda b: b[0])[2]
+            elif n_leaves > self.n_limbs:
+                path = min(found, key=lambda b: b[1])[2]
+            else:
+                return adj
+            for a, b in zip(path[:-1], path[1:], strict=True):
+                adj[a].remove(b)
+                adj[b].remove(a)

@@ -1,0 +1,207 @@
+"""The common kinematic model: joints where the aligned frames agree there is one.
+
+Each frame's model puts joints where its chains bend; a joint that only bends now and then
+(an elbow held straight half the time) is missed by some frames and seen by others. In the
+aligned coordinates (arc-length fractions along named chains) the joints of all frames are
+pooled into a Gaussian kernel density; its peaks above a threshold are the common joints:
+
+.. math::
+    \\hat p_c(f) = \\frac{1}{n_c} \\sum_{i} \\mathcal N(f;\\, f_i,\\, h^2) \\,/\\,
+    \\mathcal N(0;\\, 0,\\, h^2)
+
+so that a joint found at the same place in every one of the chain's ``n_c`` valid frames
+peaks at 1. Left and right limbs are pooled (one density for the arms, one for the legs)
+so both sides get the same joints. Chain bases and ends are joints too: the root where the
+torso passes nearest the volume's centre (the innermost NSS shell, median over frames; the
+paper roots its model at the torso), the neck at the torso's top where the arms fork, an end
+site at every chain's end, and a ball joint ``<limb>_base`` for each limb at no offset from
+the neck (arms) or the root (legs), so each limb turns on its own. The fork of the legs
+below the root is where two curves meet, not a bend of the body, and is no joint: a leg's
+first bone runs from the root to its first joint.
+
+Reference: C.-W. Chu, O. C. Jenkins and M. J. Mataric, "Markerless kinematic model and
+motion capture from volume sequences", CVPR 2003.
+"""
+
+from __future__ import annotations
+
+import warnings
+from dataclasses import dataclass
+
+import numpy as np
+import numpy.typing as npt
+
+from core._validation import Interval, check_params
+from core.capture.align import AlignedChains
+from core.capture.errors import CaptureError
+
+__all__ = ["CommonModel", "CommonModeller", "joint_density"]
+
+_POOLS = {"arm1": ("arm1", "arm2"), "arm2": ("arm1", "arm2"),
+          "leg1": ("leg1", "leg2"), "leg2": ("leg1", "leg2")}
+
+
+@dataclass(frozen=True, eq=False)
+class CommonModel:
+    """A kinematic tree whose joints lie at fixed fractions along named chains."""
+
+    names: tuple[str, ...]
+    """The J joint names, parents first; ``*_end`` are end sites."""
+    parents: tuple[int, ...]
+    """Parent of each joint, -1 for the root."""
+    chains: tuple[str, ...]
+    """The chain each joint lies on."""
+    fractions: npt.NDArray[np.float64]
+    """(J,) arc-length fraction of each joint along its chain, 0 at the chain's base."""
+    peaks: npt.NDArray[np.float64]
+    """(J,) density peak of each found joint (1: in every frame), NaN for bases and ends."""
+
+    def __post_init__(self) -> None:
+        f = np.array(self.fractions, dtype=np.float64)
+        if f.shape != (len(self.names),) or len(self.parents) != len(self.names):
+            raise CaptureError(f"a common model needs one parent and one fraction per joint; "
+                               f"got {len(self.names)} names, {len(self.parents)} parents, "
+                               f"fractions of shape {f.shape}.")
+        object.__setattr__(self, "fractions", f)
+        object.__setattr__(self, "peaks", np.array(self.peaks, dtype=np.float64))
+
+    @property
+    def n_joints(self) -> int:
+        return len(self.names)
+
+    def chain_names(self) -> tuple[str, ...]:
+        """The chains the model has, in template order."""
+        return tuple(dict.fromkeys(self.chains))
+
+    def positions(self, aligned: AlignedChains, snap: float = 0.0) -> npt.NDArray[np.float64]:
+        """(T, J, 3) joint positions of every frame, world frame, metres.
+
+        Args:
+            aligned: the frames' chains.
+            snap: a found joint (finite ``peaks``) moves to the frame's own joint on the
+                chain when one lies within this fraction of it (0: fixed fractions).
+        """
+        n_t = aligned.n_frames
+        out = np.empty((n_t, self.n_joints, 3))
+        fr = aligned.fractions
+        for j, (chain, f) in enumerate(zip(self.chains, self.fractions, strict=True)):
+            s = aligned.samples[:, aligned.index(chain)]  # (T, S, 3)
+            f_t = np.full(n_t, f)
+            if snap > 0 and np.isfinite(self.peaks[j]) and aligned.frame_joints:
+                for t, found in enumerate(aligned.frame_joints):
+                    own = found.get(chain)
+                    if own is not None and len(own):
+                        near = own[np.argmin(np.abs(own - f))]
+                        if abs(near - f) <= snap:
+                            f_t[t] = near
+            k = np.clip(np.searchsorted(fr, f_t) - 1, 0, len(fr) - 2)
+            w = ((f_t - fr[k]) / (fr[k + 1] - fr[k]))[:, None]
+            rows = np.arange(n_t)
+            out[:, j] = (1 - w) * s[rows, k] + w * s[rows, k + 1]
+        return out
+
+
+def joint_density(fractions: npt.ArrayLike, n_frames: int, bandwidth: float,
+                  grid: npt.ArrayLike) -> npt.NDArray[np.float64]:
+    """(G,) normalised kernel density of joint ``fractions`` over ``grid`` (see module)."""
+    f = np.asarray(fractions, dtype=np.float64)
+    g = np.asarray(grid, dtype=np.float64)
+    if not len(f) or n_frames <= 0:
+        return np.zeros(len(g))
+    k = np.exp(-0.5 * ((g[:, None] - f[None, :]) / bandwidth) ** 2)
+    return k.sum(axis=1) / n_frames
+
+
+class CommonModeller:
+    """The common kinematic model of aligned frames (kernel density of their joints).
+
+    Args:
+        bandwidth: kernel width, as a fraction of a chain's length.
+        min_peak: density peaks below this (share of frames showing the joint) are noise.
+        margin: peaks nearer than this fraction to a chain's base or end are that base
+            or end (already joints).
+        min_valid: chains valid in fewer than this fraction of frames are left out.
+    """
+
+    _constraints = {
+        "bandwidth": [Interval("real", 0, 0.5, open_low=True)],
+        "min_peak": [Interval("real", 0, None, open_low=True)],
+        "margin": [Interval("real", 0, 0.5)],
+        "min_valid": [Interval("real", 0, 1)],
+    }
+
+    def __init__(self, *, bandwidth: float = 0.03, min_peak: float = 0.25,
+                 margin: float = 0.08, min_valid: float = 0.05) -> None:
+        self.bandwidth = bandwidth
+        self.min_peak = min_peak
+        self.margin = margin
+        self.min_valid = min_valid
+
+    def fit(self, aligned: AlignedChains) -> CommonModel:
+        """The common model: torso (root, spine joints, neck), then head, arms and legs."""
+        check_params(self)
+        share = aligned.valid.mean(axis=0)
+        have = {c for c, s in zip(aligned.names, share, strict=True) if s >= self.min_valid}
+        if "torso" not in have:
+            raise CaptureError(f"the torso was found in {share[aligned.index('torso')]:.0%} "
+                               "of the frames; a model needs it in at least "
+                               f"{self.min_valid:.0%} (are the arms or the head carved "
+                               "away? try a finer resolution or more cameras).")
+        missing = [c for c in aligned.names if c not in have]
+        if missing:
+            warnings.warn(f"chains {missing} were found in too few frames and are left out "
+                          "of the model.", stacklevel=2)
+        grid = np.linspace(0.0, 1.0, 401)
+        names: list[str] = []
+        parents: list[int] = []
+        chains: list[str] = []
+        fracs: list[float] = []
+        peaks: list[float] = []
+
+        def add(name: str, parent: int, chain: str, f: float, peak: float) -> int:
+            names.append(name)
+            parents.append(parent)
+            chains.append(chain)
+            fracs.append(f)
+            peaks.append(peak)
+            return len(names) - 1
+
+        def inner(chain: str) -> list[tuple[float, float]]:
+            pool = [c for c in _POOLS.get(chain, (chain,)) if c in have]
+            f = np.concatenate([aligned.joints[aligned.index(c)] for c in pool])
+            n = int(sum(aligned.valid[:, aligned.index(c)].sum() for c in pool))
+            d = joint_density(f, n, self.bandwidth, grid)
+            top = np.flatnonzero((d[1:-1] >= d[:-2]) & (d[1:-1] > d[2:])) + 1
+            top = [i for i in top if d[i] >= self.min_peak
+                   and self.margin < grid[i] < 1 - self.margin]
+            kept: list[int] = []  # peaks nearer than 3 kernel widths are one joint: the higher
+            for i in sorted(top, key=lambda i: -d[i]):
+                if all(abs(grid[i] - grid[k]) >= 3 * self.bandwidth for k in kept):
+                    kept.append(i)
+            return [(float(grid[i]), float(d[i])) for i in sorted(kept)]
+
+        def chain_joints(chain: str, parent: int, prefix: str) -> None:
+            for k, (f, p) in enumerate(inner(chain), start=1):
+                parent = add(f"{prefix}{k}", parent, chain, f, p)
+            add(f"{prefix}end", parent, chain, 1.0, np.nan)
+
+        centre = aligned.centre
+        c = float(np.nanmedian(centre)) if centre is not None and np.isfinite(centre).any() \
+            else 0.0
+        root = add("root", -1, "torso", c, np.nan)
+        parent = root
+        for k, (f, p) in enumerate((f, p) for f, p in inner("torso") if f > c + self.margin):
+            parent = add(f"spine{k + 1}", parent, "torso", f, p)
+        neck = add("neck", parent, "torso", 1.0, np.nan)
+        for chain in ("head", "arm1", "arm2", "leg1", "leg2"):
+            if chain not in have:
+                continue
+            if chain == "head":
+                base = neck
+            elif chain.startswith("arm"):  # a ball joint at the neck: each arm turns alone
+                base = add(f"{chain}_base", neck, chain, 0.0, np.nan)
+            else:  # ... and at the root for each leg (the fork below it is no joint)
+                base = add(f"{chain}_base", root, "torso", c, np.nan)
+            chain_joints(chain, base, f"{chain}_")
+        return CommonModel(tuple(names), tuple(parents), tuple(chains), np.array(fracs),
+                           np.array(peaks))

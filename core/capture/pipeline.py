@@ -1,0 +1,298 @@
+"""Model-free capture of a session: silhouettes to a skeleton and its motion.
+
+The stages, after Chu, Jenkins and Mataric (CVPR 2003):
+
+1. per frame, in a process pool: masks, voxel carving (:class:`~core.capture.carve.Carver`),
+   the skeleton curve (:class:`~core.capture.nss.NonlinearSphericalShells`) and the frame's
+   kinematic model (:class:`~core.capture.kinematic.FrameKinematics`);
+2. alignment of the frames' chains (:func:`~core.capture.align.align_frames`);
+3. the common kinematic model (:class:`~core.capture.model.CommonModeller`);
+4. reapplication to every frame as joint angles (:func:`~core.capture.reapply.reapply`).
+
+A frame without a volume, seen whole by too few cameras, with much of its volume on the
+capture volume's edge, or with a chain missing, cut by that edge or of implausible length,
+is listed in ``CaptureResult.bad_frames`` with the reason in ``status``; the chains it lacks
+are interpolated from the frames around it (held before the first and after the last).
+
+Where the paper's steps are fragile on carved hulls, engineering variants serve the same
+purpose (each module's docstring says what and why): a torso + five chains template found
+from the curve's leaves; joints where a chain's nodes leave their chord (Douglas-Peucker) for
+the skewness test; alignment by matching chains across frames (temporal continuity) with
+arc-length fractions as the common coordinate, instead of one Isomap over all frames; one
+kernel density per limb pair over those fractions for the common joints.
+
+Example (``session`` from :func:`~core.capture.session.open_session`)::
+
+    result = capture(session, jobs=2)
+    save_motion(result.motion, "capture.bvh")      # core.io
+    result.bad_frames                             # frames interpolated over
+"""
+
+from __future__ import annotations
+
+import multiprocessing as mp
+import time
+from collections.abc import Callable, Iterable
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+
+from core.capture.align import AlignedChains, align_frames
+from core.capture.carve import Carver, Volume
+from core.capture.errors import CaptureError, EmptyVolumeError
+from core.capture.kinematic import FrameKinematics, FrameModel
+from core.capture.model import CommonModel, CommonModeller
+from core.capture.nss import NonlinearSphericalShells, SkeletonCurve
+from core.capture.reapply import reapply
+from core.capture.session import CaptureSession
+from core.motion import Motion
+
+__all__ = ["CaptureResult", "FrameOutcome", "capture", "frame_outcome", "INTERMEDIATES"]
+
+INTERMEDIATES = ("volumes", "curves", "models")
+"""What ``keep_intermediate`` can keep."""
+
+
+@dataclass(frozen=True, eq=False)
+class FrameOutcome:
+    """What the per-frame stages made of one frame."""
+
+    model: FrameModel | None
+    """The frame's kinematic model, None when it has no usable volume."""
+    status: str
+    """"ok", or why the frame is bad ("empty: ...", "outside: ...", a missing chain)."""
+    volume: Volume | None = None
+    curve: SkeletonCurve | None = None
+    seconds: dict[str, float] = field(default_factory=dict)
+    """Time of each stage ("masks", "carve", "nss", "kinematic") in [s]."""
+
+
+@dataclass(frozen=True, eq=False)
+class CaptureResult:
+    """The captured skeleton and motion of a session's frames."""
+
+    motion: Motion
+    """Joint angles of the common model's skeleton, one row per frame; world frame of the
+    session (z up), metres and radians; write it with :func:`core.io.save_motion`."""
+    model: CommonModel
+    positions: npt.NDArray[np.float64]
+    """(T, J, 3) joint positions the motion was fitted to, world frame, metres."""
+    frames: npt.NDArray[np.int64]
+    """(T,) session frame of each row."""
+    status: tuple[str, ...]
+    """Per row, "ok" or what was wrong with the frame (its chains were interpolated)."""
+    aligned: AlignedChains
+    timings: dict[str, float]
+    """Total seconds per stage over all frames (summed over workers), and "wall"."""
+    volumes: list[Volume | None] | None = None
+    curves: list[SkeletonCurve | None] | None = None
+    frame_models: list[FrameModel | None] | None = None
+
+    @property
+    def bad_frames(self) -> tuple[int, ...]:
+        """Session frames with some chain interpolated rather than observed."""
+        return tuple(int(f) for f, s in zip(self.frames, self.status, strict=True) if s != "ok")
+
+
+OUTSIDE_SHARE = 0.2
+"""A frame whose voxels on the capture volume's sides or top are more than this share of
+its voxels has left the volume; below it only the chains that end there are cut. (A loose
+hull of few cameras reaches the sides with its ghosts: 4 cameras put up to 11% there.)"""
+
+
+def _at_edge(points: npt.NDArray[np.float64], bounds: npt.NDArray[np.float64],
+             reach: float) -> npt.NDArray[np.bool_]:
+    """(N,) points within ``reach`` [m] of a side or the top of the volume (not the floor)."""
+    near_lo = np.any(points[:, :2] < bounds[0, :2] + reach, axis=1)
+    return near_lo | np.any(points > bounds[1] - reach, axis=1)
+
+
+def frame_outcome(volume: Volume | None, bounds: npt.ArrayLike | None,
+                  nss: NonlinearSphericalShells, kinematics: FrameKinematics,
+                  keep: frozenset[str] = frozenset()) -> FrameOutcome:
+    """The per-frame stages after carving: the curve and the frame model of a volume.
+
+    Args:
+        volume: the frame's volume, None when carving left nothing.
+        bounds: (2, 3) capture volume in [m]; a frame with much of its volume on the sides
+            or top is bad ("outside"), a chain ending there is left out. None: no test.
+    """
+    if volume is None:
+        return FrameOutcome(None, "empty: no voxel survived carving")
+    seconds: dict[str, float] = {}
+    box = None if bounds is None else np.asarray(bounds, dtype=np.float64)
+    if box is not None:
+        share = float(_at_edge(volume.points, box, 1.01 * volume.voxel_size).mean())
+        if share > OUTSIDE_SHARE:
+            return FrameOutcome(None, f"outside: {share:.0%} of the volume is on the edge of "
+                                "the capture volume", volume if "volumes" in keep else None)
+    t = time.perf_counter()
+    try:
+        curve = nss.fit(volume.points, volume.voxel_size)
+    except EmptyVolumeError as e:
+        return FrameOutcome(None, f"empty: {e}", volume if "volumes" in keep else None)
+    seconds["nss"] = time.perf_counter() - t
+    t = time.perf_counter()
+    model = kinematics.fit(curve)
+    if box is not None:  # a limb ending on the volume's edge is cut short
+        cut = [c for c, poly in model.chains.items()
+               if _at_edge(poly[-1:], box, 2.0 * volume.voxel_size)[0]]
+        if cut:
+            note = f"cut by the edge of the capture volume: {', '.join(cut)}"
+            model = FrameModel({c: p for c, p in model.chains.items() if c not in cut},
+                               {c: j for c, j in model.joints.items() if c not in cut},
+                               "; ".join(x for x in (model.note, note) if x), model.centre)
+    seconds["kinematic"] = time.perf_counter() - t
+    return FrameOutcome(model, "ok" if model.complete else model.note,
+                        volume if "volumes" in keep else None,
+                        curve if "curves" in keep else None, seconds)
+
+
+_STATE: dict[str, Any] = {}
+"""What forked workers inherit: the session, the carver and the estimators."""
+
+
+def _on_border(mask: npt.NDArray[np.bool_]) -> bool:
+    return bool(mask[0].any() or mask[-1].any() or mask[:, 0].any() or mask[:, -1].any())
+
+
+def _run(frame: int) -> FrameOutcome:
+    st = _STATE
+    t = time.perf_counter()
+    masks = st["session"].masks(frame)
+    t_masks = time.perf_counter() - t
+    t = time.perf_counter()
+    # A silhouette on its image's border is cut: that camera constrains only the voxels it
+    # sees (the carver does not reject unseen voxels), so with too few cameras seeing the
+    # whole subject the hull grows ghosts and the frame is bad.
+    cut = [i for i, m in enumerate(masks) if _on_border(m)]
+    if len(masks) - len(cut) < st["min_views"]:
+        names = [st["session"].cameras[i].name for i in cut]
+        return FrameOutcome(None, f"outside: the subject leaves the view of cameras {names}",
+                            seconds={"masks": t_masks})
+    try:
+        volume: Volume | None = st["carver"].carve(masks)
+    except EmptyVolumeError:
+        volume = None
+    t_carve = time.perf_counter() - t
+    out = frame_outcome(volume, st["carver"].bounds, st["nss"], st["kinematics"], st["keep"])
+    out.seconds.update(masks=t_masks, carve=t_carve)
+    return out
+
+
+def _keep(keep_intermediate: bool | Iterable[str] | None) -> frozenset[str]:
+    if keep_intermediate is None or keep_intermediate is False:
+        return frozenset()
+    if keep_intermediate is True:
+        return frozenset(INTERMEDIATES)
+    keep = frozenset(keep_intermediate)
+    bad = sorted(keep - set(INTERMEDIATES))
+    if bad:
+        raise CaptureError(f"cannot keep {bad}; keep_intermediate takes some of "
+                           f"{list(INTERMEDIATES)} (or True for all).")
+    return keep
+
+
+def capture(session: CaptureSession, frames: Iterable[int] | None = None, resolution: int = 128,
+            jobs: int = 1, progress: Callable[[float, str], None] | None = None,
+            keep_intermediate: bool | Iterable[str] | None = None, *,
+            bounds: npt.ArrayLike | None = None, margin: float = 0.0, tolerance: int = 0,
+            min_views: int | None = None,
+            nss: NonlinearSphericalShells | None = None,
+            kinematics: FrameKinematics | None = None,
+            modeller: CommonModeller | None = None) -> CaptureResult:
+    """Capture a session's frames: carving, skeleton curves, a common model, its motion.
+
+    Args:
+        session: an opened session (:func:`~core.capture.session.open_session`).
+        frames: session frames to capture, in order; all when None.
+        resolution: voxels along the longest side of the capture volume.
+        jobs: worker processes for the per-frame stages (fork), 1 to run in this process.
+        progress: called with (fraction done, message) after each frame.
+        keep_intermediate: True, or some of :data:`INTERMEDIATES`, to keep them in the result.
+        bounds: (2, 3) capture volume in [m]; the session's when None.
+        margin: carving margin in voxel edges (:class:`~core.capture.carve.Carver`); 0 keeps
+            arms apart from the body where a looser hull would merge them.
+        tolerance: cameras that may reject a voxel (carving).
+        min_views: a frame seen whole (silhouette off the image border) by fewer cameras
+            than this is bad ("outside"). Default: all cameras but two, at least 3.
+        nss, kinematics, modeller: the stages' estimators, defaults when None.
+
+    Returns:
+        The capture; raises :class:`CaptureError` when no frame gives a torso.
+    """
+    t_wall = time.perf_counter()
+    if jobs < 1:
+        raise CaptureError(f"jobs must be at least 1; got {jobs}.")
+    keep = _keep(keep_intermediate)
+    box = session.bounds if bounds is None else np.asarray(bounds, dtype=np.float64)
+    if box is None:
+        raise CaptureError(f"session {session.root} has no capture bounds (session.toml "
+                           "'bounds'); pass bounds=[[xmin, ymin, zmin], [xmax, ymax, zmax]].")
+    todo = list(range(session.n_frames)) if frames is None else [int(f) for f in frames]
+    bad = [f for f in todo if not 0 <= f < session.n_frames]
+    if not todo or bad:
+        raise CaptureError(f"frames must be a non-empty list of frames 0 to "
+                           f"{session.n_frames - 1}; got {bad[:5] if bad else 'none'}.")
+    t = time.perf_counter()
+    carver = Carver(session.cameras, box, resolution=resolution, margin=margin,
+                    tolerance=tolerance)
+    t_lut = time.perf_counter() - t
+    if min_views is None:
+        min_views = max(3, len(session.cameras) - 2)
+    _STATE.update(session=session, carver=carver, nss=nss or NonlinearSphericalShells(),
+                  kinematics=kinematics or FrameKinematics(), keep=keep, min_views=min_views)
+    outcomes: list[FrameOutcome] = []
+
+    def tick(out: FrameOutcome) -> None:
+        outcomes.append(out)
+        if progress is not None:
+            progress(len(outcomes) / len(todo), f"frame {len(outcomes)} of {len(todo)}")
+
+    try:
+        if jobs == 1 or len(todo) == 1:
+            for f in todo:
+                tick(_run(f))
+        else:
+            ctx = mp.get_context("fork")
+            chunk = max(1, min(8, len(todo) // (4 * jobs)))
+            with ProcessPoolExecutor(jobs, mp_context=ctx) as pool:
+                for out in pool.map(_run, todo, chunksize=chunk):
+                    tick(out)
+    finally:
+        _STATE.clear()
+    t = time.perf_counter()
+    models = [o.model for o in outcomes]
+    aligned = align_frames(models)
+    t_align = time.perf_counter() - t
+    t = time.perf_counter()
+    model = (modeller or CommonModeller()).fit(aligned)
+    t_model = time.perf_counter() - t
+    t = time.perf_counter()
+    motion, positions = reapply(model, aligned, session.fps)
+    t_reapply = time.perf_counter() - t
+    used = [aligned.index(c) for c in model.chain_names()]
+    status = []
+    for i, o in enumerate(outcomes):
+        if o.status != "ok" and o.model is None:
+            status.append(o.status)
+            continue
+        off = [aligned.names[c] for c in used if not aligned.valid[i, c]]
+        if off:
+            status.append(f"interpolated {', '.join(off)}" + (f" ({o.status})"
+                                                               if o.status != "ok" else ""))
+        else:
+            status.append("ok")
+    timings = {"lut": t_lut, "align": t_align, "model": t_model, "reapply": t_reapply}
+    for stage in ("masks", "carve", "nss", "kinematic"):
+        timings[stage] = float(sum(o.seconds.get(stage, 0.0) for o in outcomes))
+    timings["wall"] = time.perf_counter() - t_wall
+    return CaptureResult(
+        motion, model, positions, np.asarray(todo, dtype=np.int64), tuple(status), aligned,
+        timings,
+        volumes=[o.volume for o in outcomes] if "volumes" in keep else None,
+        curves=[o.curve for o in outcomes] if "curves" in keep else None,
+        frame_models=models if "models" in keep else None)

@@ -1,0 +1,154 @@
+"""Reapplication: the common model fitted to every frame, as joint angles of a skeleton.
+
+Each joint's world position comes from its chain (``CommonModel.positions``). The skeleton's
+bones have their median length over the frames and point, at rest, the mean way they point
+in the root's frame (the rest pose is the mean pose). A frame's rotations, parents first:
+
+* the rest pose is expressed in a torso frame: z along the spine (root to neck), x from one
+  arm's first joint to the other's (the legs' when there are no arms), y = z x x;
+* the root: the torso frame, then the smallest rotation that turns the spine's rest
+  direction onto the observed one;
+* a joint with one child (children at no offset, the limbs' ball joints, do not count):
+  the parent's rotation, then the smallest rotation that turns the child's rest direction
+  onto the observed one (a bone has no twist to observe);
+* a joint with several children (the root, the neck): the rotation that best maps the rest
+  offsets onto the observed ones (Kabsch).
+
+Local rotations are written as intrinsic ZYX Euler angles (BVH's usual order); the root
+also has its translation. The result is a :class:`~core.motion.Motion` in the session's
+world frame, metres, ready for :func:`core.io.save_motion`.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import numpy.typing as npt
+from scipy.spatial.transform import Rotation
+
+from core.capture.align import AlignedChains
+from core.capture.errors import CaptureError
+from core.capture.model import CommonModel
+from core.motion import Motion
+from core.skeleton import Skeleton
+
+__all__ = ["reapply", "torso_frames"]
+
+_EPS = 1e-9
+
+
+def _unit(v: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
+    return v / np.maximum(np.linalg.norm(v, axis=-1, keepdims=True), _EPS)
+
+
+def _swing(v: npt.NDArray[np.float64], u: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
+    """(T, 3, 3) smallest rotations taking unit vectors v (T, 3) onto u (T, 3)."""
+    axis = np.cross(v, u)
+    s = np.linalg.norm(axis, axis=1)
+    c = np.einsum("ti,ti->t", v, u)
+    # Opposite vectors: any axis perpendicular to v.
+    alt = np.cross(v, np.where(np.abs(v[:, :1]) < 0.9, [[1.0, 0, 0]], [[0, 1.0, 0]]))
+    axis = np.where((s < 1e-8)[:, None], _unit(alt), axis / np.maximum(s, _EPS)[:, None])
+    angle = np.arctan2(s, c)
+    return Rotation.from_rotvec(axis * angle[:, None]).as_matrix()
+
+
+def _kabsch(rest: npt.NDArray[np.float64], seen: npt.NDArray[np.float64]
+            ) -> npt.NDArray[np.float64]:
+    """(T, 3, 3) rotations R minimising sum_k |R rest_k - seen_tk|^2; rest (K, 3), seen
+    (T, K, 3)."""
+    h = np.einsum("ki,tkj->tij", rest, seen)  # (T, 3, 3)
+    u, _, vt = np.linalg.svd(h)
+    d = np.sign(np.linalg.det(np.einsum("tij,tjk->tik", u, vt)))
+    fix = np.broadcast_to(np.eye(3), h.shape).copy()
+    fix[:, 2, 2] = d
+    return np.einsum("tji,tjk,tlk->til", vt, fix, u)
+
+
+def torso_frames(model: CommonModel, positions: npt.NDArray[np.float64]
+                 ) -> npt.NDArray[np.float64]:
+    """(T, 3, 3) ``R_world_root``: columns lateral, forward, up, from (T, J, 3) positions."""
+    names = model.names
+    up = _unit(positions[:, names.index("neck")] - positions[:, 0])  # root to neck
+    side = None
+    for a, b in (("arm1_1", "arm2_1"), ("leg1_1", "leg2_1"), ("arm1_end", "arm2_end"),
+                 ("leg1_end", "leg2_end"), ("arm1_1", "leg1_1"), ("arm2_1", "leg2_1")):
+        if a in names and b in names:
+            side = positions[:, names.index(a)] - positions[:, names.index(b)]
+            break
+    if side is None:
+        raise CaptureError("the root's orientation needs two arms or two legs in the model; "
+                           f"it has joints {list(names)}.")
+    x = side - np.einsum("ti,ti->t", side, up)[:, None] * up
+    bad = np.linalg.norm(x, axis=1) < 1e-6
+    x[bad] = np.cross(up[bad], [0.0, 0.0, 1.0]) + 1e-6
+    x = _unit(x)
+    y = np.cross(up, x)
+    return np.stack([x, y, up], axis=2)
+
+
+def reapply(model: CommonModel, aligned: AlignedChains, fps: float, *, snap: float = 0.05
+            ) -> tuple[Motion, npt.NDArray[np.float64]]:
+    """The common model fitted to every frame.
+
+    Args:
+        model: the common model.
+        aligned: the aligned chains of the frames (invalid frames already interpolated).
+        fps: frame rate in [Hz].
+        snap: see :meth:`CommonModel.positions`.
+
+    Returns:
+        The motion (root translation in metres, rotations in radians, skeleton with the
+        model's joints) and the (T, J, 3) joint positions it was fitted to, world frame,
+        metres.
+    """
+    pos = model.positions(aligned, snap)  # (T, J, 3)
+    if not np.all(np.isfinite(pos)):
+        raise CaptureError("some joints have no valid frame to take their position from.")
+    n_t, n_j = pos.shape[:2]
+    parents = model.parents
+    children = [[k for k, p in enumerate(parents) if p == j] for j in range(n_j)]
+    r_root = torso_frames(model, pos)  # (T, 3, 3)
+    offsets = np.zeros((n_j, 3))
+    for j in range(1, n_j):
+        bone = pos[:, j] - pos[:, parents[j]]  # (T, 3)
+        length = float(np.median(np.linalg.norm(bone, axis=1)))
+        local = np.einsum("tji,tj->ti", r_root, bone)  # in the root's frame
+        offsets[j] = length * _unit(local.mean(axis=0))
+    world = np.empty((n_t, n_j, 3, 3))
+    for j in range(n_j):
+        base = r_root if j == 0 else world[:, parents[j]]
+        kids = [c for c in children[j] if np.linalg.norm(offsets[c]) > 1e-6]
+        if j == 0 and kids:
+            kids = kids[:1]  # the root keeps the torso's twist; the spine's child is exact
+        if not kids:
+            world[:, j] = base
+        elif len(kids) == 1:
+            c = kids[0]
+            v = _unit(np.einsum("tij,j->ti", base, offsets[c]))
+            u = _unit(pos[:, c] - pos[:, j])
+            world[:, j] = np.einsum("tij,tjk->tik", _swing(v, u), base)
+        else:
+            seen = np.stack([pos[:, c] - pos[:, j] for c in kids], axis=1)
+            world[:, j] = _kabsch(offsets[kids], seen)
+    channels: list[tuple[str, ...]] = []
+    orders: list[str] = []
+    columns: list[npt.NDArray[np.float64]] = []
+    for j in range(n_j):
+        if j == 0:
+            local = world[:, 0]
+            columns.extend(pos[:, 0].T)
+            chans: tuple[str, ...] = ("tx", "ty", "tz")
+        elif not children[j]:
+            channels.append(())
+            orders.append("")
+            continue
+        else:
+            local = np.einsum("tji,tjk->tik", world[:, parents[j]], world[:, j])
+            chans = ()
+        angles = Rotation.from_matrix(local).as_euler("ZYX")  # (T, 3)
+        columns.extend(np.unwrap(angles, axis=0).T)
+        channels.append(chans + ("rz", "ry", "rx"))
+        orders.append("ZYX")
+    skeleton = Skeleton(model.names, model.parents, offsets, tuple(channels), tuple(orders))
+    motion = Motion(np.stack(columns, axis=1), skeleton.channel_names(), fps, skeleton)
+    return motion, pos

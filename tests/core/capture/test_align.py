@@ -1,0 +1,63 @@
+import numpy as np
+import pytest
+
+from core.capture.align import align_frames, resample_polyline
+from core.capture.errors import CaptureError
+from core.capture.kinematic import FrameModel
+from core.errors import ParameterError
+
+
+def line(a, b, k=5):
+    return np.linspace(a, b, k)
+
+
+def model(t, swap=False, drop=(), long_arm=False):
+    """A frame: torso up, head, arms out left and right, legs down; moving along x by t."""
+    x = 0.01 * t
+    arm_l = line((x, 0, 1.4), (x - (1.2 if long_arm else 0.6), 0, 1.4))
+    arm_r = line((x, 0, 1.4), (x + 0.6, 0, 1.4))
+    if swap:
+        arm_l, arm_r = arm_r, arm_l
+    chains = {"torso": line((x, 0, 0.9), (x, 0, 1.4)), "head": line((x, 0, 1.4), (x, 0, 1.7)),
+              "arm1": arm_l, "arm2": arm_r,
+              "leg1": line((x, 0, 0.9), (x - 0.1, 0, 0)),
+              "leg2": line((x, 0, 0.9), (x + 0.1, 0, 0))}
+    joints = {c: np.array([0.5]) for c in chains}
+    for c in drop:
+        chains.pop(c)
+        joints.pop(c)
+    return FrameModel(chains, joints, "", 0.3)
+
+
+def test_resampling_a_polyline_by_arc_length():
+    p = resample_polyline([[0, 0, 0], [1, 0, 0], [1, 1, 0]], [0, 0.25, 0.5, 1])
+    assert np.allclose(p, [[0, 0, 0], [0.5, 0, 0], [1, 0, 0], [1, 1, 0]])
+
+
+def test_arms_keep_their_names_when_a_frame_lists_them_the_other_way_round():
+    al = align_frames([model(0), model(1, swap=True), model(2)])
+    arm1 = al.samples[:, al.index("arm1"), -1]
+    assert np.all(arm1[:, 0] < 0)  # arm1 is always the arm out to -x
+    assert al.valid.all()
+
+
+def test_a_missing_chain_is_interpolated_from_the_frames_around_it():
+    al = align_frames([model(0), model(1, drop=("arm2",)), model(2), None])
+    c = al.index("arm2")
+    assert list(al.valid[:, c]) == [True, False, True, False]
+    assert np.allclose(al.samples[1, c], (al.samples[0, c] + al.samples[2, c]) / 2)
+    assert np.allclose(al.samples[3, c], al.samples[2, c])  # held after the last
+    assert np.isnan(al.centre[3]) and al.centre[0] == 0.3
+
+
+def test_a_chain_of_implausible_length_is_invalid():
+    al = align_frames([model(0), model(1, long_arm=True), model(2), model(3)])
+    assert not al.valid[1, al.index("arm1")] and al.valid[1, al.index("arm2")]
+    assert len(al.joints[al.index("arm1")]) == 3  # only the valid frames' joints count
+
+
+def test_no_frame_with_chains_is_an_error():
+    with pytest.raises(CaptureError, match="none of the 2 frames"):
+        align_frames([None, FrameModel()])
+    with pytest.raises(ParameterError, match="'n_samples' parameter of align_frames"):
+        align_frames([model(0)], n_samples=1)

@@ -1,0 +1,74 @@
+import numpy as np
+import pytest
+
+from core.capture.align import align_frames
+from core.capture.kinematic import FrameModel
+from core.capture.model import CommonModeller, joint_density
+from core.capture.reapply import reapply
+from core.errors import ParameterError
+
+rng = np.random.default_rng(0)
+
+
+def bent(a, b, c, k=11):
+    return np.concatenate([np.linspace(a, b, k)[:-1], np.linspace(b, c, k)])
+
+
+def frame(t):
+    """A walking-like frame: elbows and knees bent at half their chain, found in 2 of 3
+    frames (straight limbs show no joint), small noise on the joint fractions."""
+    x = 0.02 * t
+    s = 0.1 * np.sin(t / 3)
+    chains = {
+        "torso": np.linspace((x, 0, 0.9), (x, 0, 1.4), 6),
+        "head": np.linspace((x, 0, 1.4), (x, 0, 1.7), 4),
+        "arm1": bent((x, 0, 1.4), (x - 0.3, 0, 1.4), (x - 0.3, s, 1.1)),
+        "arm2": bent((x, 0, 1.4), (x + 0.3, 0, 1.4), (x + 0.3, -s, 1.1)),
+        "leg1": bent((x, 0, 0.9), (x - 0.1, s, 0.45), (x - 0.1, 0, 0)),
+        "leg2": bent((x, 0, 0.9), (x + 0.1, -s, 0.45), (x + 0.1, 0, 0)),
+    }
+    seen = t % 3 != 0
+    joints = {c: (np.array([0.5 + 0.01 * rng.normal()]) if seen and c not in ("torso", "head")
+                  else np.zeros(0)) for c in chains}
+    return FrameModel(chains, joints, "", 0.4)
+
+
+@pytest.fixture(scope="module")
+def aligned():
+    return align_frames([frame(t) for t in range(30)])
+
+
+def test_the_density_is_one_where_every_frame_has_the_joint():
+    d = joint_density(np.full(10, 0.5), 10, 0.03, [0.5, 0.6])
+    assert d[0] == pytest.approx(1.0) and d[1] < 0.01
+
+
+def test_the_common_model_has_a_torso_and_five_chains_with_elbows_and_knees(aligned):
+    m = CommonModeller().fit(aligned)
+    assert m.chain_names() == ("torso", "head", "arm1", "arm2", "leg1", "leg2")
+    assert m.names[0] == "root" and m.parents[0] == -1
+    for limb in ("arm1", "arm2", "leg1", "leg2"):
+        inner = [j for j, (c, n) in enumerate(zip(m.chains, m.names, strict=True))
+                 if c == limb and not n.endswith(("_end", "_base"))]
+        assert len(inner) == 1 and m.fractions[inner[0]] == pytest.approx(0.5, abs=0.02)
+        assert m.peaks[inner[0]] == pytest.approx(2 / 3, abs=0.1)
+    assert m.fractions[0] == pytest.approx(0.4)  # the volume's centre
+    assert m.chains[m.names.index("leg1_base")] == "torso"  # at the root
+    assert all(p < j for j, p in enumerate(m.parents) if j)
+
+
+def test_reapplied_motion_reproduces_the_joint_positions(aligned):
+    m = CommonModeller().fit(aligned)
+    motion, pos = reapply(m, aligned, 30.0)
+    assert motion.n_frames == 30 and motion.skeleton.names == m.names
+    fk = motion.positions()
+    # Bones are rigid and the chains here keep their lengths: forward kinematics is exact
+    # up to the snapping of joints to each frame's own (noisy) joint.
+    assert np.abs(fk - pos).max() < 0.02
+    el = m.names.index("arm1_1")
+    assert np.allclose(pos[:, el, 2], 1.4, atol=0.02)  # at the elbow
+
+
+def test_parameters_are_checked(aligned):
+    with pytest.raises(ParameterError, match="'bandwidth' parameter of CommonModeller"):
+        CommonModeller(bandwidth=0).fit(aligned)

@@ -1,0 +1,107 @@
+"""The whole capture on a tiny rendered session (4 frames, 6 cameras of 160x120)."""
+
+import dataclasses
+
+import numpy as np
+import pytest
+from scipy.optimize import linear_sum_assignment
+
+from core.capture.errors import CaptureError
+from core.capture.kinematic import FrameKinematics
+from core.capture.nss import NonlinearSphericalShells
+from core.capture.pipeline import capture, frame_outcome
+from core.capture.session import CaptureSession, open_session
+from core.io import load_motion, save_motion
+
+
+@pytest.fixture(scope="module")
+def session(tiny_session):
+    return open_session(tiny_session)
+
+
+@pytest.fixture(scope="module")
+def result(session):
+    return capture(session, resolution=96, keep_intermediate=["models"])
+
+
+def test_the_common_model_is_a_torso_with_five_chains(result):
+    assert result.model.chain_names() == ("torso", "head", "arm1", "arm2", "leg1", "leg2")
+    sk = result.motion.skeleton
+    assert sk.names == result.model.names and result.motion.n_frames == 4
+    assert result.positions.shape == (4, result.model.n_joints, 3)
+    assert len(result.frame_models) == 4 and result.volumes is None
+    assert result.timings["wall"] > 0 and result.timings["nss"] > 0
+
+
+def test_joints_match_the_humanoid_within_a_bound(result, session):
+    gt = np.load(session.root / "ground_truth.npz")["joint_positions"][result.frames]
+    fk = result.motion.positions()
+    joints = [j for j, n in enumerate(result.model.names) if not n.endswith(("_end", "_base"))]
+    cost = np.linalg.norm(fk[:, joints, None] - gt[:, None], axis=3).mean(axis=0)
+    rows, cols = linear_sum_assignment(cost)
+    # 4 cm voxels and 160x120 images: far coarser than the benchmark's 128^3 at 640x480.
+    assert cost[rows, cols].mean() < 0.12
+    feet = [result.model.names.index(n) for n in ("leg1_end", "leg2_end")]
+    lowest = gt[:, :, 2].min(axis=1)  # the toes (on the floor, or in the air: frame 3 jumps)
+    assert np.all(np.abs(result.positions[:, feet, 2] - lowest[:, None]) < 0.1)
+
+
+def test_the_motion_is_written_as_bvh_and_read_back(result, tmp_path):
+    path = tmp_path / "capture.bvh"
+    save_motion(result.motion, path)
+    back = load_motion(path)
+    names = result.motion.skeleton.names
+    kept = [n for n in names if not n.endswith("_end")]  # BVH end sites have no names
+    assert [n for n in back.skeleton.names if n in kept] == kept
+    assert len(back.skeleton.names) == len(names)
+    assert back.n_frames == 4 and back.fps == pytest.approx(result.motion.fps)
+    assert np.allclose(back.positions(), result.motion.positions(), atol=1e-4)
+
+
+def test_an_empty_frame_is_reported_and_interpolated(session, result):
+    @dataclasses.dataclass
+    class Blank(CaptureSession):
+        def masks(self, frame):
+            ms = super().masks(frame)
+            return [np.zeros_like(m) for m in ms] if frame == 1 else ms
+
+    s = Blank(**{f.name: getattr(session, f.name) for f in dataclasses.fields(session)})
+    calls = []
+    res = capture(s, resolution=96, jobs=2, keep_intermediate=True,
+                  progress=lambda f, msg: calls.append(f))
+    assert calls == [0.25, 0.5, 0.75, 1.0]
+    assert res.volumes[1] is None and res.volumes[0] is not None and res.curves[2] is not None
+    assert res.status[1].startswith("empty") and 1 in res.bad_frames
+    assert np.all(np.isfinite(res.positions))
+    mid = (res.positions[0] + res.positions[2]) / 2
+    assert np.allclose(res.positions[1], mid, atol=0.05)  # the frames around it, halfway
+    # Other frames as alone (the pool gives the same answer as one process).
+    assert res.status[0] == result.status[0] and res.status[3] == result.status[3]
+
+
+def test_a_subject_leaving_the_capture_volume_is_reported(person):
+    nss, kin = NonlinearSphericalShells(), FrameKinematics()
+
+    class Vol:
+        def __init__(self, pts):
+            self.points, self.voxel_size = pts, 0.02
+
+    bounds = np.array([[-1.0, -1.0, 0.0], [1.0, 1.0, 2.0]])
+    inside = frame_outcome(Vol(person()), bounds, nss, kin)
+    assert inside.status == "ok"
+    # Walked half out through the +x side: much of the volume lies on that face.
+    pts = person(shift=(1.0, 0, 0))
+    pts = pts[pts[:, 0] <= bounds[1, 0]]
+    out = frame_outcome(Vol(pts), bounds, nss, kin)
+    assert out.status.startswith("outside") and out.model is None
+    # Only the bent arm's hand reaches the side: that chain alone is cut.
+    cut = frame_outcome(Vol(person()), [[-1.0, -1.0, 0.0], [0.31, 1.0, 2.0]], nss, kin)
+    assert "cut by the edge" in cut.status and len(cut.model.chains) == 5
+    assert frame_outcome(None, bounds, nss, kin).status.startswith("empty")
+
+
+def test_bad_arguments(session):
+    with pytest.raises(CaptureError, match="frames must be a non-empty list of frames 0 to 3"):
+        capture(session, frames=[7])
+    with pytest.raises(CaptureError, match="keep_intermediate takes some of"):
+        capture(session, keep_intermediate=["voxels"])
