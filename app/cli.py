@@ -366,6 +366,33 @@ def cmd_carve(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_capture(args: argparse.Namespace) -> int:
+    from core.capture.pipeline import capture
+    from core.capture.record import record_capture, save_record
+    from core.capture.session import open_session
+
+    session = open_session(args.session)
+    a, b = _frame_range(args.frames, session.n_frames)
+    result = capture(session, frames=range(a, b), resolution=args.resolution, jobs=args.jobs,
+                     progress=ProgressBar(), keep_intermediate=bool(args.keep_intermediate))
+    save_motion(result.motion, args.output, units=args.out_units or "m")
+    model = result.model
+    chains = sorted(set(model.chains))
+    _out(f"wrote {args.output}: {result.motion.n_frames} frames, a common model of "
+         f"{model.n_joints} joints on {len(chains)} chains ({', '.join(chains)}), "
+         f"{result.timings.get('wall', 0.0):.1f} s")
+    bad = [(int(f), s) for f, s in zip(result.frames, result.status, strict=True) if s != "ok"]
+    for f, why in bad[:10]:
+        _out(f"  frame {f}: {why}")
+    if len(bad) > 10:
+        _out(f"  ... and {len(bad) - 10} more frames reported (their chains interpolated)")
+    if args.keep_intermediate:
+        path = Path(args.output).with_suffix(".capture.npz")
+        save_record(record_capture(result), path)
+        _out(f"wrote {path}: voxels, skeleton curves and the fitted model per frame")
+    return 0
+
+
 def cmd_convert_session(args: argparse.Namespace) -> int:
     import shutil
 
@@ -534,6 +561,20 @@ def build_parser() -> argparse.ArgumentParser:
                    help="capture volume in metres (default: session.toml, else the volume "
                         "every camera sees)")
     p.set_defaults(func=cmd_carve)
+
+    p = sub.add_parser("capture", help="markerless capture: a session's cameras to a skeleton "
+                       "and its joint angles (BVH)")
+    p.add_argument("session", help="session folder (cameras, calibration.toml, session.toml)")
+    p.add_argument("-o", "--output", required=True, metavar="MOTION.bvh",
+                   help=".bvh (or .csv .npz), session world frame")
+    p.add_argument("--resolution", type=int, default=128, help="voxels along the longest side")
+    p.add_argument("--frames", metavar="a:b")
+    p.add_argument("--jobs", type=int, default=1, help="processes for the per-frame stages")
+    p.add_argument("--keep-intermediate", action="store_true",
+                   help="also write OUT.capture.npz: voxels, curves and model per frame")
+    p.add_argument("--units", dest="out_units", choices=tuple(UNITS),
+                   help="length unit of the .bvh (default m; cm for tools that expect it)")
+    p.set_defaults(func=cmd_capture)
 
     p = sub.add_parser("convert-session", help="write a Middlebury folder as a session folder")
     p.add_argument("source", help="Middlebury folder (*_par.txt and images)")

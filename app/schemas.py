@@ -62,6 +62,17 @@ class DeriveRequest(BaseModel):
     channels: str | list[str] | None = None
 
 
+class CaptureRequest(BaseModel):
+    """Options of ``p2v capture``; derivation with ``derive`` follows a successful capture."""
+
+    model_config = ConfigDict(extra="forbid")
+    resolution: int = Field(default=128, ge=16, le=512)
+    frames: tuple[int, int] | None = None
+    """[first, stop) frames of the session; all by default."""
+    jobs: int = Field(default=2, ge=1, le=64)
+    derive: DeriveRequest | None = None
+
+
 class MergeRequest(BaseModel):
     model_config = ConfigDict(extra="forbid")
     primitives: list[int] = Field(min_length=2)

@@ -1,4 +1,4 @@
-// p2v sessions page: upload, derive, follow progress, open the viewer, download.
+// p2v sessions page: upload, capture, derive, follow progress, open the viewer, download.
 "use strict";
 
 const token = new URLSearchParams(location.search).get("token") ||
@@ -33,10 +33,20 @@ function row(s) {
                                "data-session": s.id });
   const msg = el("span", { class: "message" }, job && job.state === "running" ? job.message : "");
   const actions = el("td", { class: "actions" });
-  const derive = el("button", { type: "button", "data-action": "derive",
-                                onclick: () => startDerive(s.id) }, "Derive");
-  if (s.state === "deriving") derive.disabled = true;
-  actions.append(derive);
+  const busy = s.state === "deriving" || s.state === "capturing";
+  if (s.kind === "capture") {
+    // A multi-camera session: markerless capture first, derivation follows by itself.
+    const capture = el("button", { type: "button", "data-action": "capture",
+                                   onclick: () => startJob(s.id, "capture") }, "Capture");
+    capture.disabled = busy;
+    actions.append(capture);
+  }
+  if (s.kind !== "capture" || s.state === "derived" || s.state === "captured") {
+    const derive = el("button", { type: "button", "data-action": "derive",
+                                  onclick: () => startJob(s.id, "derive") }, "Derive");
+    derive.disabled = busy;
+    actions.append(derive);
+  }
   if (s.has_vocabulary) {
     actions.append(el("a", { class: "button", href: withToken(s.viewer_url), target: "_blank",
                              "data-action": "viewer" }, "Open viewer"));
@@ -48,7 +58,7 @@ function row(s) {
   const state = el("span", { class: `state ${s.state}`, "data-state": s.state }, s.state);
   const stateCell = el("td", {}, state);
   if (s.error) stateCell.append(el("div", { class: "error" }, s.error));
-  if (job && s.state === "deriving") follow(job.id);
+  if (job && busy) follow(job.id);
   return el("tr", { "data-session": s.id }, el("td", {}, s.name),
             el("td", {}, s.inputs.join(", ")), stateCell, el("td", {}, bar, " ", msg), actions);
 }
@@ -78,9 +88,9 @@ function follow(jobId) {
   es.onerror = () => { es.close(); streams.delete(jobId); setTimeout(refresh, 1000); };
 }
 
-async function startDerive(id) {
+async function startJob(id, kind) {
   try {
-    const { job_id } = await api(`/api/sessions/${id}/derive`, { method: "POST" });
+    const { job_id } = await api(`/api/sessions/${id}/${kind}`, { method: "POST" });
     await refresh();
     follow(job_id);
   } catch (e) { alert(e.message); }

@@ -21,6 +21,10 @@ class JobNotFound(CoreError):
     """No job with that id."""
 
 
+RUNNING_STATE = {"derive": "deriving", "capture": "capturing"}
+"""The session's state while a job of each kind runs."""
+
+
 class JobConflict(CoreError):
     """The session already has a job queued or running."""
 
@@ -88,7 +92,7 @@ class JobRunner:
             self._jobs[job["id"]] = job
             self._pending.append(job["id"])
         self.store.update_job(session_id, job)
-        self.store.update(session_id, state="deriving", error=None)
+        self.store.update(session_id, state=RUNNING_STATE.get(kind, "deriving"), error=None)
         return dict(job)
 
     def get(self, job_id: str) -> dict[str, Any]:
@@ -162,8 +166,17 @@ class JobRunner:
                 self._idle.append(w)  # kept for the next job
         job = self._update(job_id, persist=True, finished=time.time(),
                            state="done" if ok else "failed", **changes)
-        self.store.update(job["session"], state="derived" if ok else "failed",
-                          error=None if ok else job.get("error"))
+        if ok and job["kind"] == "capture":
+            # The captured motion becomes the session's motion, and derivation follows.
+            self.store.update(job["session"], state="captured", error=None,
+                              motion=job["result"]["motion"], asf=None)
+            try:
+                self.submit(job["session"], "derive", job["options"].get("derive", {}))
+            except Exception as e:  # the capture stands; derive can be started by hand
+                self.store.update(job["session"], error=f"derive did not start: {e}")
+        else:
+            self.store.update(job["session"], state="derived" if ok else "failed",
+                              error=None if ok else job.get("error"))
         if self.on_finish is not None:
             try:
                 self.on_finish(job["session"], job)

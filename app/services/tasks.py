@@ -8,7 +8,7 @@ import traceback
 from pathlib import Path
 from typing import Any
 
-__all__ = ["run_job", "worker_main", "DERIVE_OPTIONS", "learner_kwargs"]
+__all__ = ["run_job", "worker_main", "DERIVE_OPTIONS", "learner_kwargs", "CAPTURED"]
 
 DERIVE_OPTIONS = {
     # API/CLI name -> VocabularyLearner parameter
@@ -43,6 +43,31 @@ def _derive(folder: Path, options: dict[str, Any], send) -> dict[str, Any]:
     v = learner.vocabulary_
     return {"segments": v.n_segments, "primitives": v.n_primitives, "behaviors": v.n_behaviors,
             "seconds": round(learner.timings_["total"], 3)}
+
+
+CAPTURED = "captured.bvh"
+"""The motion a capture job writes into the session's inputs."""
+
+
+def _capture(folder: Path, options: dict[str, Any], send) -> dict[str, Any]:
+    from core.capture.pipeline import capture
+    from core.capture.record import record_capture, save_record
+    from core.capture.session import open_session
+    from core.io import save_motion
+
+    session = open_session(folder / "capture")
+    frames = options.get("frames")
+    result = capture(session, frames=range(*frames) if frames else None,
+                     resolution=int(options.get("resolution") or 128),
+                     jobs=int(options.get("jobs") or 1),
+                     progress=lambda f, m: send("progress", 0.95 * f, m),
+                     keep_intermediate=True)
+    send("progress", 0.96, "saving the captured motion")
+    save_record(record_capture(result), folder / "capture_out" / "capture.npz")
+    save_motion(result.motion, folder / "inputs" / CAPTURED)
+    return {"motion": CAPTURED, "frames": int(result.motion.n_frames),
+            "bad_frames": [int(f) for f in result.bad_frames],
+            "joints": len(result.model.names)}
 
 
 def _be_a_background_process() -> None:
@@ -97,6 +122,8 @@ def run_job(kind: str, folder: str, options: dict[str, Any], queue, *,
     try:
         if kind == "derive":
             result = _derive(Path(folder), options, send)
+        elif kind == "capture":
+            result = _capture(Path(folder), options, send)
         else:
             raise ValueError(f"unknown job kind {kind!r}")
         send("done", result)

@@ -10,6 +10,7 @@ from typing import Any
 
 import numpy as np
 
+from app.viewer.capture_panel import draw_capture_frame, populate_capture_tab
 from app.viewer.clusters_panel import (
     fill_primitives,
     populate_clusters_tab,
@@ -39,6 +40,10 @@ __all__ = ["Viewer"]
 
 FPS = 40.0
 """Playback ticks per second (poses sent to each tab)."""
+CAPTURE_EVERY = 4
+"""Captured volumes advance every this many ticks (voxel clouds are heavier than poses)."""
+CAPTURE_RECORD = "capture_out/capture.npz"
+"""Where a session's capture job keeps what the capture panel shows."""
 
 
 class Viewer:
@@ -64,6 +69,7 @@ class Viewer:
         self._motions: dict[str, tuple[np.ndarray, np.ndarray]] = {}
         self._qpos: dict[str, np.ndarray | None] = {}
         self._geometry: HumanoidGeometry | None = None
+        self._records: dict[str, object] = {}
         self._tasks: queue.Queue[Callable[[], None] | None] = queue.Queue()
         self._stop = threading.Event()
         self._worker = threading.Thread(target=self._run_tasks, name="p2v-viewer", daemon=True)
@@ -190,6 +196,31 @@ class Viewer:
                 self._qpos[sid] = None
         return self._qpos[sid]
 
+    def _record(self, sid: str):
+        """The session's capture record (voxels, curves, model), or None."""
+        if sid not in self._records:
+            from core.capture.record import load_record
+
+            path = self.store.folder(sid) / CAPTURE_RECORD
+            try:
+                self._records[sid] = load_record(path) if path.is_file() else None
+            except CoreError:
+                self._records[sid] = None
+        return self._records[sid]
+
+    def _draw_capture(self, state: ClientState) -> None:
+        record = self._record(state.session) if state.session else None
+        if record is None:
+            state.gui["cap_record"] = None
+            state.client.scene.remove_by_name("/capture")
+            return
+        if "cap_info" not in state.gui:
+            populate_capture_tab(state, record, self._act)
+        state.gui["cap_record"] = record
+        state.gui["cap_t"] = 0
+        state.gui["cap_frame"].max = max(1, record.n_frames - 1)
+        draw_capture_frame(state, record, 0)
+
     def redraw(self, state: ClientState) -> None:
         update_sessions(state, self._derived_sessions())
         if state.session is None or self.vocab is None:
@@ -208,6 +239,7 @@ class Viewer:
         fill_primitives(state, vocab, self._act)
         fill_synthesis_choices(state, vocab)
         self._describe_selection(state, vocab)
+        self._draw_capture(state)
 
     def _autoplay(self, state: ClientState) -> None:
         """A fresh tab plays the first segment of P0, so there is motion from the start."""
@@ -303,6 +335,11 @@ class Viewer:
         elif action == "seek":
             with state.lock:
                 state.frame = int(args["frame"])
+        elif action == "capture_seek":
+            record = state.gui.get("cap_record")
+            if record is not None:
+                state.gui["cap_t"] = min(int(args["frame"]), record.n_frames - 1)
+                draw_capture_frame(state, record, state.gui["cap_t"])
         elif action == "preview_mode":
             self._start_playback(state)
 
@@ -447,13 +484,26 @@ class Viewer:
         else:
             st.gui["fps_clock"] = (t0, n + 1)
 
+    def _tick_capture(self, st: ClientState, tick: int) -> None:
+        record = st.gui.get("cap_record")
+        if record is None or not st.gui["cap_play"].value or tick % CAPTURE_EVERY:
+            return
+        t = st.gui["cap_t"] = (st.gui.get("cap_t", 0) + 1) % record.n_frames
+        draw_capture_frame(st, record, t)
+
     def _play_loop(self) -> None:
         period = 1.0 / FPS
+        tick = 0
         while not self._stop.is_set():
             t0 = time.perf_counter()
+            tick += 1
             with self._lock:
                 states = list(self._clients.values())
             for st in states:
+                try:
+                    self._tick_capture(st, tick)
+                except Exception:  # the tab went away mid-frame
+                    pass
                 try:
                     self._tick_humanoids(st)
                 except Exception:  # the tab went away mid-frame

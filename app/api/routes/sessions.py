@@ -1,4 +1,4 @@
-"""Sessions: upload, list, show, delete, derive, open in the viewer."""
+"""Sessions: upload, list, show, delete, capture, derive, open in the viewer."""
 
 from __future__ import annotations
 
@@ -10,7 +10,7 @@ from fastapi import APIRouter, File, Form, Request, UploadFile
 from fastapi.responses import RedirectResponse, Response
 
 from app.api.deps import CurrentSessionDep, JobsDep, SettingsDep, StoreDep
-from app.schemas import DeriveRequest, JobCreated, SessionPublic
+from app.schemas import CaptureRequest, DeriveRequest, JobCreated, SessionPublic
 from app.services.store import Session, UploadRejected
 from app.services.tasks import learner_kwargs
 
@@ -92,14 +92,32 @@ def derive(session: CurrentSessionDep, jobs: JobsDep,
     """Start deriving the vocabulary; poll ``/api/jobs/{job_id}`` or its ``/events``."""
     from core.vocab.derive import VocabularyLearner
 
-    if session.kind == "capture":
-        raise UploadRejected("this is a multi-camera capture session: it needs the capture "
-                             "job (markerless capture) before a vocabulary can be derived, "
-                             "and p2v does not run that in the web application yet; run "
-                             "p2v carve on it from the command line.", 409)
+    if session.kind == "capture" and session.motion is None:
+        raise UploadRejected("this is a multi-camera capture session: capture its motion "
+                             f"first (POST /api/sessions/{session.id}/capture); derivation "
+                             "follows by itself.", 409)
     options: dict[str, Any] = (params or DeriveRequest()).model_dump()
     VocabularyLearner(**learner_kwargs(options)).check_params()  # refuse bad ones now: 422
     job = jobs.submit(session.id, "derive", options)
+    return JobCreated(job_id=job["id"])
+
+
+@router.post("/{session_id}/capture", status_code=202, response_model=JobCreated)
+def capture(session: CurrentSessionDep, jobs: JobsDep,
+            params: CaptureRequest | None = None) -> JobCreated:
+    """Markerless capture of a multi-camera session (carving, skeletons, a common model,
+    joint angles), then derivation of its vocabulary."""
+    from core.vocab.derive import VocabularyLearner
+
+    if session.kind != "capture":
+        raise UploadRejected("capture needs a multi-camera session (a .zip of camera "
+                             "folders, calibration.toml and session.toml); this session "
+                             "holds motion files: derive it instead.", 409)
+    req = params or CaptureRequest()
+    options: dict[str, Any] = req.model_dump()
+    options["derive"] = (req.derive or DeriveRequest()).model_dump()
+    VocabularyLearner(**learner_kwargs(options["derive"])).check_params()
+    job = jobs.submit(session.id, "capture", options)
     return JobCreated(job_id=job["id"])
 
 

@@ -49,3 +49,13 @@ def test_bad_zips_are_refused_and_leave_nothing(client, settings):
         assert words in r.json()["detail"]
     assert leftovers(settings) == before
     assert client.get("/api/sessions").json() == []
+
+
+def test_capture_is_refused_for_a_motion_session(client):
+    from tests.app.conftest import upload_files
+
+    sid = client.post("/api/sessions", files=upload_files("86_01.amc", "86.asf")).json()["id"]
+    r = client.post(f"/api/sessions/{sid}/capture")
+    assert r.status_code == 409 and "derive it instead" in r.json()["detail"]
+    r = client.post(f"/api/sessions/{sid}/capture", json={"resolution": 4})
+    assert r.status_code == 422
