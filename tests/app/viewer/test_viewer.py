@@ -74,3 +74,29 @@ def test_humanoid_geometry_poses_every_body():
     q[:, 0] += np.arange(5)
     moved = segment_qpos(q, 1, 4)
     assert moved.shape == (3, geo.model.nq) and moved[0, 0] == 0 and moved[2, 0] == 2
+
+
+def test_capture_panel_draws_a_recorded_frame(tiny_session, tmp_path):
+    from types import SimpleNamespace
+
+    import viser
+
+    from app.viewer.capture_panel import draw_capture_frame, populate_capture_tab
+    from app.viewer.state import ClientState
+    from core.capture.pipeline import capture
+    from core.capture.record import load_record, record_capture, save_record
+    from core.capture.session import open_session
+
+    result = capture(open_session(tiny_session), keep_intermediate=True)
+    record = load_record(save_record(record_capture(result), tmp_path / "c.npz"))
+    assert record.n_frames == 4 and record.status == tuple(result.status)
+    server = viser.ViserServer(host="127.0.0.1", port=0, verbose=False)
+    try:
+        state = ClientState(client=SimpleNamespace(scene=server.scene, gui=server.gui))
+        actions = []
+        populate_capture_tab(state, record, lambda a, s, kw: actions.append((a, kw)))
+        assert "4 frames captured" in state.gui["cap_info"].content
+        draw_capture_frame(state, record, 2)
+        assert state.gui["cap_status"].content.startswith(f"Frame {int(record.frames[2])}:")
+    finally:
+        server.stop()
