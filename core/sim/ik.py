@@ -37,7 +37,7 @@ from core.sim.retarget import Retargeted, clip_to_ranges
 from core.skeleton import Skeleton
 
 __all__ = ["JointMatch", "match_joints", "retarget_ik", "normalize_name", "SIDED_ALIASES",
-           "CENTRE_ALIASES"]
+           "CENTRE_ALIASES", "is_captured_skeleton", "captured_mapping"]
 
 SIDED_ALIASES: dict[str, tuple[str, ...]] = {
     "upleg": ("femur",), "upperleg": ("femur",), "thigh": ("femur",), "hip": ("femur",),
@@ -240,8 +240,68 @@ _CONSTRAINTS = {
 }
 
 
+_CAPTURED = re.compile(r"^(arm|leg)(\d+)_(?!base$).+$")
+"""Joint names of a common model recovered by p2v capture (``leg1_hip``, ``arm2_end``);
+``*_base`` joints sit at the limb's root with no offset and drive nothing."""
+
+
+def is_captured_skeleton(skeleton: Skeleton) -> bool:
+    """Whether ``skeleton`` is a p2v capture's common model (z up, chains ``armN``/``legN``)."""
+    return len({n.split("_")[0] for n in skeleton.names if _CAPTURED.match(n)}) >= 4
+
+
+def captured_mapping(motion: Motion) -> dict[str, str]:
+    """Source joint -> humanoid body for a captured model's motion.
+
+    Capture names its limbs ``arm1``/``arm2``, ``leg1``/``leg2`` without knowing left from
+    right; the sides come from the motion: the feet point forward (ankle to toe end), and
+    with z up, left is up x forward. Each limb's last joint and end go to the wrist/hand or
+    ankle/toes, its first joint to the elbow or hip; joints between are matched by chain.
+    """
+    sk = motion.skeleton
+    pos = motion.positions()  # (T, J, 3), z up
+    chains: dict[str, list[str]] = {}
+    for n in sk.names:
+        m = _CAPTURED.match(n)
+        if m:
+            chains.setdefault(m.group(1) + m.group(2), []).append(n)
+    idx = {n: i for i, n in enumerate(sk.names)}
+    legs = [c for c in chains if c.startswith("leg")]
+    fwd = np.zeros(3)
+    for c in legs:
+        end = [n for n in chains[c] if n.endswith("_end")]
+        inner = [n for n in chains[c] if not n.endswith("_end")]
+        if end and inner:
+            fwd += (pos[:, idx[end[0]]] - pos[:, idx[inner[-1]]]).mean(axis=0)
+    fwd[2] = 0.0
+    if np.linalg.norm(fwd) < 1e-9:
+        return {}
+    left = np.cross([0.0, 0.0, 1.0], fwd / np.linalg.norm(fwd))
+    out: dict[str, str] = {}
+    for kind, bodies in (("arm", ("radius", "hand", "fingers")),
+                         ("leg", ("femur", "foot", "toes"))):
+        found = sorted(c for c in chains if c.startswith(kind))
+        if len(found) != 2:
+            continue
+        side = [float(((pos[:, [idx[n] for n in chains[c]]] - pos[:, :1]) @ left).mean())
+                for c in found]
+        for c, s in zip(found, ("l", "r") if side[0] >= side[1] else ("r", "l"), strict=True):
+            inner = [n for n in chains[c] if not n.endswith("_end")]
+            end = [n for n in chains[c] if n.endswith("_end")]
+            if inner:
+                out[inner[0]] = s + bodies[0]
+            if len(inner) > 1:
+                out[inner[-1]] = s + bodies[1]
+            if end:
+                out[end[0]] = s + bodies[2]
+    for n in ("neck", "head_1"):
+        if n in idx:
+            out[n] = "lowerneck" if n == "neck" else "head"
+    return out
+
+
 def retarget_ik(model: Any, motion: Motion, *, mapping: Mapping[str, str] | None = None,
-                targets: str = "bones", up: str = "y", scale: float | None = None,
+                targets: str = "bones", up: str | None = None, scale: float | None = None,
                 iterations: int = 4, posture_cost: float = 0.02, tolerance: float = 1e-4,
                 weights: Mapping[str, float] | None = None, ground: bool = True,
                 solver: str = "daqp") -> Retargeted:
@@ -254,7 +314,8 @@ def retarget_ik(model: Any, motion: Motion, *, mapping: Mapping[str, str] | None
         mapping: source joint -> humanoid body, over the automatic matching.
         targets: ``"bones"`` keeps the source's bone directions on the humanoid's bone
             lengths; ``"scaled"`` scales the source's positions by one factor.
-        up: the source's up axis (``"y"`` for BVH and ASF, ``"z"`` for z-up data).
+        up: the source's up axis (``"y"`` for BVH and ASF, ``"z"`` for z-up data); by
+            default ``"z"`` for a p2v capture's model, else ``"y"``.
         scale: humanoid / source size; by default the ratio of the matched bones' summed
             lengths. Scales the root's path (and, with ``"scaled"``, every position).
         iterations: at most this many QP steps per frame.
@@ -274,6 +335,11 @@ def retarget_ik(model: Any, motion: Motion, *, mapping: Mapping[str, str] | None
     """
     import mink
 
+    captured = motion.skeleton is not None and is_captured_skeleton(motion.skeleton)
+    if up is None:
+        up = "z" if captured else "y"
+    if captured:  # the capture's limbs get their sides from the motion; the user's map wins
+        mapping = {**captured_mapping(motion), **(mapping or {})}
     validate_params("retarget_ik", _CONSTRAINTS, {
         "targets": targets, "up": up, "iterations": iterations,
         "posture_cost": posture_cost, "tolerance": tolerance})

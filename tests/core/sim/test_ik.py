@@ -128,3 +128,30 @@ def test_weights_must_name_matched_bodies(model, clip):
     with pytest.raises(RetargetError, match=r"weights name bodies without a target: "
                                             r"\['nose'\]"):
         retarget_ik(model, clip.frames(0, 2), weights={"nose": 2.0})
+
+
+def test_a_captured_model_gets_its_sides_from_the_motion(tiny_session):
+    """Capture names limbs arm1/arm2, leg1/leg2; the mapping's sides agree with the truth."""
+    from core.capture.pipeline import capture
+    from core.capture.session import open_session
+    from core.sim import load_humanoid, retarget
+    from core.sim.ik import captured_mapping, is_captured_skeleton
+
+    motion = capture(open_session(tiny_session)).motion
+    assert is_captured_skeleton(motion.skeleton)
+    mapping = captured_mapping(motion)
+    assert {"lfemur", "rfemur", "lfoot", "rfoot"} <= set(mapping.values())
+    truth = np.load(tiny_session / "ground_truth.npz")
+    names = list(truth["joint_names"])
+    gt = truth["joint_positions"]  # (T, B, 3), world z up
+    pos = motion.positions()
+    idx = {n: i for i, n in enumerate(motion.skeleton.names)}
+    for src, body in mapping.items():
+        if body[0] not in "lr" or body in ("lowerneck",):
+            continue
+        mirror = ("r" if body[0] == "l" else "l") + body[1:]
+        d_same = np.linalg.norm(pos[:, idx[src]] - gt[:, names.index(body)], axis=1).mean()
+        d_mirror = np.linalg.norm(pos[:, idx[src]] - gt[:, names.index(mirror)], axis=1).mean()
+        assert d_same < d_mirror, (src, body, d_same, d_mirror)
+    q = retarget(load_humanoid(), motion)  # IK, z up, sides from the mapping
+    assert q.qpos.shape == (4, load_humanoid().nq) and np.median(q.residual) < 0.08
