@@ -44,6 +44,8 @@ class PrimitiveModel:
     length: int
     """Frames of a typical instance at the motion's rate."""
     end_tree: cKDTree
+    velocity_gain: npt.NDArray[np.float64] | None = None
+    """(d,) share in [0, 1] of the observed velocity kept in prediction, per channel."""
 
 
 @dataclass(frozen=True, eq=False)
@@ -130,8 +132,15 @@ class ForwardModels:
                                     - vocab.exemplars[members, -1].mean(axis=0), axis=1)
             radius = float(max(np.median(spread), 0.05 * np.linalg.norm(
                 traj[:, -1].mean(axis=0) - traj[:, 0].mean(axis=0)), 1e-3))
+            # Prediction learns, on this primitive's own instances, how far to trust an
+            # observed velocity over the flow's (channels differ in noise).
+            at = [t for s in members for t in range(max(int(vocab.bounds[s, 0]), 1),
+                                                    min(int(vocab.bounds[s, 1]),
+                                                        vocab.n_frames - self.window - 1), 3)]
+            gain = flow.velocity_gain(vocab.features, at, self.window, 2.0 * length) \
+                if at else None
             models.append(PrimitiveModel(p, interp, flow, vocab.exemplars[members, 0].mean(0),
-                                         ends, radius, length, cKDTree(ends)))
+                                         ends, radius, length, cKDTree(ends), gain))
         self.models_ = models
         counts = np.zeros((vocab.n_primitives, max(vocab.n_behaviors, 1)))
         np.add.at(counts, (vocab.primitive_labels, vocab.behavior_labels), 1)
@@ -251,7 +260,7 @@ class ForwardModels:
         if previous is not None:
             for m in self.models_:
                 out[m.primitive] = m.flow.predict_from_motion(x0, previous, horizon,
-                                                              2.0 * m.length)
+                                                              2.0 * m.length, m.velocity_gain)
             return out
         for m in self.models_:
             x, phase = x0.copy(), float(m.flow.phase_of(x0[None])[0])

@@ -38,6 +38,25 @@ def test_lookahead_follows_the_samples():
     np.testing.assert_allclose(ahead[0, 1:], traj[0, 11:16], atol=1e-6)
 
 
+def test_velocity_gain_trusts_the_observation_only_where_it_knows_better():
+    # Samples: unit arcs on channels 0 and 1, channel 2 still. Observed: the arc with white
+    # noise on channel 0 (its frame-to-frame velocity is noise), and a steady drift on
+    # channel 2 the samples never saw (only the observed velocity predicts it).
+    traj = arcs(np.linspace(0.8, 1.2, 9))
+    flow = FlowField.from_trajectories(traj, Projection.fit(traj.reshape(-1, 3), 3))
+    rng = np.random.default_rng(0)
+    obs = arcs([1.0])[0].copy()
+    obs[:, 0] += 0.01 * rng.standard_normal(len(obs))
+    obs[:, 2] = 0.004 * np.arange(len(obs))
+    gain = flow.velocity_gain(obs, range(1, 45), horizon=5, velocity_scale=60.0)
+    assert gain.shape == (3,) and np.all((gain >= 0) & (gain <= 1))
+    assert gain[0] < 0.3 and gain[2] > 0.8
+    pred = flow.predict_from_motion(obs[20], obs[19], 5, 60.0, gain)
+    plain = flow.predict_from_motion(obs[20], obs[19], 5, 60.0)
+    truth = obs[21:26]
+    assert np.abs(pred[:, 2] - truth[:, 2]).max() < np.abs(plain[:, 2] - truth[:, 2]).max()
+
+
 def test_ellipsoid_samples_stay_inside():
     rng = np.random.default_rng(0)
     axes = np.diag([2.0, 0.5])
