@@ -87,8 +87,8 @@ def structure(result: CaptureResult) -> str:
     m = result.model
     parts = []
     for chain in m.chain_names():
-        n = sum(1 for c, name in zip(m.chains, m.names, strict=True)
-                if c == chain and not name.endswith("_end") and name != "root")
+        n = sum(1 for c, peak in zip(m.chains, m.peaks, strict=True)
+                if c == chain and np.isfinite(peak))  # found joints, not bases, hips, ends
         parts.append(f"{chain}:{n}")
     return " ".join(parts)
 

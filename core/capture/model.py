@@ -15,9 +15,10 @@ so both sides get the same joints. Chain bases and ends are joints too: the root
 torso passes nearest the volume's centre (the innermost NSS shell, median over frames; the
 paper roots its model at the torso), the neck at the torso's top where the arms fork, an end
 site at every chain's end, and a ball joint ``<limb>_base`` for each limb at no offset from
-the neck (arms) or the root (legs), so each limb turns on its own. The fork of the legs
-below the root is where two curves meet, not a bend of the body, and is no joint: a leg's
-first bone runs from the root to its first joint.
+the neck (arms) or the root (legs), so each limb turns on its own. A leg's chain starts at
+its hip (placed on the thigh's axis by :class:`~core.capture.kinematic.FrameKinematics`,
+not at the fork of the curve at the crotch): ``<leg>_hip`` at the chain's base, whose bone
+from the root is the half pelvis.
 
 Reference: C.-W. Chu, O. C. Jenkins and M. J. Mataric, "Markerless kinematic model and
 motion capture from volume sequences", CVPR 2003.
@@ -200,8 +201,9 @@ class CommonModeller:
                 base = neck
             elif chain.startswith("arm"):  # a ball joint at the neck: each arm turns alone
                 base = add(f"{chain}_base", neck, chain, 0.0, np.nan)
-            else:  # ... and at the root for each leg (the fork below it is no joint)
+            else:  # ... and at the root for each leg, whose chain starts at its hip
                 base = add(f"{chain}_base", root, "torso", c, np.nan)
+                base = add(f"{chain}_hip", base, chain, 0.0, np.nan)
             chain_joints(chain, base, f"{chain}_")
         return CommonModel(tuple(names), tuple(parents), tuple(chains), np.array(fracs),
                            np.array(peaks))

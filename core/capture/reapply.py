@@ -14,6 +14,13 @@ in the root's frame (the rest pose is the mean pose). A frame's rotations, paren
 * a joint with several children (the root, the neck): the rotation that best maps the rest
   offsets onto the observed ones (Kabsch).
 
+"Observed" is measured from where the skeleton has put the joint so far (forward kinematics
+of the rotations above it), not from the joint's own observed position: the bones are rigid
+while the observed distances between joints vary from frame to frame, and aiming each bone
+at its child's observed position from the skeleton's joint keeps those length errors from
+adding up down a chain (on the synthetic 86_01 session, 8 cameras: 31 mm mean error of the
+fitted joints against 34 mm aiming from the observed joints, the chain positions at 29 mm).
+
 Local rotations are written as intrinsic ZYX Euler angles (BVH's usual order); the root
 also has its translation. The result is a :class:`~core.motion.Motion` in the session's
 world frame, metres, ready for :func:`core.io.save_motion`.
@@ -70,8 +77,9 @@ def torso_frames(model: CommonModel, positions: npt.NDArray[np.float64]
     names = model.names
     up = _unit(positions[:, names.index("neck")] - positions[:, 0])  # root to neck
     side = None
-    for a, b in (("arm1_1", "arm2_1"), ("leg1_1", "leg2_1"), ("arm1_end", "arm2_end"),
-                 ("leg1_end", "leg2_end"), ("arm1_1", "leg1_1"), ("arm2_1", "leg2_1")):
+    for a, b in (("arm1_1", "arm2_1"), ("leg1_hip", "leg2_hip"), ("leg1_1", "leg2_1"),
+                 ("arm1_end", "arm2_end"), ("leg1_end", "leg2_end"), ("arm1_1", "leg1_1"),
+                 ("arm2_1", "leg2_1")):
         if a in names and b in names:
             side = positions[:, names.index(a)] - positions[:, names.index(b)]
             break
@@ -115,8 +123,11 @@ def reapply(model: CommonModel, aligned: AlignedChains, fps: float, *, snap: flo
         local = np.einsum("tji,tj->ti", r_root, bone)  # in the root's frame
         offsets[j] = length * _unit(local.mean(axis=0))
     world = np.empty((n_t, n_j, 3, 3))
+    fk = np.empty_like(pos)  # where the skeleton puts each joint (forward kinematics)
     for j in range(n_j):
         base = r_root if j == 0 else world[:, parents[j]]
+        fk[:, j] = pos[:, 0] if j == 0 else fk[:, parents[j]] + np.einsum(
+            "tij,j->ti", base, offsets[j])
         kids = [c for c in children[j] if np.linalg.norm(offsets[c]) > 1e-6]
         if j == 0 and kids:
             kids = kids[:1]  # the root keeps the torso's twist; the spine's child is exact
@@ -125,10 +136,10 @@ def reapply(model: CommonModel, aligned: AlignedChains, fps: float, *, snap: flo
         elif len(kids) == 1:
             c = kids[0]
             v = _unit(np.einsum("tij,j->ti", base, offsets[c]))
-            u = _unit(pos[:, c] - pos[:, j])
+            u = _unit(pos[:, c] - fk[:, j])
             world[:, j] = np.einsum("tij,tjk->tik", _swing(v, u), base)
         else:
-            seen = np.stack([pos[:, c] - pos[:, j] for c in kids], axis=1)
+            seen = np.stack([pos[:, c] - fk[:, j] for c in kids], axis=1)
             world[:, j] = _kabsch(offsets[kids], seen)
     channels: list[tuple[str, ...]] = []
     orders: list[str] = []

@@ -21,11 +21,52 @@ def test_a_stick_person_has_a_torso_and_five_chains(person):
     assert all(tip[c][2] < 0.1 for c in ("leg1", "leg2"))
     hands = sorted(float(tip[c][0]) for c in ("arm1", "arm2"))
     assert hands[0] < -0.5 and abs(hands[1] - 0.3) < 0.06
-    # Chains start where they attach: legs at the hips, arms and head at the neck.
-    assert np.allclose(fm.chains["leg1"][0], fm.chains["torso"][0])
+    # Chains start where they attach: arms and head at the neck, legs at the hips (below
+    # the torso's base, the fork of the curve at the crotch, and beside it).
     assert np.allclose(fm.chains["arm1"][0], fm.chains["torso"][-1])
+    for leg in ("leg1", "leg2"):
+        assert fm.chains[leg][0][2] > fm.chains["torso"][0][2]
     assert np.allclose(fm.chains["head"][0], fm.chains["torso"][-1])
     assert 0 <= fm.centre <= 1
+
+
+def _off_line(p, a, b):
+    u = (np.subtract(b, a)) / np.linalg.norm(np.subtract(b, a))
+    r = np.subtract(p, a)
+    return float(np.linalg.norm(r - (r @ u) * u))
+
+
+@pytest.mark.parametrize("swing", [0.0, 0.3, 0.45])
+def test_a_leg_chain_starts_at_its_hip_on_the_thigh_not_at_the_crotch(person, hips, swing):
+    """Known answer: the stick person's legs run from its hips (0.08 m to each side, at the
+    torso's bottom, hidden inside it) to its feet; the curve forks at the crotch between
+    them. The hip goes on the thigh's axis (within a voxel or so), beside the fork and at
+    the crotch's height or above, 0.1 m or less from the true hip; the fork is not."""
+    true_hips, feet = hips
+    fm = frame_model(person(swing=swing))
+    fork = fm.chains["torso"][0]
+    legs = sorted(("leg1", "leg2"), key=lambda c: -fm.chains[c][-1][0])  # +x leg first
+    for leg, hip, foot in zip(legs, true_hips, feet(swing), strict=True):
+        poly = fm.chains[leg]
+        assert np.linalg.norm(poly[-1] - foot) < 0.08  # the leg, its end at the foot
+        assert _off_line(poly[0], hip, foot) < 0.025  # on the thigh's axis
+        assert abs(poly[0][0] - hip[0]) < 0.02 and abs(fork[0]) < 0.02  # beside the fork
+        assert poly[0][2] >= fork[2] - 0.01
+        assert np.linalg.norm(poly[0] - hip) < 0.1 < np.linalg.norm(fork - hip)
+        assert len(fm.joints[leg]) == 0  # a straight leg: no bend at its top
+
+
+def test_the_hip_moves_up_the_thigh_by_hip_lift(person):
+    curve = NonlinearSphericalShells().fit(person(), VS)
+    low = FrameKinematics(hip_lift=0.0).fit(curve)
+    high = FrameKinematics(hip_lift=0.05).fit(curve)
+    for leg in ("leg1", "leg2"):
+        # hip_lift is a fraction of the chain from the fork, a little longer than from the hip
+        length = np.linalg.norm(np.diff(low.chains[leg], axis=0), axis=1).sum()
+        up = high.chains[leg][0] - low.chains[leg][0]
+        assert 0.05 * length < np.linalg.norm(up) < 0.05 * 1.1 * length
+        assert up[2] > 0.98 * np.linalg.norm(up)  # up the (vertical) thigh
+        assert np.allclose(high.chains[leg][1:], low.chains[leg][1:])
 
 
 def test_the_bent_arm_gets_a_joint_at_its_elbow_and_the_straight_arm_none(person):
@@ -75,3 +116,8 @@ def test_parameters_are_checked():
     with pytest.raises(ParameterError, match="The 'tolerance' parameter of FrameKinematics "
                        "must be a float in"):
         FrameKinematics(tolerance=0).fit(None)
+    with pytest.raises(ParameterError, match="'thigh' parameter of FrameKinematics must be "
+                       "two fractions"):
+        FrameKinematics(thigh=(0.4, 0.2)).fit(None)
+    with pytest.raises(ParameterError, match="'hip_lift' parameter"):
+        FrameKinematics(hip_lift=-0.1).fit(None)

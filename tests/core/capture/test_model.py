@@ -49,11 +49,16 @@ def test_the_common_model_has_a_torso_and_five_chains_with_elbows_and_knees(alig
     assert m.names[0] == "root" and m.parents[0] == -1
     for limb in ("arm1", "arm2", "leg1", "leg2"):
         inner = [j for j, (c, n) in enumerate(zip(m.chains, m.names, strict=True))
-                 if c == limb and not n.endswith(("_end", "_base"))]
+                 if c == limb and not n.endswith(("_end", "_base", "_hip"))]
         assert len(inner) == 1 and m.fractions[inner[0]] == pytest.approx(0.5, abs=0.02)
         assert m.peaks[inner[0]] == pytest.approx(2 / 3, abs=0.1)
     assert m.fractions[0] == pytest.approx(0.4)  # the volume's centre
     assert m.chains[m.names.index("leg1_base")] == "torso"  # at the root
+    for leg in ("leg1", "leg2"):  # the leg's chain starts at its hip, a joint of the model
+        hip = m.names.index(f"{leg}_hip")
+        assert m.chains[hip] == leg and m.fractions[hip] == 0.0
+        assert m.names[m.parents[hip]] == f"{leg}_base"
+        assert m.parents[m.names.index(f"{leg}_1")] == hip
     assert all(p < j for j, p in enumerate(m.parents) if j)
 
 
@@ -72,3 +77,34 @@ def test_reapplied_motion_reproduces_the_joint_positions(aligned):
 def test_parameters_are_checked(aligned):
     with pytest.raises(ParameterError, match="'bandwidth' parameter of CommonModeller"):
         CommonModeller(bandwidth=0).fit(aligned)
+
+
+def test_bone_length_errors_do_not_add_up_down_a_chain():
+    """The observed knee slides +-2 cm along the thigh from frame to frame, the foot stays
+    put, the knee bent by 60 degrees: the rigid thigh misses the knee by up to 2 cm, but
+    the shank is aimed at the foot from where the skeleton put the knee, so the foot is hit
+    (aimed from the observed knee, it would be missed by about 2 cm x sin 60)."""
+    frames = []
+    for t in range(30):
+        fm = frame(t)
+        x, d = 0.02 * t, 0.02 * (-1) ** t
+        chains, joints = dict(fm.chains), dict(fm.joints)
+        for leg, side in (("leg1", -1), ("leg2", 1)):
+            hip = np.array([x + 0.1 * side, 0, 0.9])
+            up = np.array([0.0, np.sin(np.radians(30)), -np.cos(np.radians(30))])
+            knee = hip + 0.45 * up
+            foot = knee + 0.45 * np.array([0.0, -np.sin(np.radians(30)),
+                                           -np.cos(np.radians(30))])
+            seen = knee + d * up
+            chains[leg] = bent(hip, seen, foot)
+            thigh, shank = np.linalg.norm(seen - hip), np.linalg.norm(foot - seen)
+            joints[leg] = np.array([thigh / (thigh + shank)])
+        frames.append(FrameModel(chains, joints, "", 0.4))
+    al = align_frames(frames)
+    m = CommonModeller().fit(al)
+    motion, pos = reapply(m, al, 30.0)
+    err = np.linalg.norm(motion.positions() - pos, axis=2)
+    for leg in ("leg1", "leg2"):
+        knee, foot = m.names.index(f"{leg}_1"), m.names.index(f"{leg}_end")
+        assert 0.015 < err[:, knee].max() < 0.025
+        assert err[:, foot].max() < 0.003
