@@ -3,18 +3,7 @@ import pytest
 
 from core.capture.errors import EmptyVolumeError
 from core.capture.nss import NonlinearSphericalShells
-
-VS = 0.02  # voxel edge [m]
-
-
-def stick(a, b, r):
-    a, b = np.array(a, float), np.array(b, float)
-    lo, hi = np.minimum(a, b) - r, np.maximum(a, b) + r
-    g = np.stack(np.meshgrid(*[np.arange(x, y, VS) for x, y in zip(lo, hi, strict=True)],
-                             indexing="ij"), -1).reshape(-1, 3)
-    d = b - a
-    t = np.clip(((g - a) @ d) / (d @ d), 0, 1)
-    return g[np.linalg.norm(g - (a + t[:, None] * d), axis=1) <= r]
+from tests.core.capture.conftest import VS, stick
 
 
 def figure():

@@ -22,11 +22,6 @@ from core.sim.ik import normalize_name  # noqa: E402
 
 
 @pytest.fixture(scope="module")
-def model():
-    return load_humanoid()
-
-
-@pytest.fixture(scope="module")
 def clip(motion_01):
     return motion_01.frames(0, 120)
 
@@ -134,7 +129,7 @@ def test_a_captured_model_gets_its_sides_from_the_motion(tiny_session):
     """Capture names limbs arm1/arm2, leg1/leg2; the mapping's sides agree with the truth."""
     from core.capture.pipeline import capture
     from core.capture.session import open_session
-    from core.sim import load_humanoid, retarget
+    from core.sim import retarget
     from core.sim.ik import captured_mapping, is_captured_skeleton
 
     motion = capture(open_session(tiny_session)).motion

@@ -8,18 +8,12 @@ cv2 = pytest.importorskip("cv2")
 
 from core.sim import (  # noqa: E402
     RenderError,
-    load_humanoid,
     render_frames,
     render_gif,
     render_mp4,
     render_strip,
     retarget_direct,
 )
-
-
-@pytest.fixture(scope="module")
-def model():
-    return load_humanoid()
 
 
 @pytest.fixture(scope="module")

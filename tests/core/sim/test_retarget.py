@@ -9,15 +9,9 @@ from core.motion import Motion  # noqa: E402
 from core.sim import (  # noqa: E402
     RetargetError,
     compare_to_skeleton,
-    load_humanoid,
     retarget_direct,
 )
 from core.sim.humanoid import ground_offset, hinge_joints  # noqa: E402
-
-
-@pytest.fixture(scope="module")
-def model():
-    return load_humanoid()
 
 
 @pytest.fixture(scope="module")
