@@ -88,8 +88,15 @@ def humanoid_qpos(model, motion: Motion) -> npt.NDArray[np.float64]:
 
 def make_session(motion: Motion, out: str | os.PathLike[str], *, cameras: int = 8,
                  size: tuple[int, int] = (640, 480), frames: tuple[int, int] | None = None,
-                 progress: Callable[[float, str], None] | None = None) -> Path:
-    """Render a synthetic session of ``motion`` into the folder ``out`` (made new)."""
+                 progress: Callable[[float, str], None] | None = None,
+                 radius: tuple[float, float] = (2.5, 4.0), height: float = 1.5,
+                 target: tuple[float, float, float] = (0.0, 0.0, 0.9),
+                 fovy_deg: float = 45.0) -> Path:
+    """Render a synthetic session of ``motion`` into the folder ``out`` (made new).
+
+    ``radius``, ``height``, ``target`` and ``fovy_deg`` place the camera ring (see
+    :func:`ring_cameras`); widen it for motions that travel beyond the default views.
+    """
     import cv2
 
     mujoco = _mujoco()
@@ -100,7 +107,8 @@ def make_session(motion: Motion, out: str | os.PathLike[str], *, cameras: int = 
     if not 0 <= a < b <= motion.n_frames:
         raise CaptureError(f"frames {a}:{b} are outside the motion (0:{motion.n_frames}).")
     motion = motion.frames(a, b)
-    cams = ring_cameras(cameras, size)
+    cams = ring_cameras(cameras, size, radius=radius, height=height, target=target,
+                        fovy_deg=fovy_deg)
     model = load_humanoid(cams)
     data = mujoco.MjData(model)
     qpos = humanoid_qpos(model, motion)

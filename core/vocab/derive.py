@@ -13,7 +13,7 @@ from core._validation import check_params as _check_params
 from core.errors import DataError
 from core.motion import Motion
 from core.vocab.behaviors import derive_behaviors
-from core.vocab.features import repair_nans, vocabulary_features
+from core.vocab.features import repair_nans, up_axis, vocabulary_features
 from core.vocab.normalize import time_normalise
 from core.vocab.primitives import cluster_primitives
 from core.vocab.segment import Segmenter
@@ -28,16 +28,16 @@ MIN_SEGMENTS = 6
 """Fewer segments than this cannot show a primitive performed more than once."""
 
 
-def _root_position(motion: Motion) -> tuple[float, float, float] | None:
+def _root_position(motion: Motion, up: str = "y") -> tuple[float, float, float] | None:
     if motion.skeleton is None:
         return None
     root = motion.skeleton.names[0]
-    out = []
-    for axis in ("tx", "ty", "tz"):
-        ch = f"{root}.{axis}"
-        out.append(float(np.median(motion.values[:, motion.index(ch)]))
-                   if ch in motion.channels else 0.0)
-    return (0.0, out[1], 0.0)  # stand at the origin, at the performer's height
+    out = [0.0, 0.0, 0.0]  # stand at the origin, at the performer's height
+    k = "xyz".index(up)
+    ch = f"{root}.t{up}"
+    if ch in motion.channels:
+        out[k] = float(np.median(motion.values[:, motion.index(ch)]))
+    return (out[0], out[1], out[2])
 
 
 class VocabularyLearner:
@@ -138,7 +138,8 @@ class VocabularyLearner:
 
         report(0.0, "reading channels")
         motion = repair_nans(motion)
-        feats = vocabulary_features(motion, self.channels)
+        up = up_axis(motion)
+        feats = vocabulary_features(motion, self.channels, up=up)
         if np.all(np.ptp(feats.values, axis=0) < 1e-9):
             raise DataError("every channel the vocabulary sees is constant: the motion does "
                             "not move, so there is nothing to derive.")
@@ -174,6 +175,7 @@ class VocabularyLearner:
         params = {k: v for k, v in self.get_params().items() if k != "n_jobs"}
         params["channels"] = None if self.channels is None else list(self.channels)
         params["threshold_used"] = thr
+        params["up_axis"] = up
         res = derive_behaviors(prim, st.embedding_, bounds, feats.values, motion.fps,
                                c_ctn=self.c_ctn, c_atn=self.c_atn, c_offset=self.c_offset,
                                n_components=self.n_components, min_run_s=self.min_run_s,
@@ -189,7 +191,7 @@ class VocabularyLearner:
             behavior_embedding=res.embedding,
             behavior_names=tuple(f"behavior {b}" for b in range(n_b)), levels=res.levels,
             params=params, source=dict(source or {}, frames=motion.n_frames, fps=motion.fps),
-            skeleton=motion.skeleton, root_position=_root_position(motion))
+            skeleton=motion.skeleton, root_position=_root_position(motion, up))
         self.segmentation_ = seg.segmentation_
         self.st_isomap_ = st
         timings["total"] = time.perf_counter() - t0

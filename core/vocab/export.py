@@ -7,6 +7,7 @@ import numpy.typing as npt
 from scipy.spatial.transform import Rotation
 
 from core.motion import Motion
+from core.vocab.features import TILT_ORDERS
 from core.vocab.vocabulary import Vocabulary
 
 __all__ = ["to_motion"]
@@ -16,8 +17,9 @@ def to_motion(values: npt.ArrayLike, vocab: Vocabulary) -> Motion:
     """A motion over the vocabulary's source skeleton from (F, d) vocabulary postures.
 
     Joint angles are copied; ``root.pitch`` and ``root.roll`` become the root's rotation
-    with no heading; the root stands still at the performer's median height. Without a
-    skeleton the motion keeps the vocabulary's own channels.
+    with no heading (about the up axis the vocabulary was derived with); the root stands
+    still at the performer's median height. Without a skeleton the motion keeps the
+    vocabulary's own channels.
     """
     v = np.atleast_2d(np.asarray(values, dtype=np.float64))
     if vocab.skeleton is None:
@@ -32,7 +34,8 @@ def to_motion(values: npt.ArrayLike, vocab: Vocabulary) -> Motion:
     root = sk.names[0]
     if "root.pitch" in col and sk.rotation_orders[0]:
         order = sk.rotation_orders[0]
-        tilt = Rotation.from_euler("YXZ", np.stack([np.zeros(len(v)), v[:, col["root.pitch"]],
+        seq = TILT_ORDERS[vocab.params.get("up_axis", "y")]
+        tilt = Rotation.from_euler(seq, np.stack([np.zeros(len(v)), v[:, col["root.pitch"]],
                                                     v[:, col["root.roll"]]], axis=1))
         c_axes = sk.axes[0]
         local = np.einsum("ab,tbc,cd->tad", c_axes.T, tilt.as_matrix(), c_axes)

@@ -14,18 +14,52 @@ from core.errors import DataError
 from core.motion import Motion, is_translation
 
 __all__ = ["vocabulary_features", "repair_nans", "limb_centroids", "find_limbs",
-           "body_frame_positions"]
+           "body_frame_positions", "up_axis", "TILT_ORDERS"]
 
 
-def _root_tilt(motion: Motion) -> npt.NDArray[np.float64] | None:
-    """(T, 2) root pitch and roll with the heading (turn about world y) removed, radians."""
+TILT_ORDERS = {"x": "XYZ", "y": "YXZ", "z": "ZXY"}
+"""Intrinsic Euler order of the root tilt per up axis: heading about the up axis first,
+then pitch and roll about the two others (the lower-lettered one first)."""
+
+
+def up_axis(motion: Motion, max_frames: int = 200) -> str:
+    """The world's up axis, ``"x"``, ``"y"`` or ``"z"``, as the performer's body shows it.
+
+    A person is taller than wide most of the time: the axis along which the joints spread
+    most (median over frames of the extent of the forward-kinematics positions) is up. CMU
+    ASF/AMC and most BVH files are y-up; captured motion (``core.capture``) is z-up.
+
+    Args:
+        motion: a motion with a skeleton; motions without one are taken as y-up.
+        max_frames: at most this many evenly spaced frames are looked at.
+
+    Returns:
+        The axis letter.
+    """
+    sk = motion.skeleton
+    if sk is None or sk.n_joints < 2 or motion.n_frames == 0:
+        return "y"
+    frames = np.unique(np.linspace(0, motion.n_frames - 1, min(max_frames, motion.n_frames)
+                                   ).astype(np.int64))
+    pos = sk.forward_kinematics(motion.values[frames], motion.channels)  # (F, J, 3)
+    extent = np.nanmedian(np.nanmax(pos, axis=1) - np.nanmin(pos, axis=1), axis=0)
+    if not np.all(np.isfinite(extent)):
+        return "y"
+    return "xyz"[int(np.argmax(extent))]
+
+
+def _root_tilt(motion: Motion, up: str | None = None) -> npt.NDArray[np.float64] | None:
+    """(T, 2) root pitch and roll with the heading (turn about world ``up``) removed, radians.
+
+    ``up`` defaults to :func:`up_axis` of the motion.
+    """
     sk = motion.skeleton
     if sk is None or not sk.rotation_orders[0]:
         return None
     rot, _ = sk.local_transforms(motion.values, motion.channels)
     r = Rotation.from_matrix(rot[:, 0])
-    # Intrinsic Y-X-Z: heading about the up axis first, then pitch and roll.
-    ypr = r.as_euler("YXZ")
+    # Intrinsic, e.g. Y-X-Z for y-up: heading about the up axis first, then pitch and roll.
+    ypr = r.as_euler(TILT_ORDERS[up or up_axis(motion)])
     return ypr[:, 1:]
 
 
@@ -57,7 +91,8 @@ def repair_nans(motion: Motion) -> Motion:
     return Motion(fixed, motion.channels, motion.fps, motion.skeleton)
 
 
-def vocabulary_features(motion: Motion, channels: Sequence[str] | None = None) -> Motion:
+def vocabulary_features(motion: Motion, channels: Sequence[str] | None = None, *,
+                        up: str | None = None) -> Motion:
     """The motion as the vocabulary sees it.
 
     Args:
@@ -65,6 +100,8 @@ def vocabulary_features(motion: Motion, channels: Sequence[str] | None = None) -
         channels: channel names or shell patterns (``"l*.r?"``); by default every angle
             channel but the root's, plus ``root.pitch`` and ``root.roll`` (root orientation
             without heading), so where the person walks and faces does not matter.
+        up: the world's up axis (``"x"``, ``"y"``, ``"z"``) the heading turns about; None
+            to find it with :func:`up_axis`.
 
     Returns:
         A motion over the chosen channels (no skeleton), NaNs interpolated with a warning.
@@ -73,7 +110,7 @@ def vocabulary_features(motion: Motion, channels: Sequence[str] | None = None) -
     if channels is None:
         names = [c for c in motion.channels if not is_translation(c)
                  and (root is None or not c.startswith(root + "."))]
-        tilt = _root_tilt(motion)
+        tilt = _root_tilt(motion, up)
     else:
         names = []
         for pat in channels:
@@ -83,7 +120,7 @@ def vocabulary_features(motion: Motion, channels: Sequence[str] | None = None) -
                                 f"{list(motion.channels)}")
             names.extend(h for h in hits if h not in names)
         want_tilt = any(p in ("root.pitch", "root.roll") for p in channels)
-        tilt = _root_tilt(motion) if want_tilt else None
+        tilt = _root_tilt(motion, up) if want_tilt else None
     if not names and tilt is None:
         raise DataError("no channels selected for the vocabulary.")
     values = motion.select(names).values if names else np.zeros((motion.n_frames, 0))
