@@ -143,6 +143,7 @@ def test_humanoid_plays_in_the_viewer(server):
         rate.wait_for(timeout=60_000)
         page.wait_for_timeout(2500)  # a few more one-second windows
         fps = int(rate.inner_text().split()[0])
+        sys.stdout.write(f"\nhumanoid playback in the browser: {fps} frames/s\n")  # -s shows it
         assert fps >= 30, f"the humanoid plays at {fps} frames/s"
         canvas = page.locator("canvas").first
         first = canvas.screenshot()
