@@ -61,3 +61,20 @@ def test_no_frame_with_chains_is_an_error():
         align_frames([None, FrameModel()])
     with pytest.raises(ParameterError, match="'n_samples' parameter of align_frames"):
         align_frames([model(0)], n_samples=1)
+
+
+def test_a_lone_outlier_frame_is_removed_by_the_running_median_and_steady_motion_kept():
+    frames = [model(t) for t in range(5)]
+    jump = model(2)  # frame 2's right leg ends 0.15 m off (a foot end found in the wrong place)
+    leg = jump.chains["leg2"].copy()
+    leg[-1] += (0.15, 0, 0)
+    frames[2] = FrameModel({**jump.chains, "leg2": leg}, jump.joints, "", 0.3)
+    al = align_frames(frames)
+    c = al.index("leg2")
+    assert al.valid[2, c]
+    assert np.allclose(al.samples[2, c, -1], (0.13, 0, 0))  # the nearer of its neighbours
+    assert np.allclose(al.samples[:, al.index("torso"), 0, 0], 0.01 * np.arange(5))
+    raw = align_frames(frames, median=1)
+    assert np.allclose(raw.samples[2, c, -1], (0.27, 0, 0))
+    with pytest.raises(ParameterError, match="must be odd"):
+        align_frames(frames, median=2)

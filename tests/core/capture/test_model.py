@@ -100,7 +100,7 @@ def test_bone_length_errors_do_not_add_up_down_a_chain():
             thigh, shank = np.linalg.norm(seen - hip), np.linalg.norm(foot - seen)
             joints[leg] = np.array([thigh / (thigh + shank)])
         frames.append(FrameModel(chains, joints, "", 0.4))
-    al = align_frames(frames)
+    al = align_frames(frames, median=1)  # the jitter as observed, no running median
     m = CommonModeller().fit(al)
     motion, pos = reapply(m, al, 30.0)
     err = np.linalg.norm(motion.positions() - pos, axis=2)

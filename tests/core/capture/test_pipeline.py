@@ -73,8 +73,11 @@ def test_an_empty_frame_is_reported_and_interpolated(session, result):
     assert res.volumes[1] is None and res.volumes[0] is not None and res.curves[2] is not None
     assert res.status[1].startswith("empty") and 1 in res.bad_frames
     assert np.all(np.isfinite(res.positions))
-    mid = (res.positions[0] + res.positions[2]) / 2
-    assert np.allclose(res.positions[1], mid, atol=0.05)  # the frames around it, halfway
+    # From the frames around it (halfway before the running median over 3 frames, which
+    # moves frame 2 towards frame 3): within the box of frames 0 and 2.
+    lo = np.minimum(res.positions[0], res.positions[2]) - 0.05
+    hi = np.maximum(res.positions[0], res.positions[2]) + 0.05
+    assert np.all((lo <= res.positions[1]) & (res.positions[1] <= hi))
     # Other frames as alone (the pool gives the same answer as one process).
     assert res.status[0] == result.status[0] and res.status[3] == result.status[3]
 
