@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import multiprocessing as mp
+import os
 import queue as queue_mod
 import secrets
 import threading
@@ -35,8 +36,11 @@ class _Worker:
     def __init__(self, ctx) -> None:
         self.inbox = ctx.Queue()
         self.outbox = ctx.Queue()
-        self.proc = ctx.Process(target=worker_main, args=(self.inbox, self.outbox),
-                                name="p2v-worker", daemon=True)
+        # Not a daemon: a capture job runs its frames in a process pool of its own, which
+        # daemonic processes may not have. The worker leaves by itself when the server goes
+        # (it watches its parent), and stop() ends it on a clean shutdown.
+        self.proc = ctx.Process(target=worker_main, args=(self.inbox, self.outbox,
+                                                          os.getpid()), name="p2v-worker")
         self.proc.start()
         self.job: str | None = None
 

@@ -92,18 +92,26 @@ class _Tagged:
         self.queue.put((self.job_id, *msg))
 
 
-def worker_main(inbox, outbox) -> None:
-    """A persistent worker process: jobs from ``inbox`` one at a time, until ``None``.
+def worker_main(inbox, outbox, parent: int | None = None) -> None:
+    """A persistent worker process: jobs from ``inbox`` one at a time, until ``None``, or
+    until its ``parent`` process (the server) is gone.
 
     Started once and kept, so a job starts at once and the API does not pay for starting
     Python and importing numpy every time.
     """
+    import queue
+
     _be_a_background_process()
     import core.vocab.derive  # noqa: F401 - warm: the first job starts without imports
 
     outbox.put(("", "ready"))
     while True:
-        item = inbox.get()
+        try:
+            item = inbox.get(timeout=1.0)
+        except queue.Empty:
+            if parent is not None and os.getppid() != parent:
+                return  # the server died without stopping us
+            continue
         if item is None:
             return
         job_id, kind, folder, options = item

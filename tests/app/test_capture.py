@@ -37,7 +37,7 @@ def test_capture_job_then_derive(client, settings, tiny_session):
                 z.write(p, p.relative_to(tiny_session))
     s = client.post("/api/sessions", files=[("files", ("tiny.zip", buf.getvalue()))]).json()
     assert s["kind"] == "capture"
-    job = client.post(f"/api/sessions/{s['id']}/capture", json={"jobs": 1}).json()["job_id"]
+    job = client.post(f"/api/sessions/{s['id']}/capture", json={"jobs": 2}).json()["job_id"]
     done = client.app.state.jobs.wait(job)
     assert done["state"] == "done", done
     assert done["result"]["motion"] == "captured.bvh" and done["result"]["frames"] == 4
