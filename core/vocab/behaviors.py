@@ -11,6 +11,7 @@ gives the behaviours.
 
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass
 
 import numpy as np
@@ -21,12 +22,15 @@ from core.cluster import SweepAndPrune
 from core.manifold import StIsomap
 from core.vocab.primitives import renumber
 
-__all__ = ["BehaviorResult", "derive_behaviors", "meta_level", "absorb_short_runs",
+__all__ = ["BehaviorResult", "derive_behaviors", "meta_level", "rare_transitions",
+           "absorb_short_runs",
            "refine_boundaries", "primitive_sequence"]
 
 _RADIUS = 0.5
 """Neighbourhood radius at the meta level, in one-hot units: distinct labels lie sqrt(2)
 apart, instances of one label within a few hundredths."""
+_MIN_RECURRENCE = 3
+"""A change of primitive must happen this often to join its two sides in one behaviour."""
 _TYPICAL = 0.95
 """Share of a behaviour's own frames that count as typical of it: a boundary moves back
 to where frames stop being that likely under the behaviour it ends."""
@@ -57,16 +61,44 @@ def _one_hot_points(labels: npt.NDArray[np.int64], embedding: npt.NDArray[np.flo
     return np.concatenate([np.eye(k)[labels], _JITTER * e], axis=1)
 
 
+def rare_transitions(labels: npt.NDArray[np.int64], min_count: int = _MIN_RECURRENCE
+                     ) -> npt.NDArray[np.bool_]:
+    """(S,) True after a segment whose change of label to the next happens fewer than
+    ``min_count`` times in the whole sequence.
+
+    Such a change is where one behaviour hands over to another; seen twice (walk, then
+    punch; later walk, then a kick that noise made look like the punch) its two instances
+    would be common temporal neighbours and collapse the two behaviours into one.
+    """
+    lab = np.asarray(labels, dtype=np.int64)
+    out = np.zeros(len(lab), dtype=bool)
+    if len(lab) < 2:
+        return out
+    pair = lab[:-1] * (int(lab.max()) + 1) + lab[1:]
+    out[:-1] = (lab[:-1] != lab[1:]) & (np.bincount(pair)[pair] < min_count)
+    return out
+
+
 def meta_level(labels: npt.NDArray[np.int64], embedding: npt.NDArray[np.float64], *,
                c_ctn: float, c_atn: float, c_offset: float, n_components: int,
                breaks: npt.NDArray[np.bool_] | None = None
                ) -> tuple[npt.NDArray[np.int64], StIsomap]:
-    """One meta level: labels of the level below in, grouped labels out."""
+    """One meta level: labels of the level below in, grouped labels out.
+
+    Rare changes of label (:func:`rare_transitions`) are cut like ``breaks``: only a
+    sequence that recurs collapses into a behaviour.
+    """
     pts = _one_hot_points(labels, embedding)
     if len(pts) < 3:
         return np.zeros(len(pts), dtype=np.int64), None  # type: ignore[return-value]
-    st = StIsomap(radius=_RADIUS, n_components=n_components, c_ctn=c_ctn, c_atn=c_atn,
-                  c_offset=c_offset).fit(pts, breaks=breaks)
+    rare = rare_transitions(labels)
+    breaks = rare if breaks is None else (np.asarray(breaks, dtype=bool) | rare)
+    with warnings.catch_warnings():
+        # Cut at its rare changes, the meta-level graph falls apart by design; joining the
+        # parts by their closest points is what is wanted, not a problem to report.
+        warnings.filterwarnings("ignore", message="StIsomap: the neighbourhood graph")
+        st = StIsomap(radius=_RADIUS, n_components=n_components, c_ctn=c_ctn, c_atn=c_atn,
+                      c_offset=c_offset).fit(pts, breaks=breaks)
     out = SweepAndPrune(threshold=_RADIUS).fit_predict(st.embedding_)
     return renumber(out), st
 
