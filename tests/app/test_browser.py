@@ -113,9 +113,10 @@ def test_upload_derive_view_and_merge(server, tmp_path):
             time.sleep(0.3)
             after = len(get_json(f"{server}/api/sessions/{sid}/vocabulary")["primitives"])
         assert after == before - 1
-        # The viewer redraws from the same stored vocabulary.
+        # The viewer redraws from the same stored vocabulary (the humanoid streaming poses
+        # at the same time, on a software renderer: allow it a while).
         viewer.get_by_text(re.compile(rf"\*?{after}\*? primitives|{after} primitives")).first \
-            .wait_for(timeout=20_000)
+            .wait_for(timeout=60_000)
         browser.close()
 
 
