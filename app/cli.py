@@ -322,9 +322,8 @@ def cmd_make_session(args: argparse.Namespace) -> int:
     from core.capture.synth import make_session
 
     motion = read_motion(args, args.motion)
-    w, _, h = args.size.partition("x")
     frames = _frame_range(args.frames, motion.n_frames)
-    out = make_session(motion, args.output, cameras=args.cameras, size=(int(w), int(h)),
+    out = make_session(motion, args.output, cameras=args.cameras, size=_size(args.size),
                        frames=frames, progress=ProgressBar())
     _out(f"wrote {out}: {args.cameras} cameras, frames {frames[0]}:{frames[1]}")
     return 0
