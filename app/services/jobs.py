@@ -84,19 +84,24 @@ class JobRunner:
     def submit(self, session_id: str, kind: str, options: dict[str, Any]) -> dict[str, Any]:
         self.store.get(session_id)
         with self._lock:
-            busy = [j for j in self._jobs.values() if j["session"] == session_id
-                    and j["state"] in ("queued", "running")]
-            if busy:
-                raise JobConflict(f"session {session_id} already has job {busy[0]['id']} "
-                                  f"{busy[0]['state']}; wait for it to finish.")
-            job = {"id": secrets.token_hex(6), "session": session_id, "kind": kind,
-                   "options": dict(options), "state": "queued", "progress": 0.0,
-                   "message": "waiting for a worker", "error": None, "result": None,
-                   "created": time.time(), "started": None, "finished": None}
-            self._jobs[job["id"]] = job
-            self._pending.append(job["id"])
+            job = self._enqueue(session_id, kind, options)
         self.store.update_job(session_id, job)
         self.store.update(session_id, state=RUNNING_STATE.get(kind, "deriving"), error=None)
+        return dict(job)
+
+    def _enqueue(self, session_id: str, kind: str, options: dict[str, Any]) -> dict[str, Any]:
+        """Queue a job (under ``_lock``); one queued or running job per session."""
+        busy = [j for j in self._jobs.values() if j["session"] == session_id
+                and j["state"] in ("queued", "running")]
+        if busy:
+            raise JobConflict(f"session {session_id} already has job {busy[0]['id']} "
+                              f"{busy[0]['state']}; wait for it to finish.")
+        job = {"id": secrets.token_hex(6), "session": session_id, "kind": kind,
+               "options": dict(options), "state": "queued", "progress": 0.0,
+               "message": "waiting for a worker", "error": None, "result": None,
+               "created": time.time(), "started": None, "finished": None}
+        self._jobs[job["id"]] = job
+        self._pending.append(job["id"])
         return dict(job)
 
     def get(self, job_id: str) -> dict[str, Any]:
@@ -168,16 +173,29 @@ class JobRunner:
             w.job = None
             if w.proc.is_alive() and not self._stop.is_set():
                 self._idle.append(w)  # kept for the next job
-        job = self._update(job_id, persist=True, finished=time.time(),
-                           state="done" if ok else "failed", **changes)
+        follow = None
+        with self._lock:
+            job = self._jobs[job_id]
+            job.update(finished=time.time(), state="done" if ok else "failed", **changes)
+            job = dict(job)
+            if ok and job["kind"] == "capture":
+                # Derivation follows a capture; it is queued in the same step that marks the
+                # capture done, so whoever sees the capture done also sees the derive.
+                try:
+                    follow = self._enqueue(job["session"], "derive",
+                                           job["options"].get("derive", {}))
+                except Exception as e:  # the capture stands; derive can be started by hand
+                    follow = e
+        self.store.update_job(job["session"], job)
         if ok and job["kind"] == "capture":
-            # The captured motion becomes the session's motion, and derivation follows.
+            # The captured motion becomes the session's motion.
             self.store.update(job["session"], state="captured", error=None,
                               motion=job["result"]["motion"], asf=None)
-            try:
-                self.submit(job["session"], "derive", job["options"].get("derive", {}))
-            except Exception as e:  # the capture stands; derive can be started by hand
-                self.store.update(job["session"], error=f"derive did not start: {e}")
+            if isinstance(follow, Exception):
+                self.store.update(job["session"], error=f"derive did not start: {follow}")
+            else:
+                self.store.update_job(job["session"], follow)
+                self.store.update(job["session"], state=RUNNING_STATE["derive"])
         else:
             self.store.update(job["session"], state="derived" if ok else "failed",
                               error=None if ok else job.get("error"))

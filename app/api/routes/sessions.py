@@ -22,12 +22,16 @@ CHUNK = 1 << 20
 def public(request: Request, s: Session) -> SessionPublic:
     store = request.app.state.store
     base = str(request.base_url).rstrip("/")
+    # The job manager is the live record; the stored list can trail it by a write.
+    manager = getattr(request.app.state, "jobs", None)
+    jobs = (sorted(manager.jobs_of(s.id), key=lambda j: j.get("created") or 0)
+            if manager is not None else s.jobs)
     return SessionPublic(id=s.id, name=s.name, created=s.created, inputs=s.inputs,
                          state=s.state, error=s.error,
                          viewer_url=f"{base}/api/sessions/{s.id}/viewer",
                          has_vocabulary=store.vocabulary_path(s.id).is_file(), kind=s.kind,
                          jobs=[{k: j.get(k) for k in ("id", "kind", "state", "progress",
-                                                      "message", "error")} for j in s.jobs])
+                                                      "message", "error")} for j in jobs])
 
 
 def _safe_name(name: str | None) -> str:
