@@ -12,12 +12,37 @@ from scipy.interpolate import CubicSpline
 from core.errors import DataError
 from core.skeleton import TRANSLATION_DOFS, Skeleton
 
-__all__ = ["Motion", "is_translation"]
+__all__ = ["Motion", "continuous_angles", "is_translation"]
 
 
 def is_translation(channel: str) -> bool:
     """True for ``*.tx``, ``*.ty``, ``*.tz`` channels (metres); every other is an angle."""
     return channel.rsplit(".", 1)[-1] in TRANSLATION_DOFS
+
+
+def continuous_angles(values: npt.ArrayLike, *, spread: float = 0.5 * np.pi,
+                      share: float = 0.9) -> npt.NDArray[np.float64]:
+    """(T, D) angle channels [rad] made continuous over time without glitch-borne offsets.
+
+    ``np.unwrap`` alone follows every jump of more than pi: one glitched frame (a capture
+    that flips a bone for a frame) leaves the rest of the channel 2 pi away from where it
+    was, the same rotation but far off as a feature. A channel that stays near its circular
+    mean (``share`` of its frames within ``spread`` of it, as a joint angle does) is written
+    as that mean plus the wrapped difference, which glitches cannot offset; a channel that
+    goes round (a heading, a spin) is unwrapped.
+
+    Args:
+        values: (T, D) angles in radians, frames along axis 0.
+    """
+    x = np.array(values, dtype=np.float64)
+    if x.ndim != 2 or len(x) == 0:
+        return x
+    mean = np.angle(np.exp(1j * x).mean(axis=0))  # (D,) circular mean
+    diff = np.angle(np.exp(1j * (x - mean)))  # (T, D) in (-pi, pi]
+    near = (np.abs(diff) <= spread).mean(axis=0) >= share
+    out = np.unwrap(x, axis=0)
+    out[:, near] = (mean + diff)[:, near]  # centred in (-pi, pi], glitches or not
+    return out
 
 
 @dataclass(frozen=True, eq=False)

@@ -35,12 +35,16 @@ from scipy.spatial.transform import Rotation
 from core.capture.align import AlignedChains
 from core.capture.errors import CaptureError
 from core.capture.model import CommonModel
-from core.motion import Motion
+from core.motion import Motion, continuous_angles
 from core.skeleton import Skeleton
 
 __all__ = ["reapply", "torso_frames"]
 
 _EPS = 1e-9
+MIN_BONE = 0.01
+"""Bones shorter than this [m] are none: the joint sits on its parent. A few tenths of a
+millimetre between a chain's base and its parent, aimed at, would set the parent's twist
+at random (its rotation is fitted to all its children's offsets)."""
 
 
 def _unit(v: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
@@ -120,6 +124,8 @@ def reapply(model: CommonModel, aligned: AlignedChains, fps: float, *, snap: flo
     for j in range(1, n_j):
         bone = pos[:, j] - pos[:, parents[j]]  # (T, 3)
         length = float(np.median(np.linalg.norm(bone, axis=1)))
+        if length < MIN_BONE:
+            continue  # the joint sits on its parent (a chain's base): no bone to aim
         local = np.einsum("tji,tj->ti", r_root, bone)  # in the root's frame
         offsets[j] = length * _unit(local.mean(axis=0))
     world = np.empty((n_t, n_j, 3, 3))
@@ -128,7 +134,7 @@ def reapply(model: CommonModel, aligned: AlignedChains, fps: float, *, snap: flo
         base = r_root if j == 0 else world[:, parents[j]]
         fk[:, j] = pos[:, 0] if j == 0 else fk[:, parents[j]] + np.einsum(
             "tij,j->ti", base, offsets[j])
-        kids = [c for c in children[j] if np.linalg.norm(offsets[c]) > 1e-6]
+        kids = [c for c in children[j] if np.linalg.norm(offsets[c]) > 0]
         if j == 0 and kids:
             kids = kids[:1]  # the root keeps the torso's twist; the spine's child is exact
         if not kids:
@@ -157,7 +163,8 @@ def reapply(model: CommonModel, aligned: AlignedChains, fps: float, *, snap: flo
             local = np.einsum("tji,tjk->tik", world[:, parents[j]], world[:, j])
             chans = ()
         angles = Rotation.from_matrix(local).as_euler("ZYX")  # (T, 3)
-        columns.extend(np.unwrap(angles, axis=0).T)
+        # The root's heading turns round (unwrapped); joints stay near their rest.
+        columns.extend((np.unwrap(angles, axis=0) if j == 0 else continuous_angles(angles)).T)
         channels.append(chans + ("rz", "ry", "rx"))
         orders.append("ZYX")
     skeleton = Skeleton(model.names, model.parents, offsets, tuple(channels), tuple(orders))

@@ -11,7 +11,7 @@ import numpy.typing as npt
 from scipy.spatial.transform import Rotation
 
 from core.errors import DataError
-from core.motion import Motion, is_translation
+from core.motion import Motion, continuous_angles, is_translation
 
 __all__ = ["vocabulary_features", "repair_nans", "limb_centroids", "find_limbs",
            "body_frame_positions", "up_axis", "TILT_ORDERS"]
@@ -128,8 +128,9 @@ def vocabulary_features(motion: Motion, channels: Sequence[str] | None = None, *
     if tilt is not None:
         values = np.concatenate([values, tilt], axis=1)
         out_names += ["root.pitch", "root.roll"]
-    values = _repair_nans(np.asarray(values, dtype=np.float64), out_names)
-    values = np.unwrap(values, axis=0)
+    values = np.array(_repair_nans(np.asarray(values, dtype=np.float64), out_names))
+    rot = [i for i, c in enumerate(out_names) if not is_translation(c)]
+    values[:, rot] = continuous_angles(values[:, rot])
     return Motion(values, tuple(out_names), motion.fps)
 
 

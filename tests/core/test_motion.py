@@ -91,3 +91,39 @@ def test_bad_construction_says_what_is_wrong():
         Motion(np.zeros((2, 2)), ("a", "a"), 10)
     with pytest.raises(DataError, match="exactly one of fps or n_frames"):
         make(np.zeros((4, 2))).resample()
+
+
+def test_continuous_angles_leave_no_offset_after_a_glitch():
+    from core.motion import continuous_angles
+
+    x = np.full(200, 0.1)
+    x[50:52] = [2.5, -2.5]  # a glitch that goes once round: np.unwrap keeps a 2 pi offset
+    assert abs(np.unwrap(x)[-1] - 0.1) > 6
+    out = continuous_angles(x[:, None])[:, 0]
+    assert np.allclose(np.delete(out, [50, 51]), 0.1)
+
+
+def test_continuous_angles_unwrap_a_channel_that_goes_round():
+    from core.motion import continuous_angles
+
+    heading = np.angle(np.exp(1j * np.linspace(0, 6 * np.pi, 300)))
+    out = continuous_angles(heading[:, None])[:, 0]
+    assert np.allclose(out, np.linspace(0, 6 * np.pi, 300))
+
+
+def test_continuous_angles_keep_a_channel_near_pi_where_it_was():
+    from core.motion import continuous_angles
+
+    x = np.pi - 0.05 + 0.1 * np.sin(np.linspace(0, 20, 400))  # an AMC joint near 180 deg
+    x = np.angle(np.exp(1j * x))  # crossing +-pi back and forth
+    out = continuous_angles(x[:, None])[:, 0]
+    assert np.allclose(out, np.pi - 0.05 + 0.1 * np.sin(np.linspace(0, 20, 400)))
+
+
+@settings(max_examples=50, deadline=None)
+@given(arrays(np.float64, (40, 3), elements=st.floats(-10, 10)))
+def test_continuous_angles_are_the_same_rotations(x):
+    from core.motion import continuous_angles
+
+    out = continuous_angles(x)
+    assert np.allclose(np.exp(1j * out), np.exp(1j * x), atol=1e-9)

@@ -108,3 +108,49 @@ def test_bone_length_errors_do_not_add_up_down_a_chain():
         knee, foot = m.names.index(f"{leg}_1"), m.names.index(f"{leg}_end")
         assert 0.015 < err[:, knee].max() < 0.025
         assert err[:, foot].max() < 0.003
+
+
+class _Placed:
+    """A common model whose joints are placed at given positions."""
+
+    def __init__(self, model, positions):
+        self._model, self._positions = model, positions
+
+    def __getattr__(self, key):
+        return getattr(self._model, key)
+
+    def positions(self, aligned, snap=0.05):
+        return self._positions
+
+
+def test_a_chain_base_a_hair_off_its_parent_does_not_twist_the_parent(aligned):
+    """The arms' bases sit on the neck; placed a few tenths of a millimetre off it (the
+    round-off of smoothing, say) they must not be bones the neck's twist is fitted to."""
+    m = CommonModeller().fit(aligned)
+    exact, pos = reapply(m, aligned, 30.0)
+    off = pos.copy()
+    jitter = np.random.default_rng(1).normal(0, 2e-4, (len(pos), 3))
+    for arm in ("arm1_base", "arm2_base"):
+        off[:, m.names.index(arm)] += jitter
+    moved, _ = reapply(_Placed(m, off), aligned, 30.0)
+    assert np.linalg.norm(moved.skeleton.offsets[m.names.index("arm1_base")]) == 0.0
+    neck = [f"neck.r{a}" for a in "zyx"]
+    assert np.abs(moved.select(neck).values - exact.select(neck).values).max() < 0.01
+
+
+def test_joint_angles_come_back_after_a_glitch(aligned):
+    """A thigh that the capture swings once round the hip over three frames (a glitch)
+    leaves no 2 pi offset behind in the hip's angles."""
+    from scipy.spatial.transform import Rotation
+
+    m = CommonModeller().fit(aligned)
+    exact, pos = reapply(m, aligned, 30.0)
+    bad = pos.copy()
+    knee, hip = m.names.index("leg1_1"), m.names.index("leg1_hip")
+    for t, turn in ((10, 1), (11, 2)):  # a third and two thirds of a turn
+        spin = Rotation.from_rotvec([2 * np.pi * turn / 3, 0, 0])
+        bad[t, knee] = pos[t, hip] + spin.apply(pos[t, knee] - pos[t, hip])
+    glitched, _ = reapply(_Placed(m, bad), aligned, 30.0)
+    cols = [c for c in exact.channels if c.startswith("leg1_hip.")]
+    diff = np.abs(glitched.select(cols).values - exact.select(cols).values)
+    assert np.delete(diff, [10, 11, 12], axis=0).max() < 0.05
