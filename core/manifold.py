@@ -402,6 +402,10 @@ class StIsomap(_IsomapBase):
             instead of the k nearest; ``n_neighbors`` is then unused.
         ctn: ``"forward"`` (j+1 in nbhd(i+1), as published) or ``"both"`` (also j-1 in
             nbhd(i-1), which links the last repetition of a run but chains more readily).
+        ctn_support: a CTN pair must also share at least this many spatial neighbours
+            (0: any pair, as published). Two groups are then not collapsed into one through
+            a single point that happens to lie near both (a transition, or noise); true
+            repetitions of one motion share their neighbours.
         landmarks: as in :class:`Isomap`.
         random_state: seed of the landmark choice.
         n_jobs: processes for the geodesic searches (-1: one per core).
@@ -432,6 +436,7 @@ class StIsomap(_IsomapBase):
         "c_offset": [Interval("real", 0, None)],
         "radius": [None, Interval("real", 0, None, open_low=True)],
         "ctn": [Options(("forward", "both"))],
+        "ctn_support": [Interval("int", 0, None)],
         "landmarks": [None, Options(("auto",)), Interval("int", 2, None)],
         "random_state": [None, Interval("int", 0, None)],
         "n_jobs": [Interval("int", -1, None)],
@@ -439,7 +444,8 @@ class StIsomap(_IsomapBase):
 
     def __init__(self, *, n_neighbors: int = 8, n_components: int = 3, c_ctn: float = 10.0,
                  c_atn: float = 1.0, c_offset: float = 1.0, radius: float | None = None,
-                 ctn: str = "forward", landmarks: int | str | None = "auto",
+                 ctn: str = "forward", ctn_support: int = 0,
+                 landmarks: int | str | None = "auto",
                  random_state: int | None = 0,
                  n_jobs: int = 1) -> None:
         self.n_neighbors = n_neighbors
@@ -449,6 +455,7 @@ class StIsomap(_IsomapBase):
         self.c_offset = c_offset
         self.radius = radius
         self.ctn = ctn
+        self.ctn_support = ctn_support
         self.landmarks = landmarks
         self.random_state = random_state
         self.n_jobs = n_jobs
@@ -491,6 +498,10 @@ class StIsomap(_IsomapBase):
         # A temporal pair (i, i+1) corresponds to another (j, j+1) only through the forward
         # relation; that is what c_atn rewards.
         pair_ctn = common_temporal_neighbours(is_nbr, brk, both_directions=False, ends=False)
+        if self.ctn_support:
+            nb_count = is_nbr.astype(np.int32)
+            shared = (nb_count @ nb_count).multiply(ctn)  # common neighbours of CTN pairs
+            ctn = sp.csr_matrix(shared >= self.ctn_support)
         self.ctn_ = ctn
         self.n_ctn_components_, self.ctn_components_ = connected_components(ctn,
                                                                             directed=False)

@@ -63,6 +63,9 @@ class VocabularyLearner:
             level, as the method prescribes).
         c_offset: offset of temporal neighbours that are not spatial neighbours, in median
             neighbour distances.
+        ctn_support: spatial neighbours a pair of common temporal neighbours must share at
+            the primitive level (see :class:`~core.manifold.StIsomap`); 2 keeps a noisy
+            transition segment from joining two primitives, 0 is the published relation.
         gap: sweep-and-prune gap, in median neighbour distances.
         threshold: absolute sweep-and-prune threshold (embedding units); overrides ``gap``.
         n_components: embedding dimension at both levels.
@@ -87,6 +90,7 @@ class VocabularyLearner:
         "c_ctn": [Interval("real", 1, None)],
         "c_atn": [Interval("real", 1, None)],
         "c_offset": [Interval("real", 0, None)],
+        "ctn_support": [Interval("int", 0, None)],
         "gap": [Interval("real", 0, None, open_low=True)],
         "threshold": [None, Interval("real", 0, None, open_low=True)],
         "n_components": [Interval("int", 1, None)],
@@ -100,7 +104,8 @@ class VocabularyLearner:
 
     def __init__(self, *, method: str = "auto", n_samples: int = 50, n_neighbors: int = 5,
                  c_ctn: float = 10.0, c_atn: float = 50.0, c_offset: float = 1.0,
-                 gap: float = 0.5, threshold: float | None = None, n_components: int = 6,
+                 ctn_support: int = 2, gap: float = 0.5, threshold: float | None = None,
+                 n_components: int = 6,
                  min_run_s: float = 1.0, refine_s: float = 0.5, min_len_s: float = 0.2,
                  max_len_s: float = 1.5, channels: Sequence[str] | None = None,
                  n_jobs: int = 1) -> None:
@@ -110,6 +115,7 @@ class VocabularyLearner:
         self.c_ctn = c_ctn
         self.c_atn = c_atn
         self.c_offset = c_offset
+        self.ctn_support = ctn_support
         self.gap = gap
         self.threshold = threshold
         self.n_components = n_components
@@ -166,6 +172,7 @@ class VocabularyLearner:
         t = time.perf_counter()
         prim, st, thr = cluster_primitives(points, n_neighbors=self.n_neighbors,
                                            c_ctn=self.c_ctn, c_offset=self.c_offset,
+                                           ctn_support=self.ctn_support,
                                            n_components=self.n_components, gap=self.gap,
                                            threshold=self.threshold, n_jobs=self.n_jobs)
         timings["primitives"] = time.perf_counter() - t

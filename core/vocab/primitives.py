@@ -21,7 +21,7 @@ def renumber(labels: npt.ArrayLike) -> npt.NDArray[np.int64]:
 
 def cluster_primitives(points: npt.NDArray[np.float64], *, n_neighbors: int, c_ctn: float,
                        c_offset: float, n_components: int, gap: float,
-                       threshold: float | None, n_jobs: int = 1
+                       threshold: float | None, ctn_support: int = 0, n_jobs: int = 1
                        ) -> tuple[npt.NDArray[np.int64], StIsomap, float]:
     """Primitive label of every segment.
 
@@ -31,12 +31,13 @@ def cluster_primitives(points: npt.NDArray[np.float64], *, n_neighbors: int, c_c
             (ST-Isomap collapses common temporal neighbours far below that unit, so a gap
             of half of it separates groups and nothing inside one).
         threshold: an absolute threshold instead, in embedding units.
+        ctn_support: spatial neighbours a CTN pair must share (``StIsomap``).
 
     Returns:
         (S,) int64 labels numbered by first appearance, the fitted ST-Isomap, the threshold.
     """
     st = StIsomap(n_neighbors=n_neighbors, n_components=n_components, c_ctn=c_ctn, c_atn=1.0,
-                  c_offset=c_offset, n_jobs=n_jobs).fit(points)
+                  c_offset=c_offset, ctn_support=ctn_support, n_jobs=n_jobs).fit(points)
     thr = gap * st.scale_ if threshold is None else threshold
     labels = SweepAndPrune(threshold=thr).fit_predict(st.embedding_)
     geo = getattr(st, "geodesic_dist_", None)

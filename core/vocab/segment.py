@@ -88,7 +88,8 @@ def zfunction_boundaries(z: npt.NDArray[np.float64], fps: float, threshold: floa
 
 
 def kcs_boundaries(centroids: npt.NDArray[np.float64], fps: float, *, min_len_s: float,
-                   max_len_s: float, min_swing: float, drop: float = 0.1) -> list[int]:
+                   max_len_s: float, min_swing: float, drop: float = 0.1,
+                   smooth_s: float = 1 / 15) -> list[int]:
     """Kinematic Centroid Segmentation on limb centroid trajectories.
 
     Each limb is a pendulum: from the segment's start, the distance of its centroid from
@@ -104,9 +105,12 @@ def kcs_boundaries(centroids: npt.NDArray[np.float64], fps: float, *, min_len_s:
         max_len_s: longest segment in [s].
         min_swing: smallest displacement that counts as a swing, in [m].
         drop: relative fall after the maximum that confirms it.
+        smooth_s: the centroids are smoothed by a Gaussian of this width in [s] first:
+            jitter (a capture's, or a recording's noise) makes false local maxima, and a
+            swing of a limb lasts far longer than that.
     """
     n = len(centroids)
-    c = gaussian_filter1d(centroids, max(fps / 60.0, 0.5), axis=0)
+    c = gaussian_filter1d(centroids, max(smooth_s * fps, 0.5), axis=0)
     min_len = max(1, int(round(min_len_s * fps)))
     max_len = max(min_len + 1, int(round(max_len_s * fps)))
     cuts: list[int] = []
@@ -147,6 +151,7 @@ class Segmenter:
         min_len_s: shortest segment in [s].
         max_len_s: longest segment in [s] (KCS: the rest interval).
         min_swing: KCS, smallest limb centroid displacement that counts, in [m].
+        smooth_s: KCS, width in [s] of the Gaussian that smooths the limb centroids.
         z_threshold: z-function, threshold as a fraction of the mean of z.
 
     Attributes:
@@ -160,15 +165,18 @@ class Segmenter:
         "min_len_s": [Interval("real", 0, None, open_low=True)],
         "max_len_s": [Interval("real", 0, None, open_low=True)],
         "min_swing": [Interval("real", 0, None)],
+        "smooth_s": [Interval("real", 0, None)],
         "z_threshold": [Interval("real", 0, None, open_low=True)],
     }
 
     def __init__(self, *, method: str = "auto", min_len_s: float = 0.2, max_len_s: float = 1.5,
-                 min_swing: float = 0.03, z_threshold: float = 0.1) -> None:
+                 min_swing: float = 0.03, smooth_s: float = 1 / 15,
+                 z_threshold: float = 0.1) -> None:
         self.method = method
         self.min_len_s = min_len_s
         self.max_len_s = max_len_s
         self.min_swing = min_swing
+        self.smooth_s = smooth_s
         self.z_threshold = z_threshold
 
     def fit(self, motion: Motion, y: object = None) -> Segmenter:
@@ -191,7 +199,8 @@ class Segmenter:
             cen = limb_centroids(motion)
             self.signal_ = cen
             cuts = kcs_boundaries(cen, motion.fps, min_len_s=self.min_len_s,
-                                  max_len_s=self.max_len_s, min_swing=self.min_swing)
+                                  max_len_s=self.max_len_s, min_swing=self.min_swing,
+                                  smooth_s=self.smooth_s)
         else:
             feats = vocabulary_features(motion) if motion.skeleton is not None else motion
             vals = feats.values[:, feats.rotation_mask()] if feats.rotation_mask().any() \

@@ -137,3 +137,25 @@ def test_parallel_geodesics_match_serial():
     a = StIsomap(n_neighbors=6, landmarks=None, n_jobs=1).fit(x).geodesic_dist_
     b = StIsomap(n_neighbors=6, landmarks=None, n_jobs=2).fit(x).geodesic_dist_
     np.testing.assert_allclose(a, b)
+
+
+
+@settings(max_examples=25, deadline=None)
+@given(st.integers(0, 10_000), st.integers(1, 3))
+def test_ctn_support_keeps_the_pairs_that_share_neighbours(seed, support):
+    rng = np.random.default_rng(seed)
+    t = np.linspace(0, 8 * np.pi, 120, endpoint=False)
+    x = np.stack([np.cos(t), np.sin(2 * t)], axis=1) + 0.1 * rng.standard_normal((120, 2))
+    loose = StIsomap(n_neighbors=5, n_components=2, landmarks=None).fit(x)
+    strict = StIsomap(n_neighbors=5, n_components=2, ctn_support=support,
+                      landmarks=None).fit(x)
+    kept, every = strict.ctn_.astype(bool), loose.ctn_.astype(bool)
+    assert (kept > every).nnz == 0  # a subset of the published relation
+    knn = np.argsort(squareform(pdist(x)), axis=1)[:, 1:6]
+    nb = np.zeros((120, 120), dtype=bool)
+    nb[np.repeat(np.arange(120), 5), knn.ravel()] = True
+    nb |= nb.T
+    for i, j in zip(*sp.triu(kept, 1).nonzero(), strict=True):
+        assert (nb[i] & nb[j]).sum() >= support
+    # Laps of one loop still correspond: support prunes chance pairs, not repetitions.
+    assert kept.nnz > 0.5 * every.nnz

@@ -57,6 +57,24 @@ def test_86_01_behaviours_match_the_human_labels(motion_01, labels_path):
     assert vocab.frame_table().shape == (4579, 4)
 
 
+@pytest.mark.parametrize("seed", [0, 3, 4])
+def test_86_01_keeps_its_behaviours_under_noise(motion_01, labels_path, seed):
+    """At 30 fps with 0.01 rad of white noise on every angle (a capture's jitter): the seeds
+    that merged punch and kick, or everything with walk, before the segmentation smoothed
+    its limb centroids and common temporal neighbours had to share neighbours."""
+    m = Motion(motion_01.values[::4], motion_01.channels, 30.0, motion_01.skeleton)
+    vals = m.values.copy()
+    angles = m.rotation_mask() & ~np.array([c.startswith("root.") for c in m.channels])
+    vals[:, angles] += np.random.default_rng(seed).normal(0, 0.01, (len(vals), angles.sum()))
+    noisy = Motion(vals, m.channels, m.fps, m.skeleton)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        vocab = VocabularyLearner().fit(noisy).vocabulary_
+    frames = np.repeat(vocab.frame_behaviors, 4)[:4579]
+    frames = np.concatenate([frames, np.full(4579 - len(frames), frames[-1])])
+    assert score_trial(frames, load_labels(labels_path, "86_01"), 120)["accuracy"] >= 0.95
+
+
 def test_save_and_load_round_trip(synthetic, tmp_path):
     vocab = synthetic[2].vocabulary_.rename(0, "swing")
     path = vocab.save(tmp_path / "v.json")
