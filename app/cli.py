@@ -98,8 +98,9 @@ def cmd_derive(args: argparse.Namespace) -> int:
                                                    if c.strip()]
     learner = VocabularyLearner(
         method=args.method, n_samples=args.n, n_neighbors=args.k, c_ctn=args.c_ctn,
-        c_atn=args.c_atn, c_offset=args.c_offset, gap=args.gap, threshold=args.threshold,
-        min_run_s=args.min_run, refine_s=args.refine, channels=channels, n_jobs=args.jobs)
+        c_atn=args.c_atn, c_offset=args.c_offset, ctn_support=args.ctn_support, gap=args.gap,
+        threshold=args.threshold, min_run_s=args.min_run, refine_s=args.refine,
+        channels=channels, n_jobs=args.jobs)
     learner.fit(motion, progress=ProgressBar(), source={"file": Path(args.motion).name})
     vocab = learner.vocabulary_
     vocab.save(args.output)
@@ -473,6 +474,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="adjacent temporal neighbour factor at the behaviour level")
     g.add_argument("--c-offset", type=float, default=1.0,
                    help="offset of non-spatial temporal neighbours (median neighbour distances)")
+    g.add_argument("--ctn-support", type=int, default=2,
+                   help="spatial neighbours a pair of common temporal neighbours must share "
+                   "(0: the published relation)")
     g.add_argument("--gap", type=float, default=0.5,
                    help="sweep-and-prune gap in median neighbour distances")
     g.add_argument("--threshold", type=float, help="absolute sweep-and-prune threshold")

@@ -55,6 +55,7 @@ class DeriveRequest(BaseModel):
     c_ctn: float | None = None
     c_atn: float | None = None
     c_offset: float | None = None
+    ctn_support: int | None = Field(default=None, ge=0)
     gap: float | None = None
     threshold: float | None = None
     min_run: float | None = None

@@ -13,7 +13,8 @@ __all__ = ["run_job", "worker_main", "DERIVE_OPTIONS", "learner_kwargs", "CAPTUR
 DERIVE_OPTIONS = {
     # API/CLI name -> VocabularyLearner parameter
     "method": "method", "n": "n_samples", "k": "n_neighbors", "c_ctn": "c_ctn",
-    "c_atn": "c_atn", "c_offset": "c_offset", "gap": "gap", "threshold": "threshold",
+    "c_atn": "c_atn", "c_offset": "c_offset", "ctn_support": "ctn_support", "gap": "gap",
+    "threshold": "threshold",
     "min_run": "min_run_s", "refine": "refine_s", "channels": "channels",
 }
 
