@@ -11,9 +11,11 @@ answered here directly:
 * where along a chain a point lies: its arc-length fraction from the chain's base, the
   coordinate in which the same point of every frame collapses to one value.
 
-Chains whose length strays more than ``length_tolerance`` from the chain's median length
-(a limb cut short by the volume's edge, an arm merged into the torso, a head taken for an
-arm) are marked invalid; invalid samples are interpolated in time from the valid ones.
+Chains longer than their median length by more than ``length_tolerance``, or shorter by
+more than that (limbs: more than ``short_tolerance``), are marked invalid (a limb cut short
+by the volume's edge, a forearm merged into the torso, a head taken for an arm); invalid
+samples are interpolated in time from the valid ones. A short limb has lost a part, and its
+joints at fixed fractions slide along what is left, so it is held to the tighter bound.
 
 Every frame is carved and fitted on its own, so a chain's points carry errors independent
 from frame to frame, with outliers among them (a foot's end found at the heel in one frame
@@ -40,6 +42,9 @@ from core.capture.kinematic import CHAINS, FrameModel
 from core.errors import ParameterError
 
 __all__ = ["AlignedChains", "align_frames", "resample_polyline"]
+
+LIMBS = ("arm1", "arm2", "leg1", "leg2")
+"""The chains held to ``short_tolerance``."""
 
 NEW_TRACK = 0.25
 """A lone chain further than this, in [m] (mean over its samples), from the one track seen
@@ -104,12 +109,18 @@ def _interpolate(samples: npt.NDArray[np.float64], valid: npt.NDArray[np.bool_])
 
 
 def align_frames(models: Sequence[FrameModel | None], *, n_samples: int = 41,
-                 length_tolerance: float = 0.3, median: int = 3) -> AlignedChains:
+                 length_tolerance: float = 0.3, short_tolerance: float | None = 0.15,
+                 median: int = 3) -> AlignedChains:
     """Match the chains of every frame and put them in common coordinates.
 
     Args:
         models: one frame model per frame, None for a frame without a volume.
         n_samples: samples per chain.
+        short_tolerance: a limb (arm, leg) shorter than its median by more than this
+            fraction is invalid (``length_tolerance`` when None): a limb cut short has
+            lost a part (a forearm carved into the torso), one a little long mostly has
+            its parts. The torso and the head, whose lengths vary with where the neck
+            fork falls, keep ``length_tolerance``.
         length_tolerance: a chain whose length differs from its median over the valid
             frames by more than this fraction is invalid in that frame.
         median: frames of the running median over the chains' points (odd; 1 for none).
@@ -123,6 +134,10 @@ def align_frames(models: Sequence[FrameModel | None], *, n_samples: int = 41,
                                      "median": [Interval("int", 1, None)]},
                     {"n_samples": n_samples, "length_tolerance": length_tolerance,
                      "median": median})
+    short = length_tolerance if short_tolerance is None else float(short_tolerance)
+    if not short > 0:
+        raise ParameterError(f"The 'short_tolerance' parameter of align_frames must be > 0; "
+                             f"got {short_tolerance!r}.")
     if median % 2 == 0:
         raise ParameterError(f"The 'median' parameter of align_frames must be odd; got {median}.")
     n = len(models)
@@ -165,7 +180,9 @@ def align_frames(models: Sequence[FrameModel | None], *, n_samples: int = 41,
     for c in range(len(names)):
         if valid[:, c].any():
             med = float(np.median(lengths[valid[:, c], c]))
-            valid[:, c] &= np.abs(lengths[:, c] / med - 1.0) <= length_tolerance
+            dev = lengths[:, c] / med - 1.0
+            low = short if names[c] in LIMBS else length_tolerance
+            valid[:, c] &= (dev <= length_tolerance) & (-dev <= low)
     frame_joints = []
     for t in range(n):
         kept = {}

@@ -13,7 +13,12 @@ count is not.
 The template, from the tree's largest piece with at most ``n_limbs`` leaves after pruning
 light short branches and then the lightest ones:
 
-* the legs are the two lowest leaves (the session's world is z up: the subject stands);
+* the legs are the lowest leaf (the session's world is z up: the subject stands on a
+  foot) and the leaf whose path from it branches off first (at the crotch; the arms and
+  the head branch off at the shoulders), the lower of leaves branching off within
+  ``FORK_TIE`` of each other: not the two lowest leaves, since a kicking foot rises above
+  the hands (on the synthetic 86_01 session the two lowest leaves took a hand for the
+  kicking leg at the kicks' apex, 7 frames, with errors of 0.5 to 0.8 m on that leg);
 * the hip node ``H`` is where the legs' paths and the path to the highest leaf meet;
 * of the other leaves the head is the thickest (most voxels on the nodes of its branch's
   last ``end_length`` metres), the rest are arms; the head is not the highest leaf when the
@@ -32,6 +37,14 @@ light short branches and then the lightest ones:
   ``hip_lift`` of the chain's length (the hip joint sits above the crotch); the chain's
   nodes above the thigh's start are dropped. On the synthetic 86_01 session (8 cameras,
   128^3) this puts the hips 35 mm from the humanoid's femur joints, against 111 mm for ``H``.
+
+Joint nodes are then moved off the corner the curve cuts: a node is the centroid of a
+cross-section of the volume, and at a bent joint the section holds voxels of both parts, so
+the node lies inside the bend (a knee tucked up in a kick, an elbow in a guard). Where the
+chain turns by at least ``min_turn`` the joint goes to where the axes of its two parts (lines
+through their nodes within ``corner_span`` of it) meet, if that is within ``corner`` of the
+node. On the synthetic 86_01 session (8 cameras, 128^3, 30 fps) this lowers the mean error
+of the knees in kicks from 33 to 28 mm and of the ankles from 30 to 26 mm.
 
 A frame where the template cannot be found keeps the chains it has (see ``FrameModel``).
 """
@@ -142,6 +155,82 @@ def _hip_chain(poly: npt.NDArray[np.float64], thigh: tuple[float, float], lift: 
     return np.vstack([hip, poly[arc > thigh[0] * total]])
 
 
+FORK_TIE = 0.1
+"""Forks along the lowest leaf's path nearer than this, in [m], are one fork (see _legs)."""
+
+
+def _legs(adj: list[list[int]], lengths: dict[tuple[int, int], float], leaves: list[int],
+          z: npt.NDArray[np.float64]) -> list[int]:
+    """The two leg leaves: the lowest leaf, and the leaf that branches off its path first.
+
+    Seen from the lowest leaf (a foot), the other leg leaves the body's path at the crotch,
+    the arms and the head only at the shoulders; so the other leg is the leaf whose path
+    from the lowest leaf shares least with the paths to the other leaves (a kicking foot
+    can be higher than the hands, so the second-lowest leaf is not always a foot). Leaves
+    branching off within ``FORK_TIE`` of each other (a hand touching the thigh, a tree
+    without a clear torso) are told apart by height, the lower one the leg."""
+    low = min(leaves, key=lambda i: z[i])
+    dist, parent = _bfs(adj, lengths, low)
+    paths = {b: _path(parent, low, b) for b in leaves if b != low}
+
+    def fork(b: int) -> float:
+        on = set(paths[b])
+        depth = 0.0
+        for c, pc in paths.items():
+            if c == b:
+                continue
+            shared = [n for n in pc if n in on]  # a prefix of pc: the tree is a tree
+            depth = max(depth, float(dist[shared[-1]]))
+        return depth
+
+    forks = {b: fork(b) for b in paths}
+    first = min(forks.values())
+    other = min((b for b in paths if forks[b] <= first + FORK_TIE), key=lambda b: z[b])
+    return [low, other]
+
+
+def _corners(poly: npt.NDArray[np.float64], cut: list[int], reach: float, min_turn: float,
+             span: float) -> npt.NDArray[np.float64]:
+    """The chain with each joint node moved to where its two parts' axes meet.
+
+    The nodes are centroids of the volume's cross-sections; at a bent joint a section
+    holds both parts' voxels and its centroid lies inside the bend, so the curve cuts the
+    corner (a knee tucked in a kick, an elbow in a guard). The bones' axes, lines through
+    each part's other nodes, meet at the joint: the node moves to the midpoint of the
+    axes' closest points, where the turn is at least ``min_turn`` [rad] and the move at
+    most ``reach`` [m]."""
+    out = poly.copy()
+    arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(poly, axis=0), axis=1))])
+    bounds = [0, *cut, len(poly) - 1]
+    for i, k in enumerate(cut):
+        a, b = bounds[i], bounds[i + 2]
+        # The parts near the joint (a part's far end may turn: a foot, a hand), without
+        # the joint's own node.
+        ia = [j for j in range(a, k) if arc[k] - arc[j] <= span]
+        ib = [j for j in range(k + 1, b + 1) if arc[j] - arc[k] <= span]
+        pa, pb = poly[ia], poly[ib]
+        if len(pa) < 2 or len(pb) < 2:
+            continue
+        ca, cb = pa.mean(axis=0), pb.mean(axis=0)
+        ua = np.linalg.svd(pa - ca, full_matrices=False)[2][0]
+        ub = np.linalg.svd(pb - cb, full_matrices=False)[2][0]
+        if ua @ (poly[k] - ca) < 0:
+            ua = -ua  # towards the joint
+        if ub @ (cb - poly[k]) < 0:
+            ub = -ub  # away from the joint
+        cos = float(np.clip(ua @ ub, -1.0, 1.0))
+        if np.arccos(cos) < min_turn or 1 - cos * cos < 1e-6:
+            continue
+        w = ca - cb
+        d, e = float(ua @ w), float(ub @ w)
+        sa = (cos * e - d) / (1 - cos * cos)
+        sb = (e - cos * d) / (1 - cos * cos)
+        corner = 0.5 * (ca + sa * ua + cb + sb * ub)
+        if np.linalg.norm(corner - poly[k]) <= reach:
+            out[k] = corner
+    return out
+
+
 def _split(points: npt.NDArray[np.float64], tolerance: float, rel: float) -> list[int]:
     """Douglas-Peucker: interior indices where the polyline bends off its chord."""
     out: list[int] = []
@@ -183,6 +272,11 @@ class FrameKinematics:
             is the thigh, whose axis places the hip.
         hip_lift: the hip lies this fraction of the leg chain's length up the thigh's axis
             from the axis' point nearest the fork (the hip joint sits above the crotch).
+        corner: a joint node moves at most this far, in [m], to where its parts' axes meet
+            (0: joints stay at their nodes).
+        min_turn: the chain's turn at a joint, in [rad], from which the joint is moved.
+        corner_span: arc length, in [m], on each side of a joint whose nodes give the
+            parts' axes.
     """
 
     _constraints = {
@@ -194,12 +288,20 @@ class FrameKinematics:
         "end_length": [Interval("real", 0, None, open_low=True)],
         "max_fork": [Interval("real", 0, 1)],
         "hip_lift": [Interval("real", 0, 0.5)],
+        "corner": [Interval("real", 0, None)],
+        "min_turn": [Interval("real", 0, np.pi)],
+        "corner_span": [Interval("real", 0, None, open_low=True)],
     }
 
     def __init__(self, *, tolerance: float = 0.04, relative: float = 0.12,
                  min_branch: float = 0.1, n_limbs: int = 5, end_length: float = 0.15,
                  max_fork: float = 0.3, min_share: float = 0.02,
-                 thigh: tuple[float, float] = (0.2, 0.4), hip_lift: float = 0.04) -> None:
+                 thigh: tuple[float, float] = (0.2, 0.4), hip_lift: float = 0.04,
+                 corner: float = 0.08, min_turn: float = 0.8, corner_span: float = 0.25
+                 ) -> None:
+        self.corner_span = corner_span
+        self.corner = corner
+        self.min_turn = min_turn
         self.thigh = thigh
         self.hip_lift = hip_lift
         self.min_share = min_share
@@ -235,10 +337,9 @@ class FrameKinematics:
         leaves = [i for i, a in enumerate(adj) if len(a) == 1]
         if len(leaves) < 3:
             return FrameModel(note=f"{len(leaves)} limb ends found, at least 3 needed")
-        z = nodes[leaves, 2]
-        order = np.argsort(z)
-        legs = [leaves[order[0]], leaves[order[1]]]
-        uppers = [leaves[k] for k in order[2:]]
+        legs = _legs(adj, lengths, leaves, nodes[:, 2])
+        uppers = [leaf for leaf in sorted(leaves, key=lambda i: nodes[i, 2])
+                  if leaf not in legs]
         top = uppers[int(np.argmax(nodes[uppers, 2]))]
         # H: the node on all three paths between the legs and the highest leaf.
         d0, p0 = _bfs(adj, lengths, legs[0])
@@ -286,6 +387,11 @@ class FrameKinematics:
                 del chains[name]
                 continue
             cut = _split(poly, self.tolerance, self.relative)
+            if self.corner > 0 and name != "torso" and cut:
+                poly = _corners(poly, cut, self.corner, self.min_turn, self.corner_span)
+                chains[name] = poly
+                arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(poly, axis=0),
+                                                                      axis=1))])
             joints[name] = arc[cut] / arc[-1]
         centre = float("nan")
         if "torso" in chains:

@@ -78,3 +78,19 @@ def test_a_lone_outlier_frame_is_removed_by_the_running_median_and_steady_motion
     assert np.allclose(raw.samples[2, c, -1], (0.27, 0, 0))
     with pytest.raises(ParameterError, match="must be odd"):
         align_frames(frames, median=2)
+
+
+def test_a_limb_a_fifth_short_is_interpolated_but_a_head_as_short_is_kept():
+    """Known answer: limbs are held to ``short_tolerance`` (15%), the head to
+    ``length_tolerance`` (30%)."""
+    frames = [model(t) for t in range(5)]
+    m = frames[2]
+    chains = dict(m.chains)
+    chains["arm2"] = line(chains["arm2"][0], chains["arm2"][0] + (0.48, 0, 0))  # 0.6 -> 0.48
+    chains["head"] = line(chains["head"][0], chains["head"][0] + (0, 0, 0.24))  # 0.3 -> 0.24
+    frames[2] = FrameModel(chains, m.joints, "", m.centre)
+    al = align_frames(frames)
+    assert not al.valid[2, al.index("arm2")] and al.valid[2, al.index("head")]
+    assert np.allclose(al.samples[2, al.index("arm2"), -1], (0.02 + 0.6, 0, 1.4))
+    loose = align_frames(frames, short_tolerance=None)
+    assert loose.valid[2, al.index("arm2")]

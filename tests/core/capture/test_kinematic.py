@@ -121,3 +121,58 @@ def test_parameters_are_checked():
         FrameKinematics(thigh=(0.4, 0.2)).fit(None)
     with pytest.raises(ParameterError, match="'hip_lift' parameter"):
         FrameKinematics(hip_lift=-0.1).fit(None)
+
+
+def _tree(nodes, edges, voxels):
+    """A skeleton curve of the given nodes and edges, ``voxels`` (M,) voxels per node."""
+    nodes = np.asarray(nodes, dtype=np.float64)
+    m = len(nodes)
+    point_node = np.repeat(np.arange(m), voxels)
+    return SkeletonCurve(nodes, nodes.copy(), np.asarray(edges), np.zeros(m, dtype=np.int64),
+                         point_node, nodes[point_node])
+
+
+def _polyline(a, b, n):
+    return [list(a + (b - a) * k / n) for k in range(1, n + 1)]
+
+
+def test_a_kicking_foot_above_the_hands_is_a_leg_not_an_arm():
+    """Known answer: a foot kicked up to 1.05 m, above both hands (0.9 m), is the leg whose
+    path from the standing foot branches off at the crotch, not at the shoulders."""
+    crotch, neck = np.array([0.0, 0.0, 0.9]), np.array([0.0, 0.0, 1.4])
+    ends = {"stand": np.array([0.1, 0.0, 0.0]), "kick": np.array([0.9, 0.0, 1.05]),
+            "hand1": np.array([-0.3, 0.5, 0.9]), "hand2": np.array([-0.3, -0.5, 0.9]),
+            "head": np.array([0.0, 0.0, 1.7])}
+    nodes = [list(crotch), *_polyline(crotch, neck, 5)]
+    edges = [(k, k + 1) for k in range(5)]
+    voxels = [8] * 6
+    for name, end in ends.items():
+        base, at = (crotch, 0) if name in ("stand", "kick") else (neck, 5)
+        start = len(nodes)
+        nodes += _polyline(base, end, 6)
+        edges += [(at, start)] + [(k, k + 1) for k in range(start, start + 5)]
+        voxels += [6 if name == "head" else 2] * 6  # the head is the thickest
+    fm = FrameKinematics(corner=0.0).fit(_tree(nodes, edges, voxels))
+    tips = {c: p[-1] for c, p in fm.chains.items()}
+    legs = sorted(tuple(np.round(tips[c], 2)) for c in ("leg1", "leg2"))
+    assert legs == sorted([tuple(ends["stand"]), tuple(ends["kick"])])
+    arms = sorted(tuple(np.round(tips[c], 2)) for c in ("arm1", "arm2"))
+    assert arms == sorted([tuple(ends["hand1"]), tuple(ends["hand2"])])
+    assert np.allclose(tips["head"], ends["head"])
+
+
+def test_a_bent_joint_moves_to_where_its_parts_axes_meet():
+    """Known answer: a chain bent at a right angle at (0, 0, 0.5) whose corner node was cut
+    inwards (a section's centroid inside the bend) gets its joint node back at the corner."""
+    from core.capture.kinematic import _corners
+
+    up = [[0.0, 0.0, z] for z in (0.0, 0.1, 0.2, 0.3, 0.4)]
+    out = [[x, 0.0, 0.5] for x in (0.1, 0.2, 0.3, 0.4, 0.5)]
+    cut_node = [0.04, 0.0, 0.46]
+    poly = np.array(up + [cut_node] + out)
+    fixed = _corners(poly, [5], reach=0.08, min_turn=0.8, span=0.25)
+    assert np.allclose(fixed[5], [0.0, 0.0, 0.5], atol=1e-9)
+    assert np.allclose(np.delete(fixed, 5, axis=0), np.delete(poly, 5, axis=0))
+    # a joint that barely turns, or further than ``reach`` from where the axes meet, stays
+    assert np.allclose(_corners(poly, [5], reach=0.03, min_turn=0.8, span=0.25), poly)
+    assert np.allclose(_corners(poly, [5], reach=0.08, min_turn=1.7, span=0.25), poly)
