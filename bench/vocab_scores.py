@@ -1,15 +1,23 @@
 """Behaviour vocabulary of CMU 86_01 and 86_09 against the human labels, with a baseline.
 
-Run: python bench/vocab_scores.py   (prints tables; about half a minute)
+Also the robustness to noise: each trial at 30 fps with 0.01 rad of white noise on every
+angle (about a capture's jitter), six seeds, with the defaults and with the published
+relations (no centroid smoothing to speak of, CTN pairs without shared neighbours).
+
+Run: python bench/vocab_scores.py   (prints tables; about a minute)
 """
 
 from __future__ import annotations
 
 import sys
+import warnings
 
 sys.path.insert(0, str(__import__("pathlib").Path(__file__).resolve().parents[1]))
 
+import numpy as np  # noqa: E402
+
 from bench._common import LABELS, load_trial, median_time, table  # noqa: E402
+from core.motion import Motion  # noqa: E402
 from core.vocab.derive import VocabularyLearner  # noqa: E402
 from core.vocab.score import kmeans_baseline, load_labels, score_trial  # noqa: E402
 
@@ -19,8 +27,36 @@ PUBLISHED = {  # Krüger et al. 2017, strict / tolerant coverage
 }
 
 
+PUBLISHED_RELATIONS = {"smooth_s": 1 / 60, "ctn_support": 0}
+"""The settings before the robustness departures (KCS smoothing, CTN support)."""
+
+
+def noisy(motion: Motion, seed: int, step: int = 4, sigma: float = 0.01) -> Motion:
+    """Every ``step``-th frame, ``sigma`` [rad] of white noise on every angle but the root's."""
+    m = Motion(motion.values[::step], motion.channels, motion.fps / step, motion.skeleton)
+    vals = m.values.copy()
+    angles = m.rotation_mask() & ~np.array([c.startswith("root.") for c in m.channels])
+    vals[:, angles] += np.random.default_rng(seed).normal(0, sigma, (len(vals), angles.sum()))
+    return Motion(vals, m.channels, m.fps, m.skeleton)
+
+
+def robustness_rows(trial: str, motion: Motion, labels, seeds: int = 6, step: int = 4
+                    ) -> list[list[object]]:
+    rows = []
+    for name, params in (("p2v defaults", {}), ("published relations", PUBLISHED_RELATIONS)):
+        acc = []
+        for seed in range(seeds):
+            vocab = VocabularyLearner(**params).fit(noisy(motion, seed, step)).vocabulary_
+            frames = np.repeat(vocab.frame_behaviors, step)[:labels.frames]
+            frames = np.concatenate([frames, np.full(labels.frames - len(frames), frames[-1])])
+            acc.append(score_trial(frames, labels, motion.fps)["accuracy"])
+        rows.append([trial, name, " ".join(f"{a:.2f}" for a in acc), float(np.mean(acc)),
+                     float(np.min(acc))])
+    return rows
+
+
 def main() -> None:
-    rows, cover, timing = [], [], []
+    rows, cover, timing, robust = [], [], [], []
     for trial in ("86_01", "86_09"):
         motion = load_trial(trial)
         labels = load_labels(LABELS, trial)
@@ -43,6 +79,9 @@ def main() -> None:
             cover.append([trial, name + " (published)", a, b])
         timing.append([trial, motion.n_frames, vocab.n_segments, vocab.n_primitives,
                        vocab.n_behaviors, t_derive, t_base, t_derive / t_base])
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            robust += robustness_rows(trial, motion, labels)
     print("Behaviour labels against the human labels (transition windows left out)")
     print(table(["trial", "method", "behaviours", "accuracy", "NMI", "bnd P", "bnd R",
                  "bnd F1"], rows))
@@ -51,6 +90,9 @@ def main() -> None:
     print("\nTime to derive (median of 3 runs, 1 process)")
     print(table(["trial", "frames", "segments", "primitives", "behaviours", "derive [s]",
                  "k-means [s]", "ratio"], timing))
+    print("\nRobustness: 30 fps, 0.01 rad white noise on every angle, behaviour accuracy per "
+          "seed (0-5)")
+    print(table(["trial", "settings", "accuracy per seed", "mean", "min"], robust))
     print("\nDefaults (one parameter set for both trials):",
           {k: v for k, v in VocabularyLearner().get_params().items() if v is not None})
 

@@ -72,6 +72,8 @@ class VocabularyLearner:
         min_run_s: shortest behaviour run in [s].
         refine_s: how far a behaviour boundary may move to the best frame, in [s].
         min_len_s, max_len_s: segment length limits in [s].
+        smooth_s: KCS smooths the limb centroids over this many seconds (a Gaussian's
+            width) before it looks for the ends of swings; 1/60 is nearly none.
         channels: channel names or patterns the vocabulary sees; None for every joint
             angle plus root pitch and roll (no root translation, no heading).
         n_jobs: processes for geodesic searches.
@@ -98,6 +100,7 @@ class VocabularyLearner:
         "refine_s": [Interval("real", 0, None)],
         "min_len_s": [Interval("real", 0, None, open_low=True)],
         "max_len_s": [Interval("real", 0, None, open_low=True)],
+        "smooth_s": [Interval("real", 0, None)],
         "channels": [None, list, tuple],
         "n_jobs": [Interval("int", -1, None)],
     }
@@ -107,7 +110,8 @@ class VocabularyLearner:
                  ctn_support: int = 2, gap: float = 0.5, threshold: float | None = None,
                  n_components: int = 6,
                  min_run_s: float = 1.0, refine_s: float = 0.5, min_len_s: float = 0.2,
-                 max_len_s: float = 1.5, channels: Sequence[str] | None = None,
+                 max_len_s: float = 1.5, smooth_s: float = 1 / 15,
+                 channels: Sequence[str] | None = None,
                  n_jobs: int = 1) -> None:
         self.method = method
         self.n_samples = n_samples
@@ -123,6 +127,7 @@ class VocabularyLearner:
         self.refine_s = refine_s
         self.min_len_s = min_len_s
         self.max_len_s = max_len_s
+        self.smooth_s = smooth_s
         self.channels = channels
         self.n_jobs = n_jobs
 
@@ -154,7 +159,7 @@ class VocabularyLearner:
         report(0.05, "segmenting")
         t = time.perf_counter()
         seg = Segmenter(method=self.method, min_len_s=self.min_len_s,
-                        max_len_s=self.max_len_s).fit(motion)
+                        max_len_s=self.max_len_s, smooth_s=self.smooth_s).fit(motion)
         bounds = seg.segmentation_.bounds
         if len(bounds) < MIN_SEGMENTS:
             raise DataError(f"the motion ({motion.duration:.1f} s) splits into only "
