@@ -198,7 +198,10 @@ def _corners(poly: npt.NDArray[np.float64], cut: list[int], reach: float, min_tu
     corner (a knee tucked in a kick, an elbow in a guard). The bones' axes, lines through
     each part's other nodes, meet at the joint: the node moves to the midpoint of the
     axes' closest points, where the turn is at least ``min_turn`` [rad] and the move at
-    most ``reach`` [m]."""
+    most ``reach`` [m]. A part before the joint with fewer than two nodes within ``span``
+    (an arm's chain that runs from the neck straight to a node by the elbow: the upper
+    arm's sections went to the torso's shells) takes its axis through the joint node and
+    its one node within ``span``, or else its two nodes nearest the joint."""
     out = poly.copy()
     arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(poly, axis=0), axis=1))])
     bounds = [0, *cut, len(poly) - 1]
@@ -208,6 +211,15 @@ def _corners(poly: npt.NDArray[np.float64], cut: list[int], reach: float, min_tu
         # the joint's own node.
         ia = [j for j in range(a, k) if arc[k] - arc[j] <= span]
         ib = [j for j in range(k + 1, b + 1) if arc[j] - arc[k] <= span]
+        if len(ia) == 1:
+            # One node of the part near the joint (an upper arm whose other sections went
+            # to the torso, so the chain jumps from the neck to the elbow): its axis runs
+            # from that node through the joint's own node.
+            ia = [ia[0], k]
+        elif not ia:
+            ia = list(range(max(a, k - 2), k))  # the part's two nodes nearest the joint
+            if len(ia) == 1:
+                ia = [k - 1, k]
         pa, pb = poly[ia], poly[ib]
         if len(pa) < 2 or len(pb) < 2:
             continue

@@ -176,3 +176,26 @@ def test_a_bent_joint_moves_to_where_its_parts_axes_meet():
     # a joint that barely turns, or further than ``reach`` from where the axes meet, stays
     assert np.allclose(_corners(poly, [5], reach=0.03, min_turn=0.8, span=0.25), poly)
     assert np.allclose(_corners(poly, [5], reach=0.08, min_turn=1.7, span=0.25), poly)
+
+
+def test_a_joint_whose_upper_part_has_one_node_still_moves_to_the_corner():
+    """Known answer: an arm bent at a right angle at the origin whose chain runs from the
+    neck straight to a node on the upper arm by the elbow (the upper arm's other sections
+    went to the torso), so fewer than two nodes of the upper part lie within ``span``: the
+    joint node still moves to where the upper arm's line and the forearm's axis meet."""
+    from core.capture.kinematic import _corners
+
+    forearm = [[0.0, y, 0.0] for y in (0.08, 0.16, 0.24, 0.32)]
+    # one node of the upper arm within span: its axis runs through it and the joint node
+    poly = np.array([[0.40, 0.0, 0.0], [0.12, 0.0, 0.0], [0.04, 0.0, 0.0]] + forearm)
+    fixed = _corners(poly, [2], reach=0.08, min_turn=0.8, span=0.25)
+    assert np.allclose(fixed[2], [0.0, 0.0, 0.0], atol=1e-9)
+    assert np.allclose(np.delete(fixed, 2, axis=0), np.delete(poly, 2, axis=0))
+    # none within span: the axis runs through the two nodes nearest the joint
+    poly = np.array([[0.60, 0.0, 0.0], [0.35, 0.0, 0.0], [0.04, 0.0, 0.0]] + forearm)
+    assert np.allclose(_corners(poly, [2], reach=0.08, min_turn=0.8, span=0.25)[2], 0.0,
+                       atol=1e-9)
+    # the joint right after the chain's base: the base and the joint node give the axis
+    poly = np.array([[0.40, 0.0, 0.0], [0.04, 0.0, 0.0]] + forearm)
+    assert np.allclose(_corners(poly, [1], reach=0.08, min_turn=0.8, span=0.25)[1], 0.0,
+                       atol=1e-9)
