@@ -10,7 +10,8 @@ repeated 4 times and scored at 120 fps).
 
 Issue #7's target: captured accuracy within 0.1 of the original's.
 
-Run: MUJOCO_GL=egl python bench/capture_vocab.py [--folder DIR] [--recapture]   (the
+Run: MUJOCO_GL=egl python bench/capture_vocab.py [--folder DIR] [--recapture]
+[--also 160,192,224]   (the
 session and the captured motion are kept in DIR and reused; rendering takes ~25 min on a
 busy 2-core machine, capture ~20 s on 2 processes, deriving seconds)
 
@@ -108,14 +109,15 @@ def refit_ground_truth(result, gt) -> Motion:
     return reapply(Exact(), None, result.motion.fps)[0]
 
 
-def captured(folder: Path, jobs: int, again: bool = False
+def captured(folder: Path, jobs: int, again: bool = False, resolution: int = 128
              ) -> tuple[Motion, Motion | None, dict[str, str]]:
     """The captured motion, the ground truth refitted with its skeleton (None if that
     failed) and some facts of the capture; kept as ``captured*.npz`` next to the session."""
     from core.io import load_motion, save_motion
 
-    path, path_gt = folder / "captured.npz", folder / "captured_gt.npz"
-    info_path = folder / "captured_info.txt"
+    tag = "" if resolution == 128 else f"_{resolution}"
+    path, path_gt = folder / f"captured{tag}.npz", folder / f"captured{tag}_gt.npz"
+    info_path = folder / f"captured{tag}_info.txt"
     if path.is_file() and info_path.is_file() and not again:
         info = dict(line.split("=", 1) for line in info_path.read_text().splitlines())
         return load_motion(path), load_motion(path_gt) if path_gt.is_file() else None, info
@@ -123,7 +125,7 @@ def captured(folder: Path, jobs: int, again: bool = False
     from core.capture.session import open_session
 
     session = open_session(render(folder))
-    res = capture(session, resolution=128, jobs=jobs)
+    res = capture(session, resolution=resolution, jobs=jobs)
     info = {"bad": str(len(res.bad_frames)), "wall": f"{res.timings['wall']:.0f}",
             "joints": str(res.motion.skeleton.n_joints)}
     save_motion(res.motion, path)
@@ -152,7 +154,11 @@ def main() -> None:
     ap.add_argument("--jobs", type=int, default=2)
     ap.add_argument("--recapture", action="store_true",
                     help="capture again even if the folder holds a captured motion")
+    ap.add_argument("--also", default="",
+                    help="more capture resolutions to score, e.g. 160,192,224 (each captured "
+                    "once and kept in the folder)")
     args = ap.parse_args()
+    also = [int(r) for r in args.also.split(",") if r.strip()]
     folder = Path(args.folder or tempfile.mkdtemp())
     folder.mkdir(parents=True, exist_ok=True)
     t = time.perf_counter()
@@ -168,6 +174,9 @@ def main() -> None:
                ("captured 30 fps", cap, STEP)]
     if refit is not None:
         sources.append(("true positions, captured skeleton", refit, STEP))
+    for r in also:
+        sources.append((f"captured 30 fps at {r}^3", captured(folder, args.jobs, args.recapture,
+                                                              r)[0], STEP))
     rows, scores = [], {}
     for name, motion, step in sources:
         t = time.perf_counter()
