@@ -38,7 +38,7 @@ from scipy.ndimage import median_filter
 
 from core._validation import Interval, validate_params
 from core.capture.errors import CaptureError
-from core.capture.kinematic import CHAINS, FrameModel
+from core.capture.kinematic import CHAINS, FrameModel, arc_length
 from core.errors import ParameterError
 
 __all__ = ["AlignedChains", "align_frames", "resample_polyline"]
@@ -89,7 +89,7 @@ def resample_polyline(poly: npt.ArrayLike, fractions: npt.ArrayLike) -> npt.NDAr
     """(S, 3) points at arc-length ``fractions`` (S,) of a (K, 3) polyline, K >= 2."""
     p = np.asarray(poly, dtype=np.float64)
     f = np.asarray(fractions, dtype=np.float64)
-    arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(p, axis=0), axis=1))])
+    arc = arc_length(p)
     s = f * arc[-1]
     return np.stack([np.interp(s, arc, p[:, k]) for k in range(3)], axis=1)
 

@@ -60,7 +60,7 @@ from core._validation import Interval, check_params
 from core.capture.nss import SkeletonCurve
 from core.errors import ParameterError
 
-__all__ = ["CHAINS", "FrameModel", "FrameKinematics"]
+__all__ = ["CHAINS", "FrameModel", "FrameKinematics", "arc_length"]
 
 CHAINS = ("torso", "head", "arm1", "arm2", "leg1", "leg2")
 """Chain names of the template; ``arm1``/``arm2`` (and legs) are matched across frames later."""
@@ -132,6 +132,11 @@ def _nearest_fraction(poly: npt.NDArray[np.float64], p: npt.NDArray[np.float64])
     return float((seg[:k].sum() + w[k] * seg[k]) / total) if total > 0 else 0.0
 
 
+def arc_length(poly: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
+    """(K,) arc length [m] from the first point to each point of a (K, 3) polyline."""
+    return np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(poly, axis=0), axis=1))])
+
+
 def _hip_chain(poly: npt.NDArray[np.float64], thigh: tuple[float, float], lift: float
                ) -> npt.NDArray[np.float64]:
     """A leg chain (K, 3) from the fork to the toe, restarted at the hip (see the module).
@@ -140,8 +145,7 @@ def _hip_chain(poly: npt.NDArray[np.float64], thigh: tuple[float, float], lift: 
     ``thigh`` of its length; the hip is the axis' point nearest the fork, moved up the axis
     by ``lift`` times the chain's length. The chain's nodes above the thigh's start (the
     curve's turn from the fork into the thigh) are dropped."""
-    seg = np.linalg.norm(np.diff(poly, axis=0), axis=1)
-    arc = np.concatenate([[0.0], np.cumsum(seg)])
+    arc = arc_length(poly)
     total = float(arc[-1])
     if total <= 0:
         return poly
@@ -203,7 +207,7 @@ def _corners(poly: npt.NDArray[np.float64], cut: list[int], reach: float, min_tu
     arm's sections went to the torso's shells) takes its axis through the joint node and
     its one node within ``span``, or else its two nodes nearest the joint."""
     out = poly.copy()
-    arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(poly, axis=0), axis=1))])
+    arc = arc_length(poly)
     bounds = [0, *cut, len(poly) - 1]
     for i, k in enumerate(cut):
         a, b = bounds[i], bounds[i + 2]
@@ -393,8 +397,7 @@ class FrameKinematics:
             if len(poly) < 2:
                 del chains[name]
                 continue
-            seg = np.linalg.norm(np.diff(poly, axis=0), axis=1)
-            arc = np.concatenate([[0.0], np.cumsum(seg)])
+            arc = arc_length(poly)
             if arc[-1] <= 0:
                 del chains[name]
                 continue
@@ -402,8 +405,7 @@ class FrameKinematics:
             if self.corner > 0 and name != "torso" and cut:
                 poly = _corners(poly, cut, self.corner, self.min_turn, self.corner_span)
                 chains[name] = poly
-                arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(poly, axis=0),
-                                                                      axis=1))])
+                arc = arc_length(poly)
             joints[name] = arc[cut] / arc[-1]
         centre = float("nan")
         if "torso" in chains:
