@@ -374,7 +374,8 @@ def cmd_capture(args: argparse.Namespace) -> int:
     session = open_session(args.session)
     a, b = _frame_range(args.frames, session.n_frames)
     result = capture(session, frames=range(a, b), resolution=args.resolution, jobs=args.jobs,
-                     progress=ProgressBar(), keep_intermediate=bool(args.keep_intermediate))
+                     progress=ProgressBar(), keep_intermediate=bool(args.keep_intermediate),
+                     **({} if args.smooth is None else {"smooth_s": args.smooth}))
     save_motion(result.motion, args.output, units=args.out_units or "m")
     model = result.model
     chains = sorted(set(model.chains))
@@ -573,6 +574,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--resolution", type=int, default=128, help="voxels along the longest side")
     p.add_argument("--frames", metavar="a:b")
     p.add_argument("--jobs", type=int, default=1, help="processes for the per-frame stages")
+    p.add_argument("--smooth", type=float, metavar="SECONDS",
+                   help="low-pass the joint positions over time with a Gaussian this wide "
+                        "before fitting angles (default 0.05; 0 for none)")
     p.add_argument("--keep-intermediate", action="store_true",
                    help="also write OUT.capture.npz: voxels, curves and model per frame")
     p.add_argument("--units", dest="out_units", choices=tuple(UNITS),

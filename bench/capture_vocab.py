@@ -106,7 +106,7 @@ def refit_ground_truth(result, gt) -> Motion:
         def positions(self, aligned: object, snap: float = 0.05) -> np.ndarray:
             return pos
 
-    return reapply(Exact(), None, result.motion.fps)[0]
+    return reapply(Exact(), None, result.motion.fps, smooth_s=0.0)[0]
 
 
 def captured(folder: Path, jobs: int, again: bool = False, resolution: int = 128

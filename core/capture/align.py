@@ -7,7 +7,9 @@ answered here directly:
 
 * which arm (leg) of frame t is which arm (leg) of frame t-1: the pairing with the smaller
   summed distance between the chains' resampled points (temporal continuity, the zero
-  distance links of the paper), carried across frames where a chain is missing;
+  distance links of the paper), carried across frames where a chain is missing; and, where
+  the body shows it, the arm on the side of ``leg1``'s hip is ``arm1`` (an arm that comes
+  back after a while against the body keeps its own name, not its neighbour's);
 * where along a chain a point lies: its arc-length fraction from the chain's base, the
   coordinate in which the same point of every frame collapses to one value.
 
@@ -49,6 +51,16 @@ LIMBS = ("arm1", "arm2", "leg1", "leg2")
 NEW_TRACK = 0.25
 """A lone chain further than this, in [m] (mean over its samples), from the one track seen
 so far starts the other track."""
+
+
+SIDE_FRACTION = 0.25
+"""Where along an arm (arc-length fraction from the neck) its side of the body is read:
+the upper arm, near the shoulder."""
+MIN_HIP_WIDTH = 0.05
+"""Hips closer than this [m] across the spine give no side (legs forking at one point)."""
+SIDE_COS = 0.5
+"""An arm is on a leg's side when its offset across the body makes an angle under 60
+degrees with the hips' axis; between, continuity decides."""
 
 
 @dataclass(frozen=True, eq=False)
@@ -161,9 +173,11 @@ def align_frames(models: Sequence[FrameModel | None], *, n_samples: int = 41,
         lens = {c: float(np.sum(np.linalg.norm(np.diff(p, axis=0), axis=1)))
                 for c, p in m.chains.items()}
         jts = dict(m.joints)
-        for pair in (("arm1", "arm2"), ("leg1", "leg2")):
+        for pair in (("leg1", "leg2"), ("arm1", "arm2")):
             found = [c for c in pair if c in res]
             order = _match(found, pair, res, last)
+            if pair[0] == "arm1":
+                order = _by_side(found, order, res)
             moved = [(new, res[c], lens[c], jts[c]) for new, c in zip(order, found, strict=True)]
             for c in pair:
                 res.pop(c, None)
@@ -200,6 +214,41 @@ def align_frames(models: Sequence[FrameModel | None], *, n_samples: int = 41,
     joints = tuple(np.concatenate(j) if j else np.zeros(0) for j in joint_lists)
     return AlignedChains(names, frac, samples, valid, lengths, joints, tuple(frame_joints),
                          centre)
+
+
+def _by_side(found: list[str], order: list[str], res: dict[str, npt.NDArray[np.float64]]
+             ) -> list[str]:
+    """Arm names that put ``arm1`` on ``leg1``'s side of the body where that is clear.
+
+    Temporal continuity alone loses an arm's identity when the arm vanishes for a while
+    (against the body) and comes back nearer the other arm's last track; the arms then
+    stay swapped, and every left-right channel with them. The hips are on the leg chains'
+    bases, a rigid pelvis width apart; each arm's upper part lies on its own side of the
+    spine unless the arms cross.
+    """
+    need = ("torso", "leg1", "leg2")
+    if not found or any(c not in res for c in need):
+        return order
+    torso = res["torso"]
+    up = torso[-1] - torso[0]
+    up = up / (np.linalg.norm(up) or 1.0)
+
+    def flat(v: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
+        return v - float(v @ up) * up
+
+    lateral = flat(res["leg1"][0] - res["leg2"][0])
+    if np.linalg.norm(lateral) < MIN_HIP_WIDTH:
+        return order
+    k = max(1, int(round(SIDE_FRACTION * (len(torso) - 1))))
+    if len(found) == 2:
+        a = dict(zip(order, found, strict=True))
+        d = flat(res[a["arm1"]][k] - res[a["arm2"]][k])
+    else:
+        d = flat(res[found[0]][k] - torso[-1]) * (1.0 if order[0] == "arm1" else -1.0)
+    cos = float(d @ lateral) / (float(np.linalg.norm(d) * np.linalg.norm(lateral)) or 1.0)
+    if cos < -SIDE_COS:
+        return ["arm2" if n == "arm1" else "arm1" for n in order]
+    return order
 
 
 def _match(found: list[str], pair: tuple[str, str], res: dict[str, npt.NDArray[np.float64]],

@@ -46,7 +46,7 @@ from core.capture.errors import CaptureError, EmptyVolumeError
 from core.capture.kinematic import FrameKinematics, FrameModel
 from core.capture.model import CommonModel, CommonModeller
 from core.capture.nss import NonlinearSphericalShells, SkeletonCurve
-from core.capture.reapply import reapply
+from core.capture.reapply import SMOOTH_S, reapply
 from core.capture.session import CaptureSession
 from core.motion import Motion
 
@@ -200,7 +200,7 @@ def capture(session: CaptureSession, frames: Iterable[int] | None = None, resolu
             jobs: int = 1, progress: Callable[[float, str], None] | None = None,
             keep_intermediate: bool | Iterable[str] | None = None, *,
             bounds: npt.ArrayLike | None = None, margin: float = 0.0, tolerance: int = 0,
-            min_views: int | None = None,
+            min_views: int | None = None, smooth_s: float = SMOOTH_S,
             nss: NonlinearSphericalShells | None = None,
             kinematics: FrameKinematics | None = None,
             modeller: CommonModeller | None = None) -> CaptureResult:
@@ -219,6 +219,8 @@ def capture(session: CaptureSession, frames: Iterable[int] | None = None, resolu
         tolerance: cameras that may reject a voxel (carving).
         min_views: a frame seen whole (silhouette off the image border) by fewer cameras
             than this is bad ("outside"). Default: all cameras but two, at least 3.
+        smooth_s: width in [s] of the low-pass filter over the joint positions
+            (:data:`~core.capture.reapply.SMOOTH_S`; 0 for none).
         nss, kinematics, modeller: the stages' estimators, defaults when None.
 
     Returns:
@@ -272,7 +274,7 @@ def capture(session: CaptureSession, frames: Iterable[int] | None = None, resolu
     model = (modeller or CommonModeller()).fit(aligned)
     t_model = time.perf_counter() - t
     t = time.perf_counter()
-    motion, positions = reapply(model, aligned, session.fps)
+    motion, positions = reapply(model, aligned, session.fps, smooth_s=smooth_s)
     t_reapply = time.perf_counter() - t
     used = [aligned.index(c) for c in model.chain_names()]
     status = []

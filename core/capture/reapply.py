@@ -1,11 +1,12 @@
 """Reapplication: the common model fitted to every frame, as joint angles of a skeleton.
 
-Each joint's world position comes from its chain (``CommonModel.positions``). The skeleton's
+Each joint's world position comes from its chain (``CommonModel.positions``), low-pass
+filtered over time (:data:`SMOOTH_S`). The skeleton's
 bones have their median length over the frames and point, at rest, the mean way they point
 in the root's frame (the rest pose is the mean pose). A frame's rotations, parents first:
 
 * the rest pose is expressed in a torso frame: z along the spine (root to neck), x from one
-  arm's first joint to the other's (the legs' when there are no arms), y = z x x;
+  hip to the other (the elbows' when there are no hips), y = z x x;
 * the root: the torso frame, then the smallest rotation that turns the spine's rest
   direction onto the observed one;
 * a joint with one child (children at no offset, the limbs' ball joints, do not count):
@@ -30,6 +31,7 @@ from __future__ import annotations
 
 import numpy as np
 import numpy.typing as npt
+from scipy.ndimage import gaussian_filter1d
 from scipy.spatial.transform import Rotation
 
 from core.capture.align import AlignedChains
@@ -38,13 +40,27 @@ from core.capture.model import CommonModel
 from core.motion import Motion, continuous_angles
 from core.skeleton import Skeleton
 
-__all__ = ["reapply", "torso_frames"]
+__all__ = ["SMOOTH_S", "reapply", "torso_frames"]
 
 _EPS = 1e-9
 MIN_BONE = 0.01
 """Bones shorter than this [m] are none: the joint sits on its parent. A few tenths of a
 millimetre between a chain's base and its parent, aimed at, would set the parent's twist
 at random (its rotation is fitted to all its children's offsets)."""
+
+
+SMOOTH_S = 0.05
+"""Width in [s] of the Gaussian that low-pass filters the joint positions over time before
+the angles are fitted (about 2.6 Hz at half power). Every frame is carved and fitted on its
+own, so its errors are independent from frame to frame after a few frames (their
+autocorrelation falls to 0.2-0.3 within 3 frames at 30 fps), and a joint's angle from
+two noisy positions 8 cm apart (an ankle to the foot's end) swings by tenths of a radian.
+On the whole of 86_01 captured at 128^3 and 192^3 (``bench/capture_vocab.py``) the mean
+joint error without end sites is smallest at this width: 32.8 -> 30.4 mm and 31.0 -> 29.9
+mm (0.033 s: 30.8 / 29.8, 0.1 s: 32.0 / 33.0, where fast punches start to be cut)."""
+MIN_WIDTH = 0.05
+"""Two joints closer than this [m] across the spine (median over frames) cannot give the
+root's lateral axis; the next pair is tried."""
 
 
 def _unit(v: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
@@ -81,12 +97,16 @@ def torso_frames(model: CommonModel, positions: npt.NDArray[np.float64]
     names = model.names
     up = _unit(positions[:, names.index("neck")] - positions[:, 0])  # root to neck
     side = None
-    for a, b in (("arm1_1", "arm2_1"), ("leg1_hip", "leg2_hip"), ("leg1_1", "leg2_1"),
+    # The hips first: a rigid pelvis width apart, where the elbows swing with the arms (a
+    # punch would turn the root, and every angle below it, with the elbow).
+    for a, b in (("leg1_hip", "leg2_hip"), ("arm1_1", "arm2_1"), ("leg1_1", "leg2_1"),
                  ("arm1_end", "arm2_end"), ("leg1_end", "leg2_end"), ("arm1_1", "leg1_1"),
                  ("arm2_1", "leg2_1")):
         if a in names and b in names:
             side = positions[:, names.index(a)] - positions[:, names.index(b)]
-            break
+            across = side - np.einsum("ti,ti->t", side, up)[:, None] * up
+            if np.median(np.linalg.norm(across, axis=1)) >= MIN_WIDTH:
+                break
     if side is None:
         raise CaptureError("the root's orientation needs two arms or two legs in the model; "
                            f"it has joints {list(names)}.")
@@ -98,8 +118,8 @@ def torso_frames(model: CommonModel, positions: npt.NDArray[np.float64]
     return np.stack([x, y, up], axis=2)
 
 
-def reapply(model: CommonModel, aligned: AlignedChains, fps: float, *, snap: float = 0.05
-            ) -> tuple[Motion, npt.NDArray[np.float64]]:
+def reapply(model: CommonModel, aligned: AlignedChains, fps: float, *, snap: float = 0.05,
+            smooth_s: float = SMOOTH_S) -> tuple[Motion, npt.NDArray[np.float64]]:
     """The common model fitted to every frame.
 
     Args:
@@ -107,6 +127,8 @@ def reapply(model: CommonModel, aligned: AlignedChains, fps: float, *, snap: flo
         aligned: the aligned chains of the frames (invalid frames already interpolated).
         fps: frame rate in [Hz].
         snap: see :meth:`CommonModel.positions`.
+        smooth_s: the joint positions are low-pass filtered over time first, a Gaussian
+            of this width in [s] (0 for none); see :data:`SMOOTH_S`.
 
     Returns:
         The motion (root translation in metres, rotations in radians, skeleton with the
@@ -116,6 +138,10 @@ def reapply(model: CommonModel, aligned: AlignedChains, fps: float, *, snap: flo
     pos = model.positions(aligned, snap)  # (T, J, 3)
     if not np.all(np.isfinite(pos)):
         raise CaptureError("some joints have no valid frame to take their position from.")
+    if smooth_s < 0:
+        raise CaptureError(f"smooth_s must be >= 0 seconds; got {smooth_s!r}.")
+    if smooth_s > 0 and len(pos) > 1:
+        pos = gaussian_filter1d(pos, smooth_s * fps, axis=0, mode="nearest")
     n_t, n_j = pos.shape[:2]
     parents = model.parents
     children = [[k for k, p in enumerate(parents) if p == j] for j in range(n_j)]

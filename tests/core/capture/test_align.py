@@ -94,3 +94,42 @@ def test_a_limb_a_fifth_short_is_interpolated_but_a_head_as_short_is_kept():
     assert np.allclose(al.samples[2, al.index("arm2"), -1], (0.02 + 0.6, 0, 1.4))
     loose = align_frames(frames, short_tolerance=None)
     assert loose.valid[2, al.index("arm2")]
+
+
+def turning(t, hide=range(5, 26)):
+    """A performer walking along x who turns round while the arm on leg1's side is held
+    against the body (missing) and comes back when the turn is over."""
+    x = 0.05 * t
+    a = np.pi * np.clip((t - 5) / 20, 0, 1)
+    rot = np.array([[np.cos(a), -np.sin(a), 0], [np.sin(a), np.cos(a), 0], [0, 0, 1]])
+
+    def body(*pts):
+        return np.array([rot @ np.asarray(p, dtype=float) + (x, 0, 0) for p in pts])
+
+    chains = {"torso": line(*body((0, 0, 0.9), (0, 0, 1.4))),
+              "head": line(*body((0, 0, 1.4), (0, 0, 1.7))),
+              "arm1": line(*body((0, 0, 1.4), (-0.6, 0, 1.4))),
+              "arm2": line(*body((0, 0, 1.4), (0.6, 0, 1.4))),
+              "leg1": line(*body((-0.1, 0, 0.9), (-0.1, 0, 0))),
+              "leg2": line(*body((0.1, 0, 0.9), (0.1, 0, 0)))}
+    if t in hide:
+        chains.pop("arm1")
+    return FrameModel(chains, {c: np.zeros(0) for c in chains}, "", 0.3)
+
+
+@pytest.mark.parametrize("rule", [True, False])
+def test_an_arm_back_after_a_turn_keeps_its_side(monkeypatch, rule):
+    """Continuity alone names the returning arm after the other arm's track (the old
+    track of its own was left a metre behind); the side of the hips keeps it."""
+    import core.capture.align as align
+
+    if not rule:
+        monkeypatch.setattr(align, "SIDE_COS", 2.0)  # never decisive: continuity only
+    al = align_frames([turning(t) for t in range(31)], median=1)
+    hip = al.samples[:, al.index("leg1"), 0]
+    elbow = al.samples[:, al.index("arm1"), 2]
+    neck = al.samples[:, al.index("torso"), -1]
+    lateral = hip - al.samples[:, al.index("leg2"), 0]
+    same_side = np.einsum("ti,ti->t", elbow - neck, lateral) > 0
+    assert same_side[26:].all() == rule
+    assert same_side[:5].all()

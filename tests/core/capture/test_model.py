@@ -102,7 +102,7 @@ def test_bone_length_errors_do_not_add_up_down_a_chain():
         frames.append(FrameModel(chains, joints, "", 0.4))
     al = align_frames(frames, median=1)  # the jitter as observed, no running median
     m = CommonModeller().fit(al)
-    motion, pos = reapply(m, al, 30.0)
+    motion, pos = reapply(m, al, 30.0, smooth_s=0.0)
     err = np.linalg.norm(motion.positions() - pos, axis=2)
     for leg in ("leg1", "leg2"):
         knee, foot = m.names.index(f"{leg}_1"), m.names.index(f"{leg}_end")
@@ -144,13 +144,37 @@ def test_joint_angles_come_back_after_a_glitch(aligned):
     from scipy.spatial.transform import Rotation
 
     m = CommonModeller().fit(aligned)
-    exact, pos = reapply(m, aligned, 30.0)
+    exact, pos = reapply(m, aligned, 30.0, smooth_s=0.0)  # the glitch as it was seen
     bad = pos.copy()
     knee, hip = m.names.index("leg1_1"), m.names.index("leg1_hip")
     for t, turn in ((10, 1), (11, 2)):  # a third and two thirds of a turn
         spin = Rotation.from_rotvec([2 * np.pi * turn / 3, 0, 0])
         bad[t, knee] = pos[t, hip] + spin.apply(pos[t, knee] - pos[t, hip])
-    glitched, _ = reapply(_Placed(m, bad), aligned, 30.0)
+    glitched, _ = reapply(_Placed(m, bad), aligned, 30.0, smooth_s=0.0)
     cols = [c for c in exact.channels if c.startswith("leg1_hip.")]
     diff = np.abs(glitched.select(cols).values - exact.select(cols).values)
     assert np.delete(diff, [10, 11, 12], axis=0).max() < 0.05
+
+
+def test_smoothing_takes_out_frame_to_frame_noise_and_keeps_steady_motion(aligned):
+    """The fixture's walking-like motion with 1 cm of independent noise per frame on every
+    joint: the default low-pass brings the fitted joints nearer the truth, and without
+    noise the slow motion comes out nearly as it went in."""
+    m = CommonModeller().fit(aligned)
+    _, truth = reapply(m, aligned, 30.0, smooth_s=0.0)
+    noisy = truth + np.random.default_rng(2).normal(0, 0.01, truth.shape)
+    raw, _ = reapply(_Placed(m, noisy), aligned, 30.0, smooth_s=0.0)
+    smooth, _ = reapply(_Placed(m, noisy), aligned, 30.0)
+    err_raw = np.linalg.norm(raw.positions() - truth, axis=2).mean()
+    err_smooth = np.linalg.norm(smooth.positions() - truth, axis=2).mean()
+    assert err_smooth < 0.7 * err_raw
+    steady, _ = reapply(_Placed(m, truth), aligned, 30.0)
+    inner = slice(5, -5)  # the ends are held, not extrapolated
+    assert np.abs(steady.positions()[inner] - truth[inner]).max() < 0.02
+
+
+def test_a_negative_smoothing_width_is_refused(aligned):
+    from core.capture.errors import CaptureError
+
+    with pytest.raises(CaptureError, match="smooth_s must be >= 0"):
+        reapply(CommonModeller().fit(aligned), aligned, 30.0, smooth_s=-1)

@@ -67,8 +67,10 @@ def test_an_empty_frame_is_reported_and_interpolated(session, result):
 
     s = Blank(**{f.name: getattr(session, f.name) for f in dataclasses.fields(session)})
     calls = []
+    # No low-pass over four frames: it would blend them all, and the interpolation is
+    # what is tested here.
     res = capture(s, resolution=96, jobs=2, keep_intermediate=True,
-                  progress=lambda f, msg: calls.append(f))
+                  progress=lambda f, msg: calls.append(f), smooth_s=0.0)
     assert calls == [0.25, 0.5, 0.75, 1.0]
     assert res.volumes[1] is None and res.volumes[0] is not None and res.curves[2] is not None
     assert res.status[1].startswith("empty") and 1 in res.bad_frames
