@@ -9,6 +9,7 @@ in the root's frame (the rest pose is the mean pose). A frame's rotations, paren
   hip to the other (the elbows' when there are no hips), y = z x x;
 * the root: the torso frame, then the smallest rotation that turns the spine's rest
   direction onto the observed one;
+* the legs' ball joints at the root keep their rest rotation: the pelvis is rigid;
 * a joint with one child (children at no offset, the limbs' ball joints, do not count):
   the parent's rotation, then the smallest rotation that turns the child's rest direction
   onto the observed one (a bone has no twist to observe);
@@ -49,6 +50,11 @@ millimetre between a chain's base and its parent, aimed at, would set the parent
 at random (its rotation is fitted to all its children's offsets)."""
 
 
+RIGID = ("leg1_base", "leg2_base")
+"""Ball joints that keep their rest rotation: the pelvis is one bone, and its halves (root to
+hip) aimed at the observed hips would only carry the hips' position error (35 mm) into six
+channels that have almost nothing else in them (on the captured 86_01, the hip bases' angles
+are 0.13-0.16 rad off against a true spread of 0.05-0.07)."""
 SMOOTH_S = 0.05
 """Width in [s] of the Gaussian that low-pass filters the joint positions over time before
 the angles are fitted (about 2.6 Hz at half power). Every frame is carved and fitted on its
@@ -163,6 +169,8 @@ def reapply(model: CommonModel, aligned: AlignedChains, fps: float, *, snap: flo
         kids = [c for c in children[j] if np.linalg.norm(offsets[c]) > 0]
         if j == 0 and kids:
             kids = kids[:1]  # the root keeps the torso's twist; the spine's child is exact
+        if parents[j] == 0 and model.names[j] in RIGID:
+            kids = []  # the hips are fixed in the pelvis: the half pelvis does not turn
         if not kids:
             world[:, j] = base
         elif len(kids) == 1:

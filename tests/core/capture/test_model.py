@@ -178,3 +178,18 @@ def test_a_negative_smoothing_width_is_refused(aligned):
 
     with pytest.raises(CaptureError, match="smooth_s must be >= 0"):
         reapply(CommonModeller().fit(aligned), aligned, 30.0, smooth_s=-1)
+
+
+def test_the_pelvis_is_rigid_whatever_the_observed_hips_do(aligned):
+    """Hips that wobble by 3 cm from frame to frame (their error in a capture) leave the
+    legs' ball joints at the root at rest: the pelvis is one bone."""
+    m = CommonModeller().fit(aligned)
+    _, pos = reapply(m, aligned, 30.0, smooth_s=0.0)
+    wobbly = pos.copy()
+    for hip in ("leg1_hip", "leg2_hip"):
+        wobbly[:, m.names.index(hip)] += np.random.default_rng(3).normal(0, 0.03, (len(pos), 3))
+    motion, _ = reapply(_Placed(m, wobbly), aligned, 30.0, smooth_s=0.0)
+    base = [c for c in motion.channels if c.startswith(("leg1_base.", "leg2_base."))]
+    assert base and np.abs(motion.select(base).values).max() < 1e-9
+    knee = m.names.index("leg1_1")  # the thigh still reaches the observed knee
+    assert np.linalg.norm(motion.positions()[:, knee] - pos[:, knee], axis=1).max() < 0.05
