@@ -180,16 +180,39 @@ def test_a_negative_smoothing_width_is_refused(aligned):
         reapply(CommonModeller().fit(aligned), aligned, 30.0, smooth_s=-1)
 
 
-def test_the_pelvis_is_rigid_whatever_the_observed_hips_do(aligned):
-    """Hips that wobble by 3 cm from frame to frame (their error in a capture) leave the
-    legs' ball joints at the root at rest: the pelvis is one bone."""
+def test_the_pelvis_turns_as_one_bone():
+    """Hips that wobble by 3 cm each on their own (their error in a capture) turn the legs'
+    ball joints at the root by one shared rotation; both hips swung forward together by
+    0.3 rad about the hip-to-hip axis (the lower back bending) come out as that turn."""
+    from scipy.spatial.transform import Rotation
+
+    frames = []
+    for t in range(30):  # the fixture's frames with the hips 20 cm apart
+        fm = frame(t)
+        chains = dict(fm.chains)
+        for leg, side in (("leg1", -1), ("leg2", 1)):
+            p = chains[leg].copy()
+            p[:, 0] += 0.1 * side * (p[:, 2] / 0.9)  # the top moves out, the foot stays
+            chains[leg] = p
+        frames.append(FrameModel(chains, fm.joints, "", 0.4))
+    aligned = align_frames(frames)
     m = CommonModeller().fit(aligned)
     _, pos = reapply(m, aligned, 30.0, smooth_s=0.0)
+    cols = {b: [f"{b}.r{a}" for a in "zyx"] for b in ("leg1_base", "leg2_base")}
+    hips = [m.names.index(h) for h in ("leg1_hip", "leg2_hip")]
     wobbly = pos.copy()
-    for hip in ("leg1_hip", "leg2_hip"):
-        wobbly[:, m.names.index(hip)] += np.random.default_rng(3).normal(0, 0.03, (len(pos), 3))
+    wobbly[:, hips] += np.random.default_rng(3).normal(0, 0.03, (len(pos), 2, 3))
     motion, _ = reapply(_Placed(m, wobbly), aligned, 30.0, smooth_s=0.0)
-    base = [c for c in motion.channels if c.startswith(("leg1_base.", "leg2_base."))]
-    assert base and np.abs(motion.select(base).values).max() < 1e-9
+    assert np.allclose(motion.select(cols["leg1_base"]).values,
+                       motion.select(cols["leg2_base"]).values)
     knee = m.names.index("leg1_1")  # the thigh still reaches the observed knee
     assert np.linalg.norm(motion.positions()[:, knee] - pos[:, knee], axis=1).max() < 0.05
+    tilted = pos.copy()  # every other frame bent forward
+    axis = pos[:, hips[0]] - pos[:, hips[1]]
+    for t in range(1, len(pos), 2):
+        turn = Rotation.from_rotvec(0.3 * axis[t] / np.linalg.norm(axis[t]))
+        tilted[t, hips] = pos[t, 0] + turn.apply(pos[t, hips] - pos[t, 0])
+    bent, _ = reapply(_Placed(m, tilted), aligned, 30.0, smooth_s=0.0)
+    r = Rotation.from_euler("ZYX", bent.select(cols["leg1_base"]).values)
+    turns = (r[1::2] * r[0:-1:2].inv()).magnitude()  # bent frame against the one before
+    assert np.allclose(turns, 0.3, atol=0.03)
