@@ -161,7 +161,8 @@ def reapply(model: CommonModel, aligned: AlignedChains, fps: float, *, snap: flo
     if not np.all(np.isfinite(pos)):
         raise CaptureError("some joints have no valid frame to take their position from.")
     if smooth_s < 0:
-        raise CaptureError(f"smooth_s must be >= 0 seconds; got {smooth_s!r}.")
+        raise CaptureError(f"the smoothing width (smooth_s, --smooth) must be >= 0 seconds; got "
+                           f"{smooth_s!r}.")
     if smooth_s > 0 and len(pos) > 1:
         pos = gaussian_filter1d(pos, smooth_s * fps, axis=0, mode="nearest")
     n_t, n_j = pos.shape[:2]

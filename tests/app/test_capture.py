@@ -27,6 +27,14 @@ def test_capture_command_writes_motion_and_record(tiny_session, tmp_path, capsys
     assert f["joints"].shape == (len(record.joint_names), 3)
     assert np.isfinite(f["joints"]).all()
     assert main(["capture", str(tiny_session), "-o", str(out), "--frames", "3:9"]) == 2
+    # --smooth 0: the positions as fitted per frame, so the motion differs from the
+    # default (low-passed) one; a negative width is one line and exit status 2.
+    raw = tmp_path / "raw.bvh"
+    assert main(["capture", str(tiny_session), "-o", str(raw), "--smooth", "0"]) == 0
+    assert not np.allclose(load_motion(raw).values, motion.values)
+    capsys.readouterr()
+    assert main(["capture", str(tiny_session), "-o", str(raw), "--smooth", "-1"]) == 2
+    assert "--smooth) must be >= 0" in capsys.readouterr().err
 
 
 def test_capture_job_then_derive(client, settings, tiny_session):

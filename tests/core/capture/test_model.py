@@ -176,7 +176,7 @@ def test_smoothing_takes_out_frame_to_frame_noise_and_keeps_steady_motion(aligne
 def test_a_negative_smoothing_width_is_refused(aligned):
     from core.capture.errors import CaptureError
 
-    with pytest.raises(CaptureError, match="smooth_s must be >= 0"):
+    with pytest.raises(CaptureError, match="must be >= 0 seconds"):
         reapply(CommonModeller().fit(aligned), aligned, 30.0, smooth_s=-1)
 
 
