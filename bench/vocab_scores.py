@@ -2,7 +2,8 @@
 
 Also the robustness to noise: each trial at 30 fps with 0.01 rad of white noise on every
 angle (about a capture's jitter), six seeds, with the defaults and with the published
-relations (no centroid smoothing to speak of, CTN pairs without shared neighbours).
+relations (no centroid smoothing to speak of, CTN pairs without shared neighbours); and
+the same with 0.02 rad of noise correlated over a frame, as a capture's error is.
 
 Run: python bench/vocab_scores.py   (prints tables; about a minute)
 """
@@ -15,6 +16,7 @@ import warnings
 sys.path.insert(0, str(__import__("pathlib").Path(__file__).resolve().parents[1]))
 
 import numpy as np  # noqa: E402
+from scipy.ndimage import gaussian_filter1d  # noqa: E402
 
 from bench._common import LABELS, load_trial, median_time, table  # noqa: E402
 from core.motion import Motion  # noqa: E402
@@ -27,26 +29,40 @@ PUBLISHED = {  # Krüger et al. 2017, strict / tolerant coverage
 }
 
 
+CORRELATED = (0.02, 1.0)
+"""Noise [rad] and its correlation [frames] of the second robustness table: a capture's
+angle error persists over a few frames (on the captured 86_01 its autocorrelation is about
+0.7 one frame apart), which white noise does not show."""
+
 PUBLISHED_RELATIONS = {"smooth_s": 1 / 60, "ctn_support": 0}
 """The settings before the robustness departures (KCS smoothing, CTN support)."""
 
 
-def noisy(motion: Motion, seed: int, step: int = 4, sigma: float = 0.01) -> Motion:
-    """Every ``step``-th frame, ``sigma`` [rad] of white noise on every angle but the root's."""
+def noisy(motion: Motion, seed: int, step: int = 4, sigma: float = 0.01,
+          correlated: float = 0.0) -> Motion:
+    """Every ``step``-th frame, ``sigma`` [rad] of noise on every angle but the root's: white,
+    or with ``correlated`` > 0 white noise smoothed over that many frames (a Gaussian's
+    width) and scaled back to ``sigma``, like a capture's error, which persists a few
+    frames."""
     m = Motion(motion.values[::step], motion.channels, motion.fps / step, motion.skeleton)
     vals = m.values.copy()
     angles = m.rotation_mask() & ~np.array([c.startswith("root.") for c in m.channels])
-    vals[:, angles] += np.random.default_rng(seed).normal(0, sigma, (len(vals), angles.sum()))
+    noise = np.random.default_rng(seed).normal(0, 1.0, (len(vals), angles.sum()))
+    if correlated > 0:
+        noise = gaussian_filter1d(noise, correlated, axis=0)
+        noise /= noise.std()
+    vals[:, angles] += sigma * noise
     return Motion(vals, m.channels, m.fps, m.skeleton)
 
 
-def robustness_rows(trial: str, motion: Motion, labels, seeds: int = 6, step: int = 4
-                    ) -> list[list[object]]:
+def robustness_rows(trial: str, motion: Motion, labels, seeds: int = 6, step: int = 4,
+                    **noise: float) -> list[list[object]]:
     rows = []
     for name, params in (("p2v defaults", {}), ("published relations", PUBLISHED_RELATIONS)):
         acc = []
         for seed in range(seeds):
-            vocab = VocabularyLearner(**params).fit(noisy(motion, seed, step)).vocabulary_
+            vocab = VocabularyLearner(**params).fit(noisy(motion, seed, step, **noise)
+                                                    ).vocabulary_
             frames = np.repeat(vocab.frame_behaviors, step)[:labels.frames]
             frames = np.concatenate([frames, np.full(labels.frames - len(frames), frames[-1])])
             acc.append(score_trial(frames, labels, motion.fps)["accuracy"])
@@ -56,7 +72,7 @@ def robustness_rows(trial: str, motion: Motion, labels, seeds: int = 6, step: in
 
 
 def main() -> None:
-    rows, cover, timing, robust = [], [], [], []
+    rows, cover, timing, robust, correlated = [], [], [], [], []
     for trial in ("86_01", "86_09"):
         motion = load_trial(trial)
         labels = load_labels(LABELS, trial)
@@ -82,6 +98,8 @@ def main() -> None:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
             robust += robustness_rows(trial, motion, labels)
+            correlated += robustness_rows(trial, motion, labels, sigma=CORRELATED[0],
+                                          correlated=CORRELATED[1])
     print("Behaviour labels against the human labels (transition windows left out)")
     print(table(["trial", "method", "behaviours", "accuracy", "NMI", "bnd P", "bnd R",
                  "bnd F1"], rows))
@@ -93,6 +111,9 @@ def main() -> None:
     print("\nRobustness: 30 fps, 0.01 rad white noise on every angle, behaviour accuracy per "
           "seed (0-5)")
     print(table(["trial", "settings", "accuracy per seed", "mean", "min"], robust))
+    print(f"\nRobustness to a capture-like error: 30 fps, {CORRELATED[0]} rad of noise on every "
+          f"angle, correlated over {CORRELATED[1]:g} frame (Gaussian), accuracy per seed (0-5)")
+    print(table(["trial", "settings", "accuracy per seed", "mean", "min"], correlated))
     print("\nDefaults (one parameter set for both trials):",
           {k: v for k, v in VocabularyLearner().get_params().items() if v is not None})
 
