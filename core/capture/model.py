@@ -122,6 +122,9 @@ class CommonModeller:
         margin: peaks nearer than this fraction to a chain's base or end are that base
             or end (already joints).
         min_valid: chains valid in fewer than this fraction of frames are left out.
+        min_gap: peaks nearer each other than this fraction of the chain are one joint
+            (the higher peak): a limb's joints are a quarter of it or more apart, and a
+            bone of a few centimetres has an angle no capture can measure.
     """
 
     _constraints = {
@@ -129,14 +132,17 @@ class CommonModeller:
         "min_peak": [Interval("real", 0, None, open_low=True)],
         "margin": [Interval("real", 0, 0.5)],
         "min_valid": [Interval("real", 0, 1)],
+        "min_gap": [Interval("real", 0, 1)],
     }
 
     def __init__(self, *, bandwidth: float = 0.03, min_peak: float = 0.25,
-                 margin: float = 0.08, min_valid: float = 0.05) -> None:
+                 margin: float = 0.08, min_valid: float = 0.05, min_gap: float = 0.15
+                 ) -> None:
         self.bandwidth = bandwidth
         self.min_peak = min_peak
         self.margin = margin
         self.min_valid = min_valid
+        self.min_gap = min_gap
 
     def fit(self, aligned: AlignedChains) -> CommonModel:
         """The common model: torso (root, spine joints, neck), then head, arms and legs."""
@@ -175,9 +181,11 @@ class CommonModeller:
             top = np.flatnonzero((d[1:-1] >= d[:-2]) & (d[1:-1] > d[2:])) + 1
             top = [i for i in top if d[i] >= self.min_peak
                    and self.margin < grid[i] < 1 - self.margin]
-            kept: list[int] = []  # peaks nearer than 3 kernel widths are one joint: the higher
+            # Peaks nearer than 3 kernel widths, or than min_gap, are one joint: the higher.
+            gap = max(3 * self.bandwidth, self.min_gap)
+            kept: list[int] = []
             for i in sorted(top, key=lambda i: -d[i]):
-                if all(abs(grid[i] - grid[k]) >= 3 * self.bandwidth for k in kept):
+                if all(abs(grid[i] - grid[k]) >= gap for k in kept):
                     kept.append(i)
             return [(float(grid[i]), float(d[i])) for i in sorted(kept)]
 

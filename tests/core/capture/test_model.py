@@ -216,3 +216,26 @@ def test_the_pelvis_turns_as_one_bone():
     r = Rotation.from_euler("ZYX", bent.select(cols["leg1_base"]).values)
     turns = (r[1::2] * r[0:-1:2].inv()).magnitude()  # bent frame against the one before
     assert np.allclose(turns, 0.3, atol=0.03)
+
+
+def test_two_joints_a_few_centimetres_apart_are_one():
+    """Every frame finds the elbow at half the arm and half of them a second bend 8 cm
+    further on (an arm's chain of 0.7 m): one joint, at the elbow; two bends a third of the
+    arm apart stay two."""
+    def frames(second):
+        out = []
+        for t in range(30):
+            fm = frame(t)
+            joints = dict(fm.joints)
+            for arm in ("arm1", "arm2"):
+                joints[arm] = np.array([0.5, second]) if t % 2 else np.array([0.5])
+            out.append(FrameModel(fm.chains, joints, "", 0.4))
+        return align_frames(out)
+
+    def arm_joints(m):
+        return [f for f, c, n in zip(m.fractions, m.chains, m.names, strict=True)
+                if c == "arm1" and not n.endswith(("_end", "_base"))]
+
+    assert arm_joints(CommonModeller().fit(frames(0.5 + 0.08 / 0.7))) == \
+        pytest.approx([0.5], abs=0.02)
+    assert arm_joints(CommonModeller().fit(frames(0.83))) == pytest.approx([0.5, 0.83], abs=0.02)
