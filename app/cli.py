@@ -98,7 +98,8 @@ def cmd_derive(args: argparse.Namespace) -> int:
                                                    if c.strip()]
     learner = VocabularyLearner(
         method=args.method, n_samples=args.n, n_neighbors=args.k, c_ctn=args.c_ctn,
-        c_atn=args.c_atn, c_offset=args.c_offset, ctn_support=args.ctn_support, gap=args.gap,
+        c_atn=args.c_atn, c_offset=args.c_offset, ctn_support=args.ctn_support,
+        max_shift_s=args.max_shift, gap=args.gap,
         threshold=args.threshold, min_run_s=args.min_run, refine_s=args.refine,
         channels=channels, n_jobs=args.jobs)
     learner.fit(motion, progress=ProgressBar(), source={"file": Path(args.motion).name})
@@ -478,6 +479,9 @@ def build_parser() -> argparse.ArgumentParser:
     g.add_argument("--ctn-support", type=int, default=2,
                    help="spatial neighbours a pair of common temporal neighbours must share "
                    "(0: the published relation)")
+    g.add_argument("--max-shift", type=float, default=0.1, metavar="SECONDS",
+                   help="segments are compared with their ends moved by up to this much, "
+                   "the closest fit counting (0: as cut, as published)")
     g.add_argument("--gap", type=float, default=0.5,
                    help="sweep-and-prune gap in median neighbour distances")
     g.add_argument("--threshold", type=float, help="absolute sweep-and-prune threshold")

@@ -56,6 +56,7 @@ class DeriveRequest(BaseModel):
     c_atn: float | None = None
     c_offset: float | None = None
     ctn_support: int | None = Field(default=None, ge=0)
+    max_shift: float | None = Field(default=None, ge=0)
     gap: float | None = None
     threshold: float | None = None
     min_run: float | None = None

@@ -34,7 +34,7 @@ CORRELATED = (0.02, 1.0)
 angle error persists over a few frames (on the captured 86_01 its autocorrelation is about
 0.7 one frame apart), which white noise does not show."""
 
-PUBLISHED_RELATIONS = {"smooth_s": 1 / 60, "ctn_support": 0}
+PUBLISHED_RELATIONS = {"smooth_s": 1 / 60, "ctn_support": 0, "max_shift_s": 0.0}
 """The settings before the robustness departures (KCS smoothing, CTN support)."""
 
 

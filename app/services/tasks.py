@@ -13,7 +13,8 @@ __all__ = ["run_job", "worker_main", "DERIVE_OPTIONS", "learner_kwargs", "CAPTUR
 DERIVE_OPTIONS = {
     # API/CLI name -> VocabularyLearner parameter
     "method": "method", "n": "n_samples", "k": "n_neighbors", "c_ctn": "c_ctn",
-    "c_atn": "c_atn", "c_offset": "c_offset", "ctn_support": "ctn_support", "gap": "gap",
+    "c_atn": "c_atn", "c_offset": "c_offset", "ctn_support": "ctn_support",
+    "max_shift": "max_shift_s", "gap": "gap",
     "threshold": "threshold",
     "min_run": "min_run_s", "refine": "refine_s", "channels": "channels",
 }

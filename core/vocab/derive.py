@@ -13,6 +13,7 @@ from core._validation import check_params as _check_params
 from core.errors import DataError
 from core.motion import Motion
 from core.vocab.behaviors import derive_behaviors
+from core.vocab.distance import boundary_shifts, distance_points, segment_distances
 from core.vocab.features import repair_nans, up_axis, vocabulary_features
 from core.vocab.normalize import time_normalise
 from core.vocab.primitives import cluster_primitives
@@ -74,6 +75,10 @@ class VocabularyLearner:
         min_len_s, max_len_s: segment length limits in [s].
         smooth_s: KCS smooths the limb centroids over this many seconds (a Gaussian's
             width) before it looks for the ends of swings; 1/60 is nearly none.
+        max_shift_s: segments are compared with each of their ends moved by up to this
+            many seconds, the closest fit counting (:mod:`core.vocab.distance`): the ends of
+            swings found in noisy motion move by a few frames. 0 compares the exemplars as
+            they are cut, as published.
         channels: channel names or patterns the vocabulary sees; None for every joint
             angle plus root pitch and roll (no root translation, no heading).
         n_jobs: processes for geodesic searches.
@@ -101,6 +106,7 @@ class VocabularyLearner:
         "min_len_s": [Interval("real", 0, None, open_low=True)],
         "max_len_s": [Interval("real", 0, None, open_low=True)],
         "smooth_s": [Interval("real", 0, None)],
+        "max_shift_s": [Interval("real", 0, None)],
         "channels": [None, list, tuple],
         "n_jobs": [Interval("int", -1, None)],
     }
@@ -111,7 +117,7 @@ class VocabularyLearner:
                  n_components: int = 6,
                  min_run_s: float = 1.0, refine_s: float = 0.5, min_len_s: float = 0.2,
                  max_len_s: float = 1.5, smooth_s: float = 1 / 15,
-                 channels: Sequence[str] | None = None,
+                 max_shift_s: float = 0.1, channels: Sequence[str] | None = None,
                  n_jobs: int = 1) -> None:
         self.method = method
         self.n_samples = n_samples
@@ -128,6 +134,7 @@ class VocabularyLearner:
         self.min_len_s = min_len_s
         self.max_len_s = max_len_s
         self.smooth_s = smooth_s
+        self.max_shift_s = max_shift_s
         self.channels = channels
         self.n_jobs = n_jobs
 
@@ -170,7 +177,13 @@ class VocabularyLearner:
         report(0.3, f"normalising {len(bounds)} segments")
         t = time.perf_counter()
         exemplars = time_normalise(feats.values, bounds, self.n_samples)  # (S, n, d)
-        points = exemplars.reshape(len(exemplars), -1)
+        if self.max_shift_s > 0:
+            # Distances that boundary jitter does not change, as points (core.vocab.distance).
+            shifts = boundary_shifts(self.max_shift_s, motion.fps)
+            points = distance_points(segment_distances(feats.values, bounds, self.n_samples,
+                                                       shifts))
+        else:
+            points = exemplars.reshape(len(exemplars), -1)
         timings["normalisation"] = time.perf_counter() - t
 
         report(0.4, "spatio-temporal Isomap of the segments")

@@ -75,6 +75,38 @@ def test_86_01_keeps_its_behaviours_under_noise(motion_01, labels_path, seed):
     assert score_trial(frames, load_labels(labels_path, "86_01"), 120)["accuracy"] >= 0.95
 
 
+@pytest.mark.parametrize("seed", [1, 3])
+def test_86_01_keeps_its_behaviours_under_a_capture_like_error(motion_01, labels_path, seed):
+    """At 30 fps with 0.02 rad of noise correlated over a frame (a capture's error persists
+    a few frames), the segmentation's boundaries move by a few frames: the seeds that joined
+    the kicks to walking or punching before segments were compared with their ends moved
+    (``max_shift_s``); with the exemplars compared as cut they score 0.81."""
+    from scipy.ndimage import gaussian_filter1d
+
+    m = Motion(motion_01.values[::4], motion_01.channels, 30.0, motion_01.skeleton)
+    vals = m.values.copy()
+    angles = m.rotation_mask() & ~np.array([c.startswith("root.") for c in m.channels])
+    noise = gaussian_filter1d(np.random.default_rng(seed).normal(0, 1, (len(vals),
+                                                                        angles.sum())), 1.0, axis=0)
+    vals[:, angles] += 0.02 * noise / noise.std()
+    noisy = Motion(vals, m.channels, m.fps, m.skeleton)
+    labels = load_labels(labels_path, "86_01")
+    scores = {}
+    for shift in (0.1, 0.0):
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            vocab = VocabularyLearner(max_shift_s=shift).fit(noisy).vocabulary_
+        frames = np.repeat(vocab.frame_behaviors, 4)[:4579]
+        frames = np.concatenate([frames, np.full(4579 - len(frames), frames[-1])])
+        scores[shift] = score_trial(frames, labels, 120)["accuracy"]
+    assert scores[0.1] >= 0.95 and scores[0.0] < 0.9
+
+
+def test_a_negative_boundary_shift_is_refused(motion_01):
+    with pytest.raises(ParameterError, match="max_shift_s"):
+        VocabularyLearner(max_shift_s=-0.1).fit(motion_01)
+
+
 def test_save_and_load_round_trip(synthetic, tmp_path):
     vocab = synthetic[2].vocabulary_.rename(0, "swing")
     path = vocab.save(tmp_path / "v.json")

@@ -1,0 +1,93 @@
+"""Distances between segments that a few frames of boundary jitter do not change.
+
+Two performances of one motion are cut where the segmentation finds the ends of swings, and
+on noisy input (a capture) those ends move by a few frames: a boundary 2 frames late on a
+15-frame segment stretches every sample of its time-normalised exemplar by 13%, and two
+instances of a kick can look further apart than a kick and a step. The distance between
+segments i and j is therefore the smallest distance between i's exemplar and j's exemplar
+re-cut with each end moved by up to ``max_shift_s``:
+
+.. math:: D_{ij} = \\min\\big(\\min_{u, v} \\lVert x_i - x_j^{(u, v)} \\rVert,\\;
+          \\min_{u, v} \\lVert x_j - x_i^{(u, v)} \\rVert\\big)
+
+with :math:`x^{(u, v)}` the segment cut at :math:`[a + u, b + v)` and time-normalised. The
+manifold learners take points, so the distances are given to them as the coordinates of a
+classical MDS of :math:`D` (every direction of positive variance kept), whose Euclidean
+distances are :math:`D` wherever :math:`D` is Euclidean.
+
+On CMU 86_01 at 30 fps with 0.02 rad of frame-correlated noise (``bench/vocab_scores.py``)
+behaviour accuracy goes from 0.914 to 0.99 mean over six seeds; on the captured 86_01 at
+seven resolutions (``bench/capture_vocab.py``) from 0.77-0.99 to 0.92-0.99.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import numpy.typing as npt
+
+from core.errors import DataError
+from core.manifold import classical_mds
+from core.vocab.normalize import time_normalise
+
+__all__ = ["boundary_shifts", "segment_distances", "distance_points"]
+
+
+def boundary_shifts(max_shift_s: float, fps: float, n_shifts: int = 5) -> npt.NDArray[np.int64]:
+    """(V,) distinct whole-frame moves of a boundary, evenly over +-``max_shift_s``, 0 in."""
+    s = np.round(np.linspace(-max_shift_s, max_shift_s, max(1, n_shifts)) * fps)
+    return np.unique(np.r_[s, 0.0]).astype(np.int64)
+
+
+def segment_distances(values: npt.ArrayLike, bounds: npt.ArrayLike, n_samples: int,
+                      shifts: npt.ArrayLike) -> npt.NDArray[np.float64]:
+    """(S, S) boundary-tolerant distances between the segments of a motion.
+
+    Args:
+        values: (T, d) the vocabulary's channels per frame, radians.
+        bounds: (S, 2) [start, stop) frames of the segments.
+        n_samples: frames per time-normalised segment.
+        shifts: (V,) whole-frame moves tried at each end (:func:`boundary_shifts`); an end
+            moves at most a quarter of its segment, and never past the motion's ends.
+
+    Returns:
+        Symmetric, zero on the diagonal, at most the plain distance between the exemplars.
+    """
+    v = np.asarray(values, dtype=np.float64)
+    b = np.asarray(bounds, dtype=np.int64).reshape(-1, 2)
+    sh = np.asarray(shifts, dtype=np.int64).ravel()
+    n_seg, n_t = len(b), len(v)
+    if n_seg < 1 or not len(sh):
+        raise DataError("segment distances need at least one segment and one shift.")
+    base = time_normalise(v, b, n_samples).reshape(n_seg, -1)  # (S, F)
+    quarter = np.maximum((b[:, 1] - b[:, 0]) // 4, 0)
+    variants = []
+    for du in sh:
+        for dv in sh:
+            u = np.clip(du, -quarter, quarter)
+            w = np.clip(dv, -quarter, quarter)
+            cut = np.stack([np.clip(b[:, 0] + u, 0, n_t - 2), b[:, 1] + w], axis=1)
+            cut[:, 1] = np.clip(cut[:, 1], cut[:, 0] + 2, n_t)
+            variants.append(time_normalise(v, cut, n_samples).reshape(n_seg, -1))
+    var = np.stack(variants, axis=1)  # (S, V^2, F)
+    # |x_i - y_jk|^2 by one matrix product (BLAS) instead of S * S * V^2 subtractions.
+    flat = var.reshape(-1, var.shape[2])
+    d2 = (np.einsum("if,if->i", base, base)[:, None] + np.einsum("kf,kf->k", flat, flat)[None]
+          - 2.0 * base @ flat.T).reshape(n_seg, n_seg, -1)  # (S_i, S_j, V^2)
+    d = np.sqrt(np.maximum(d2.min(axis=2), 0.0))
+    d = np.minimum(d, d.T)
+    np.fill_diagonal(d, 0.0)
+    return d
+
+
+def distance_points(distances: npt.ArrayLike) -> npt.NDArray[np.float64]:
+    """(S, q) coordinates whose Euclidean distances approximate ``distances`` (S, S):
+    classical MDS keeping every direction of positive variance."""
+    d = np.asarray(distances, dtype=np.float64)
+    if d.ndim != 2 or d.shape[0] != d.shape[1]:
+        raise DataError(f"distances must be a square matrix; got shape {d.shape}.")
+    n = len(d)
+    if n < 2:
+        return np.zeros((n, 1))
+    res = classical_mds(d, n - 1)
+    keep = res.eigenvalues > 1e-9 * max(float(res.eigenvalues[0]), 1e-300)
+    return res.embedding[:, keep] if keep.any() else np.zeros((n, 1))
