@@ -16,8 +16,10 @@ classical MDS of :math:`D` (every direction of positive variance kept), whose Eu
 distances are :math:`D` wherever :math:`D` is Euclidean.
 
 On CMU 86_01 at 30 fps with 0.02 rad of frame-correlated noise (``bench/vocab_scores.py``)
-behaviour accuracy goes from 0.914 to 0.99 mean over six seeds; on the captured 86_01 at
-seven resolutions (``bench/capture_vocab.py``) from 0.77-0.99 to 0.92-0.99.
+behaviour accuracy goes from 0.914 to 0.988 mean over six seeds; on the captured 86_01 at
+seven resolutions, 128-224^3 (``bench/capture_vocab.py``), from 0.77-0.99 to 0.95-0.99. The
+clean 86_01 goes from 1.000 to 0.989 (one of its six behaviour boundaries falls outside
+the labelled transition window), 86_09 stays at 0.930.
 """
 
 from __future__ import annotations
