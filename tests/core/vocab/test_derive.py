@@ -57,22 +57,41 @@ def test_86_01_behaviours_match_the_human_labels(motion_01, labels_path):
     assert vocab.frame_table().shape == (4579, 4)
 
 
+def noisy_30fps(motion, seed, sigma, correlated=0.0):
+    """Every 4th frame (30 fps), ``sigma`` rad of noise on every angle but the root's:
+    white, or smoothed over ``correlated`` frames and scaled back to ``sigma``."""
+    from scipy.ndimage import gaussian_filter1d
+
+    m = Motion(motion.values[::4], motion.channels, 30.0, motion.skeleton)
+    vals = m.values.copy()
+    angles = m.rotation_mask() & ~np.array([c.startswith("root.") for c in m.channels])
+    rng = np.random.default_rng(seed)
+    if correlated:
+        noise = gaussian_filter1d(rng.normal(0, 1, (len(vals), angles.sum())), correlated,
+                                  axis=0)
+        vals[:, angles] += sigma * noise / noise.std()
+    else:
+        vals[:, angles] += rng.normal(0, sigma, (len(vals), angles.sum()))
+    return Motion(vals, m.channels, m.fps, m.skeleton)
+
+
+def accuracy_86_01(motion, labels_path, **params):
+    """Behaviour accuracy of a 30 fps copy of 86_01, scored on the labels' 120 fps frames."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        vocab = VocabularyLearner(**params).fit(motion).vocabulary_
+    frames = np.repeat(vocab.frame_behaviors, 4)[:4579]
+    frames = np.concatenate([frames, np.full(4579 - len(frames), frames[-1])])
+    return score_trial(frames, load_labels(labels_path, "86_01"), 120)["accuracy"]
+
+
 @pytest.mark.parametrize("seed", [0, 3, 4])
 def test_86_01_keeps_its_behaviours_under_noise(motion_01, labels_path, seed):
     """At 30 fps with 0.01 rad of white noise on every angle (a capture's jitter): the seeds
     that merged punch and kick, or everything with walk, before the segmentation smoothed
     its limb centroids and common temporal neighbours had to share neighbours."""
-    m = Motion(motion_01.values[::4], motion_01.channels, 30.0, motion_01.skeleton)
-    vals = m.values.copy()
-    angles = m.rotation_mask() & ~np.array([c.startswith("root.") for c in m.channels])
-    vals[:, angles] += np.random.default_rng(seed).normal(0, 0.01, (len(vals), angles.sum()))
-    noisy = Motion(vals, m.channels, m.fps, m.skeleton)
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        vocab = VocabularyLearner().fit(noisy).vocabulary_
-    frames = np.repeat(vocab.frame_behaviors, 4)[:4579]
-    frames = np.concatenate([frames, np.full(4579 - len(frames), frames[-1])])
-    assert score_trial(frames, load_labels(labels_path, "86_01"), 120)["accuracy"] >= 0.95
+    noisy = noisy_30fps(motion_01, seed, 0.01)
+    assert accuracy_86_01(noisy, labels_path) >= 0.95
 
 
 @pytest.mark.parametrize("seed", [1, 3])
@@ -81,25 +100,9 @@ def test_86_01_keeps_its_behaviours_under_a_capture_like_error(motion_01, labels
     a few frames), the segmentation's boundaries move by a few frames: the seeds that joined
     the kicks to walking or punching before segments were compared with their ends moved
     (``max_shift_s``); with the exemplars compared as cut they score 0.81."""
-    from scipy.ndimage import gaussian_filter1d
-
-    m = Motion(motion_01.values[::4], motion_01.channels, 30.0, motion_01.skeleton)
-    vals = m.values.copy()
-    angles = m.rotation_mask() & ~np.array([c.startswith("root.") for c in m.channels])
-    noise = gaussian_filter1d(np.random.default_rng(seed).normal(0, 1, (len(vals),
-                                                                        angles.sum())), 1.0, axis=0)
-    vals[:, angles] += 0.02 * noise / noise.std()
-    noisy = Motion(vals, m.channels, m.fps, m.skeleton)
-    labels = load_labels(labels_path, "86_01")
-    scores = {}
-    for shift in (0.1, 0.0):
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore")
-            vocab = VocabularyLearner(max_shift_s=shift).fit(noisy).vocabulary_
-        frames = np.repeat(vocab.frame_behaviors, 4)[:4579]
-        frames = np.concatenate([frames, np.full(4579 - len(frames), frames[-1])])
-        scores[shift] = score_trial(frames, labels, 120)["accuracy"]
-    assert scores[0.1] >= 0.95 and scores[0.0] < 0.9
+    noisy = noisy_30fps(motion_01, seed, 0.02, correlated=1.0)
+    assert accuracy_86_01(noisy, labels_path, max_shift_s=0.1) >= 0.95
+    assert accuracy_86_01(noisy, labels_path, max_shift_s=0.0) < 0.9
 
 
 def test_a_negative_boundary_shift_is_refused(motion_01):
