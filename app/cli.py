@@ -276,7 +276,7 @@ def cmd_predict(args: argparse.Namespace) -> int:
     if not 1 <= f < obs.n_frames - k:
         raise DataError(f"--frame must leave {k} frames after it and one before: 1 to "
                         f"{obs.n_frames - k - 1}; got {f}.")
-    pred = models.predict(obs.values[f], k, previous=obs.values[f - 1])
+    pred = models.predict(obs.values[f], k, previous=obs.values[max(0, f - models.history):f])
     truth = obs.values[f + 1:f + 1 + k]
     cv = obs.values[f] + np.arange(1, k + 1)[:, None] * (obs.values[f] - obs.values[f - 1])
     err = np.sqrt(np.mean(np.sum((pred - truth) ** 2, axis=2), axis=1))
@@ -534,8 +534,9 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("predict", help="each primitive's prediction error from a frame")
     p.add_argument("vocab", metavar="VOCAB.json")
     p.add_argument("motion", help="motion file")
-    p.add_argument("--frame", type=int, required=True)
-    p.add_argument("--horizon", type=int, default=10)
+    p.add_argument("--frame", type=int, required=True,
+                   help="predict from this frame, with the frames before it as recent motion")
+    p.add_argument("--horizon", type=int, default=10, help="frames ahead (default 10)")
     add_motion_options(p)
     p.set_defaults(func=cmd_predict)
 

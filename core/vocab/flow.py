@@ -152,17 +152,12 @@ class FlowField:
         return tree
 
     def predict_from_motion(self, x: npt.ArrayLike, previous: npt.ArrayLike, horizon: int,
-                            velocity_scale: float,
-                            velocity_gain: npt.ArrayLike | None = None
-                            ) -> npt.NDArray[np.float64]:
+                            velocity_scale: float) -> npt.NDArray[np.float64]:
         """(horizon, d) next postures given the current and the previous posture.
 
         The samples nearest in posture *and* velocity (velocity weighted by
         ``velocity_scale`` frames) are followed along their own trajectories, and their
-        displacements are applied to the current posture. With ``velocity_gain`` (d,) in
-        [0, 1], that share of the observed velocity's difference from the samples' is kept
-        on each channel: where the primitive's samples are smoother than the observation
-        (noisy channels) the gain is low, where the observation knows better it is high.
+        displacements are applied to the current posture.
         """
         xq = np.asarray(x, dtype=np.float64)[None]
         px = self.projection(xq)
@@ -179,31 +174,7 @@ class FlowField:
                            (self.lengths[traj] - 1)[:, None])
         rows = self.starts[traj][:, None] + ahead  # (k, H+1)
         disp = self.postures[rows] - self.postures[rows[:, :1]]
-        out = xq[0] + np.einsum("k,khd->hd", w, disp)[1:]  # (H, d)
-        if velocity_gain is not None:
-            v_obs = xq[0] - np.asarray(previous, dtype=np.float64)
-            v_flow = w @ self.steps[idx]  # (d,)
-            out += np.arange(1, horizon + 1)[:, None] * (np.asarray(velocity_gain)
-                                                          * (v_obs - v_flow))
-        return out
-
-    def velocity_gain(self, postures: npt.ArrayLike, starts: npt.ArrayLike, horizon: int,
-                      velocity_scale: float) -> npt.NDArray[np.float64]:
-        """(d,) per channel, the share in [0, 1] of the observed velocity's difference from
-        the flow's that best predicts ``horizon`` frames ahead (least squares over the
-        frames ``starts`` of ``postures``, (T, d) observed motion of this primitive)."""
-        f = np.asarray(postures, dtype=np.float64)
-        num = np.zeros(f.shape[1])
-        den = np.zeros(f.shape[1])
-        for t in np.asarray(starts, dtype=np.int64):
-            base = self.predict_from_motion(f[t], f[t - 1], horizon, velocity_scale)
-            gain_one = self.predict_from_motion(f[t], f[t - 1], horizon, velocity_scale,
-                                                np.ones(f.shape[1]))
-            g = gain_one - base  # (H, d) = h * (v_obs - v_flow)
-            r = f[t + 1:t + 1 + horizon] - base
-            num += (r * g).sum(axis=0)
-            den += (g * g).sum(axis=0)
-        return np.clip(num / np.maximum(den, 1e-12), 0.0, 1.0)
+        return xq[0] + np.einsum("k,khd->hd", w, disp)[1:]  # (H, d)
 
     def projected_postures(self) -> npt.NDArray[np.float64]:
         """(M, q) sample postures on the projection's axes (cached)."""

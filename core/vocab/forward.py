@@ -5,7 +5,9 @@ ellipsoid, resampled to the primitive's typical duration, and turned into a flow
 (:mod:`core.vocab.flow`). Integrating the flow synthesises motion; a behaviour runs its
 primitives one after another; predictions from every primitive classify observed motion,
 by a sliding window of prediction errors or by Kalman filters whose process model is
-each primitive's flow.
+each primitive's flow. Predictions from recent motion mix the flow's proposal with the
+last few frame differences, in proportions learned by cross-fitting
+(:mod:`core.vocab.correction`).
 """
 
 from __future__ import annotations
@@ -21,6 +23,7 @@ from scipy.spatial import cKDTree
 
 from core._validation import Interval, check_is_fitted, check_params
 from core.errors import DataError, ParameterError
+from core.vocab.correction import PredictionCorrection
 from core.vocab.flow import FlowField, Projection
 from core.vocab.interpolate import PrimitiveInterpolator
 from core.vocab.vocabulary import Vocabulary
@@ -44,8 +47,13 @@ class PrimitiveModel:
     length: int
     """Frames of a typical instance at the motion's rate."""
     end_tree: cKDTree
-    velocity_gain: npt.NDArray[np.float64] | None = None
-    """(d,) share in [0, 1] of the observed velocity kept in prediction, per channel."""
+
+    def proposal(self, posture: npt.NDArray[np.float64], previous: npt.NDArray[np.float64],
+                 horizon: int) -> npt.NDArray[np.float64]:
+        """(horizon, d) displacements ahead of ``posture`` (d,) that the samples nearest in
+        posture and velocity (``previous``: one frame earlier) go through, radians."""
+        return self.flow.predict_from_motion(posture, previous, horizon,
+                                             2.0 * self.length) - posture
 
 
 @dataclass(frozen=True, eq=False)
@@ -78,12 +86,22 @@ class ForwardModels:
         n_components: principal axes of posture used for lookups.
         max_dims: local dimensions of a primitive's interpolation.
         window: frames of prediction compared with the observation when classifying.
+        history: recent frame differences a prediction from observed motion uses.
+        correction_folds: folds of the cross-fitting that learns how far to trust the
+            proposal against the recent motion (0: the proposal alone).
+        correction_horizon: steps ahead with coefficients of their own (further steps
+            follow the proposal).
         random_state: seed of the sampling.
 
     Attributes:
         models_: one :class:`PrimitiveModel` per primitive.
         projection_: the posture projection of lookups.
         behavior_of_: (P,) behaviour most of each primitive's segments belong to.
+        segments_: (S',) the segments the models were built from.
+
+    The correction (:meth:`correction`) is learned on the first prediction from observed
+    motion, not in ``fit``: it fits the models ``correction_folds`` more times, which
+    synthesis and classification do not need.
     """
 
     _constraints = {
@@ -92,16 +110,24 @@ class ForwardModels:
         "n_components": [Interval("int", 1, None)],
         "max_dims": [Interval("int", 0, None)],
         "window": [Interval("int", 1, None)],
+        "history": [Interval("int", 1, None)],
+        "correction_folds": [Interval("int", 0, 0), Interval("int", 2, None)],
+        "correction_horizon": [Interval("int", 1, None)],
         "random_state": [None, Interval("int", 0, None)],
     }
 
     def __init__(self, *, n_samples: int = 60, n_neighbors: int = 6, n_components: int = 10,
-                 max_dims: int = 3, window: int = 10, random_state: int | None = 0) -> None:
+                 max_dims: int = 3, window: int = 10, history: int = 3,
+                 correction_folds: int = 4, correction_horizon: int = 10,
+                 random_state: int | None = 0) -> None:
         self.n_samples = n_samples
         self.n_neighbors = n_neighbors
         self.n_components = n_components
         self.max_dims = max_dims
         self.window = window
+        self.history = history
+        self.correction_folds = correction_folds
+        self.correction_horizon = correction_horizon
         self.random_state = random_state
 
     def fit(self, vocab: Vocabulary, segments: Sequence[int] | None = None) -> ForwardModels:
@@ -132,16 +158,11 @@ class ForwardModels:
                                     - vocab.exemplars[members, -1].mean(axis=0), axis=1)
             radius = float(max(np.median(spread), 0.05 * np.linalg.norm(
                 traj[:, -1].mean(axis=0) - traj[:, 0].mean(axis=0)), 1e-3))
-            # Prediction learns, on this primitive's own instances, how far to trust an
-            # observed velocity over the flow's (channels differ in noise).
-            at = [t for s in members for t in range(max(int(vocab.bounds[s, 0]), 1),
-                                                    min(int(vocab.bounds[s, 1]),
-                                                        vocab.n_frames - self.window - 1), 3)]
-            gain = flow.velocity_gain(vocab.features, at, self.window, 2.0 * length) \
-                if at else None
             models.append(PrimitiveModel(p, interp, flow, vocab.exemplars[members, 0].mean(0),
-                                         ends, radius, length, cKDTree(ends), gain))
+                                         ends, radius, length, cKDTree(ends)))
         self.models_ = models
+        self.segments_ = use
+        self.__dict__.pop("_correction", None)
         counts = np.zeros((vocab.n_primitives, max(vocab.n_behaviors, 1)))
         np.add.at(counts, (vocab.primitive_labels, vocab.behavior_labels), 1)
         self.behavior_of_ = counts.argmax(axis=1)
@@ -246,21 +267,72 @@ class ForwardModels:
                          done)
 
     # -- prediction and classification -------------------------------------------------------
+    def correction(self) -> PredictionCorrection | None:
+        """How far each channel trusts the proposal against the recent motion, learned on
+        the first call and kept (None with ``correction_folds=0`` or too few segments)."""
+        check_is_fitted(self, "models_")
+        if "_correction" not in self.__dict__:
+            self.__dict__["_correction"] = self._fit_correction()
+        return self.__dict__["_correction"]
+
+    def _fit_correction(self) -> PredictionCorrection | None:
+        vocab = self.vocabulary_
+        f = vocab.features
+        use = self.segments_[np.argsort(vocab.bounds[self.segments_, 0])]
+        folds = min(self.correction_folds, len(use))
+        if folds < 2:
+            return None
+        k, horizon = self.history, self.correction_horizon
+        proposals, differences, targets = [], [], []
+        for i in range(folds):
+            held = use[i::folds]
+            rest = np.setdiff1d(use, held)
+            models = ForwardModels(n_samples=self.n_samples, n_neighbors=self.n_neighbors,
+                                   n_components=self.n_components, max_dims=self.max_dims,
+                                   window=self.window, correction_folds=0,
+                                   random_state=self.random_state).fit(vocab, rest)
+            seen = set(vocab.primitive_labels[rest].tolist())
+            for s in held:
+                p = int(vocab.primitive_labels[s])
+                if p not in seen:  # its model would be built from the held segments
+                    continue
+                a, b = (int(x) for x in vocab.bounds[s])
+                for t in range(max(a, k), min(b, len(f) - horizon - 1), 3):
+                    proposals.append(models.models_[p].proposal(f[t], f[t - 1], horizon))
+                    differences.append(f[t - k + 1:t + 1][::-1] - f[t - k:t][::-1])
+                    targets.append(f[t + 1:t + 1 + horizon] - f[t])
+        if len(proposals) < 2 * (1 + k):
+            return None
+        return PredictionCorrection.fit(np.array(proposals), np.array(differences),
+                                        np.array(targets))
+
     def predict(self, posture: npt.ArrayLike, horizon: int,
                 previous: npt.ArrayLike | None = None) -> npt.NDArray[np.float64]:
         """(P, horizon, d): each primitive's next ``horizon`` postures from ``posture``.
 
-        With the ``previous`` posture (one frame earlier) the samples are matched in
-        posture and velocity and followed along their trajectories; without it the flow
-        is integrated from the phase of the nearest samples.
+        ``previous`` are the frames just before ``posture``: (d,) one, or (k, d) oldest
+        first (:attr:`history` of them are used). With them, the samples nearest in posture
+        and velocity are followed along their trajectories, and their displacements mixed
+        with the recent motion (:meth:`correction`); without, the flow is integrated from
+        the phase of the nearest samples.
         """
         check_is_fitted(self, "models_")
         x0 = np.asarray(posture, dtype=np.float64)
-        out = np.empty((len(self.models_), horizon, len(x0)))
+        d = len(self.vocabulary_.channels)
+        if x0.shape != (d,):
+            raise DataError(f"a posture has the vocabulary's {d} channels; got shape "
+                            f"{x0.shape}.")
+        out = np.empty((len(self.models_), horizon, d))
         if previous is not None:
+            prev = np.atleast_2d(np.asarray(previous, dtype=np.float64))
+            if prev.ndim != 2 or prev.shape[1] != d or not len(prev):
+                raise DataError(f"previous postures are (k, {d}) or ({d},); got shape "
+                                f"{np.shape(previous)}.")
+            diffs = np.diff(np.concatenate([prev[-self.history:], x0[None]]), axis=0)[::-1]
+            corr = self.correction()
             for m in self.models_:
-                out[m.primitive] = m.flow.predict_from_motion(x0, previous, horizon,
-                                                              2.0 * m.length, m.velocity_gain)
+                prop = m.proposal(x0, prev[-1], horizon)
+                out[m.primitive] = x0 + (prop if corr is None else corr(prop, diffs))
             return out
         for m in self.models_:
             x, phase = x0.copy(), float(m.flow.phase_of(x0[None])[0])

@@ -1,8 +1,11 @@
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
-from core.errors import NotFittedError, ParameterError
+from core.errors import DataError, NotFittedError, ParameterError
 from core.motion import Motion
+from core.vocab.correction import PredictionCorrection
 from core.vocab.derive import VocabularyLearner
 from core.vocab.flow import FlowField, Projection
 from core.vocab.forward import ForwardModels
@@ -38,23 +41,69 @@ def test_lookahead_follows_the_samples():
     np.testing.assert_allclose(ahead[0, 1:], traj[0, 11:16], atol=1e-6)
 
 
-def test_velocity_gain_trusts_the_observation_only_where_it_knows_better():
+def _points(flow, obs, at, horizon=5, history=3):
+    """Proposals, recent differences and what followed at frames ``at`` of ``obs``."""
+    prop = [flow.predict_from_motion(obs[t], obs[t - 1], horizon, 60.0) - obs[t] for t in at]
+    diff = [obs[t - history + 1:t + 1][::-1] - obs[t - history:t][::-1] for t in at]
+    target = [obs[t + 1:t + 1 + horizon] - obs[t] for t in at]
+    return np.array(prop), np.array(diff), np.array(target)
+
+
+def test_correction_trusts_the_recent_motion_only_where_it_knows_better():
     # Samples: unit arcs on channels 0 and 1, channel 2 still. Observed: the arc with white
     # noise on channel 0 (its frame-to-frame velocity is noise), and a steady drift on
-    # channel 2 the samples never saw (only the observed velocity predicts it).
+    # channel 2 the samples never saw (only the recent motion predicts it).
     traj = arcs(np.linspace(0.8, 1.2, 9))
     flow = FlowField.from_trajectories(traj, Projection.fit(traj.reshape(-1, 3), 3))
-    rng = np.random.default_rng(0)
-    obs = arcs([1.0])[0].copy()
-    obs[:, 0] += 0.01 * rng.standard_normal(len(obs))
-    obs[:, 2] = 0.004 * np.arange(len(obs))
-    gain = flow.velocity_gain(obs, range(1, 45), horizon=5, velocity_scale=60.0)
-    assert gain.shape == (3,) and np.all((gain >= 0) & (gain <= 1))
-    assert gain[0] < 0.3 and gain[2] > 0.8
-    pred = flow.predict_from_motion(obs[20], obs[19], 5, 60.0, gain)
-    plain = flow.predict_from_motion(obs[20], obs[19], 5, 60.0)
-    truth = obs[21:26]
-    assert np.abs(pred[:, 2] - truth[:, 2]).max() < np.abs(plain[:, 2] - truth[:, 2]).max()
+
+    def observed(seed):
+        obs = arcs([1.0])[0].copy()
+        obs[:, 0] += 0.01 * np.random.default_rng(seed).standard_normal(len(obs))
+        obs[:, 2] = 0.004 * np.arange(len(obs))
+        return obs
+
+    corr = PredictionCorrection.fit(*_points(flow, observed(0), range(3, 50)))
+    assert corr.history == 3 and corr.horizon == 5
+    obs = observed(1)  # new noise
+    prop, diff, target = _points(flow, obs, range(3, 50))
+    fixed = np.array([corr(p, g) for p, g in zip(prop, diff, strict=True)])
+    const = np.arange(1, 6)[None, :, None] * diff[:, :1]  # constant velocity
+
+    def err(pred, c):
+        return np.abs(pred[..., c] - target[..., c]).mean()
+
+    # Channel 0: better than the proposal (it also knows the current frame's noise) and
+    # than the noisy velocity.
+    assert err(fixed, 0) < err(prop, 0) and err(fixed, 0) < 0.5 * err(const, 0)
+    # Channel 2: the drift, which the proposal misses.
+    assert err(fixed, 2) < 1e-3 < 0.01 < err(prop, 2)
+
+
+@settings(max_examples=20, deadline=None)
+@given(st.integers(0, 2**31 - 1))
+def test_correction_recovers_the_mix_that_made_the_targets(seed):
+    rng = np.random.default_rng(seed)
+    n, h, d, k = 60, 4, 3, 2
+    prop = rng.normal(size=(n, h, d))
+    diff = rng.normal(size=(n, k, d))
+    mix = rng.uniform(-1, 2, size=(h, d, 1 + k))
+    target = mix[..., 0] * prop + np.einsum("hdj,njd->nhd", mix[..., 1:], diff)
+    corr = PredictionCorrection.fit(prop, diff, target, ridge=1e-12)
+    np.testing.assert_allclose(corr.coef[k - 1], mix, atol=1e-6)
+    # Past the fitted horizon the proposal's own steps continue.
+    longer = np.concatenate([prop[0], prop[0, -1] + np.cumsum(rng.normal(size=(3, d)), 0)])
+    out = corr(longer, diff[0])
+    np.testing.assert_allclose(out[:h], target[0], atol=1e-6)
+    np.testing.assert_allclose(np.diff(out[h - 1:], axis=0), np.diff(longer[h - 1:], axis=0))
+
+
+def test_correction_rejects_mismatched_shapes():
+    with pytest.raises(DataError, match=r"proposals and targets \(N, H, d\)"):
+        PredictionCorrection.fit(np.zeros((10, 5, 3)), np.zeros((10, 2, 3)),
+                                 np.zeros((10, 4, 3)))
+    with pytest.raises(DataError, match="at least 6 observed points; got 4"):
+        PredictionCorrection.fit(np.zeros((4, 5, 3)), np.zeros((4, 2, 3)),
+                                 np.zeros((4, 5, 3)))
 
 
 def test_ellipsoid_samples_stay_inside():
@@ -115,6 +164,15 @@ def test_prediction_shapes_and_errors(cyclic):
     x = vocab.features[30]
     assert models.predict(x, 5).shape == (3, 5, len(vocab.channels))
     assert models.predict(x, 5, previous=vocab.features[29]).shape == (3, 5, len(vocab.channels))
+    assert models.predict(x, 5, previous=vocab.features[25:30]).shape == (3, 5,
+                                                                          len(vocab.channels))
+    with pytest.raises(DataError, match=r"previous postures are \(k, 4\) or \(4,\); got "
+                                        r"shape \(2,\)"):
+        models.predict(x, 5, previous=x[:2])
+    # The mix of proposal and recent motion: learned once, kept; none when switched off.
+    assert models.correction() is models.correction() is not None
+    plain = ForwardModels(correction_folds=0).fit(vocab)
+    assert plain.correction() is None
     with pytest.raises(ParameterError, match="no primitive 9; primitives are 0 to 2"):
         models.synthesize(9)
     with pytest.raises(ParameterError, match="method must be 'window' or 'kalman'"):
