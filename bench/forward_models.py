@@ -55,23 +55,66 @@ def synthesis_rows(trial: str, vocab) -> list[list[object]]:
     return [[trial, n, reached / n, below / n, float(np.median(ratios)), float(np.mean(ratios))]]
 
 
-def prediction_row(trial: str, vocab) -> list[object]:
-    """Hold out every fourth segment; predict inside held-out segments."""
+def _held_points(vocab) -> tuple[np.ndarray, list[tuple[int, int]]]:
+    """Every fourth segment held out; every fifth frame inside them, with its primitive."""
     held = np.arange(vocab.n_segments)[2::4]
-    models = ForwardModels().fit(vocab, segments=np.setdiff1d(np.arange(vocab.n_segments), held))
+    n = vocab.n_frames
+    points = [(t, int(vocab.primitive_labels[s])) for s in held
+              for t in range(max(int(vocab.bounds[s, 0]), 1),
+                             min(int(vocab.bounds[s, 1]), n - HORIZON - 1), 5)]
+    return np.setdiff1d(np.arange(vocab.n_segments), held), points
+
+
+def _best_window(vocab, segments, t: int, speeds) -> float:
+    """Oracle: the displacement of the training window (any frame, any of ``speeds``)
+    closest to what follows frame ``t``, chosen knowing it."""
+    f, n = vocab.features, vocab.n_frames
+    h = np.arange(1, HORIZON + 1)
+    truth = f[t + 1:t + 1 + HORIZON] - f[t]
+    best = np.inf
+    for s in segments:
+        a, b = (int(x) for x in vocab.bounds[s])
+        for r in speeds:
+            us = np.arange(a, min(b, n - int(np.ceil(r * HORIZON)) - 2))
+            if not len(us):
+                continue
+            pos = us[:, None] + r * h[None]
+            i0 = np.floor(pos).astype(int)
+            w = (pos - i0)[..., None]
+            disp = (1 - w) * f[i0] + w * f[i0 + 1] - f[us][:, None]
+            best = min(best, float(np.linalg.norm(disp - truth[None], axis=2).mean(1).min()))
+    return best if np.isfinite(best) else float("nan")
+
+
+def prediction_rows(trial: str, vocab) -> list[list[object]]:
+    """Predict inside held-out segments, against constant velocity and an oracle.
+
+    The oracle follows the one window of the primitive's training segments (at 0.8 to
+    1.25 times their speed) that best matches what comes next, picked knowing it: a
+    bound on any predictor that follows the primitive's instances from the current
+    posture."""
+    train, points = _held_points(vocab)
     f = vocab.features
-    errs, cv = [], []
-    for s in held:
-        a, b = vocab.bounds[s]
-        p = int(vocab.primitive_labels[s])
-        for t in range(max(a, 1), min(b, len(f) - HORIZON - 1), 5):
-            pred = models.predict(f[t], HORIZON, previous=f[t - 1])[p]
-            truth = f[t + 1:t + 1 + HORIZON]
-            const = f[t] + np.arange(1, HORIZON + 1)[:, None] * (f[t] - f[t - 1])
-            errs.append(np.mean(np.linalg.norm(pred - truth, axis=1)))
-            cv.append(np.mean(np.linalg.norm(const - truth, axis=1)))
-    return [trial, len(errs), float(np.mean(errs)), float(np.mean(cv)),
-            float(np.mean(errs) / np.mean(cv))]
+    rows = []
+    cv = []
+    for t, _ in points:
+        const = f[t] + np.arange(1, HORIZON + 1)[:, None] * (f[t] - f[t - 1])
+        cv.append(np.mean(np.linalg.norm(const - f[t + 1:t + 1 + HORIZON], axis=1)))
+    cv_mean = float(np.mean(cv))
+    for name, folds in (("p2v: proposal + last 3 differences", 4),
+                        ("the flow's proposal alone", 0)):
+        models = ForwardModels(correction_folds=folds).fit(vocab, segments=train)
+        errs = []
+        for t, p in points:
+            pred = models.predict(f[t], HORIZON, previous=f[max(0, t - models.history):t])[p]
+            errs.append(np.mean(np.linalg.norm(pred - f[t + 1:t + 1 + HORIZON], axis=1)))
+        rows.append([trial, name, len(errs), float(np.mean(errs)), cv_mean,
+                     float(np.mean(errs)) / cv_mean])
+    oracle = [_best_window(vocab, train[vocab.primitive_labels[train] == p],
+                           t, (0.8, 0.9, 1.0, 1.1, 1.25)) for t, p in points]
+    rows.append([trial, "oracle: best training window, knowing the future", len(oracle),
+                 float(np.nanmean(oracle)), cv_mean, float(np.nanmean(oracle)) / cv_mean])
+    return rows
 
 
 def warp(values: np.ndarray, labels: np.ndarray, rng: np.random.Generator
@@ -146,9 +189,10 @@ def main() -> None:
     print("Synthesis, leave one exemplar out (primitives with >= 3 exemplars)")
     print(table(["trial", "runs", "reached end", "dist < spread", "median dist/spread",
                  "mean dist/spread"], syn))
-    pred = [prediction_row(t, vocabs[t]) for t in motions]
-    print(f"\n{HORIZON}-frame prediction in held-out segments (mean posture error, rad)")
-    print(table(["trial", "frames", "right primitive", "constant velocity", "ratio"], pred))
+    pred = [r for t in motions for r in prediction_rows(t, vocabs[t])]
+    print(f"\n{HORIZON}-frame prediction in held-out segments (every fourth segment; mean "
+          "posture error, rad): the right primitive against constant velocity")
+    print(table(["trial", "predictor", "frames", "error", "constant velocity", "ratio"], pred))
     cls = [r for t in motions for r in classification_rows(t, motions[t], vocabs[t])]
     print("\nClassification agreement with the derived primitive labels")
     print(table(["trial", "method", "own motion", "time-warped +-20% + noise"], cls))
