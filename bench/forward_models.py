@@ -32,7 +32,7 @@ def resample(x: np.ndarray, n: int) -> np.ndarray:
 
 def synthesis_rows(trial: str, vocab) -> list[list[object]]:
     """Leave one exemplar out: synthesise from its start, compare with it."""
-    reached, below, ratios, n = 0, 0, [], 0
+    reached, below, ratios, tempo, n = 0, 0, [], [], 0
     for p in vocab.primitives:
         members = list(p.segments)
         if len(members) < 3:
@@ -51,8 +51,10 @@ def synthesis_rows(trial: str, vocab) -> list[list[object]]:
             reached += syn.reached_end
             below += dist < spread
             ratios.append(dist / spread)
+            tempo.append(len(syn.values) / len(vocab.features[a:b]))
             n += 1
-    return [[trial, n, reached / n, below / n, float(np.median(ratios)), float(np.mean(ratios))]]
+    return [[trial, n, reached / n, below / n, float(np.median(ratios)), float(np.mean(ratios)),
+             float(np.median(tempo))]]
 
 
 def _held_points(vocab) -> tuple[np.ndarray, list[tuple[int, int]]]:
@@ -170,7 +172,7 @@ def timing_rows(vocabs) -> list[list[object]]:
     phase = np.array([0.3])
     t0 = time.perf_counter()
     for _ in range(2000):
-        flow(x, phase)
+        flow.step(x, phase, models.pull)  # a synthesis step: the flow and the pull
     step_ms = (time.perf_counter() - t0) / 2000 * 1000
     frames = np.concatenate([vocabs["86_01"].features, vocabs["86_09"].features])[:5000]
     t_win, _ = median_time(lambda: models.classify(frames, method="window"))
@@ -188,7 +190,7 @@ def main() -> None:
     syn = [r for t in motions for r in synthesis_rows(t, vocabs[t])]
     print("Synthesis, leave one exemplar out (primitives with >= 3 exemplars)")
     print(table(["trial", "runs", "reached end", "dist < spread", "median dist/spread",
-                 "mean dist/spread"], syn))
+                 "mean dist/spread", "frames / held-out frames, median"], syn))
     pred = [r for t in motions for r in prediction_rows(t, vocabs[t])]
     print(f"\n{HORIZON}-frame prediction in held-out segments (every fourth segment; mean "
           "posture error, rad): the right primitive against constant velocity")

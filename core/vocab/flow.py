@@ -83,8 +83,9 @@ class FlowField:
         steps = np.concatenate([np.diff(traj, axis=1), np.diff(traj, axis=1)[:, -1:]],
                                axis=1).reshape(-1, d)
         phase = np.tile(np.linspace(0.0, 1.0, length), r)
+        # The clock runs on at the last sample too: a posture whose nearest samples are
+        # last frames would otherwise never reach the end of the movement.
         dphase = np.full(r * length, 1.0 / (length - 1))
-        dphase.reshape(r, length)[:, -1] = 0.0
         proj = projection(post)
         if phase_weight is None:
             # Phase counts as much as the spread of postures along the movement.
@@ -140,6 +141,22 @@ class FlowField:
         w, idx = self.neighbours(x, phase)
         return (np.einsum("qk,qkd->qd", w, self.steps[idx]),
                 np.sum(w * self.phase_steps[idx], axis=1))
+
+    def step(self, x: npt.ArrayLike, phase: npt.ArrayLike, pull: float = 0.0
+             ) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]]:
+        """One integration step from postures (Q, d) at phases (Q,): the next postures and
+        the phase steps (Q,).
+
+        The flow's displacement, plus ``pull`` (in [0, 1]) of the way to the neighbours'
+        mean posture: without it, integration error carries the posture off the sampled
+        trajectories, where every later lookup is an extrapolation.
+        """
+        xq = np.atleast_2d(np.asarray(x, dtype=np.float64))
+        w, idx = self.neighbours(xq, phase)
+        nxt = xq + np.einsum("qk,qkd->qd", w, self.steps[idx])
+        if pull:
+            nxt += pull * (np.einsum("qk,qkd->qd", w, self.postures[idx]) - xq)
+        return nxt, np.sum(w * self.phase_steps[idx], axis=1)
 
     def _velocity_tree(self, scale: float) -> cKDTree:
         key = ("_vtree", scale)

@@ -30,6 +30,10 @@ from core.vocab.vocabulary import Vocabulary
 
 __all__ = ["ForwardModels", "PrimitiveModel", "Synthesis"]
 
+END_PHASE = 0.9
+"""Share of a primitive's time after which arriving in its end region ends a synthesis
+(earlier, a posture passing near the end region halfway would cut the movement short)."""
+
 
 @dataclass(frozen=True, eq=False)
 class PrimitiveModel:
@@ -86,6 +90,8 @@ class ForwardModels:
         n_components: principal axes of posture used for lookups.
         max_dims: local dimensions of a primitive's interpolation.
         window: frames of prediction compared with the observation when classifying.
+        pull: share of the way to the nearest samples' mean posture added to each step of
+            synthesis (0: the flow alone, as published).
         history: recent frame differences a prediction from observed motion uses.
         correction_folds: folds of the cross-fitting that learns how far to trust the
             proposal against the recent motion (0: the proposal alone).
@@ -110,6 +116,7 @@ class ForwardModels:
         "n_components": [Interval("int", 1, None)],
         "max_dims": [Interval("int", 0, None)],
         "window": [Interval("int", 1, None)],
+        "pull": [Interval("real", 0.0, 1.0)],
         "history": [Interval("int", 1, None)],
         "correction_folds": [Interval("int", 0, 0), Interval("int", 2, None)],
         "correction_horizon": [Interval("int", 1, None)],
@@ -117,7 +124,7 @@ class ForwardModels:
     }
 
     def __init__(self, *, n_samples: int = 60, n_neighbors: int = 6, n_components: int = 10,
-                 max_dims: int = 3, window: int = 10, history: int = 3,
+                 max_dims: int = 3, window: int = 10, pull: float = 0.2, history: int = 3,
                  correction_folds: int = 4, correction_horizon: int = 10,
                  random_state: int | None = 0) -> None:
         self.n_samples = n_samples
@@ -125,6 +132,7 @@ class ForwardModels:
         self.n_components = n_components
         self.max_dims = max_dims
         self.window = window
+        self.pull = pull
         self.history = history
         self.correction_folds = correction_folds
         self.correction_horizon = correction_horizon
@@ -181,11 +189,11 @@ class ForwardModels:
         out = [x]
         done = False
         for _ in range(max_frames - 1):
-            dx, dp = m.flow(x[None], np.array([phase]))
-            x = x + dx[0]
+            nxt, dp = m.flow.step(x[None], np.array([phase]), self.pull)
+            x = nxt[0]
             phase = min(1.0, phase + float(dp[0]))
             out.append(x)
-            near_end = phase > 0.5 and m.end_tree.query(x)[0] <= m.end_radius
+            near_end = phase > END_PHASE and m.end_tree.query(x)[0] <= m.end_radius
             if phase >= 1.0 - 0.5 / m.length or near_end:
                 done = True
                 break
@@ -193,15 +201,17 @@ class ForwardModels:
 
     @staticmethod
     def _start_phase(m: PrimitiveModel, x: npt.NDArray[np.float64]) -> float:
-        """Phase to start from: 0 near the primitive's start postures (a cyclic primitive
-        ends where it began, so the nearest sample alone cannot tell), else the nearest
-        samples' phase."""
+        """Phase to start from: 0 near the primitive's start *or end* postures, else the
+        nearest samples' phase. Near the end counts as a start: one instance ends where
+        the next begins (a walk's steps), so a posture there asks for the movement again,
+        not for its last frame."""
         flow = m.flow
         px = flow.projection(x[None])
-        starts = flow.projected_postures()[flow.starts]
-        d_start = float(np.min(np.linalg.norm(starts - px, axis=1)))
+        pp = flow.projected_postures()
+        ends = np.r_[flow.starts, flow.starts + flow.lengths - 1]
+        d_edge = float(np.min(np.linalg.norm(pp[ends] - px, axis=1)))
         d_any = float(flow._posture_tree().query(px)[0][0])
-        if d_start <= 1.5 * d_any + 1e-9:
+        if d_edge <= 1.5 * d_any + 1e-9:
             return 0.0
         return float(flow.phase_of(x[None])[0])
 
@@ -289,7 +299,7 @@ class ForwardModels:
             rest = np.setdiff1d(use, held)
             models = ForwardModels(n_samples=self.n_samples, n_neighbors=self.n_neighbors,
                                    n_components=self.n_components, max_dims=self.max_dims,
-                                   window=self.window, correction_folds=0,
+                                   window=self.window, pull=self.pull, correction_folds=0,
                                    random_state=self.random_state).fit(vocab, rest)
             seen = set(vocab.primitive_labels[rest].tolist())
             for s in held:
@@ -337,8 +347,8 @@ class ForwardModels:
         for m in self.models_:
             x, phase = x0.copy(), float(m.flow.phase_of(x0[None])[0])
             for h in range(horizon):
-                dx, dp = m.flow(x[None], np.array([phase]))
-                x = x + dx[0]
+                nxt, dp = m.flow.step(x[None], np.array([phase]), self.pull)
+                x = nxt[0]
                 phase = min(1.0, phase + float(dp[0]))
                 out[m.primitive, h] = x
         return out

@@ -34,6 +34,18 @@ def test_flow_field_reproduces_sinusoid_arcs():
     assert err.max() < 0.05  # the unit arc, within 5% of its size
 
 
+def test_the_pull_brings_a_posture_off_the_samples_back_to_them():
+    traj = arcs(np.linspace(0.8, 1.2, 9))
+    flow = FlowField.from_trajectories(traj, Projection.fit(traj.reshape(-1, 3), 3))
+    start = arcs([1.0])[0, 0] + np.array([0.0, 0.0, 0.1])  # channel 2 is 0 in every sample
+    for pull, left in ((0.0, 0.1), (0.2, 0.1 * 0.8**20)):
+        x, phase = start.copy(), np.zeros(1)
+        for _ in range(20):
+            nxt, dp = flow.step(x[None], phase, pull)
+            x, phase = nxt[0], phase + dp
+        assert x[2] == pytest.approx(left, rel=1e-6, abs=1e-9)
+
+
 def test_lookahead_follows_the_samples():
     traj = arcs([1.0])
     flow = FlowField.from_trajectories(traj, Projection.fit(traj.reshape(-1, 3), 3))
@@ -142,6 +154,16 @@ def test_synthesis_from_an_exemplar_start_stays_near_it(cyclic):
         err = np.linalg.norm(same - vocab.features[a:b], axis=1).mean()
         size = np.linalg.norm(vocab.features[a:b] - vocab.features[a:b].mean(0), axis=1).mean()
         assert err < 0.35 * size  # within a third of the movement's own size
+
+
+def test_synthesis_from_where_an_instance_ends_performs_the_movement_again(cyclic):
+    # One instance ends where the next begins: from an exemplar's last posture the
+    # primitive runs its whole course, not its last frame.
+    vocab, models = cyclic
+    for p in vocab.primitives:
+        a, b = vocab.bounds[p.segments[0]]
+        syn = models.synthesize(p.id, vocab.features[b - 1])
+        assert len(syn.values) >= 0.8 * models.models_[p.id].length
 
 
 def test_behaviour_runs_its_primitives_in_order(cyclic):
