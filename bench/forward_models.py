@@ -7,7 +7,6 @@ Run: python bench/forward_models.py   (about a minute)
 from __future__ import annotations
 
 import sys
-import time
 import warnings
 from pathlib import Path
 
@@ -170,18 +169,21 @@ def timing_rows(vocabs) -> list[list[object]]:
     flow = models.models_[0].flow
     x = vocab.features[100][None]
     phase = np.array([0.3])
-    t0 = time.perf_counter()
-    for _ in range(2000):
-        flow.step(x, phase, models.pull)  # a synthesis step: the flow and the pull
-    step_ms = (time.perf_counter() - t0) / 2000 * 1000
+
+    def steps() -> None:
+        for _ in range(2000):
+            flow.step(x, phase, models.pull)  # a synthesis step: the flow and the pull
+
+    t_steps, _ = median_time(steps, runs=5)
+    step_ms = t_steps / 2000 * 1000
     frames = np.concatenate([vocabs["86_01"].features, vocabs["86_09"].features])[:5000]
     t_win, _ = median_time(lambda: models.classify(frames, method="window"))
-    t_kal, _ = median_time(lambda: models.classify(frames, method="kalman"), runs=1)
+    t_kal, _ = median_time(lambda: models.classify(frames, method="kalman"))
     return [[f"flow step, 1 posture, {x.shape[1]} channels", step_ms, 1000 / step_ms, ""],
             [f"classify 5000 frames, {vocab.n_primitives} primitives, window", t_win * 1000,
              "", "target <= 2000 ms"],
             [f"classify 5000 frames, {vocab.n_primitives} primitives, kalman", t_kal * 1000,
-             "", "(sequential filter)"]]
+             "", "target <= 2000 ms"]]
 
 
 def main() -> None:

@@ -21,7 +21,7 @@ from scipy.spatial import cKDTree
 
 from core.errors import DataError
 
-__all__ = ["FlowField", "Projection"]
+__all__ = ["FlowField", "FlowSet", "Projection"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -218,3 +218,64 @@ class FlowField:
         rows = self.starts[traj][..., None] + ahead
         source = self.projected_postures() if projected else self.postures
         return np.einsum("qk,qkhd->qhd", w, source[rows])
+
+
+@dataclass(frozen=True, eq=False)
+class FlowSet:
+    """Several flow fields on one projection, stepped together: one posture per field,
+    one tree lookup for all (a Kalman filter per primitive, run side by side).
+
+    The fields' lookup keys share one tree, each field's set apart along an extra axis
+    by more than any distance within a field, so a posture only finds its own field's
+    samples.
+    """
+
+    flows: tuple[FlowField, ...]
+    tree: cKDTree
+    offsets: npt.NDArray[np.int64]
+    """(F + 1,) first sample of each field in the stacked arrays."""
+    steps: npt.NDArray[np.float64]
+    """(M, d) every field's displacements, stacked, radians per frame."""
+    postures: npt.NDArray[np.float64]
+    """(M, d) every field's sample postures, stacked, radians."""
+    phase_steps: npt.NDArray[np.float64]
+    """(M,) every field's phase steps, stacked."""
+    separation: float
+
+    @classmethod
+    def from_flows(cls, flows: tuple[FlowField, ...] | list[FlowField]) -> FlowSet:
+        flows = tuple(flows)
+        if not flows:
+            raise DataError("a flow set needs at least one flow field.")
+        keys = [f.tree.data for f in flows]
+        span = max(float(np.ptp(k, axis=0).max()) for k in keys)
+        sep = 10.0 * (span + 1.0)
+        stacked = np.concatenate([np.concatenate([k, np.full((len(k), 1), sep * i)], axis=1)
+                                  for i, k in enumerate(keys)])
+        return cls(flows, cKDTree(stacked),
+                   np.r_[0, np.cumsum([len(f.postures) for f in flows])].astype(np.int64),
+                   np.concatenate([f.steps for f in flows]),
+                   np.concatenate([f.postures for f in flows]),
+                   np.concatenate([f.phase_steps for f in flows]), sep)
+
+    def step(self, x: npt.ArrayLike, phase: npt.ArrayLike, pull: float = 0.0,
+             eps: float = 0.0) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]]:
+        """:meth:`FlowField.step` of field ``i`` at posture ``x[i]`` (F, d) and phase
+        ``phase[i]`` (F,), for every field at once; ``eps`` lets the lookup return
+        neighbours within ``1 + eps`` of the nearest (faster far from the samples)."""
+        xq = np.asarray(x, dtype=np.float64)
+        ph = np.asarray(phase, dtype=np.float64)
+        proj = self.flows[0].projection(xq)
+        weights = np.array([f.phase_weight for f in self.flows])
+        keys = np.concatenate([proj, (weights * ph)[:, None],
+                               self.separation * np.arange(len(self.flows))[:, None]], axis=1)
+        k = min(f.n_neighbors for f in self.flows)
+        dist, idx = self.tree.query(keys, k=k, eps=eps)
+        dist = dist.reshape(len(xq), k)
+        idx = idx.reshape(len(xq), k)
+        w = 1.0 / (dist + 1e-9)
+        w /= w.sum(axis=1, keepdims=True)
+        nxt = xq + np.einsum("qk,qkd->qd", w, self.steps[idx])
+        if pull:
+            nxt += pull * (np.einsum("qk,qkd->qd", w, self.postures[idx]) - xq)
+        return nxt, np.sum(w * self.phase_steps[idx], axis=1)

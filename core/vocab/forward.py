@@ -24,7 +24,7 @@ from scipy.spatial import cKDTree
 from core._validation import Interval, check_is_fitted, check_params
 from core.errors import DataError, ParameterError
 from core.vocab.correction import PredictionCorrection
-from core.vocab.flow import FlowField, Projection
+from core.vocab.flow import FlowField, FlowSet, Projection
 from core.vocab.interpolate import PrimitiveInterpolator
 from core.vocab.vocabulary import Vocabulary
 
@@ -171,6 +171,7 @@ class ForwardModels:
         self.models_ = models
         self.segments_ = use
         self.__dict__.pop("_correction", None)
+        self.__dict__.pop("_flows", None)
         counts = np.zeros((vocab.n_primitives, max(vocab.n_behaviors, 1)))
         np.add.at(counts, (vocab.primitive_labels, vocab.behavior_labels), 1)
         self.behavior_of_ = counts.argmax(axis=1)
@@ -377,34 +378,39 @@ class ForwardModels:
     def kalman_loglik(self, values: npt.ArrayLike, measurement_std: float = 0.02
                       ) -> npt.NDArray[np.float64]:
         """(T, P) innovation log-likelihood of each frame under each primitive's Kalman
-        filter (process model: the primitive's flow; diagonal covariances)."""
+        filter (process model: the primitive's flow step, pull included; diagonal
+        covariances). The filters run side by side, one lookup per frame for all."""
         check_is_fitted(self, "models_")
         v = np.asarray(values, dtype=np.float64)
         n, d = v.shape
         r = measurement_std**2
-        out = np.empty((n, len(self.models_)))
-        for m in self.models_:
-            q = np.var(m.flow.steps, axis=0) + 1e-8  # (d,) process noise per frame
-            x = v[0].copy()
-            var = np.full(d, r)
-            phase = float(m.flow.phase_of(x[None])[0])
-            ll = np.empty(n)
-            ll[0] = 0.0
-            for t in range(1, n):
-                dx, dp = m.flow(x[None], np.array([phase]))
-                x_pred = x + dx[0]
-                var_pred = var + q
-                s = var_pred + r
-                nu = v[t] - x_pred
-                ll[t] = -0.5 * float(np.sum(nu * nu / s + np.log(2 * np.pi * s))) / d
-                k = var_pred / s
-                x = x_pred + k * nu
-                var = (1 - k) * var_pred
-                phase = phase + float(dp[0])
-                if phase >= 1.0:  # a new instance starts: find where the posture is
-                    phase = float(m.flow.phase_of(x[None])[0])
-            out[:, m.primitive] = ll
+        flows = self._flow_set()
+        q = np.stack([np.var(m.flow.steps, axis=0) + 1e-8 for m in self.models_])  # (P, d)
+        x = np.repeat(v[:1], len(self.models_), axis=0)  # (P, d) filtered postures
+        var = np.full_like(x, r)
+        phase = np.array([float(m.flow.phase_of(v[:1])[0]) for m in self.models_])
+        out = np.zeros((n, len(self.models_)))
+        for t in range(1, n):
+            # Approximate neighbours: a wrong primitive's filter sits far from its samples,
+            # where exact lookups are slowest and the answer matters least.
+            x_pred, dp = flows.step(x, phase, self.pull, eps=2.0)
+            var_pred = var + q
+            s = var_pred + r
+            nu = v[t] - x_pred
+            out[t] = -0.5 * np.sum(nu * nu / s + np.log(2 * np.pi * s), axis=1) / d
+            k = var_pred / s
+            x = x_pred + k * nu
+            var = (1 - k) * var_pred
+            phase = phase + dp
+            phase[phase >= 1.0] = 0.0  # a new instance starts
         return out
+
+    def _flow_set(self) -> FlowSet:
+        flows = self.__dict__.get("_flows")
+        if flows is None:
+            flows = FlowSet.from_flows([m.flow for m in self.models_])
+            self.__dict__["_flows"] = flows
+        return flows
 
     def classify(self, values: npt.ArrayLike, method: str = "window",
                  smooth: int | None = None) -> npt.NDArray[np.int64]:

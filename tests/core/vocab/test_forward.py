@@ -7,7 +7,7 @@ from core.errors import DataError, NotFittedError, ParameterError
 from core.motion import Motion
 from core.vocab.correction import PredictionCorrection
 from core.vocab.derive import VocabularyLearner
-from core.vocab.flow import FlowField, Projection
+from core.vocab.flow import FlowField, FlowSet, Projection
 from core.vocab.forward import ForwardModels
 from core.vocab.interpolate import PrimitiveInterpolator, sample_ellipsoid
 from tests.utils.synthetic import repeated_behaviours
@@ -44,6 +44,20 @@ def test_the_pull_brings_a_posture_off_the_samples_back_to_them():
             nxt, dp = flow.step(x[None], phase, pull)
             x, phase = nxt[0], phase + dp
         assert x[2] == pytest.approx(left, rel=1e-6, abs=1e-9)
+
+
+def test_a_flow_set_steps_each_field_as_the_field_alone():
+    fields = [FlowField.from_trajectories(arcs(np.linspace(0.8, 1.2, 5) * a),
+                                          Projection.fit(arcs([1.0])[0], 3))
+              for a in (1.0, -0.5, 2.0)]
+    flows = FlowSet.from_flows(fields)
+    x = np.array([[0.3, 0.2, 0.0], [0.3, 0.2, 0.0], [-0.1, 1.0, 0.05]])
+    phase = np.array([0.2, 0.5, 0.9])
+    nxt, dp = flows.step(x, phase, pull=0.2)
+    for i, field in enumerate(fields):
+        alone, dp_alone = field.step(x[i], phase[i:i + 1], pull=0.2)
+        np.testing.assert_allclose(nxt[i], alone[0], atol=1e-12)
+        assert dp[i] == pytest.approx(dp_alone[0])
 
 
 def test_lookahead_follows_the_samples():
@@ -178,7 +192,7 @@ def test_classification_of_the_own_motion(cyclic):
     vocab, models = cyclic
     truth = vocab.frame_table()[:, 2]
     assert np.mean(models.classify(vocab.features) == truth) > 0.9
-    assert np.mean(models.classify(vocab.features, method="kalman") == truth) > 0.6
+    assert np.mean(models.classify(vocab.features, method="kalman") == truth) > 0.85
 
 
 def test_prediction_shapes_and_errors(cyclic):
