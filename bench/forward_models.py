@@ -1,11 +1,13 @@
 """Forward models of the derived vocabularies of CMU 86_01 and 86_09: synthesis,
 prediction, classification, and their speed.
 
-Run: python bench/forward_models.py   (about a minute)
+Run: python bench/forward_models.py [--rates 60,30]   (about a minute; --rates adds the
+prediction table on copies resampled to those frame rates, where 10 frames are longer)
 """
 
 from __future__ import annotations
 
+import argparse
 import sys
 import warnings
 from pathlib import Path
@@ -187,6 +189,9 @@ def timing_rows(vocabs) -> list[list[object]]:
 
 
 def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--rates", default="", help="also predict at these frame rates")
+    args = parser.parse_args()
     motions = {t: load_trial(t) for t in ("86_01", "86_09")}
     vocabs = {t: VocabularyLearner().fit(m).vocabulary_ for t, m in motions.items()}
     syn = [r for t in motions for r in synthesis_rows(t, vocabs[t])]
@@ -197,6 +202,15 @@ def main() -> None:
     print(f"\n{HORIZON}-frame prediction in held-out segments (every fourth segment; mean "
           "posture error, rad): the right primitive against constant velocity")
     print(table(["trial", "predictor", "frames", "error", "constant velocity", "ratio"], pred))
+    rates = [float(r) for r in args.rates.split(",") if r]
+    if rates:
+        rows = [[f"{fps:g}", *r] for fps in rates for t in motions
+                for r in prediction_rows(t, VocabularyLearner().fit(
+                    motions[t].resample(fps=fps)).vocabulary_)]
+        print(f"\nThe same on copies resampled to other rates ({HORIZON} frames at 120 fps "
+              f"are {HORIZON / 120 * 1000:.0f} ms)")
+        print(table(["fps", "trial", "predictor", "frames", "error", "constant velocity",
+                     "ratio"], rows))
     cls = [r for t in motions for r in classification_rows(t, motions[t], vocabs[t])]
     print("\nClassification agreement with the derived primitive labels")
     print(table(["trial", "method", "own motion", "time-warped +-20% + noise"], cls))
