@@ -58,6 +58,22 @@ def synthesis_rows(trial: str, vocab) -> list[list[object]]:
              float(np.median(tempo))]]
 
 
+def switch_row(trial: str, vocab) -> list[object]:
+    """Each behaviour synthesised for 600 frames: how smooth are the primitive switches?"""
+    models = ForwardModels().fit(vocab)
+    real = np.linalg.norm(np.diff(vocab.features, axis=0), axis=1)
+    worst, switches = 0.0, 0
+    for b in vocab.behaviors:
+        syn = models.synthesize_behavior(b.id, frames=600)
+        step = np.linalg.norm(np.diff(syn.values, axis=0), axis=1)
+        at = np.flatnonzero(syn.primitives[1:] != syn.primitives[:-1])
+        switches += len(at)
+        if len(at):
+            worst = max(worst, float(step[at].max() / np.median(step)))
+    return [trial, vocab.n_behaviors, switches, worst,
+            float(np.percentile(real, 99) / np.median(real))]
+
+
 def _held_points(vocab) -> tuple[np.ndarray, list[tuple[int, int]]]:
     """Every fourth segment held out; every fifth frame inside them, with its primitive."""
     held = np.arange(vocab.n_segments)[2::4]
@@ -198,6 +214,10 @@ def main() -> None:
     print("Synthesis, leave one exemplar out (primitives with >= 3 exemplars)")
     print(table(["trial", "runs", "reached end", "dist < spread", "median dist/spread",
                  "mean dist/spread", "frames / held-out frames, median"], syn))
+    sw = [switch_row(t, vocabs[t]) for t in motions]
+    print("\nBehaviours synthesised for 600 frames: steps at primitive switches")
+    print(table(["trial", "behaviours", "switches", "largest switch step / median step",
+                 "recorded motion: 99th percentile step / median"], sw))
     pred = [r for t in motions for r in prediction_rows(t, vocabs[t])]
     print(f"\n{HORIZON}-frame prediction in held-out segments (every fourth segment; mean "
           "posture error, rad): the right primitive against constant velocity")

@@ -21,7 +21,22 @@ from scipy.spatial import cKDTree
 
 from core.errors import DataError
 
-__all__ = ["FlowField", "FlowSet", "Projection"]
+__all__ = ["FlowField", "FlowSet", "Projection", "PULL_CAP"]
+
+PULL_CAP = 2.0
+"""A step's pull moves a posture at most this many typical steps: a behaviour switching to
+a primitive whose samples start elsewhere glides over instead of jumping."""
+
+
+def _pulled(x: npt.NDArray[np.float64], target: npt.NDArray[np.float64], pull: float,
+            cap: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
+    """(Q, d) ``pull`` of the way from ``x`` to ``target``, each row at most ``cap`` (Q,)
+    long, radians."""
+    v = pull * (target - x)
+    if not np.all(np.isfinite(cap)):
+        return v
+    norm = np.linalg.norm(v, axis=1)
+    return v * np.minimum(1.0, cap / np.maximum(norm, 1e-12))[:, None]
 
 
 @dataclass(frozen=True, eq=False)
@@ -142,21 +157,32 @@ class FlowField:
         return (np.einsum("qk,qkd->qd", w, self.steps[idx]),
                 np.sum(w * self.phase_steps[idx], axis=1))
 
-    def step(self, x: npt.ArrayLike, phase: npt.ArrayLike, pull: float = 0.0
+    def step(self, x: npt.ArrayLike, phase: npt.ArrayLike, pull: float = 0.0,
+             cap: float | None = PULL_CAP
              ) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]]:
         """One integration step from postures (Q, d) at phases (Q,): the next postures and
         the phase steps (Q,).
 
         The flow's displacement, plus ``pull`` (in [0, 1]) of the way to the neighbours'
         mean posture: without it, integration error carries the posture off the sampled
-        trajectories, where every later lookup is an extrapolation.
+        trajectories, where every later lookup is an extrapolation. The pull moves a
+        posture at most ``cap`` typical steps (None: no limit).
         """
         xq = np.atleast_2d(np.asarray(x, dtype=np.float64))
         w, idx = self.neighbours(xq, phase)
         nxt = xq + np.einsum("qk,qkd->qd", w, self.steps[idx])
         if pull:
-            nxt += pull * (np.einsum("qk,qkd->qd", w, self.postures[idx]) - xq)
+            limit = np.full(len(xq), np.inf if cap is None else cap * self.typical_step())
+            nxt += _pulled(xq, np.einsum("qk,qkd->qd", w, self.postures[idx]), pull, limit)
         return nxt, np.sum(w * self.phase_steps[idx], axis=1)
+
+    def typical_step(self) -> float:
+        """Median length of the samples' steps, radians per frame (cached)."""
+        step = self.__dict__.get("_typical_step")
+        if step is None:
+            step = float(np.median(np.linalg.norm(self.steps, axis=1)))
+            object.__setattr__(self, "_typical_step", step)
+        return step
 
     def _velocity_tree(self, scale: float) -> cKDTree:
         key = ("_vtree", scale)
@@ -259,7 +285,8 @@ class FlowSet:
                    np.concatenate([f.phase_steps for f in flows]), sep)
 
     def step(self, x: npt.ArrayLike, phase: npt.ArrayLike, pull: float = 0.0,
-             eps: float = 0.0) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]]:
+             eps: float = 0.0, cap: float | None = PULL_CAP
+             ) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]]:
         """:meth:`FlowField.step` of field ``i`` at posture ``x[i]`` (F, d) and phase
         ``phase[i]`` (F,), for every field at once; ``eps`` lets the lookup return
         neighbours within ``1 + eps`` of the nearest (faster far from the samples)."""
@@ -277,5 +304,7 @@ class FlowSet:
         w /= w.sum(axis=1, keepdims=True)
         nxt = xq + np.einsum("qk,qkd->qd", w, self.steps[idx])
         if pull:
-            nxt += pull * (np.einsum("qk,qkd->qd", w, self.postures[idx]) - xq)
+            limit = np.full(len(xq), np.inf) if cap is None else \
+                cap * np.array([f.typical_step() for f in self.flows])
+            nxt += _pulled(xq, np.einsum("qk,qkd->qd", w, self.postures[idx]), pull, limit)
         return nxt, np.sum(w * self.phase_steps[idx], axis=1)

@@ -378,7 +378,7 @@ class ForwardModels:
     def kalman_loglik(self, values: npt.ArrayLike, measurement_std: float = 0.02
                       ) -> npt.NDArray[np.float64]:
         """(T, P) innovation log-likelihood of each frame under each primitive's Kalman
-        filter (process model: the primitive's flow step, pull included; diagonal
+        filter (process model: the primitive's flow step, its pull uncapped; diagonal
         covariances). The filters run side by side, one lookup per frame for all."""
         check_is_fitted(self, "models_")
         v = np.asarray(values, dtype=np.float64)
@@ -394,8 +394,9 @@ class ForwardModels:
             # Approximate neighbours (within 6x the nearest distance): a wrong primitive's
             # filter sits far from its samples, where exact lookups are slowest and the
             # answer matters least. On 86_01 and 86_09: agreement within 0.011 of exact
-            # lookups', three to four times faster.
-            x_pred, dp = flows.step(x, phase, self.pull, eps=5.0)
+            # lookups', three to four times faster. The pull is not capped here: it is
+            # evidence, and a posture far from a primitive's samples should cost it in full.
+            x_pred, dp = flows.step(x, phase, self.pull, eps=5.0, cap=None)
             var_pred = var + q
             s = var_pred + r
             nu = v[t] - x_pred

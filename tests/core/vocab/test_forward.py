@@ -7,7 +7,7 @@ from core.errors import DataError, NotFittedError, ParameterError
 from core.motion import Motion
 from core.vocab.correction import PredictionCorrection
 from core.vocab.derive import VocabularyLearner
-from core.vocab.flow import FlowField, FlowSet, Projection
+from core.vocab.flow import PULL_CAP, FlowField, FlowSet, Projection
 from core.vocab.forward import ForwardModels
 from core.vocab.interpolate import PrimitiveInterpolator, sample_ellipsoid
 from tests.utils.synthetic import repeated_behaviours
@@ -44,6 +44,17 @@ def test_the_pull_brings_a_posture_off_the_samples_back_to_them():
             nxt, dp = flow.step(x[None], phase, pull)
             x, phase = nxt[0], phase + dp
         assert x[2] == pytest.approx(left, rel=1e-6, abs=1e-9)
+
+
+def test_the_pull_of_one_step_is_at_most_two_typical_steps():
+    traj = arcs(np.linspace(0.8, 1.2, 9))
+    flow = FlowField.from_trajectories(traj, Projection.fit(traj.reshape(-1, 3), 3))
+    far = arcs([1.0])[0, 30] + np.array([0.0, 0.0, 5.0])  # far off every sample
+    plain, _ = flow.step(far[None], np.array([0.5]))
+    pulled, _ = flow.step(far[None], np.array([0.5]), pull=0.2)
+    moved = np.linalg.norm(pulled - plain)
+    assert moved == pytest.approx(PULL_CAP * flow.typical_step())
+    assert moved < 0.2 * 5.0 / 5  # far less than a fifth of the way
 
 
 def test_a_flow_set_steps_each_field_as_the_field_alone():
