@@ -8,7 +8,14 @@ a primitive passes twice (out and back) is told apart by where in the movement i
 .. math:: f(x, \\tau) = \\frac{\\sum_{i \\in N_k} w_i v_i}{\\sum w_i}, \\quad
           w_i = 1 / (\\lVert (Px, c\\tau) - (Px_i, c\\tau_i) \\rVert + \\epsilon)
 
-with :math:`P` the projection onto the vocabulary's principal axes.
+with :math:`P` the projection onto the vocabulary's principal axes. A step of synthesis
+(:meth:`FlowField.step`) adds a pull towards the neighbours' mean posture,
+
+.. math:: x_{t+1} = x_t + f(x_t, \tau_t)
+          + \beta \, \mathrm{clip}\Big(\frac{\sum w_i x_i}{\sum w_i} - x_t\Big),
+
+clipped to ``PULL_CAP`` typical steps, so integration error does not accumulate off the
+sampled trajectories (``beta = 0`` is the published flow).
 """
 
 from __future__ import annotations
