@@ -11,8 +11,8 @@ a primitive passes twice (out and back) is told apart by where in the movement i
 with :math:`P` the projection onto the vocabulary's principal axes. A step of synthesis
 (:meth:`FlowField.step`) adds a pull towards the neighbours' mean posture,
 
-.. math:: x_{t+1} = x_t + f(x_t, \tau_t)
-          + \beta \, \mathrm{clip}\Big(\frac{\sum w_i x_i}{\sum w_i} - x_t\Big),
+.. math:: x_{t+1} = x_t + f(x_t, \\tau_t)
+          + \\beta \\, \\mathrm{clip}\\Big(\\frac{\\sum w_i x_i}{\\sum w_i} - x_t\\Big),
 
 clipped to ``PULL_CAP`` typical steps, so integration error does not accumulate off the
 sampled trajectories (``beta = 0`` is the published flow).
@@ -35,15 +35,27 @@ PULL_CAP = 2.0
 a primitive whose samples start elsewhere glides over instead of jumping."""
 
 
-def _pulled(x: npt.NDArray[np.float64], target: npt.NDArray[np.float64], pull: float,
-            cap: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
-    """(Q, d) ``pull`` of the way from ``x`` to ``target``, each row at most ``cap`` (Q,)
-    long, radians."""
-    v = pull * (target - x)
-    if not np.all(np.isfinite(cap)):
-        return v
-    norm = np.linalg.norm(v, axis=1)
-    return v * np.minimum(1.0, cap / np.maximum(norm, 1e-12))[:, None]
+def _weights(dist: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
+    """(Q, k) inverse-distance weights of neighbours at ``dist`` (Q, k), rows summing to 1."""
+    w = 1.0 / (dist + 1e-9)
+    return w / w.sum(axis=1, keepdims=True)
+
+
+def _advance(x: npt.NDArray[np.float64], w: npt.NDArray[np.float64],
+             idx: npt.NDArray[np.int64], field: FlowField | FlowSet, pull: float,
+             limit: npt.NDArray[np.float64]
+             ) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]]:
+    """Postures ``x`` (Q, d) one step on, by their neighbours ``idx`` (Q, k) of ``field``
+    weighted ``w``: the mean displacement plus ``pull`` of the way to the mean posture,
+    each row's pull at most ``limit`` (Q,) long; and the phase steps (Q,)."""
+    nxt = x + np.einsum("qk,qkd->qd", w, field.steps[idx])
+    if pull:
+        v = pull * (np.einsum("qk,qkd->qd", w, field.postures[idx]) - x)
+        if np.all(np.isfinite(limit)):
+            norm = np.linalg.norm(v, axis=1)
+            v *= np.minimum(1.0, limit / np.maximum(norm, 1e-12))[:, None]
+        nxt += v
+    return nxt, np.sum(w * field.phase_steps[idx], axis=1)
 
 
 @dataclass(frozen=True, eq=False)
@@ -142,8 +154,7 @@ class FlowField:
         dist, idx = tree.query(keys, k=k, workers=-1 if batch else 1, eps=0.5 if batch else 0)
         dist = dist.reshape(len(xq), k)
         idx = idx.reshape(len(xq), k)
-        w = 1.0 / (dist + 1e-9)
-        return w / w.sum(axis=1, keepdims=True), idx
+        return _weights(dist), idx
 
     def _posture_tree(self) -> cKDTree:
         tree = self.__dict__.get("_ptree")
@@ -177,11 +188,8 @@ class FlowField:
         """
         xq = np.atleast_2d(np.asarray(x, dtype=np.float64))
         w, idx = self.neighbours(xq, phase)
-        nxt = xq + np.einsum("qk,qkd->qd", w, self.steps[idx])
-        if pull:
-            limit = np.full(len(xq), np.inf if cap is None else cap * self.typical_step())
-            nxt += _pulled(xq, np.einsum("qk,qkd->qd", w, self.postures[idx]), pull, limit)
-        return nxt, np.sum(w * self.phase_steps[idx], axis=1)
+        limit = np.full(len(xq), np.inf if cap is None else cap * self.typical_step())
+        return _advance(xq, w, idx, self, pull, limit)
 
     def typical_step(self) -> float:
         """Median length of the samples' steps, radians per frame (cached)."""
@@ -215,8 +223,7 @@ class FlowField:
         tree = self._velocity_tree(float(velocity_scale))
         k = min(self.n_neighbors, len(self.postures))
         dist, idx = tree.query(np.concatenate([px, velocity_scale * vel], axis=1), k=k)
-        w = 1.0 / (dist.reshape(-1) + 1e-9)
-        w /= w.sum()
+        w = _weights(dist.reshape(1, -1))[0]
         idx = idx.reshape(-1)
         traj = self.trajectory[idx]
         pos = self.index_in_trajectory[idx]
@@ -307,11 +314,6 @@ class FlowSet:
         dist, idx = self.tree.query(keys, k=k, eps=eps)
         dist = dist.reshape(len(xq), k)
         idx = idx.reshape(len(xq), k)
-        w = 1.0 / (dist + 1e-9)
-        w /= w.sum(axis=1, keepdims=True)
-        nxt = xq + np.einsum("qk,qkd->qd", w, self.steps[idx])
-        if pull:
-            limit = np.full(len(xq), np.inf) if cap is None else \
-                cap * np.array([f.typical_step() for f in self.flows])
-            nxt += _pulled(xq, np.einsum("qk,qkd->qd", w, self.postures[idx]), pull, limit)
-        return nxt, np.sum(w * self.phase_steps[idx], axis=1)
+        limit = np.full(len(xq), np.inf) if cap is None else \
+            cap * np.array([f.typical_step() for f in self.flows])
+        return _advance(xq, _weights(dist), idx, self, pull, limit)
