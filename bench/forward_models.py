@@ -111,7 +111,7 @@ def prediction_rows(trial: str, vocab) -> list[list[object]]:
     The oracle follows the one window of the primitive's training segments (at 0.8 to
     1.25 times their speed) that best matches what comes next, picked knowing it: a
     bound on any predictor that follows the primitive's instances from the current
-    posture."""
+    posture. The second oracle may pick from every training segment, at its own speed."""
     train, points = _held_points(vocab)
     f = vocab.features
     rows = []
@@ -129,10 +129,14 @@ def prediction_rows(trial: str, vocab) -> list[list[object]]:
             errs.append(np.mean(np.linalg.norm(pred - f[t + 1:t + 1 + HORIZON], axis=1)))
         rows.append([trial, name, len(errs), float(np.mean(errs)), cv_mean,
                      float(np.mean(errs)) / cv_mean])
-    oracle = [_best_window(vocab, train[vocab.primitive_labels[train] == p],
-                           t, (0.8, 0.9, 1.0, 1.1, 1.25)) for t, p in points]
-    rows.append([trial, "oracle: best training window, knowing the future", len(oracle),
-                 float(np.nanmean(oracle)), cv_mean, float(np.nanmean(oracle)) / cv_mean])
+    for name, pick, speeds in (
+            ("oracle, knowing the future: best window of the primitive", True,
+             (0.8, 0.9, 1.0, 1.1, 1.25)),
+            ("oracle, knowing the future: best window of any segment", False, (1.0,))):
+        oracle = [_best_window(vocab, train[vocab.primitive_labels[train] == p] if pick
+                               else train, t, speeds) for t, p in points]
+        rows.append([trial, name, len(oracle), float(np.nanmean(oracle)), cv_mean,
+                     float(np.nanmean(oracle)) / cv_mean])
     return rows
 
 
