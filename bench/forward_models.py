@@ -16,7 +16,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from bench._common import LABELS, load_trial, median_time, table  # noqa: E402
+from bench._common import LABELS, load_trial, median_time, noisy, table  # noqa: E402
 from core.motion import Motion  # noqa: E402
 from core.vocab.derive import VocabularyLearner  # noqa: E402
 from core.vocab.forward import ForwardModels  # noqa: E402
@@ -158,12 +158,18 @@ def classification_rows(trial: str, motion, vocab) -> list[list[object]]:
     rng = np.random.default_rng(0)
     models = ForwardModels().fit(vocab)
     truth = vocab.frame_table()[:, 2]
+    # A capture-like copy (30 fps, 0.02 rad of noise correlated over a frame) classified
+    # with its own vocabulary, as a captured performance would be.
+    rough = VocabularyLearner().fit(noisy(motion, 1, sigma=0.02, correlated=1.0)).vocabulary_
+    rough_models = ForwardModels().fit(rough)
     rows = []
     for method in ("window", "kalman"):
         own = models.classify(vocab.features, method=method)
         wv, wl = warp(vocab.features, truth, rng)
         warped = models.classify(wv, method=method)
-        rows.append([trial, method, float(np.mean(own == truth)), float(np.mean(warped == wl))])
+        capture = rough_models.classify(rough.features, method=method)
+        rows.append([trial, method, float(np.mean(own == truth)), float(np.mean(warped == wl)),
+                     float(np.mean(capture == rough.frame_table()[:, 2]))])
     return rows
 
 
@@ -237,7 +243,8 @@ def main() -> None:
                      "ratio"], rows))
     cls = [r for t in motions for r in classification_rows(t, motions[t], vocabs[t])]
     print("\nClassification agreement with the derived primitive labels")
-    print(table(["trial", "method", "own motion", "time-warped +-20% + noise"], cls))
+    print(table(["trial", "method", "own motion", "time-warped +-20% + noise",
+                 "capture-like copy, own vocabulary"], cls))
     half = [half_row(t, motions[t]) for t in motions]
     print("\nDerive on the first half, classify the second: behaviour accuracy (human labels)")
     print(table(["trial", "train frames", "test frames", "behaviours", "accuracy"], half))

@@ -16,9 +16,8 @@ import warnings
 sys.path.insert(0, str(__import__("pathlib").Path(__file__).resolve().parents[1]))
 
 import numpy as np  # noqa: E402
-from scipy.ndimage import gaussian_filter1d  # noqa: E402
 
-from bench._common import LABELS, load_trial, median_time, table  # noqa: E402
+from bench._common import LABELS, load_trial, median_time, noisy, table  # noqa: E402
 from core.motion import Motion  # noqa: E402
 from core.vocab.derive import VocabularyLearner  # noqa: E402
 from core.vocab.score import kmeans_baseline, load_labels, score_trial  # noqa: E402
@@ -36,23 +35,6 @@ angle error persists over a few frames (on the captured 86_01 its autocorrelatio
 
 PUBLISHED_RELATIONS = {"smooth_s": 1 / 60, "ctn_support": 0, "max_shift_s": 0.0}
 """The settings before the robustness departures (KCS smoothing, CTN support)."""
-
-
-def noisy(motion: Motion, seed: int, step: int = 4, sigma: float = 0.01,
-          correlated: float = 0.0) -> Motion:
-    """Every ``step``-th frame, ``sigma`` [rad] of noise on every angle but the root's: white,
-    or with ``correlated`` > 0 white noise smoothed over that many frames (a Gaussian's
-    width) and scaled back to ``sigma``, like a capture's error, which persists a few
-    frames."""
-    m = Motion(motion.values[::step], motion.channels, motion.fps / step, motion.skeleton)
-    vals = m.values.copy()
-    angles = m.rotation_mask() & ~np.array([c.startswith("root.") for c in m.channels])
-    noise = np.random.default_rng(seed).normal(0, 1.0, (len(vals), angles.sum()))
-    if correlated > 0:
-        noise = gaussian_filter1d(noise, correlated, axis=0)
-        noise /= noise.std()
-    vals[:, angles] += sigma * noise
-    return Motion(vals, m.channels, m.fps, m.skeleton)
 
 
 def robustness_rows(trial: str, motion: Motion, labels, seeds: int = 6, step: int = 4,

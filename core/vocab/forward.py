@@ -379,13 +379,19 @@ class ForwardModels:
                       ) -> npt.NDArray[np.float64]:
         """(T, P) innovation log-likelihood of each frame under each primitive's Kalman
         filter (process model: the primitive's flow step, its pull uncapped; diagonal
-        covariances). The filters run side by side, one lookup per frame for all."""
+        covariances, process noise capped at the primitives' mean). The filters run side
+        by side, one lookup per frame for all."""
         check_is_fitted(self, "models_")
         v = np.asarray(values, dtype=np.float64)
         n, d = v.shape
         r = measurement_std**2
         flows = self._flow_set()
-        q = np.stack([np.var(m.flow.steps, axis=0) + 1e-8 for m in self.models_])  # (P, d)
+        # Process noise per primitive (P, d), at most the primitives' mean: a primitive may
+        # be surer than the others but not vaguer, or a one-off primitive with wide steps
+        # wins every frame it models badly (the walk of a captured 86_01: agreement 0.56
+        # uncapped, 0.84 capped).
+        spread = np.stack([np.var(m.flow.steps, axis=0) for m in self.models_])
+        q = np.minimum(spread, spread.mean(axis=0)) + 1e-8
         x = np.repeat(v[:1], len(self.models_), axis=0)  # (P, d) filtered postures
         var = np.full_like(x, r)
         phase = np.array([float(m.flow.phase_of(v[:1])[0]) for m in self.models_])

@@ -9,6 +9,7 @@ from core.vocab.derive import VocabularyLearner
 from core.vocab.score import hungarian_accuracy, load_labels, score_trial
 from core.vocab.segment import Segmenter
 from core.vocab.vocabulary import load_vocabulary
+from tests.utils.noise import noisy_30fps
 from tests.utils.synthetic import repeated_behaviours
 
 
@@ -55,24 +56,6 @@ def test_86_01_behaviours_match_the_human_labels(motion_01, labels_path):
     assert scores["nmi"] >= 0.75
     assert scores["boundary_f1"] >= 0.7
     assert vocab.frame_table().shape == (4579, 4)
-
-
-def noisy_30fps(motion, seed, sigma, correlated=0.0):
-    """Every 4th frame (30 fps), ``sigma`` rad of noise on every angle but the root's:
-    white, or smoothed over ``correlated`` frames and scaled back to ``sigma``."""
-    from scipy.ndimage import gaussian_filter1d
-
-    m = Motion(motion.values[::4], motion.channels, 30.0, motion.skeleton)
-    vals = m.values.copy()
-    angles = m.rotation_mask() & ~np.array([c.startswith("root.") for c in m.channels])
-    rng = np.random.default_rng(seed)
-    if correlated:
-        noise = gaussian_filter1d(rng.normal(0, 1, (len(vals), angles.sum())), correlated,
-                                  axis=0)
-        vals[:, angles] += sigma * noise / noise.std()
-    else:
-        vals[:, angles] += rng.normal(0, sigma, (len(vals), angles.sum()))
-    return Motion(vals, m.channels, m.fps, m.skeleton)
 
 
 def accuracy_86_01(motion, labels_path, **params):

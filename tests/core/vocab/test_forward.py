@@ -1,3 +1,5 @@
+import warnings
+
 import numpy as np
 import pytest
 from hypothesis import given, settings
@@ -10,6 +12,7 @@ from core.vocab.derive import VocabularyLearner
 from core.vocab.flow import PULL_CAP, FlowField, FlowSet, Projection
 from core.vocab.forward import ForwardModels
 from core.vocab.interpolate import PrimitiveInterpolator, sample_ellipsoid
+from tests.utils.noise import noisy_30fps
 from tests.utils.synthetic import repeated_behaviours
 
 
@@ -226,3 +229,15 @@ def test_prediction_shapes_and_errors(cyclic):
         models.classify(vocab.features, method="hmm")
     with pytest.raises(NotFittedError, match="not fitted yet"):
         ForwardModels().synthesize(0)
+
+
+def test_kalman_classification_of_a_capture_like_86_01(motion_01):
+    """30 fps with 0.02 rad of noise correlated over a frame: with process noise not capped
+    at the primitives' mean, a one-off primitive with wide steps took the walk (0.61)."""
+    noisy = noisy_30fps(motion_01, 1, 0.02, correlated=1.0)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        vocab = VocabularyLearner().fit(noisy).vocabulary_
+    models = ForwardModels().fit(vocab)
+    truth = vocab.frame_table()[:, 2]
+    assert np.mean(models.classify(vocab.features, method="kalman") == truth) >= 0.85
