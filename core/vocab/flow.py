@@ -43,15 +43,16 @@ def _weights(dist: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
 
 def _advance(x: npt.NDArray[np.float64], w: npt.NDArray[np.float64],
              idx: npt.NDArray[np.int64], field: FlowField | FlowSet, pull: float,
-             limit: npt.NDArray[np.float64]
+             limit: npt.NDArray[np.float64] | float | None
              ) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]]:
     """Postures ``x`` (Q, d) one step on, by their neighbours ``idx`` (Q, k) of ``field``
     weighted ``w``: the mean displacement plus ``pull`` of the way to the mean posture,
-    each row's pull at most ``limit`` (Q,) long; and the phase steps (Q,)."""
+    each row's pull at most ``limit`` long ((Q,) or one for all; None: no limit); and the
+    phase steps (Q,)."""
     nxt = x + np.einsum("qk,qkd->qd", w, field.steps[idx])
     if pull:
         v = pull * (np.einsum("qk,qkd->qd", w, field.postures[idx]) - x)
-        if np.all(np.isfinite(limit)):
+        if limit is not None:
             norm = np.linalg.norm(v, axis=1)
             v *= np.minimum(1.0, limit / np.maximum(norm, 1e-12))[:, None]
         nxt += v
@@ -188,8 +189,8 @@ class FlowField:
         """
         xq = np.atleast_2d(np.asarray(x, dtype=np.float64))
         w, idx = self.neighbours(xq, phase)
-        limit = np.full(len(xq), np.inf if cap is None else cap * self.typical_step())
-        return _advance(xq, w, idx, self, pull, limit)
+        return _advance(xq, w, idx, self, pull, None if cap is None else
+                        cap * self.typical_step())
 
     def typical_step(self) -> float:
         """Median length of the samples' steps, radians per frame (cached)."""
@@ -314,6 +315,5 @@ class FlowSet:
         dist, idx = self.tree.query(keys, k=k, eps=eps)
         dist = dist.reshape(len(xq), k)
         idx = idx.reshape(len(xq), k)
-        limit = np.full(len(xq), np.inf) if cap is None else \
-            cap * np.array([f.typical_step() for f in self.flows])
+        limit = None if cap is None else cap * np.array([f.typical_step() for f in self.flows])
         return _advance(xq, _weights(dist), idx, self, pull, limit)

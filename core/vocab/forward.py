@@ -138,6 +138,9 @@ class ForwardModels:
         self.correction_horizon = correction_horizon
         self.random_state = random_state
 
+    def get_params(self) -> dict[str, object]:
+        return {k: getattr(self, k) for k in self._constraints}
+
     def fit(self, vocab: Vocabulary, segments: Sequence[int] | None = None) -> ForwardModels:
         """Build the models from ``vocab`` (only from ``segments`` when given)."""
         check_params(self)
@@ -298,10 +301,8 @@ class ForwardModels:
         for i in range(folds):
             held = use[i::folds]
             rest = np.setdiff1d(use, held)
-            models = ForwardModels(n_samples=self.n_samples, n_neighbors=self.n_neighbors,
-                                   n_components=self.n_components, max_dims=self.max_dims,
-                                   window=self.window, pull=self.pull, correction_folds=0,
-                                   random_state=self.random_state).fit(vocab, rest)
+            models = ForwardModels(**{**self.get_params(), "correction_folds": 0}
+                                   ).fit(vocab, rest)
             seen = set(vocab.primitive_labels[rest].tolist())
             for s in held:
                 p = int(vocab.primitive_labels[s])
