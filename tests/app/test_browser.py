@@ -122,7 +122,8 @@ def test_upload_derive_view_and_merge(server, tmp_path):
 
 def test_humanoid_plays_in_the_viewer(server):
     """A fresh viewer tab plays P0's first segment on the MuJoCo humanoid: the poses
-    stream at >= 30 frames per second and the picture changes."""
+    stream at >= 30 frames per second and the picture changes; the synthesis panel then
+    synthesises P0 and says how long it runs."""
     files = {n: (DEMO / n).read_bytes() for n in ("86_01.amc", "86.asf")}
     import httpx
 
@@ -150,4 +151,11 @@ def test_humanoid_plays_in_the_viewer(server):
         first = canvas.screenshot()
         page.wait_for_timeout(700)
         assert canvas.screenshot() != first, "the humanoid does not move"
+
+        # Synthesis panel: the first skill, synthesised and played beside the exemplar.
+        page.get_by_role("button", name="Synthesize (from the selected segment)").click()
+        done = page.get_by_text(re.compile(r"^Synthesised P0 .*: \d+ frames, end region"))
+        done.first.wait_for(timeout=60_000)
+        frames = int(re.search(r": (\d+) frames", done.first.inner_text()).group(1))
+        assert frames > 10, done.first.inner_text()
         browser.close()
