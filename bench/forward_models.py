@@ -20,6 +20,7 @@ from bench._common import LABELS, load_trial, median_time, noisy, table  # noqa:
 from core.motion import Motion  # noqa: E402
 from core.vocab.derive import VocabularyLearner  # noqa: E402
 from core.vocab.forward import ForwardModels  # noqa: E402
+from core.vocab.matching import limb_channels  # noqa: E402
 from core.vocab.score import hungarian_accuracy, load_labels  # noqa: E402
 
 warnings.simplefilter("ignore")
@@ -84,13 +85,14 @@ def _held_points(vocab) -> tuple[np.ndarray, list[tuple[int, int]]]:
     return np.setdiff1d(np.arange(vocab.n_segments), held), points
 
 
-def _best_window(vocab, segments, t: int, speeds) -> float:
+def _best_window(vocab, segments, t: int, speeds, limbs=None) -> float:
     """Oracle: the displacement of the training window (any frame, any of ``speeds``)
-    closest to what follows frame ``t``, chosen knowing it."""
+    closest to what follows frame ``t``, chosen knowing it; with ``limbs``, chosen for
+    each limb on its own."""
     f, n = vocab.features, vocab.n_frames
     h = np.arange(1, HORIZON + 1)
     truth = f[t + 1:t + 1 + HORIZON] - f[t]
-    best = np.inf
+    errs = []
     for s in segments:
         a, b = (int(x) for x in vocab.bounds[s])
         for r in speeds:
@@ -100,9 +102,16 @@ def _best_window(vocab, segments, t: int, speeds) -> float:
             pos = us[:, None] + r * h[None]
             i0 = np.floor(pos).astype(int)
             w = (pos - i0)[..., None]
-            disp = (1 - w) * f[i0] + w * f[i0 + 1] - f[us][:, None]
-            best = min(best, float(np.linalg.norm(disp - truth[None], axis=2).mean(1).min()))
-    return best if np.isfinite(best) else float("nan")
+            errs.append((1 - w) * f[i0] + w * f[i0 + 1] - f[us][:, None] - truth[None])
+    if not errs:
+        return float("nan")
+    err = np.concatenate(errs)  # (U, H, d)
+    if limbs is None:
+        return float(np.linalg.norm(err, axis=2).mean(1).min())
+    best = np.empty_like(truth)
+    for g in limbs:
+        best[:, g] = err[np.argmin(np.sum(err[:, :, g] ** 2, axis=(1, 2)))][:, g]
+    return float(np.linalg.norm(best, axis=1).mean())
 
 
 def prediction_rows(trial: str, vocab) -> list[list[object]]:
@@ -111,7 +120,9 @@ def prediction_rows(trial: str, vocab) -> list[list[object]]:
     The oracle follows the one window of the primitive's training segments (at 0.8 to
     1.25 times their speed) that best matches what comes next, picked knowing it: a
     bound on any predictor that follows the primitive's instances from the current
-    posture. The second oracle may pick from every training segment, at its own speed."""
+    posture. The second oracle may pick from every training segment, at its own speed;
+    the third picks a window of the primitive for each limb (a bound on predictors that
+    follow the instances limb by limb, as p2v's does)."""
     train, points = _held_points(vocab)
     f = vocab.features
     rows = []
@@ -120,8 +131,8 @@ def prediction_rows(trial: str, vocab) -> list[list[object]]:
         const = f[t] + np.arange(1, HORIZON + 1)[:, None] * (f[t] - f[t - 1])
         cv.append(np.mean(np.linalg.norm(const - f[t + 1:t + 1 + HORIZON], axis=1)))
     cv_mean = float(np.mean(cv))
-    for name, folds in (("p2v: proposal + last 3 differences", 4),
-                        ("the flow's proposal alone", 0)):
+    for name, folds in (("p2v: limb-wise matches + last 3 differences", 4),
+                        ("limb-wise matches of the primitive's instances alone", 0)):
         models = ForwardModels(correction_folds=folds).fit(vocab, segments=train)
         errs = []
         for t, p in points:
@@ -129,12 +140,15 @@ def prediction_rows(trial: str, vocab) -> list[list[object]]:
             errs.append(np.mean(np.linalg.norm(pred - f[t + 1:t + 1 + HORIZON], axis=1)))
         rows.append([trial, name, len(errs), float(np.mean(errs)), cv_mean,
                      float(np.mean(errs)) / cv_mean])
-    for name, pick, speeds in (
+    limbs = limb_channels(vocab.channels, vocab.skeleton)
+    for name, pick, speeds, per_limb in (
             ("oracle, knowing the future: best window of the primitive", True,
-             (0.8, 0.9, 1.0, 1.1, 1.25)),
-            ("oracle, knowing the future: best window of any segment", False, (1.0,))):
+             (0.8, 0.9, 1.0, 1.1, 1.25), None),
+            ("oracle, knowing the future: best window of any segment", False, (1.0,), None),
+            ("oracle, knowing the future: best window of the primitive per limb", True,
+             (1.0,), limbs)):
         oracle = [_best_window(vocab, train[vocab.primitive_labels[train] == p] if pick
-                               else train, t, speeds) for t, p in points]
+                               else train, t, speeds, per_limb) for t, p in points]
         rows.append([trial, name, len(oracle), float(np.nanmean(oracle)), cv_mean,
                      float(np.nanmean(oracle)) / cv_mean])
     return rows

@@ -1,6 +1,6 @@
 """How far to trust a primitive's proposal against the motion just observed.
 
-A primitive's flow says where the movement goes; the last few frames say how this
+A primitive's instances say where the movement goes; the last few frames say how this
 instance moves now. Per channel ``c`` and step ahead ``h`` the displacement is fitted as
 
 .. math:: x_{t+h,c} - x_{t,c} \\approx a_{hc} D_{hc}

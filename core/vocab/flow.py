@@ -200,40 +200,6 @@ class FlowField:
             object.__setattr__(self, "_typical_step", step)
         return step
 
-    def _velocity_tree(self, scale: float) -> cKDTree:
-        key = ("_vtree", scale)
-        tree = self.__dict__.get(key)
-        if tree is None:
-            pp = self.projected_postures()
-            vel = self.projection(self.postures + self.steps) - pp
-            tree = cKDTree(np.concatenate([pp, scale * vel], axis=1))
-            self.__dict__[key] = tree
-        return tree
-
-    def predict_from_motion(self, x: npt.ArrayLike, previous: npt.ArrayLike, horizon: int,
-                            velocity_scale: float) -> npt.NDArray[np.float64]:
-        """(horizon, d) next postures given the current and the previous posture.
-
-        The samples nearest in posture *and* velocity (velocity weighted by
-        ``velocity_scale`` frames) are followed along their own trajectories, and their
-        displacements are applied to the current posture.
-        """
-        xq = np.asarray(x, dtype=np.float64)[None]
-        px = self.projection(xq)
-        vel = px - self.projection(np.asarray(previous, dtype=np.float64)[None])
-        tree = self._velocity_tree(float(velocity_scale))
-        k = min(self.n_neighbors, len(self.postures))
-        dist, idx = tree.query(np.concatenate([px, velocity_scale * vel], axis=1), k=k)
-        w = _weights(dist.reshape(1, -1))[0]
-        idx = idx.reshape(-1)
-        traj = self.trajectory[idx]
-        pos = self.index_in_trajectory[idx]
-        ahead = np.minimum(pos[:, None] + np.arange(0, horizon + 1),
-                           (self.lengths[traj] - 1)[:, None])
-        rows = self.starts[traj][:, None] + ahead  # (k, H+1)
-        disp = self.postures[rows] - self.postures[rows[:, :1]]
-        return xq[0] + np.einsum("k,khd->hd", w, disp)[1:]  # (H, d)
-
     def projected_postures(self) -> npt.NDArray[np.float64]:
         """(M, q) sample postures on the projection's axes (cached)."""
         proj = self.__dict__.get("_proj")

@@ -5,9 +5,10 @@ ellipsoid, resampled to the primitive's typical duration, and turned into a flow
 (:mod:`core.vocab.flow`). Integrating the flow synthesises motion; a behaviour runs its
 primitives one after another; predictions from every primitive classify observed motion,
 by a sliding window of prediction errors or by Kalman filters whose process model is
-each primitive's flow. Predictions from recent motion mix the flow's proposal with the
-last few frame differences, in proportions learned by cross-fitting
-(:mod:`core.vocab.correction`).
+each primitive's flow. Predictions from recent motion follow the primitive's recorded
+instances from the frames that match the current posture and velocity, limb by limb
+(:mod:`core.vocab.matching`), mixed with the last few frame differences in proportions
+learned by cross-fitting (:mod:`core.vocab.correction`).
 """
 
 from __future__ import annotations
@@ -26,6 +27,7 @@ from core.errors import DataError, ParameterError
 from core.vocab.correction import PredictionCorrection
 from core.vocab.flow import FlowField, FlowSet, Projection
 from core.vocab.interpolate import PrimitiveInterpolator
+from core.vocab.matching import InstanceMatcher, limb_channels
 from core.vocab.vocabulary import Vocabulary
 
 __all__ = ["ForwardModels", "PrimitiveModel", "Synthesis"]
@@ -51,13 +53,15 @@ class PrimitiveModel:
     length: int
     """Frames of a typical instance at the motion's rate."""
     end_tree: cKDTree
+    matcher: InstanceMatcher
+    """The primitive's recorded instances, matched limb by limb for prediction."""
 
     def proposal(self, posture: npt.NDArray[np.float64], previous: npt.NDArray[np.float64],
                  horizon: int) -> npt.NDArray[np.float64]:
-        """(horizon, d) displacements ahead of ``posture`` (d,) that the samples nearest in
-        posture and velocity (``previous``: one frame earlier) go through, radians."""
-        return self.flow.predict_from_motion(posture, previous, horizon,
-                                             2.0 * self.length) - posture
+        """(horizon, d) displacements ahead of ``posture`` (d,) that the recorded frames
+        nearest in posture and velocity (``previous``: one frame earlier) went through,
+        limb by limb, radians."""
+        return self.matcher(posture, previous, horizon)
 
 
 @dataclass(frozen=True, eq=False)
@@ -70,6 +74,14 @@ class Synthesis:
     """(F,) primitive driving each frame."""
     reached_end: bool
     """The last primitive reached its end region before the frame limit."""
+
+
+def _frames_of(vocab: Vocabulary, segments: npt.NDArray[np.int64]) -> npt.NDArray[np.bool_]:
+    """(T,) True on the frames of ``segments``."""
+    mask = np.zeros(vocab.n_frames, dtype=bool)
+    for a, b in vocab.bounds[segments]:
+        mask[int(a):int(b)] = True
+    return mask
 
 
 def _resample(traj: npt.NDArray[np.float64], length: int) -> npt.NDArray[np.float64]:
@@ -93,6 +105,10 @@ class ForwardModels:
         pull: share of the way to the nearest samples' mean posture added to each step of
             synthesis (0: the flow alone, as published).
         history: recent frame differences a prediction from observed motion uses.
+        match_neighbors: recorded frames per limb a prediction from observed motion
+            follows.
+        match_velocity: seconds; how much a velocity difference counts against a
+            posture difference when matching recorded frames.
         correction_folds: folds of the cross-fitting that learns how far to trust the
             proposal against the recent motion (0: the proposal alone).
         correction_horizon: steps ahead with coefficients of their own (further steps
@@ -118,6 +134,8 @@ class ForwardModels:
         "window": [Interval("int", 1, None)],
         "pull": [Interval("real", 0.0, 1.0)],
         "history": [Interval("int", 1, None)],
+        "match_neighbors": [Interval("int", 1, None)],
+        "match_velocity": [Interval("real", 0.0, None)],
         "correction_folds": [Interval("int", 0, 0), Interval("int", 2, None)],
         "correction_horizon": [Interval("int", 1, None)],
         "random_state": [None, Interval("int", 0, None)],
@@ -125,6 +143,7 @@ class ForwardModels:
 
     def __init__(self, *, n_samples: int = 60, n_neighbors: int = 6, n_components: int = 10,
                  max_dims: int = 3, window: int = 10, pull: float = 0.2, history: int = 3,
+                 match_neighbors: int = 8, match_velocity: float = 1 / 6,
                  correction_folds: int = 4, correction_horizon: int = 10,
                  random_state: int | None = 0) -> None:
         self.n_samples = n_samples
@@ -134,6 +153,8 @@ class ForwardModels:
         self.window = window
         self.pull = pull
         self.history = history
+        self.match_neighbors = match_neighbors
+        self.match_velocity = match_velocity
         self.correction_folds = correction_folds
         self.correction_horizon = correction_horizon
         self.random_state = random_state
@@ -153,6 +174,8 @@ class ForwardModels:
         self.projection_ = Projection.fit(vocab.exemplars[use].reshape(-1, len(vocab.channels)),
                                           self.n_components)
         durations = vocab.bounds[:, 1] - vocab.bounds[:, 0]
+        limbs = limb_channels(vocab.channels, vocab.skeleton)
+        allowed = _frames_of(vocab, use)
         models = []
         for p in range(vocab.n_primitives):
             members = use[vocab.primitive_labels[use] == p]
@@ -169,8 +192,12 @@ class ForwardModels:
                                     - vocab.exemplars[members, -1].mean(axis=0), axis=1)
             radius = float(max(np.median(spread), 0.05 * np.linalg.norm(
                 traj[:, -1].mean(axis=0) - traj[:, 0].mean(axis=0)), 1e-3))
+            cand = _frames_of(vocab, members)
+            matcher = InstanceMatcher.build(vocab.features, cand, allowed | cand, limbs,
+                                            self.match_velocity * vocab.fps,
+                                            self.match_neighbors)
             models.append(PrimitiveModel(p, interp, flow, vocab.exemplars[members, 0].mean(0),
-                                         ends, radius, length, cKDTree(ends)))
+                                         ends, radius, length, cKDTree(ends), matcher))
         self.models_ = models
         self.segments_ = use
         self.__dict__.pop("_correction", None)

@@ -69,3 +69,19 @@ def test_bad_parents_are_refused():
 def test_unknown_joint_lists_the_available_ones():
     with pytest.raises(DataError, match=r"Joint 'elbow' not in skeleton. Available: \['root'"):
         arm().index("elbow")
+
+
+def test_limbs_of_the_cmu_skeleton(motion_01):
+    sk = motion_01.skeleton
+    names = [{sk.names[j] for j in g} for g in sk.limbs()]
+    assert names[0] == {"root"}
+    heads = [min(g, key=sk.names.index) for g in names[1:]]
+    assert sorted(heads) == sorted(["lhipjoint", "rhipjoint", "lowerback", "lowerneck",
+                                    "lclavicle", "rclavicle"])
+    left_arm = names[1 + heads.index("lclavicle")]
+    assert {"lhumerus", "lradius", "lhand", "lthumb", "lfingers"} <= left_arm  # hand kept
+    assert sorted(j for g in sk.limbs() for j in g) == list(range(sk.n_joints))
+
+
+def test_a_chain_is_one_limb():
+    assert arm().limbs() == ((0, 1, 2),)

@@ -12,6 +12,7 @@ from core.vocab.derive import VocabularyLearner
 from core.vocab.flow import PULL_CAP, FlowField, FlowSet, Projection
 from core.vocab.forward import ForwardModels
 from core.vocab.interpolate import PrimitiveInterpolator, sample_ellipsoid
+from core.vocab.matching import InstanceMatcher
 from tests.utils.noise import noisy_30fps
 from tests.utils.synthetic import repeated_behaviours
 
@@ -81,9 +82,17 @@ def test_lookahead_follows_the_samples():
     np.testing.assert_allclose(ahead[0, 1:], traj[0, 11:16], atol=1e-6)
 
 
-def _points(flow, obs, at, horizon=5, history=3):
+def _recorded(traj):
+    """A matcher over trajectories (R, L, d) recorded one after another, each its own run."""
+    values = np.concatenate([np.vstack([x, x[-1:]]) for x in traj])  # a gap row after each
+    ok = np.ones(len(values), bool)
+    ok[traj.shape[1]::traj.shape[1] + 1] = False
+    return InstanceMatcher.build(values, ok, ok, (np.arange(traj.shape[2]),), 60.0, 6)
+
+
+def _points(matcher, obs, at, horizon=5, history=3):
     """Proposals, recent differences and what followed at frames ``at`` of ``obs``."""
-    prop = [flow.predict_from_motion(obs[t], obs[t - 1], horizon, 60.0) - obs[t] for t in at]
+    prop = [matcher(obs[t], obs[t - 1], horizon) for t in at]
     diff = [obs[t - history + 1:t + 1][::-1] - obs[t - history:t][::-1] for t in at]
     target = [obs[t + 1:t + 1 + horizon] - obs[t] for t in at]
     return np.array(prop), np.array(diff), np.array(target)
@@ -93,8 +102,7 @@ def test_correction_trusts_the_recent_motion_only_where_it_knows_better():
     # Samples: unit arcs on channels 0 and 1, channel 2 still. Observed: the arc with white
     # noise on channel 0 (its frame-to-frame velocity is noise), and a steady drift on
     # channel 2 the samples never saw (only the recent motion predicts it).
-    traj = arcs(np.linspace(0.8, 1.2, 9))
-    flow = FlowField.from_trajectories(traj, Projection.fit(traj.reshape(-1, 3), 3))
+    recorded = _recorded(arcs(np.linspace(0.8, 1.2, 9)))
 
     def observed(seed):
         obs = arcs([1.0])[0].copy()
@@ -102,10 +110,10 @@ def test_correction_trusts_the_recent_motion_only_where_it_knows_better():
         obs[:, 2] = 0.004 * np.arange(len(obs))
         return obs
 
-    corr = PredictionCorrection.fit(*_points(flow, observed(0), range(3, 50)))
+    corr = PredictionCorrection.fit(*_points(recorded, observed(0), range(3, 50)))
     assert corr.history == 3 and corr.horizon == 5
     obs = observed(1)  # new noise
-    prop, diff, target = _points(flow, obs, range(3, 50))
+    prop, diff, target = _points(recorded, obs, range(3, 50))
     fixed = np.array([corr(p, g) for p, g in zip(prop, diff, strict=True)])
     const = np.arange(1, 6)[None, :, None] * diff[:, :1]  # constant velocity
 
