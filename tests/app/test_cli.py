@@ -76,7 +76,14 @@ def test_synthesize_predict_classify(tmp_path, capsys):
     assert main(["synthesize", str(vocab), "--behavior", "0", "--from", f"{src}:10",
                  "--fps", "60", "--frames", "120", "-o", str(tmp_path / "b.npz")]) == 0
     assert main(["predict", str(vocab), str(src), "--fps", "60", "--frame", "30"]) == 0
-    assert "constant velocity" in capsys.readouterr().out
+    text = capsys.readouterr().out
+    assert "constant velocity" in text
+    # The vocabulary's own motion: predicted by models that did not see the frame.
+    assert "own motion: models built without segment" in text
+    other = tmp_path / "other.csv"
+    save_motion(motion.frames(0, motion.n_frames - 1), other)
+    assert main(["predict", str(vocab), str(other), "--fps", "60", "--frame", "30"]) == 0
+    assert "own motion" not in capsys.readouterr().out
     labels = tmp_path / "labels.csv"
     assert main(["classify", str(vocab), str(src), "--fps", "60", "-o", str(labels)]) == 0
     rows = labels.read_text().splitlines()
