@@ -1,8 +1,9 @@
 """Forward models of the derived vocabularies of CMU 86_01 and 86_09: synthesis,
 prediction, classification, and their speed.
 
-Run: python bench/forward_models.py [--rates 60,30]   (about a minute; --rates adds the
-prediction table on copies resampled to those frame rates, where 10 frames are longer)
+Run: python bench/forward_models.py [--rates 60,30] [--learned]   (about a minute; --rates
+adds the prediction table on copies resampled to those frame rates, where 10 frames are
+longer; --learned adds generic regressors from scikit-learn, about a minute more)
 """
 
 from __future__ import annotations
@@ -154,6 +155,51 @@ def prediction_rows(trial: str, vocab) -> list[list[object]]:
     return rows
 
 
+def learned_rows(trial: str, vocab) -> list[list[object]]:
+    """Generic regressors (scikit-learn) from the current posture and the last 8 frame
+    differences (24 principal axes) to the next 10 displacements, trained on every frame
+    of the training segments whose future is in them too: what a predictor that ignores
+    the primitives makes of the same data."""
+    from sklearn.decomposition import PCA
+    from sklearn.linear_model import Ridge
+    from sklearn.neural_network import MLPRegressor
+
+    train, points = _held_points(vocab)
+    f, k = vocab.features, 8
+    ok = np.zeros(vocab.n_frames, dtype=bool)
+    for a, b in vocab.bounds[train]:
+        ok[int(a):int(b)] = True
+    ts = np.array([t for t in range(k + 1, vocab.n_frames - HORIZON - 1)
+                   if ok[t - k - 1:t + HORIZON + 1].all()])
+    axes = PCA(24).fit(f[ok]).components_
+
+    def inputs(t):
+        diffs = (f[t - k + 1:t + 1] - f[t - k:t]) @ axes.T
+        return np.concatenate([f[t] @ axes.T, diffs.ravel()])
+
+    def targets(t):
+        return (f[t + 1:t + 1 + HORIZON] - f[t]).ravel()
+
+    x, y = np.array([inputs(t) for t in ts]), np.array([targets(t) for t in ts])
+    test = [t for t, _ in points]
+    xt, yt = np.array([inputs(t) for t in test]), np.array([targets(t) for t in test])
+    mu, sd, scale = x.mean(0), x.std(0) + 1e-9, y.std() + 1e-9
+    cv = np.mean([np.linalg.norm(np.arange(1, HORIZON + 1)[:, None] * (f[t] - f[t - 1])
+                                 - (f[t + 1:t + 1 + HORIZON] - f[t]), axis=1).mean()
+                  for t in test])
+    rows = []
+    for name, model in (("ridge regression", Ridge(1.0)),
+                        ("neural network (2 x 256, early stopping)",
+                         MLPRegressor(hidden_layer_sizes=(256, 256), alpha=1e-3, max_iter=300,
+                                      early_stopping=True, random_state=0))):
+        model.fit((x - mu) / sd, y / scale)
+        pred = model.predict((xt - mu) / sd) * scale
+        err = float(np.linalg.norm((pred - yt).reshape(len(test), HORIZON, -1), axis=2)
+                    .mean())
+        rows.append([trial, name, len(ts), len(test), err, cv, err / cv])
+    return rows
+
+
 def warp(values: np.ndarray, labels: np.ndarray, rng: np.random.Generator
          ) -> tuple[np.ndarray, np.ndarray]:
     """Time-warped by up to +-20% (a smooth speed change) with 0.01 rad noise."""
@@ -231,6 +277,8 @@ def timing_rows(vocabs) -> list[list[object]]:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--rates", default="", help="also predict at these frame rates")
+    parser.add_argument("--learned", action="store_true",
+                        help="also predict with generic regressors (scikit-learn, ~1 min)")
     args = parser.parse_args()
     motions = {t: load_trial(t) for t in ("86_01", "86_09")}
     vocabs = {t: VocabularyLearner().fit(m).vocabulary_ for t, m in motions.items()}
@@ -246,6 +294,11 @@ def main() -> None:
     print(f"\n{HORIZON}-frame prediction in held-out segments (every fourth segment; mean "
           "posture error, rad): the right primitive against constant velocity")
     print(table(["trial", "predictor", "frames", "error", "constant velocity", "ratio"], pred))
+    if args.learned:
+        rows = [r for t in motions for r in learned_rows(t, vocabs[t])]
+        print("\nThe same points, predicted by generic regressors that ignore the primitives")
+        print(table(["trial", "regressor", "training frames", "frames", "error",
+                     "constant velocity", "ratio"], rows))
     rates = [float(r) for r in args.rates.split(",") if r]
     if rates:
         rows = [[f"{fps:g}", *r] for fps in rates for t in motions
