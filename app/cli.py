@@ -277,17 +277,19 @@ def cmd_predict(args: argparse.Namespace) -> int:
         raise DataError(f"--frame must leave {k} frames after it and one before: 1 to "
                         f"{obs.n_frames - k - 1}; got {f}.")
     note = ""
-    if obs.values.shape == vocab.features.shape and np.allclose(obs.values, vocab.features):
+    s = int(vocab.frame_table()[f, 1]) if f < vocab.n_frames else -1
+    if s >= 0 and obs.values.shape == vocab.features.shape \
+            and np.allclose(obs.values, vocab.features):
         # The vocabulary's own motion: its models would remember what follows frame f.
         # Predict with models built without the segment holding it, as for new motion.
-        s = int(np.searchsorted(vocab.bounds[:, 0], f, side="right") - 1)
         p = int(vocab.primitive_labels[s])
         models = type(models)(**models.get_params()).fit(
             vocab, [x for x in range(vocab.n_segments) if x != s])
         alone = int(np.sum(vocab.primitive_labels == p)) == 1
         note = (f" (the vocabulary's own motion: models built without segment {s}, P{p}, "
-                f"which holds frame {f}" + (f"; P{p} has no other instance, so its figure is in-sample)"
-                                if alone else ")"))
+                f"which holds frame {f}"
+                + (f"; P{p} has no other instance, so its figure is in-sample)" if alone
+                   else ")"))
     pred = models.predict(obs.values[f], k, previous=obs.values[max(0, f - models.history):f])
     truth = obs.values[f + 1:f + 1 + k]
     cv = obs.values[f] + np.arange(1, k + 1)[:, None] * (obs.values[f] - obs.values[f - 1])

@@ -166,9 +166,7 @@ def learned_rows(trial: str, vocab) -> list[list[object]]:
 
     train, points = _held_points(vocab)
     f, k = vocab.features, 8
-    ok = np.zeros(vocab.n_frames, dtype=bool)
-    for a, b in vocab.bounds[train]:
-        ok[int(a):int(b)] = True
+    ok = np.isin(vocab.frame_table()[:, 1], train)
     ts = np.array([t for t in range(k + 1, vocab.n_frames - HORIZON - 1)
                    if ok[t - k - 1:t + HORIZON + 1].all()])
     axes = PCA(24).fit(f[ok]).components_

@@ -76,14 +76,6 @@ class Synthesis:
     """The last primitive reached its end region before the frame limit."""
 
 
-def _frames_of(vocab: Vocabulary, segments: npt.NDArray[np.int64]) -> npt.NDArray[np.bool_]:
-    """(T,) True on the frames of ``segments``."""
-    mask = np.zeros(vocab.n_frames, dtype=bool)
-    for a, b in vocab.bounds[segments]:
-        mask[int(a):int(b)] = True
-    return mask
-
-
 def _resample(traj: npt.NDArray[np.float64], length: int) -> npt.NDArray[np.float64]:
     """(R, n, d) -> (R, length, d) along time."""
     n = traj.shape[1]
@@ -175,7 +167,8 @@ class ForwardModels:
                                           self.n_components)
         durations = vocab.bounds[:, 1] - vocab.bounds[:, 0]
         limbs = limb_channels(vocab.channels, vocab.skeleton)
-        allowed = _frames_of(vocab, use)
+        segment_of_frame = vocab.frame_table()[:, 1]
+        allowed = np.isin(segment_of_frame, use)
         models = []
         for p in range(vocab.n_primitives):
             members = use[vocab.primitive_labels[use] == p]
@@ -192,7 +185,7 @@ class ForwardModels:
                                     - vocab.exemplars[members, -1].mean(axis=0), axis=1)
             radius = float(max(np.median(spread), 0.05 * np.linalg.norm(
                 traj[:, -1].mean(axis=0) - traj[:, 0].mean(axis=0)), 1e-3))
-            cand = _frames_of(vocab, members)
+            cand = np.isin(segment_of_frame, members)
             matcher = InstanceMatcher.build(vocab.features, cand, allowed | cand, limbs,
                                             self.match_velocity * vocab.fps,
                                             self.match_neighbors)
