@@ -108,13 +108,14 @@ class Skeleton:
     def children(self, j: int) -> list[int]:
         return [k for k, p in enumerate(self.parents) if p == j]
 
-    def limbs(self, min_joints: int = 3) -> tuple[tuple[int, ...], ...]:
+    def limbs(self, min_joints: int = 2) -> tuple[tuple[int, ...], ...]:
         """Joint indices grouped into the trunk and the limbs, the root's group first.
 
         A limb starts at each child of a joint that branches into two or more subtrees of
         at least ``min_joints`` rotating joints each: the legs at the hips, the spine there
-        too, the arms and the neck at the thorax. Smaller branches (fingers, a thumb) stay
-        with their parent's group.
+        too, the arms and the neck at the thorax (a captured skeleton's two-joint arms at
+        its neck). Smaller branches (a finger and a thumb of one joint each) stay with
+        their parent's group.
         """
         n = self.n_joints
         size = [int(any(c in ROTATION_DOFS for c in ch)) for ch in self.channels]
