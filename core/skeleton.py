@@ -108,32 +108,6 @@ class Skeleton:
     def children(self, j: int) -> list[int]:
         return [k for k, p in enumerate(self.parents) if p == j]
 
-    def limbs(self, min_joints: int = 2) -> tuple[tuple[int, ...], ...]:
-        """Joint indices grouped into the trunk and the limbs, the root's group first.
-
-        A limb starts at each child of a joint that branches into two or more subtrees of
-        at least ``min_joints`` rotating joints each: the legs at the hips, the spine there
-        too, the arms and the neck at the thorax (a captured skeleton's two-joint arms at
-        its neck). Smaller branches (a finger and a thumb of one joint each) stay with
-        their parent's group.
-        """
-        n = self.n_joints
-        size = [int(any(c in ROTATION_DOFS for c in ch)) for ch in self.channels]
-        for j in range(n - 1, 0, -1):  # parents come first, so children are done
-            size[self.parents[j]] += size[j]
-        big = [sum(size[c] >= min_joints for c in self.children(j)) >= 2 for j in range(n)]
-        group = [0] * n
-        groups: list[list[int]] = [[0]]
-        for j in range(1, n):
-            p = self.parents[j]
-            if big[p] and size[j] >= min_joints:
-                group[j] = len(groups)
-                groups.append([])
-            else:
-                group[j] = group[p]
-            groups[group[j]].append(j)
-        return tuple(tuple(g) for g in groups)
-
     # -- kinematics ----------------------------------------------------------------------
     def local_transforms(self, values: npt.ArrayLike, channels: Sequence[str]
                          ) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]]:

@@ -12,6 +12,7 @@ from scipy.spatial.transform import Rotation
 
 from core.errors import DataError
 from core.motion import Motion, continuous_angles, is_translation
+from core.skeleton import Skeleton
 
 __all__ = ["vocabulary_features", "repair_nans", "limb_centroids", "find_limbs",
            "body_frame_positions", "up_axis", "TILT_ORDERS"]
@@ -134,8 +135,9 @@ def vocabulary_features(motion: Motion, channels: Sequence[str] | None = None, *
     return Motion(values, tuple(out_names), motion.fps)
 
 
-def find_limbs(motion: Motion, min_reach: float = 0.15) -> list[list[int]]:
-    """Limbs of a skeleton: the subtrees hanging off its major branch points.
+def find_limbs(source: Motion | Skeleton, min_reach: float = 0.15) -> list[list[int]]:
+    """Limbs of a skeleton (or of a motion's): the subtrees hanging off its major branch
+    points.
 
     A branch point is major when at least two of its child subtrees reach further than
     ``min_reach`` times the skeleton's height; a limb is a child subtree of a major branch
@@ -144,7 +146,7 @@ def find_limbs(motion: Motion, min_reach: float = 0.15) -> list[list[int]]:
     Returns:
         Per limb, the joint indices of its subtree, the limb root first.
     """
-    sk = motion.skeleton
+    sk = source if isinstance(source, Skeleton) else source.skeleton
     if sk is None:
         raise DataError("limbs need a skeleton.")
     rest = sk.rest_positions()

@@ -3,7 +3,7 @@
 A prediction from observed motion starts from the recorded frames of the primitive's
 instances nearest to the current posture and velocity, and follows what was recorded
 after them. The match is made per limb (the legs, the arms, the neck and head, the trunk
-of :meth:`core.skeleton.Skeleton.limbs`): the body's parts move partly independently, so
+of :func:`core.vocab.features.find_limbs`): the body's parts move partly independently, so
 the nearest frame for the whole body fits each part worse than a frame found for that
 part alone. Held-out 10-frame prediction on CMU 86_01 / 86_09, as a share of constant
 velocity's error: whole-body matches 0.80 / 0.84, limb by limb 0.71 / 0.81 (mixed with
@@ -25,22 +25,24 @@ from scipy.spatial import cKDTree
 
 from core.errors import DataError
 from core.skeleton import Skeleton
+from core.vocab.features import find_limbs
 
 __all__ = ["InstanceMatcher", "limb_channels"]
 
 
 def limb_channels(channels: Sequence[str], skeleton: Skeleton | None
                   ) -> tuple[npt.NDArray[np.int64], ...]:
-    """Channel indices of each limb of ``skeleton``, covering every channel once.
+    """Channel indices of the trunk and of each limb of ``skeleton``
+    (:func:`core.vocab.features.find_limbs`), covering every channel once.
 
     Channels are named ``"<joint>.<dof>"``; ``root.*`` and channels of joints the skeleton
-    lacks belong to the root's group. Without a skeleton, all channels form one group.
+    lacks belong to the trunk. Without a skeleton, all channels form one group.
     """
     if skeleton is None:
         return (np.arange(len(channels), dtype=np.int64),)
-    group_of_joint = np.zeros(skeleton.n_joints, dtype=np.int64)
-    for g, joints in enumerate(skeleton.limbs()):
-        group_of_joint[list(joints)] = g
+    group_of_joint = np.zeros(skeleton.n_joints, dtype=np.int64)  # 0: the trunk
+    for g, joints in enumerate(find_limbs(skeleton), start=1):
+        group_of_joint[joints] = g
     names = {n: j for j, n in enumerate(skeleton.names)}
     group = np.array([group_of_joint[names.get(c.split(".")[0], 0)] for c in channels],
                      dtype=np.int64)

@@ -69,31 +69,3 @@ def test_bad_parents_are_refused():
 def test_unknown_joint_lists_the_available_ones():
     with pytest.raises(DataError, match=r"Joint 'elbow' not in skeleton. Available: \['root'"):
         arm().index("elbow")
-
-
-def test_limbs_of_the_cmu_skeleton(motion_01):
-    sk = motion_01.skeleton
-    names = [{sk.names[j] for j in g} for g in sk.limbs()]
-    assert names[0] == {"root"}
-    heads = [min(g, key=sk.names.index) for g in names[1:]]
-    assert sorted(heads) == sorted(["lhipjoint", "rhipjoint", "lowerback", "lowerneck",
-                                    "lclavicle", "rclavicle"])
-    left_arm = names[1 + heads.index("lclavicle")]
-    assert {"lhumerus", "lradius", "lhand", "lthumb", "lfingers"} <= left_arm  # hand kept
-    assert sorted(j for g in sk.limbs() for j in g) == list(range(sk.n_joints))
-
-
-def test_a_chain_is_one_limb():
-    assert arm().limbs() == ((0, 1, 2),)
-
-
-def test_two_joint_arms_are_limbs_of_their_own():
-    # A captured skeleton's shape: two arms of two rotating joints each at the neck.
-    names = ("root", "neck", "head_end", "a1", "a1_1", "a1_end", "a2", "a2_1", "a2_end")
-    parents = (-1, 0, 1, 1, 3, 4, 1, 6, 7)
-    rot = ("rx", "ry", "rz")
-    chans = (("tx", "ty", "tz", *rot), rot, (), rot, rot, (), rot, rot, ())
-    orders = tuple("XYZ" if c else "" for c in chans)
-    sk = Skeleton(names, parents, np.zeros((9, 3)), chans, orders)
-    assert [[names[j] for j in g] for g in sk.limbs()] == [
-        ["root", "neck", "head_end"], ["a1", "a1_1", "a1_end"], ["a2", "a2_1", "a2_end"]]

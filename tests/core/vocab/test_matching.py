@@ -57,9 +57,12 @@ def test_limb_channels_cover_every_channel_once(motion_01):
     channels += ["root.pitch", "nosuchjoint.rx"]
     groups = limb_channels(channels, motion_01.skeleton)
     assert sorted(np.concatenate(groups).tolist()) == list(range(len(channels)))
-    assert len(groups) == 7
-    root = next(g for g in groups if channels.index("root.pitch") in g)
-    assert channels.index("nosuchjoint.rx") in root
+    assert len(groups) == 6  # the trunk, two legs, two arms, the neck and head
+    trunk = {channels[c] for c in groups[0]}
+    assert {"root.pitch", "nosuchjoint.rx", "lowerback.rx", "thorax.rz"} <= trunk
+    left_arm = next({channels[c] for c in g} for g in groups if channels.index("lhumerus.rx") in g)
+    assert {"lclavicle.ry", "lradius.rx", "lhand.rx", "lthumb.rx"} <= left_arm
+    assert not any(c.startswith(("r", "lfemur", "head")) for c in left_arm)
     assert len(limb_channels(channels, None)) == 1
 
 
