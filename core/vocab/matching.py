@@ -7,7 +7,7 @@ of :func:`core.vocab.features.find_limbs`): the body's parts move partly indepen
 the nearest frame for the whole body fits each part worse than a frame found for that
 part alone. Held-out 10-frame prediction on CMU 86_01 / 86_09, as a share of constant
 velocity's error: whole-body matches 0.80 / 0.84, limb by limb 0.71 / 0.81 (mixed with
-the recent motion, :mod:`core.vocab.correction`: 0.665 / 0.606 and 0.638 / 0.606).
+the recent motion, :mod:`core.vocab.correction`: 0.665 / 0.606 and 0.639 / 0.606).
 
 Recorded frames are matched, not the flow's time-normalised samples, because the
 displacement per frame of an instance is only right at its own speed (the samples,
