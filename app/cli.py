@@ -159,10 +159,11 @@ def _forward_models(path: str):
 def _observed(args: argparse.Namespace, vocab, path: str):
     """A motion as the vocabulary sees it (its channels, radians)."""
     from core.errors import DataError
-    from core.vocab.features import repair_nans, vocabulary_features
+    from core.vocab.features import repair_nans, rotation_vector_joints, vocabulary_features
 
     motion = repair_nans(read_motion(args, path))
-    feats = vocabulary_features(motion, vocab.params.get("channels"))
+    feats = vocabulary_features(motion, vocab.params.get("channels"),
+                                rotation_vectors=rotation_vector_joints(vocab.channels))
     missing = [c for c in vocab.channels if c not in feats.channels]
     if missing:
         raise DataError(f"{path} lacks the vocabulary's channels {missing[:5]}; classify "

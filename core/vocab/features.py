@@ -15,12 +15,50 @@ from core.motion import Motion, continuous_angles, is_translation
 from core.skeleton import Skeleton
 
 __all__ = ["vocabulary_features", "repair_nans", "limb_centroids", "find_limbs",
-           "body_frame_positions", "up_axis", "TILT_ORDERS"]
+           "body_frame_positions", "up_axis", "gimbal_joints", "rotation_vector_joints",
+           "TILT_ORDERS", "GIMBAL_MARGIN", "ROTATION_VECTOR_DOFS"]
 
 
 TILT_ORDERS = {"x": "XYZ", "y": "YXZ", "z": "ZXY"}
 """Intrinsic Euler order of the root tilt per up axis: heading about the up axis first,
 then pitch and roll about the two others (the lower-lettered one first)."""
+
+
+GIMBAL_MARGIN = float(np.radians(15.0))
+"""A joint whose Euler angles come this close to their singularity (the middle angle at
++-90 degrees for Tait-Bryan orders, 0 or 180 for proper Euler ones) is seen as a rotation
+vector instead. Near the singularity two of its angles swing by radians while the joint
+barely turns: a BVH knee bent 89 degrees in ZXY order turns 2.7 degrees in a frame in which
+its z and y angles move 2.65 rad."""
+
+ROTATION_VECTOR_DOFS = ("vx", "vy", "vz")
+"""Channels ``<joint>.vx``, ``.vy``, ``.vz``: the joint's rotation (of its Euler channels)
+as a rotation vector, radians."""
+
+
+def gimbal_joints(motion: Motion, channels: Sequence[str] | None = None) -> list[str]:
+    """Joints with three rotation channels (all among ``channels``, default all) whose
+    Euler angles come within :data:`GIMBAL_MARGIN` of their singularity in some frame."""
+    sk = motion.skeleton
+    if sk is None:
+        return []
+    have = set(motion.channels if channels is None else channels)
+    col = {c: i for i, c in enumerate(motion.channels)}
+    out = []
+    for j, (name, order) in enumerate(zip(sk.names, sk.rotation_orders, strict=True)):
+        chans = [f"{name}.r{a.lower()}" for a in order]
+        if j == 0 or len(order) != 3 or not all(c in have and c in col for c in chans):
+            continue
+        mid = motion.values[:, col[chans[1]]]
+        off = np.abs(np.sin(mid)) if order[0].lower() == order[2].lower() else np.abs(np.cos(mid))
+        if np.any(off < np.sin(GIMBAL_MARGIN)):
+            out.append(name)
+    return out
+
+
+def rotation_vector_joints(channels: Sequence[str]) -> list[str]:
+    """Joints a vocabulary's ``channels`` see as rotation vectors."""
+    return [c[: -len(".vx")] for c in channels if c.endswith(".vx")]
 
 
 def up_axis(motion: Motion, max_frames: int = 200) -> str:
@@ -93,7 +131,8 @@ def repair_nans(motion: Motion) -> Motion:
 
 
 def vocabulary_features(motion: Motion, channels: Sequence[str] | None = None, *,
-                        up: str | None = None) -> Motion:
+                        up: str | None = None,
+                        rotation_vectors: Sequence[str] | None = None) -> Motion:
     """The motion as the vocabulary sees it.
 
     Args:
@@ -103,6 +142,10 @@ def vocabulary_features(motion: Motion, channels: Sequence[str] | None = None, *
             without heading), so where the person walks and faces does not matter.
         up: the world's up axis (``"x"``, ``"y"``, ``"z"``) the heading turns about; None
             to find it with :func:`up_axis`.
+        rotation_vectors: joints whose three Euler channels are replaced by
+            ``<joint>.vx/vy/vz``, their rotation as a rotation vector; None for those near
+            gimbal lock (:func:`gimbal_joints`). A motion compared with a vocabulary
+            passes the vocabulary's (:func:`rotation_vector_joints`).
 
     Returns:
         A motion over the chosen channels (no skeleton), NaNs interpolated with a warning.
@@ -130,9 +173,41 @@ def vocabulary_features(motion: Motion, channels: Sequence[str] | None = None, *
         values = np.concatenate([values, tilt], axis=1)
         out_names += ["root.pitch", "root.roll"]
     values = np.array(_repair_nans(np.asarray(values, dtype=np.float64), out_names))
-    rot = [i for i, c in enumerate(out_names) if not is_translation(c)]
+    joints = gimbal_joints(motion, names) if rotation_vectors is None else rotation_vectors
+    if joints:
+        values, out_names = _as_rotation_vectors(motion, values, out_names, joints)
+    rot = [i for i, c in enumerate(out_names)
+           if not is_translation(c) and c.rsplit(".", 1)[-1] not in ROTATION_VECTOR_DOFS]
     values[:, rot] = continuous_angles(values[:, rot])
     return Motion(values, tuple(out_names), motion.fps)
+
+
+def _as_rotation_vectors(motion: Motion, values: npt.NDArray[np.float64],
+                         names: list[str], joints: Sequence[str]
+                         ) -> tuple[npt.NDArray[np.float64], list[str]]:
+    """``values`` (T, D) over ``names`` with each joint's Euler channels replaced, where
+    its first one stood, by its rotation vector."""
+    sk = motion.skeleton
+    if sk is None:
+        raise DataError("rotation-vector channels need a skeleton; this motion has none.")
+    columns = list(values.T)
+    out_names = list(names)
+    for joint in joints:
+        order = sk.rotation_orders[sk.index(joint)]
+        chans = [f"{joint}.r{a.lower()}" for a in order]
+        missing = [c for c in chans if c not in out_names]
+        if len(order) != 3 or missing:
+            raise DataError(f"joint {joint!r} is seen as a rotation vector, which needs its "
+                            f"three rotation channels; {missing or 'it has fewer'} missing.")
+        idx = [out_names.index(c) for c in chans]
+        vec = Rotation.from_euler(order, np.stack([columns[i] for i in idx], axis=1)
+                                  ).as_rotvec()
+        at = min(idx)
+        for i in sorted(idx, reverse=True):
+            del columns[i], out_names[i]
+        columns[at:at] = list(vec.T)
+        out_names[at:at] = [f"{joint}.{d}" for d in ROTATION_VECTOR_DOFS]
+    return np.stack(columns, axis=1), out_names
 
 
 def find_limbs(source: Motion | Skeleton, min_reach: float = 0.15) -> list[list[int]]:

@@ -94,3 +94,32 @@ def test_exported_postures_keep_the_tilt_and_stand_at_the_performers_height():
     np.testing.assert_allclose(rot[:, 0], np.broadcast_to(want, (3, 3, 3)), atol=1e-9)
     np.testing.assert_allclose(out.select(["root.tz"]).values, 0.95)
     np.testing.assert_allclose(out.select(["root.tx", "root.ty"]).values, 0.0)
+
+
+def test_a_knee_near_gimbal_lock_is_seen_as_a_rotation_vector(bvh_files):
+    # test_mocapbank.bvh bends its knees to 89 degrees about x in ZXY order, where z and y
+    # swing 2.65 rad in one frame while the knee turns 2.7 degrees.
+    from core.io import load_motion
+    from core.vocab.features import body_frame_positions, rotation_vector_joints
+
+    motion = load_motion(next(p for p in bvh_files if p.name == "test_mocapbank.bvh"))
+    euler = vocabulary_features(motion, rotation_vectors=())
+    assert np.abs(np.diff(euler.select(["LeftKnee.rz"]).values, axis=0)).max() > 2.5
+    feats = vocabulary_features(motion)
+    assert {"LeftKnee", "RightKnee"} <= set(rotation_vector_joints(feats.channels))
+    assert "LeftKnee.rz" not in feats.channels and "LeftElbow.rz" in feats.channels
+    assert np.abs(np.diff(feats.values, axis=0)).max() < 0.5
+    # The same joint rotations come back as Euler angles on export.
+    vocab = SimpleNamespace(skeleton=motion.skeleton, channels=feats.channels, fps=motion.fps,
+                            params={"up_axis": "y"}, root_position=None)
+    back = to_motion(feats.values, vocab)
+    np.testing.assert_allclose(body_frame_positions(back), body_frame_positions(motion),
+                               atol=1e-9)
+    # A motion compared with the vocabulary sees the same channels.
+    again = vocabulary_features(motion.frames(0, 100),
+                                rotation_vectors=rotation_vector_joints(feats.channels))
+    assert again.channels == feats.channels
+
+
+def test_cmu_joints_stay_euler_angles(motion_09):
+    assert not [c for c in vocabulary_features(motion_09).channels if c.endswith(".vx")]
