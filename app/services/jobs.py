@@ -173,12 +173,22 @@ class JobRunner:
             w.job = None
             if w.proc.is_alive() and not self._stop.is_set():
                 self._idle.append(w)  # kept for the next job
+            job = {**self._jobs[job_id], "finished": time.time(),
+                   "state": "done" if ok else "failed", **changes}
+        capture = ok and job["kind"] == "capture"
+        # The session's record is written before the job shows as finished, so whoever
+        # sees the job finished reads the session's outcome, not its running state.
+        if capture:  # the captured motion becomes the session's motion
+            self.store.update(job["session"], state="captured", error=None,
+                              motion=job["result"]["motion"], asf=None)
+        else:
+            self.store.update(job["session"], state="derived" if ok else "failed",
+                              error=None if ok else job.get("error"))
+        self.store.update_job(job["session"], job)
         follow = None
         with self._lock:
-            job = self._jobs[job_id]
-            job.update(finished=time.time(), state="done" if ok else "failed", **changes)
-            job = dict(job)
-            if ok and job["kind"] == "capture":
+            self._jobs[job_id].update(job)
+            if capture:
                 # Derivation follows a capture; it is queued in the same step that marks the
                 # capture done, so whoever sees the capture done also sees the derive.
                 try:
@@ -186,19 +196,12 @@ class JobRunner:
                                            job["options"].get("derive", {}))
                 except Exception as e:  # the capture stands; derive can be started by hand
                     follow = e
-        self.store.update_job(job["session"], job)
-        if ok and job["kind"] == "capture":
-            # The captured motion becomes the session's motion.
-            self.store.update(job["session"], state="captured", error=None,
-                              motion=job["result"]["motion"], asf=None)
+        if capture:
             if isinstance(follow, Exception):
                 self.store.update(job["session"], error=f"derive did not start: {follow}")
             else:
                 self.store.update_job(job["session"], follow)
                 self.store.update(job["session"], state=RUNNING_STATE["derive"])
-        else:
-            self.store.update(job["session"], state="derived" if ok else "failed",
-                              error=None if ok else job.get("error"))
         if self.on_finish is not None:
             try:
                 self.on_finish(job["session"], job)
