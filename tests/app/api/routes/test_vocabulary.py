@@ -95,3 +95,19 @@ def test_synthesize_returns_a_motion_and_a_bvh(derived):
     both = c.post(f"/api/sessions/{sid}/synthesize", json={})
     assert both.status_code == 422 and "exactly one" in both.json()["detail"]
     assert c.get(f"/api/sessions/{sid}/synthesized/nope.bvh").status_code == 404
+
+
+def test_a_bvh_with_knees_near_gimbal_lock_derives_and_synthesises(client):
+    from pathlib import Path
+
+    bvh = Path(__file__).resolve().parents[3] / "data" / "bvh" / "test_mocapbank.bvh"
+    sid = client.post("/api/sessions", files=[("files", (bvh.name, bvh.read_bytes()))]
+                      ).json()["id"]
+    job = client.app.state.jobs.wait(client.post(f"/api/sessions/{sid}/derive").json()["job_id"])
+    assert job["state"] == "done", job["error"]
+    channels = client.get(f"/api/sessions/{sid}/vocabulary").json()["channels"]
+    assert "LeftKnee.vx" in channels  # seen as a rotation vector
+    r = client.post(f"/api/sessions/{sid}/synthesize", json={"primitive": 0})
+    assert r.status_code == 200, r.text
+    text = client.get(r.json()["download"]).text
+    assert text.startswith("HIERARCHY") and "JOINT LeftKnee" in text
