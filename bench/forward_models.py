@@ -86,6 +86,14 @@ def _held_points(vocab) -> tuple[np.ndarray, list[tuple[int, int]]]:
     return np.setdiff1d(np.arange(vocab.n_segments), held), points
 
 
+def _constant_velocity_error(f: np.ndarray, points) -> float:
+    """Mean posture error over the next HORIZON frames of constant velocity at ``points``."""
+    h = np.arange(1, HORIZON + 1)[:, None]
+    return float(np.mean([np.linalg.norm(f[t] + h * (f[t] - f[t - 1])
+                                         - f[t + 1:t + 1 + HORIZON], axis=1).mean()
+                          for t, _ in points]))
+
+
 def _best_window(vocab, segments, t: int, speeds, limbs=None) -> float:
     """Oracle: the displacement of the training window (any frame, any of ``speeds``)
     closest to what follows frame ``t``, chosen knowing it; with ``limbs``, chosen for
@@ -127,11 +135,7 @@ def prediction_rows(trial: str, vocab) -> list[list[object]]:
     train, points = _held_points(vocab)
     f = vocab.features
     rows = []
-    cv = []
-    for t, _ in points:
-        const = f[t] + np.arange(1, HORIZON + 1)[:, None] * (f[t] - f[t - 1])
-        cv.append(np.mean(np.linalg.norm(const - f[t + 1:t + 1 + HORIZON], axis=1)))
-    cv_mean = float(np.mean(cv))
+    cv_mean = _constant_velocity_error(f, points)
     for name, folds in (("p2v: limb-wise matches + last 3 differences", 4),
                         ("limb-wise matches of the primitive's instances alone", 0)):
         models = ForwardModels(correction_folds=folds).fit(vocab, segments=train)
@@ -182,9 +186,7 @@ def learned_rows(trial: str, vocab) -> list[list[object]]:
     test = [t for t, _ in points]
     xt, yt = np.array([inputs(t) for t in test]), np.array([targets(t) for t in test])
     mu, sd, scale = x.mean(0), x.std(0) + 1e-9, y.std() + 1e-9
-    cv = np.mean([np.linalg.norm(np.arange(1, HORIZON + 1)[:, None] * (f[t] - f[t - 1])
-                                 - (f[t + 1:t + 1 + HORIZON] - f[t]), axis=1).mean()
-                  for t in test])
+    cv = _constant_velocity_error(f, points)
     rows = []
     for name, model in (("ridge regression", Ridge(1.0)),
                         ("neural network (2 x 256, early stopping)",

@@ -343,10 +343,11 @@ class ForwardModels:
         """(P, horizon, d): each primitive's next ``horizon`` postures from ``posture``.
 
         ``previous`` are the frames just before ``posture``: (d,) one, or (k, d) oldest
-        first (:attr:`history` of them are used). With them, the samples nearest in posture
-        and velocity are followed along their trajectories, and their displacements mixed
-        with the recent motion (:meth:`correction`); without, the flow is integrated from
-        the phase of the nearest samples.
+        first (:attr:`history` of them are used). With them, the primitive's recorded frames
+        nearest in posture and velocity, limb by limb, are followed along what was recorded
+        after them (:meth:`PrimitiveModel.proposal`), and their displacements mixed with the
+        recent motion (:meth:`correction`); without, the flow is integrated from the phase
+        of the nearest samples.
         """
         check_is_fitted(self, "models_")
         x0 = np.asarray(posture, dtype=np.float64)
