@@ -5,7 +5,7 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
-from core.errors import FormatError
+from core.errors import CoreError, FormatError
 from core.io.amc import find_asf as find_asf
 from core.io.amc import read_amc as read_amc
 from core.io.amc import write_amc as write_amc
@@ -20,6 +20,7 @@ from core.io.csv import write_csv as write_csv
 from core.io.npz import read_npz as read_npz
 from core.io.npz import write_npz as write_npz
 from core.motion import Motion
+from core.rigs import RIGS, with_standard_skeleton
 
 __all__ = ["load_motion", "save_motion", "MOTION_SUFFIXES", "AsfSkeleton", "UNITS",
            "find_asf", "read_amc", "write_amc", "read_asf", "read_bvh", "write_bvh",
@@ -40,7 +41,7 @@ def _suffix(path: str | os.PathLike[str], allowed: tuple[str, ...]) -> str:
 
 def load_motion(path: str | os.PathLike[str], *, asf: str | os.PathLike[str] | None = None,
                 fps: float | None = None, radians: bool = False,
-                units: str = "auto") -> Motion:
+                units: str = "auto", rig: str = "auto") -> Motion:
     """Read any motion file p2v knows.
 
     Args:
@@ -51,8 +52,15 @@ def load_motion(path: str | os.PathLike[str], *, asf: str | os.PathLike[str] | N
             others it overrides the file's.
         radians: CSV angles are in radians, not degrees.
         units: BVH length unit (``auto``, ``m``, ``cm``, ``mm``, ``in``).
+        rig: the standard skeleton (:mod:`core.rigs`) given to a CSV or NPZ motion that has
+            none: ``auto`` for the rig its joint names follow (none when no rig matches), a
+            rig of :data:`core.rigs.RIGS` (an error when the names do not follow it), or
+            ``none`` to keep such motions without a skeleton.
     """
     suffix = _suffix(path, MOTION_SUFFIXES)
+    if rig not in ("auto", "none", *RIGS):
+        raise FormatError(f"unknown rig {rig!r}; expected auto, none or one of "
+                          f"{' '.join(RIGS)}", path=path)
     if not Path(path).is_file():
         raise FormatError("file not found", path=path)
     if suffix == ".amc":
@@ -65,6 +73,11 @@ def load_motion(path: str | os.PathLike[str], *, asf: str | os.PathLike[str] | N
         motion = read_npz(path)
     if fps is not None and suffix in (".bvh", ".npz") and fps != motion.fps:
         motion = Motion(motion.values, motion.channels, fps, motion.skeleton)
+    if suffix in (".csv", ".npz") and motion.skeleton is None and rig != "none":
+        try:
+            motion = with_standard_skeleton(motion, rig=rig)
+        except CoreError as e:  # a named rig the channels do not follow, said about the file
+            raise FormatError(str(e), path=path) from None
     return motion
 
 
