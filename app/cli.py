@@ -101,7 +101,7 @@ def cmd_derive(args: argparse.Namespace) -> int:
         c_atn=args.c_atn, c_offset=args.c_offset, ctn_support=args.ctn_support,
         max_shift_s=args.max_shift, gap=args.gap,
         threshold=args.threshold, min_run_s=args.min_run, refine_s=args.refine,
-        channels=channels, n_jobs=args.jobs)
+        behaviors=args.behaviors, share=args.share, channels=channels, n_jobs=args.jobs)
     learner.fit(motion, progress=ProgressBar(), source={"file": Path(args.motion).name})
     vocab = learner.vocabulary_
     vocab.save(args.output)
@@ -113,6 +113,8 @@ def cmd_derive(args: argparse.Namespace) -> int:
     _out(f"{vocab.n_primitives} primitives:")
     for p in vocab.primitives:
         _out(f"  {p.id:3d}  {p.name:<16} {len(p.segments):3d} segments")
+    if vocab.unassigned:
+        _out(f"  {len(vocab.unassigned)} segments fit no primitive (unassigned)")
     _out(f"{vocab.n_behaviors} behaviours:")
     for b in vocab.behaviors:
         seq = " -> ".join(str(p) for p in b.primitives)
@@ -286,8 +288,9 @@ def cmd_predict(args: argparse.Namespace) -> int:
         p = int(vocab.primitive_labels[s])
         models = type(models)(**models.get_params()).fit(
             vocab, [x for x in range(vocab.n_segments) if x != s])
-        alone = int(np.sum(vocab.primitive_labels == p)) == 1
-        note = (f" (the vocabulary's own motion: models built without segment {s}, P{p}, "
+        alone = p >= 0 and int(np.sum(vocab.primitive_labels == p)) == 1
+        which = f"P{p}" if p >= 0 else "unassigned"
+        note = (f" (the vocabulary's own motion: models built without segment {s}, {which}, "
                 f"which holds frame {f}"
                 + (f"; P{p} has no other instance, so its figure is in-sample)" if alone
                    else ")"))
@@ -309,7 +312,9 @@ def cmd_classify(args: argparse.Namespace) -> int:
     vocab, models = _forward_models(args.vocab)
     obs = _observed(args, vocab, args.motion)
     prims = models.classify(obs.values, method=args.method)
-    behs = models.behaviors_of(prims, obs.fps)
+    behs = vocab.classify_behaviors(obs.values, obs.fps)
+    if behs is None:
+        behs = models.behaviors_of(prims, obs.fps)
     Path(args.output).parent.mkdir(parents=True, exist_ok=True)
     lines = ["frame,primitive,behavior"] + [f"{t},{int(p)},{int(b)}"
                                             for t, (p, b) in enumerate(zip(prims, behs,
@@ -504,6 +509,12 @@ def build_parser() -> argparse.ArgumentParser:
     g.add_argument("--min-run", type=float, default=1.0, help="shortest behaviour run [s]")
     g.add_argument("--refine", type=float, default=0.5,
                    help="how far behaviour boundaries may move to the best frame [s]")
+    g.add_argument("--behaviors", choices=("windows", "meta"), default="windows",
+                   help="behaviours from windowed posture statistics (default) or the "
+                   "published meta-level spatio-temporal Isomap of the primitive sequence")
+    g.add_argument("--share", type=float, default=0.85,
+                   help="windows: behaviours whose primitive histograms overlap this much "
+                   "(Bhattacharyya coefficient) are one; 1 joins none")
     g.add_argument("--channels", help="comma-separated channel names or patterns "
                    "(default: every joint angle plus root.pitch,root.roll)")
     g.add_argument("--jobs", type=int, default=1, help="processes (-1: one per core)")

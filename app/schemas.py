@@ -62,6 +62,8 @@ class DeriveRequest(BaseModel):
     min_run: float | None = None
     refine: float | None = None
     channels: str | list[str] | None = None
+    behaviors: Literal["windows", "meta"] | None = None
+    share: float | None = Field(default=None, ge=0, le=1)
 
 
 class CaptureRequest(BaseModel):

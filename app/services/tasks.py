@@ -17,6 +17,7 @@ DERIVE_OPTIONS = {
     "max_shift": "max_shift_s", "gap": "gap",
     "threshold": "threshold",
     "min_run": "min_run_s", "refine": "refine_s", "channels": "channels",
+    "behaviors": "behaviors", "share": "share",
 }
 
 

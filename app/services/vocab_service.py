@@ -21,9 +21,11 @@ class NoVocabulary(CoreError):
 
 
 def vocabulary_public(v: Vocabulary) -> dict[str, Any]:
-    """The JSON the API returns: primitives, behaviours, transitions, segment table."""
+    """The JSON the API returns: primitives, unassigned segments, behaviours, transitions,
+    segment table."""
     doc = v.to_dict()
-    return {k: doc[k] for k in ("primitives", "behaviors", "transitions", "segments",
+    return {k: doc[k] for k in ("primitives", "unassigned", "behaviors", "transitions",
+                                "segments",
                                 "channels", "fps", "frames", "history", "redo", "meta_levels")}
 
 

@@ -93,6 +93,7 @@ def fill_primitives(state: ClientState, vocab: Vocabulary,
             state.primitive_boxes[p.id] = box
     state.gui["status"].content = (
         f"**{vocab.n_segments}** segments · **{vocab.n_primitives}** primitives · "
-        f"**{vocab.n_behaviors}** behaviours  \n"
+        f"**{len(vocab.unassigned)}** unassigned (grey; select them and split them off to "
+        f"make a primitive) · **{vocab.n_behaviors}** behaviours  \n"
         + "  \n".join(f"B{b.id} {b.name}: " + " → ".join(f"P{x}" for x in b.primitives)
                       for b in vocab.behaviors))

@@ -7,7 +7,14 @@ from collections.abc import Callable
 import numpy as np
 import numpy.typing as npt
 
-from app.viewer.state import EMBEDDING_CENTRE, EMBEDDING_SIZE, GRAPH_OFFSET, ClientState, palette
+from app.viewer.state import (
+    EMBEDDING_CENTRE,
+    EMBEDDING_SIZE,
+    GRAPH_OFFSET,
+    ClientState,
+    label_colours,
+    palette,
+)
 from core.vocab.vocabulary import Vocabulary
 
 __all__ = ["embedding_positions", "draw_embedding", "draw_transition_graph"]
@@ -25,7 +32,7 @@ def embedding_positions(vocab: Vocabulary) -> npt.NDArray[np.float64]:
 
 def _colours(vocab: Vocabulary, color_by: str) -> npt.NDArray[np.uint8]:
     labels = vocab.primitive_labels if color_by == "primitive" else vocab.behavior_labels
-    return palette(int(labels.max()) + 1)[labels]
+    return label_colours(labels, int(labels.max()) + 1)
 
 
 def draw_embedding(state: ClientState, vocab: Vocabulary,

@@ -31,6 +31,20 @@ def palette(n: int) -> npt.NDArray[np.uint8]:
     return out[:n]
 
 
+UNASSIGNED_COLOUR = (150, 150, 150)
+"""Grey of segments that fit no primitive."""
+
+
+def label_colours(labels: npt.ArrayLike, n: int) -> npt.NDArray[np.uint8]:
+    """(S, 3) uint8 colour of each label under :func:`palette`, grey for -1 (unassigned)."""
+    lab = np.asarray(labels, dtype=np.int64)
+    out = np.empty((len(lab), 3), dtype=np.uint8)
+    out[:] = UNASSIGNED_COLOUR
+    ok = lab >= 0
+    out[ok] = palette(max(n, 1))[lab[ok]]
+    return out
+
+
 @dataclass
 class ClientState:
     """One browser tab's view; guarded by ``lock`` (viser callbacks run on a thread pool)."""

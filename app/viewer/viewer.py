@@ -26,7 +26,7 @@ from app.viewer.humanoid_panel import (
     segment_qpos,
 )
 from app.viewer.playback_panel import bones, draw_figure, figure_frames
-from app.viewer.state import FIGURE_OFFSET, ClientState, palette
+from app.viewer.state import FIGURE_OFFSET, ClientState, label_colours
 from app.viewer.synthesis_panel import (
     SYNTH_SHIFT,
     fill_synthesis_choices,
@@ -260,9 +260,10 @@ class Viewer:
         s = max(state.selected) if state.playing is None else state.playing
         a, b = vocab.bounds[s]
         p = int(vocab.primitive_labels[s])
+        prim = f"P{p} {vocab.primitive_names[p]}" if p >= 0 else "unassigned"
         state.gui["selection"].content = (
             f"Selected {len(state.selected)} segment(s). Playing segment {s}: frames {a}–{b} "
-            f"({(b - a) / vocab.fps:.2f} s), P{p} {vocab.primitive_names[p]}, "
+            f"({(b - a) / vocab.fps:.2f} s), {prim}, "
             f"B{int(vocab.behavior_labels[s])}")
 
     # -- actions (queued from callbacks) -----------------------------------------------------
@@ -451,7 +452,7 @@ class Viewer:
         frames = figure_frames(positions, a, b)
         state.gui["figure_frames"] = frames
         state.gui["bones"] = bone_index
-        colour = palette(vocab.n_primitives)[int(vocab.primitive_labels[state.playing])]
+        colour = label_colours([vocab.primitive_labels[state.playing]], vocab.n_primitives)[0]
         state.gui["figure_colour"] = tuple(int(c) for c in colour)
         tl.max = max(1, len(frames) - 1)
         tl.value = 0

@@ -190,7 +190,7 @@ def primitive_sequence(primitives: npt.NDArray[np.int64], behaviors: npt.NDArray
     Primitives that make up at least a tenth of the behaviour's segments, ordered by the
     transitions seen inside it, starting from the one it most often starts with.
     """
-    idx = np.flatnonzero(behaviors == behavior)
+    idx = np.flatnonzero((behaviors == behavior) & (primitives >= 0))
     if not len(idx):
         return []
     prims = primitives[idx]

@@ -12,13 +12,14 @@ from core._validation import Interval, Options
 from core._validation import check_params as _check_params
 from core.errors import DataError
 from core.motion import Motion
-from core.vocab.behaviors import derive_behaviors
+from core.vocab.behaviors import BehaviorResult, derive_behaviors, refine_boundaries
 from core.vocab.distance import boundary_shifts, distance_points, segment_distances
 from core.vocab.features import repair_nans, up_axis, vocabulary_features
 from core.vocab.normalize import time_normalise
-from core.vocab.primitives import cluster_primitives
+from core.vocab.primitives import cluster_primitives, renumber, unassign_rare
 from core.vocab.segment import Segmenter
 from core.vocab.vocabulary import Vocabulary
+from core.vocab.windows import WindowBehaviors
 
 __all__ = ["VocabularyLearner", "Progress"]
 
@@ -27,6 +28,13 @@ Progress = Callable[[float, str], None]
 
 MIN_SEGMENTS = 6
 """Fewer segments than this cannot show a primitive performed more than once."""
+
+MIN_RECURRENCE = 3
+"""A hand-over between two behaviours that happens this often makes them one behaviour."""
+
+MAX_PHASE_S = 3.0
+"""Runs longer than this [s] are behaviours, not phases of one (exercise bouts and the CMU
+behaviours last 3 s and more; a phase of a cycle lasts about one window)."""
 
 
 def _root_position(motion: Motion, up: str = "y") -> tuple[float, float, float] | None:
@@ -41,6 +49,102 @@ def _root_position(motion: Motion, up: str = "y") -> tuple[float, float, float] 
     return (out[0], out[1], out[2])
 
 
+def sharing_groups(labels: np.ndarray, primitives: np.ndarray, share: float, *,
+                   n_labels: int) -> np.ndarray:
+    """(n_labels,) int64 group of each behaviour label: labels whose segments' primitive
+    histograms have a Bhattacharyya coefficient of at least ``share`` are joined
+    (transitively). Labels no segment has stay on their own."""
+    from scipy.sparse.csgraph import connected_components
+
+    hist = np.zeros((n_labels, max(int(primitives.max()) + 1, 1)))
+    ok = primitives >= 0  # unassigned segments say nothing about shared primitives
+    np.add.at(hist, (labels[ok], primitives[ok]), 1.0)
+    rows = hist.sum(axis=1, keepdims=True)
+    root = np.sqrt(np.divide(hist, rows, out=np.zeros_like(hist), where=rows > 0))
+    close = (root @ root.T) >= share
+    _, comp = connected_components(close, directed=False)
+    return comp.astype(np.int64)
+
+
+def recurring_groups(labels: np.ndarray, durations: np.ndarray, *, n_labels: int,
+                     min_count: int = MIN_RECURRENCE, max_phase_s: float = MAX_PHASE_S
+                     ) -> np.ndarray:
+    """(n_labels,) int64 group of each behaviour label: two labels that hand over to each
+    other at least ``min_count`` times in runs shorter than ``max_phase_s`` are phases of
+    one behaviour, as the meta level's recurring transitions are: a cycle of three
+    movements longer than the window is one behaviour, not three. Long runs are
+    behaviours of their own however often one follows the other (walk, then punch, in a
+    long performance).
+
+    Args:
+        labels: (S,) int behaviour of each segment, in time order.
+        durations: (S,) segment durations in [s].
+    """
+    from scipy.sparse.csgraph import connected_components
+
+    group = np.arange(n_labels)
+    while True:
+        lab = group[labels]
+        starts = np.flatnonzero(np.r_[True, lab[1:] != lab[:-1]])
+        runs = lab[starts]
+        length = np.add.reduceat(durations, starts) if len(starts) else np.zeros(0)
+        short = length < max_phase_s
+        both = short[:-1] & short[1:]
+        counts = np.zeros((n_labels, n_labels), dtype=np.int64)
+        np.add.at(counts, (runs[:-1][both], runs[1:][both]), 1)
+        join = counts >= min_count
+        if not join.any():
+            return group
+        _, comp = connected_components(join | join.T | np.eye(n_labels, dtype=bool),
+                                       directed=False)
+        group = comp[group].astype(np.int64)
+
+
+def window_behaviors(features: np.ndarray, bounds: np.ndarray, fps: float, *, width_s: float,
+                     parsimony: float, k_max: int, min_run_s: float, n_components: int,
+                     primitives: np.ndarray | None = None, share: float = 1.0,
+                     refine_s: float = 0.0) -> BehaviorResult:
+    """Behaviours of :class:`~core.vocab.windows.WindowBehaviors` as a
+    :class:`~core.vocab.behaviors.BehaviorResult`.
+
+    A segment's behaviour is the one most of its frames have; its behaviour embedding is
+    the leading principal components of the descriptor at its middle frame. Behaviours
+    whose segments are instances of the same primitives (Bhattacharyya coefficient of their
+    histograms of sweep-and-prune groups, rare ones included, at least ``share``) are one
+    behaviour performed twice: a walk that turns and one that does not share their steps.
+    The groups before rare ones are dissolved are finer: dissolved into a few frequent
+    primitives, every behaviour of a recombined CMU performance shares them (recombined
+    groups of the suite: 0.80 accuracy with those, 0.91 with these).
+    """
+    wb = WindowBehaviors(width_s=width_s, parsimony=parsimony, k_max=k_max,
+                         min_run_s=min_run_s).fit(features, fps=fps)
+    frames = wb.labels_
+    seg = np.array([np.bincount(frames[a:b]).argmax() for a, b in bounds], dtype=np.int64)
+    if primitives is not None and share < 1.0:
+        to = sharing_groups(seg, primitives, share, n_labels=int(frames.max()) + 1)
+        seg, frames = to[seg], to[frames]
+    to = recurring_groups(seg, (bounds[:, 1] - bounds[:, 0]) / fps,
+                          n_labels=int(frames.max()) + 1)
+    seg, frames = to[seg], to[frames]
+    seg_r = renumber(seg)
+    # Frames keep their own (finer) boundaries; a behaviour that is the majority of no
+    # segment gives its frames to the segment's behaviour, so both tables name the same set.
+    ids = {int(a): int(b) for a, b in zip(seg, seg_r, strict=True)}
+    of_segment = np.repeat(seg_r, bounds[:, 1] - bounds[:, 0])
+    mapped = np.array([ids.get(int(f), -1) for f in range(int(frames.max()) + 1)])[frames]
+    frames = np.where(mapped >= 0, mapped, of_segment)
+    if refine_s > 0 and frames.max() > 0:
+        # A window straddling a hand-over describes neither side: move each boundary to
+        # the frame that best splits its neighbourhood (as the meta level does).
+        frames = refine_boundaries(frames, features, fps, refine_s)
+    mid = np.minimum((bounds[:, 0] + bounds[:, 1]) // 2 // wb.step_, len(wb.descriptors_) - 1)
+    d = wb.descriptors_[mid] - wb.descriptors_[mid].mean(axis=0)
+    u, sv, _ = np.linalg.svd(d, full_matrices=False)
+    emb = (u * sv)[:, :n_components]
+    emb = np.pad(emb, ((0, 0), (0, n_components - emb.shape[1])))
+    return BehaviorResult(seg_r, frames.astype(np.int64), emb, ())
+
+
 class VocabularyLearner:
     """Performance-derived behaviour vocabulary, in five steps.
 
@@ -50,10 +154,12 @@ class VocabularyLearner:
        and sweep-and-prune into primitives (gap ``gap`` median neighbour distances, or an
        absolute ``threshold``);
     4. transition probabilities between primitives;
-    5. meta-level spatio-temporal Isomap of the primitive sequence (``c_atn`` collapses
-       recurring transitions) into behaviours; runs shorter than ``min_run_s`` join their
-       neighbours; boundaries refined to the frame within ``refine_s``; higher levels until
-       nothing collapses.
+    5. behaviours: by default (``behaviors="windows"``, :mod:`core.vocab.windows`) the
+       stretches whose windowed posture statistics stay alike, their number chosen by
+       silhouette; or (``"meta"``, as published) a meta-level spatio-temporal Isomap of the
+       primitive sequence (``c_atn`` collapses recurring transitions), boundaries refined
+       to the frame within ``refine_s``, higher levels until nothing collapses. Either way
+       runs shorter than ``min_run_s`` join their neighbours.
 
     Args:
         method: segmentation, ``"auto"``, ``"kcs"`` or ``"zfunction"``.
@@ -81,6 +187,16 @@ class VocabularyLearner:
             they are cut, as published.
         channels: channel names or patterns the vocabulary sees; None for every joint
             angle plus root pitch and roll (no root translation, no heading).
+        behaviors: ``"windows"`` or ``"meta"`` (step 5).
+        window_s: half-width in [s] of the windows behaviours are described by.
+        parsimony: the number of behaviours is the smallest whose silhouette reaches this
+            share of the best one's.
+        max_behaviors: most behaviours considered.
+        share: behaviours whose primitive histograms overlap this much (Bhattacharyya
+            coefficient) are joined; 1 joins none.
+        min_instances: windows: a primitive is performed at least this often; the
+            segments of rarer groups join the nearest primitive when they are as close to
+            it as its instances are to each other, and are otherwise unassigned (-1).
         n_jobs: processes for geodesic searches.
 
     Attributes:
@@ -108,6 +224,12 @@ class VocabularyLearner:
         "smooth_s": [Interval("real", 0, None)],
         "max_shift_s": [Interval("real", 0, None)],
         "channels": [None, list, tuple],
+        "behaviors": [Options(("windows", "meta"))],
+        "window_s": [Interval("real", 0, None, open_low=True)],
+        "parsimony": [Interval("real", 0, 1)],
+        "max_behaviors": [Interval("int", 1, None)],
+        "share": [Interval("real", 0, 1)],
+        "min_instances": [Interval("int", 1, None)],
         "n_jobs": [Interval("int", -1, None)],
     }
 
@@ -115,9 +237,11 @@ class VocabularyLearner:
                  c_ctn: float = 10.0, c_atn: float = 50.0, c_offset: float = 1.0,
                  ctn_support: int = 2, gap: float = 0.5, threshold: float | None = None,
                  n_components: int = 6,
-                 min_run_s: float = 1.0, refine_s: float = 0.5, min_len_s: float = 0.2,
+                 min_run_s: float = 2.0, refine_s: float = 0.5, min_len_s: float = 0.2,
                  max_len_s: float = 1.5, smooth_s: float = 1 / 15,
                  max_shift_s: float = 0.1, channels: Sequence[str] | None = None,
+                 behaviors: str = "windows", window_s: float = 1.0, parsimony: float = 1.0,
+                 max_behaviors: int = 10, share: float = 0.85, min_instances: int = 3,
                  n_jobs: int = 1) -> None:
         self.method = method
         self.n_samples = n_samples
@@ -136,6 +260,12 @@ class VocabularyLearner:
         self.smooth_s = smooth_s
         self.max_shift_s = max_shift_s
         self.channels = channels
+        self.behaviors = behaviors
+        self.window_s = window_s
+        self.parsimony = parsimony
+        self.max_behaviors = max_behaviors
+        self.share = share
+        self.min_instances = min_instances
         self.n_jobs = n_jobs
 
     def get_params(self) -> dict[str, Any]:
@@ -193,6 +323,10 @@ class VocabularyLearner:
                                            ctn_support=self.ctn_support,
                                            n_components=self.n_components, gap=self.gap,
                                            threshold=self.threshold, n_jobs=self.n_jobs)
+        clusters = prim  # sweep-and-prune's groups, before rare ones are dissolved
+        if self.behaviors == "windows" and self.min_instances > 1:
+            # The meta level needs every segment labelled; the windows do not.
+            prim = unassign_rare(prim, points, min_instances=self.min_instances)
         timings["primitives"] = time.perf_counter() - t
 
         report(0.7, f"{int(prim.max()) + 1} primitives; finding behaviours")
@@ -201,12 +335,19 @@ class VocabularyLearner:
         params["channels"] = None if self.channels is None else list(self.channels)
         params["threshold_used"] = thr
         params["up_axis"] = up
-        res = derive_behaviors(prim, st.embedding_, bounds, feats.values, motion.fps,
-                               c_ctn=self.c_ctn, c_atn=self.c_atn, c_offset=self.c_offset,
-                               n_components=self.n_components, min_run_s=self.min_run_s,
-                               refine_s=self.refine_s)
+        if self.behaviors == "windows":
+            res = window_behaviors(feats.values, bounds, motion.fps, width_s=self.window_s,
+                                   parsimony=self.parsimony, k_max=self.max_behaviors,
+                                   min_run_s=self.min_run_s, n_components=self.n_components,
+                                   primitives=clusters, share=self.share,
+                                   refine_s=self.refine_s)
+        else:
+            res = derive_behaviors(prim, st.embedding_, bounds, feats.values, motion.fps,
+                                   c_ctn=self.c_ctn, c_atn=self.c_atn, c_offset=self.c_offset,
+                                   n_components=self.n_components, min_run_s=self.min_run_s,
+                                   refine_s=self.refine_s)
         timings["behaviors"] = time.perf_counter() - t
-        n_p = int(prim.max()) + 1
+        n_p = max(int(prim.max()) + 1, 0)
         n_b = int(res.segment_labels.max()) + 1
         self.vocabulary_ = Vocabulary(
             fps=motion.fps, n_frames=motion.n_frames, channels=feats.channels, bounds=bounds,

@@ -196,7 +196,8 @@ class ForwardModels:
         self.__dict__.pop("_correction", None)
         self.__dict__.pop("_flows", None)
         counts = np.zeros((vocab.n_primitives, max(vocab.n_behaviors, 1)))
-        np.add.at(counts, (vocab.primitive_labels, vocab.behavior_labels), 1)
+        ok = vocab.primitive_labels >= 0
+        np.add.at(counts, (vocab.primitive_labels[ok], vocab.behavior_labels[ok]), 1)
         self.behavior_of_ = counts.argmax(axis=1)
         return self
 
@@ -326,7 +327,8 @@ class ForwardModels:
             seen = set(vocab.primitive_labels[rest].tolist())
             for s in held:
                 p = int(vocab.primitive_labels[s])
-                if p not in seen:  # its model would be built from the held segments
+                if p < 0 or p not in seen:  # unassigned, or its model would be built
+                    # from the held segments
                     continue
                 a, b = (int(x) for x in vocab.bounds[s])
                 for t in range(max(a, k), min(b, len(f) - horizon - 1), 3):

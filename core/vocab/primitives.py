@@ -4,19 +4,75 @@ from __future__ import annotations
 
 import numpy as np
 import numpy.typing as npt
+from scipy.spatial import cKDTree
 
 from core.cluster import SweepAndPrune
 from core.manifold import StIsomap
 
-__all__ = ["cluster_primitives", "transition_matrix", "renumber"]
+__all__ = ["cluster_primitives", "transition_matrix", "renumber", "unassign_rare",
+           "UNASSIGNED"]
+
+UNASSIGNED = -1
+"""Primitive label of a segment that fits no primitive."""
 
 
 def renumber(labels: npt.ArrayLike) -> npt.NDArray[np.int64]:
-    """Labels renumbered 0, 1, ... in order of first appearance."""
+    """Labels renumbered 0, 1, ... in order of first appearance; negative ones stay -1."""
     lab = np.asarray(labels, dtype=np.int64)
-    _, first, inv = np.unique(lab, return_index=True, return_inverse=True)
-    order = np.argsort(np.argsort(first))
-    return order[inv].astype(np.int64)
+    out = np.full(lab.shape, UNASSIGNED, dtype=np.int64)
+    ok = lab >= 0
+    if ok.any():
+        _, first, inv = np.unique(lab[ok], return_index=True, return_inverse=True)
+        order = np.argsort(np.argsort(first))
+        out[ok] = order[inv]
+    return out
+
+
+def unassign_rare(labels: npt.ArrayLike, points: npt.ArrayLike, *, min_instances: int,
+                  attach: float = 1.0) -> npt.NDArray[np.int64]:
+    """Primitives performed fewer than ``min_instances`` times dissolved.
+
+    A primitive is a movement done again and again; a group of one or two segments is a
+    transition or a one-off. Each of their segments joins the primitive of its nearest
+    segment among the frequent primitives when it lies as close to it as that
+    primitive's instances lie to one another (``attach`` times the primitive's median
+    nearest-neighbour distance), and is otherwise :data:`UNASSIGNED`.
+
+    Args:
+        labels: (S,) int primitive of each segment.
+        points: (S, F) segments as points whose distances are the segment distances.
+        min_instances: fewest segments of a primitive; 1 keeps every primitive.
+
+    Returns:
+        (S,) int64 labels renumbered by first appearance, -1 for unassigned segments.
+    """
+    lab = np.asarray(labels, dtype=np.int64).copy()
+    pts = np.asarray(points, dtype=np.float64)
+    sizes = np.bincount(lab[lab >= 0], minlength=1)
+    rare = (lab < 0) | (sizes[np.maximum(lab, 0)] < min_instances)
+    if not rare.any() or rare.all():  # nothing to dissolve, or nothing to join them to
+        return renumber(lab)
+    keep = np.flatnonzero(~rare)
+    tree = cKDTree(pts[keep]) if pts.shape[1] <= 20 else None
+    # Each frequent primitive's own scale: median distance of an instance to its nearest
+    # other instance.
+    scale = {}
+    for p in np.unique(lab[keep]):
+        m = pts[lab == p]
+        d = np.linalg.norm(m[:, None] - m[None], axis=2)
+        np.fill_diagonal(d, np.inf)
+        scale[int(p)] = float(np.median(d.min(axis=1)))
+    out = lab.copy()
+    for s in np.flatnonzero(rare):
+        if tree is not None:
+            dist, j = tree.query(pts[s])
+        else:
+            dd = np.linalg.norm(pts[keep] - pts[s], axis=1)
+            j = int(np.argmin(dd))
+            dist = dd[j]
+        p = int(lab[keep[int(j)]])
+        out[s] = p if dist <= attach * scale[p] else UNASSIGNED
+    return renumber(out)
 
 
 def cluster_primitives(points: npt.NDArray[np.float64], *, n_neighbors: int, c_ctn: float,
@@ -75,7 +131,7 @@ def transition_matrix(labels: npt.ArrayLike, n_states: int,
     """
     lab = np.asarray(labels, dtype=np.int64)
     counts = np.zeros((n_states, n_states))
-    ok = np.ones(max(len(lab) - 1, 0), dtype=bool)
+    ok = (lab[:-1] >= 0) & (lab[1:] >= 0)  # an unassigned segment is no transition
     if breaks is not None:
         ok &= ~np.asarray(breaks, dtype=bool)[:-1]
     np.add.at(counts, (lab[:-1][ok], lab[1:][ok]), 1.0)

@@ -24,6 +24,7 @@ from core.io.npz import skeleton_arrays, skeleton_from_arrays
 from core.skeleton import Skeleton
 from core.vocab.behaviors import derive_behaviors, primitive_sequence
 from core.vocab.primitives import transition_matrix
+from core.vocab.windows import WindowClassifier
 
 __all__ = ["Vocabulary", "Primitive", "Behavior", "Edit", "SCHEMA", "SCHEMA_VERSION",
            "load_vocabulary"]
@@ -136,6 +137,11 @@ class Vocabulary:
         return int(self.primitive_labels.max()) + 1 if self.n_segments else 0
 
     @property
+    def unassigned(self) -> tuple[int, ...]:
+        """Segments that fit no primitive (primitive label -1)."""
+        return tuple(int(x) for x in np.flatnonzero(self.primitive_labels < 0))
+
+    @property
     def n_behaviors(self) -> int:
         return int(self.behavior_labels.max()) + 1 if self.n_segments else 0
 
@@ -157,6 +163,19 @@ class Vocabulary:
         """(P, P) float64 probability that primitive j follows primitive i."""
         return transition_matrix(self.primitive_labels, self.n_primitives)
 
+    def classify_behaviors(self, values: npt.ArrayLike, fps: float | None = None
+                           ) -> npt.NDArray[np.int64] | None:
+        """(T,) behaviour of each frame of a new motion over this vocabulary's channels, by
+        the nearest behaviour's windowed statistics (:class:`~core.vocab.windows.
+        WindowClassifier`); None for a vocabulary whose behaviours come from the meta level
+        (their frames are then classified through their primitives)."""
+        if self.params.get("behaviors", "meta") != "windows":
+            return None
+        clf = WindowClassifier(width_s=float(self.params.get("window_s", 1.0)),
+                               min_run_s=float(self.params.get("min_run_s", 2.0)))
+        clf.fit(self.features, self.frame_behaviors, fps=self.fps)
+        return clf.predict(values, fps=self.fps if fps is None else fps)
+
     def frame_table(self) -> npt.NDArray[np.int64]:
         """(T, 4) int64 rows ``frame, segment, primitive, behavior`` (-1 outside segments)."""
         seg = np.full(self.n_frames, -1, dtype=np.int64)
@@ -176,11 +195,13 @@ class Vocabulary:
         return Edit(description, tuple(int(x) for x in self.primitive_labels),
                     self.primitive_names, self.behavior_names)
 
-    def _check_primitive(self, pid: Any) -> int:
+    def _check_primitive(self, pid: Any, *, unassigned: bool = False) -> int:
+        low = -1 if unassigned else 0
         if isinstance(pid, bool) or not isinstance(pid, (int, np.integer)) or \
-                not 0 <= int(pid) < self.n_primitives:
-            raise EditError(f"no primitive {pid!r}; primitives are 0 to "
-                            f"{self.n_primitives - 1}.")
+                not low <= int(pid) < self.n_primitives:
+            extra = " (-1: the unassigned segments)" if unassigned else ""
+            raise EditError(f"no primitive {pid!r}; primitives are {low} to "
+                            f"{self.n_primitives - 1}{extra}.")
         return int(pid)
 
     def _relabel(self, labels: npt.ArrayLike, names: Sequence[str], description: str,
@@ -188,6 +209,13 @@ class Vocabulary:
         """A new vocabulary with these primitive labels; behaviours recomputed."""
         labels = np.asarray(labels, dtype=np.int64)
         p = self.params
+        if p.get("behaviors", "meta") == "windows":
+            # Behaviours come from the motion's windows, not from the primitives: an edit of
+            # primitives leaves them as they are.
+            history = self.history + (self._snapshot(description),) if record else \
+                self.history
+            return replace(self, primitive_labels=labels, primitive_names=tuple(names),
+                           history=history, redo_stack=() if record else self.redo_stack)
         res = derive_behaviors(labels, self.embedding, self.bounds, self.features, self.fps,
                                c_ctn=p["c_ctn"], c_atn=p["c_atn"], c_offset=p["c_offset"],
                                n_components=p["n_components"], min_run_s=p["min_run_s"],
@@ -221,7 +249,8 @@ class Vocabulary:
         lab[np.isin(lab, ids)] = ids[0]
         keep = [p for p in range(self.n_primitives) if p not in ids[1:]]
         remap = {old: new for new, old in enumerate(keep)}
-        lab = np.array([remap[int(x)] for x in lab])
+        remap[-1] = -1
+        lab = np.array([remap[int(x)] for x in lab], dtype=np.int64)
         names = [self.primitive_names[p] for p in keep]
         return self._relabel(lab, names, f"merge primitives {ids}")
 
@@ -230,8 +259,10 @@ class Vocabulary:
         """Split a primitive: the given segments become a new primitive (the last id).
 
         Without ``segments``, split in two by 2-means on the segments' embedding.
+        ``primitive`` -1 takes the given unassigned segments (all of them may be taken)
+        into a new primitive.
         """
-        pid = self._check_primitive(primitive)
+        pid = self._check_primitive(primitive, unassigned=True)
         members = np.flatnonzero(self.primitive_labels == pid)
         if segments is None:
             if len(members) < 2:
@@ -247,13 +278,14 @@ class Vocabulary:
             if outside:
                 raise EditError(f"segments {outside[:10]} are not in primitive {pid}; its "
                                 f"segments are {members.tolist()[:20]}.")
-            if len(chosen) == 0 or len(chosen) == len(members):
+            if len(chosen) == 0 or (len(chosen) == len(members) and pid >= 0):
                 raise EditError(f"a split needs some but not all of primitive {pid}'s "
                                 f"{len(members)} segments; got {len(chosen)}.")
         lab = self.primitive_labels.copy()
         lab[chosen] = self.n_primitives
         names = list(self.primitive_names) + [f"primitive {self.n_primitives}"]
-        return self._relabel(lab, names, f"split primitive {pid} ({len(chosen)} segments)")
+        what = "the unassigned segments" if pid < 0 else f"primitive {pid}"
+        return self._relabel(lab, names, f"split {what} ({len(chosen)} segments)")
 
     def rename(self, primitive: int, name: str) -> Vocabulary:
         """Give a primitive a new name."""
@@ -315,6 +347,7 @@ class Vocabulary:
             "channels": list(self.channels), "parameters": dict(self.params),
             "primitives": [{"id": p.id, "name": p.name, "segments": list(p.segments),
                             "count": len(p.segments)} for p in self.primitives],
+            "unassigned": list(self.unassigned),
             "behaviors": [{"id": b.id, "name": b.name, "primitives": list(b.primitives),
                            "segments": list(b.segments)} for b in self.behaviors],
             "transitions": np.round(self.transitions, 6).tolist(),

@@ -5,7 +5,10 @@ def test_vocabulary_shape(derived):
     p = len(v["primitives"])
     assert p >= 2 and len(v["transitions"]) == p
     assert all({"id", "name", "segments"} <= set(x) for x in v["primitives"])
-    assert sum(len(x["segments"]) for x in v["primitives"]) == len(v["segments"])
+    # Every segment is in one primitive or unassigned.
+    assert sum(len(x["segments"]) for x in v["primitives"]) + len(v["unassigned"]) == \
+        len(v["segments"])
+    assert sorted(v["unassigned"]) == [s["id"] for s in v["segments"] if s["primitive"] == -1]
 
 
 def test_edits_undo_redo(derived):
