@@ -6,12 +6,19 @@ relations (no centroid smoothing to speak of, CTN pairs without shared neighbour
 the same with 0.02 rad of noise correlated over a frame, as a capture's error is.
 
 Run: python bench/vocab_scores.py   (prints tables; about a minute)
+
+``--suite``: the development suite (``bench/suite``: generated routines and recombined CMU
+performances, in the file formats users bring) and CMU 86 as one more group; p2v with its
+defaults beside the peers with the true number of behaviours (``bench/peers.py``); the
+defaults' candidates scored by leave-one-group-out; derivation time on a 5000-frame routine
+and a 4-minute one at 30 fps. About 15 minutes on 2 cores (``--jobs``).
 """
 
 from __future__ import annotations
 
 import sys
 import warnings
+from pathlib import Path
 
 sys.path.insert(0, str(__import__("pathlib").Path(__file__).resolve().parents[1]))
 
@@ -100,5 +107,144 @@ def main() -> None:
           {k: v for k, v in VocabularyLearner().get_params().items() if v is not None})
 
 
+CANDIDATES = {
+    "defaults": {},
+    "no sharing": {"share": 1.0},
+    "share 0.6": {"share": 0.6},
+    "runs of 1 s": {"min_run_s": 1.0},
+    "published meta level": {"behaviors": "meta", "min_run_s": 1.0},
+}
+"""Settings the defaults were chosen from (the first is the chosen one)."""
+
+
+def _cmu_trials():
+    from bench.suite import SuiteTrial
+
+    out = []
+    for trial in ("86_01", "86_09"):
+        out.append(SuiteTrial(trial, "cmu-86", Path(), {}, load_labels(LABELS, trial), "",
+                              load_trial(trial)))
+    return out
+
+
+def cross_routine_rows(pairs: int = 6) -> list[list[object]]:
+    """Derive on one routine, classify another of the same exercises (same body)."""
+    from bench.suite.exercises import make_routine, to_trial_labels
+    from core.vocab.features import rotation_vector_joints, vocabulary_features
+
+    rows = []
+    for k in range(pairs):
+        a = make_routine(500 + k)
+        names = tuple(dict.fromkeys(a.names))
+        b = make_routine(600 + k, library=names, n_exercises=len(names), repeat_prob=0.0)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            vocab = VocabularyLearner().fit(a.motion).vocabulary_
+        own = score_trial(vocab.frame_behaviors, to_trial_labels(a, "a"), a.motion.fps)
+        obs = vocabulary_features(b.motion, rotation_vectors=rotation_vector_joints(
+            vocab.channels)).select(vocab.channels)
+        pred = vocab.classify_behaviors(obs.values, obs.fps)
+        got = score_trial(pred, to_trial_labels(b, "b"), b.motion.fps)
+        rows.append([f"{500 + k} -> {600 + k}", len(names), own["accuracy"], got["accuracy"]])
+    return rows
+
+
+def _above(row: dict) -> bool:
+    return row["p2v"]["accuracy"] > max(v["accuracy"] for v in row["peers"].values())
+
+
+def suite_main(jobs: int) -> None:
+    import time
+
+    from bench.peers import PEERS
+    from bench.suite import build_suite
+    from bench.suite.exercises import make_routine
+    from bench.suite.run import run
+    from bench.suite.select import leave_one_group_out
+
+    trials = build_suite() + _cmu_trials()
+    groups = list(dict.fromkeys(t.group for t in trials))
+    per: dict[str, list] = {}
+    for name, params in CANDIDATES.items():
+        t0 = time.perf_counter()
+        per[name] = run(trials, params, peers=(name == "defaults"), jobs=jobs)
+        print(f"[{name}: {time.perf_counter() - t0:.0f} s]", file=sys.stderr)
+    rows = per["defaults"]
+
+    def mean(rs, key, who="p2v", peer=None):
+        vals = [r["p2v"][key] if peer is None else r["peers"][peer][key] for r in rs]
+        return float(np.mean(vals))
+
+    table_rows = []
+    for g in groups + ["suite (all but cmu-86)"]:
+        rs = [r for r in rows if (r["group"] == g if g in groups else r["group"] != "cmu-86")]
+        peers = {p: mean(rs, "accuracy", peer=p) for p in PEERS}
+        best = max(peers.values())
+        table_rows.append([g, len(rs), mean(rs, "accuracy"), mean(rs, "nmi"),
+                           mean(rs, "boundary_f1"),
+                           *[peers[p] for p in PEERS], mean(rs, "accuracy") - best,
+                           f"{sum(_above(r) for r in rs)}/{len(rs)}"])
+    print("Suite: behaviour accuracy (Hungarian) / NMI / boundary F1 of p2v's defaults, and "
+          "the peers' accuracy with the true number of behaviours")
+    print(table(["group", "trials", "p2v acc", "p2v NMI", "p2v bnd F1",
+                 *[p + " acc" for p in PEERS], "p2v - best peer", "trials above every peer"],
+                table_rows))
+    scores = {c: {g: mean([r for r in per[c] if r["group"] == g], "accuracy") for g in groups}
+              for c in CANDIDATES}
+    logo = leave_one_group_out(scores)
+    print("\nLeave-one-group-out: each group scored with the candidate best on the others")
+    print(table(["group", *CANDIDATES, "chosen without it", "held-out acc"],
+                [[g, *[scores[c][g] for c in CANDIDATES], logo[g][0], logo[g][1]]
+                 for g in groups]))
+    print("\nPer trial (defaults): truth k, p2v behaviours, accuracy, peers' accuracy")
+    print(table(["trial", "k", "p2v k", "segments", "primitives", "p2v acc",
+                 *[p for p in PEERS]],
+                [[r["trial"], r["p2v"]["true_k"], r["p2v"]["behaviours"], r["p2v"]["segments"],
+                  r["p2v"]["primitives"], r["p2v"]["accuracy"],
+                  *[r["peers"][p]["accuracy"] for p in PEERS]] for r in rows]))
+    skel = [t for t in trials if t.group in ("routines-amc", "recombined-amc", "cmu-86")]
+    zf = run(skel, {"method": "zfunction"}, jobs=jobs)
+    kc = {r["trial"]: r for r in rows}
+    seg_rows = []
+    for g in ("routines-amc", "recombined-amc", "cmu-86"):
+        a = [kc[r["trial"]]["p2v"] for r in zf if r["group"] == g]
+        b = [r["p2v"] for r in zf if r["group"] == g]
+        seg_rows.append([g, float(np.mean([x["accuracy"] for x in a])),
+                         float(np.mean([x["accuracy"] for x in b])),
+                         float(np.mean([x["accuracy"] for x in b]) -
+                               np.mean([x["accuracy"] for x in a])),
+                         float(np.mean([x["segments"] for x in a])),
+                         float(np.mean([x["segments"] for x in b]))])
+    print("\nSegmentation from angles alone: the same files derived with KCS (skeleton) and "
+          "with the z-function (angles only), behaviour accuracy")
+    print(table(["group", "KCS acc", "z-function acc", "difference", "KCS segments",
+                 "z-function segments"], seg_rows))
+    cross = cross_routine_rows()
+    print("\nCross-routine classification: a vocabulary derived on routine A labels routine B "
+          "(B performs A's exercises in another order, seed, tempo and noise)")
+    print(table(["pair", "exercises", "A: own accuracy", "B: classified accuracy"], cross))
+    print(f"mean classified accuracy {np.mean([r[3] for r in cross]):.3f}")
+    timing = []
+    for label, kw in (("routine, 120 fps", {"n_exercises": 6}),
+                      ("4-minute routine, 30 fps", {"n_exercises": 26, "fps": 30.0})):
+        r = make_routine(7, **kw)
+        m = r.motion
+        if label.startswith("routine"):
+            m = m.frames(0, 5000)
+        t, v = median_time(lambda m=m: VocabularyLearner().fit(m))
+        timing.append([label, m.n_frames, f"{m.duration:.0f}", v.vocabulary_.n_segments, t])
+    print("\nTime to derive with the defaults (median of 3, 1 process)")
+    print(table(["motion", "frames", "seconds of motion", "segments", "derive [s]"], timing))
+
+
 if __name__ == "__main__":
-    main()
+    import argparse
+
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--suite", action="store_true", help="the development suite (see above)")
+    ap.add_argument("--jobs", type=int, default=2, help="processes for the suite")
+    a = ap.parse_args()
+    if a.suite:
+        suite_main(a.jobs)
+    else:
+        main()

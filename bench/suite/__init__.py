@@ -12,7 +12,13 @@ degrees or radians, some with only a dozen channels) and read back through
 - ``recombined-amc``: the human-labelled instances of 86_01 and 86_09 in new orders and
   counts (:mod:`bench.suite.recombine`), AMC, 120 fps;
 - ``recombined-csv``: the same kind as CSV in radians at 30 fps with joint names no rig
-  knows.
+  knows;
+- ``short-csv``: short routines (20-40 s, 4-6 exercises of 3-8 s, many repetitions) as CSV
+  with CMU names and no skeleton, 120 fps, degrees;
+- ``bodies-bvh``: routines performed by bodies scaled 0.8-1.2, BVH with Mixamo names,
+  30 fps, metres;
+- ``long-bvh``: about four minutes of recombined CMU performance (40-50 pieces), BVH,
+  30 fps.
 
 Files are cached under ``bench/.cache/suite`` (not tracked); delete it to regenerate.
 """
@@ -45,9 +51,11 @@ CACHE = ROOT / "bench" / ".cache" / "suite"
 VERSION = 1
 """Bump when a generator changes, so cached files are written anew."""
 
-GROUPS = ("routines-amc", "routines-csv", "routines-bvh", "recombined-amc", "recombined-csv")
+GROUPS = ("routines-amc", "routines-csv", "routines-bvh", "recombined-amc", "recombined-csv",
+          "short-csv", "bodies-bvh", "long-bvh")
 TRIALS_PER_GROUP = {"routines-amc": 6, "routines-csv": 8, "routines-bvh": 6,
-                    "recombined-amc": 6, "recombined-csv": 6}
+                    "recombined-amc": 6, "recombined-csv": 6, "short-csv": 6,
+                    "bodies-bvh": 6, "long-bvh": 3}
 
 DOZEN = ("lowerback.rx", "lfemur.rx", "lfemur.rz", "rfemur.rx", "rfemur.rz", "ltibia.rx",
          "rtibia.rx", "lhumerus.rx", "lhumerus.rz", "rhumerus.rx", "rhumerus.rz",
@@ -81,6 +89,8 @@ class SuiteTrial:
     labels: TrialLabels | None = None
     """Per-frame truth at the file's frame rate."""
     description: str = ""
+    source: Motion | None = None
+    """The motion itself, for trials not read from a file (CMU 86)."""
 
     def motion(self) -> Motion:
         return load_motion(self.path, **self.load)
@@ -153,6 +163,21 @@ def _write(group: str, k: int, motion: Motion, truth: tuple, out: Path
         path = stem.with_suffix(".bvh")
         save_motion(m, path, units="cm")
         return path, {}, m
+    if group == "short-csv":
+        path = stem.with_suffix(".csv")
+        m = Motion(motion.values, motion.channels, motion.fps)
+        save_motion(m, path)
+        return path, {"fps": motion.fps}, m
+    if group == "bodies-bvh":
+        m = _renamed(motion.resample(fps=30.0), MIXAMO)
+        path = stem.with_suffix(".bvh")
+        save_motion(m, path, units="m")
+        return path, {}, m
+    if group == "long-bvh":
+        m = motion.resample(fps=30.0)
+        path = stem.with_suffix(".bvh")
+        save_motion(m, path, units="cm")
+        return path, {}, m
     if group == "recombined-csv":
         m = _unknown_names(motion.resample(fps=30.0))
         path = stem.with_suffix(".csv")
@@ -164,17 +189,33 @@ def _write(group: str, k: int, motion: Motion, truth: tuple, out: Path
 def _generate(group: str, k: int, seed: int, sources: dict[str, Motion] | None
               ) -> tuple[Motion, npt.NDArray[np.int64], tuple[str, ...], npt.NDArray[np.int64]]:
     rng_seed = seed * 1000 + GROUPS.index(group) * 100 + k
-    if group.startswith("routines"):
+    if group.startswith("routines") or group in ("short-csv", "bodies-bvh"):
         from bench.suite.exercises import make_routine
 
-        r = make_routine(rng_seed)
-        return r.motion, r.frame_labels, r.names, r.transitions
+        if group == "short-csv":
+            r = make_routine(rng_seed, n_exercises=4 + k % 3, bout_s=(3.0, 8.0))
+        else:
+            r = make_routine(rng_seed)
+        motion = r.motion
+        if group == "bodies-bvh":
+            motion = _scaled(motion, 0.8 + 0.4 * k / (TRIALS_PER_GROUP[group] - 1))
+        return motion, r.frame_labels, r.names, r.transitions
     from bench.suite.recombine import instances, recombine
 
     assert sources is not None
     pool = instances(json.loads(LABELS.read_text()), sources)
-    c = recombine(np.random.default_rng(rng_seed), pool, sources)
+    kw = {"n_pieces": (40, 50), "piece_s": (4.0, 12.0)} if group == "long-bvh" else {}
+    c = recombine(np.random.default_rng(rng_seed), pool, sources, **kw)
     return c.motion, c.frame_labels, c.names, c.transitions
+
+
+def _scaled(motion: Motion, factor: float) -> Motion:
+    """The performance of a body ``factor`` times the size: bones and root travel scaled."""
+    assert motion.skeleton is not None  # internal: routines have skeletons
+    vals = np.array(motion.values)
+    trans = [i for i, c in enumerate(motion.channels) if c.rsplit(".", 1)[1].startswith("t")]
+    vals[:, trans] *= factor
+    return Motion(vals, motion.channels, motion.fps, motion.skeleton.scaled(factor))
 
 
 def build_suite(*, seed: int = 0, groups: Sequence[str] | None = None,
@@ -191,7 +232,7 @@ def build_suite(*, seed: int = 0, groups: Sequence[str] | None = None,
         for k in range(TRIALS_PER_GROUP[group]):
             meta = out / f"{group}-{k:02d}.json"
             if not meta.exists():
-                if sources is None and group.startswith("recombined"):
+                if sources is None and (group.startswith("recombined") or group == "long-bvh"):
                     sources = {n: load_motion(p, asf=ASF) for n, p in SOURCES.items()}
                 motion, lab, names, windows = _generate(group, k, seed, sources)
                 path, load, written = _write(group, k, motion, (lab, names), out)

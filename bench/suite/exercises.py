@@ -385,7 +385,8 @@ def _neutral_values(channels: tuple[str, ...]) -> Array:
 
 def make_routine(seed: int, *, n_exercises: int | None = None, fps: float = 120.0,
                  noise: float | None = None, library: Sequence[str] | None = None,
-                 repeat_prob: float = 0.3) -> Routine:
+                 repeat_prob: float = 0.3, bout_s: tuple[float, float] = (3.0, 15.0)
+                 ) -> Routine:
     """A random exercise routine, the same for the same arguments.
 
     Args:
@@ -396,6 +397,7 @@ def make_routine(seed: int, *, n_exercises: int | None = None, fps: float = 120.
             0.01-0.03 (lightly correlated over time).
         library: Exercises to draw from, by default :data:`EXERCISES`.
         repeat_prob: Chance that a bout repeats an earlier exercise (never the last one).
+        bout_s: Shortest and longest bout in [s].
 
     Returns:
         The routine: bouts of 3-15 s, each a whole number of cycles of a per-exercise period
@@ -429,8 +431,8 @@ def make_routine(seed: int, *, n_exercises: int | None = None, fps: float = 120.
     for k, name in enumerate(bouts):
         lo, hi = _LIBRARY[name].period
         period = rng.uniform(lo, hi)
-        fewest = max(1, int(np.ceil(3 / period)))
-        n_rep = int(rng.integers(fewest, max(fewest, int(15 // period)) + 1))
+        fewest = max(1, int(np.ceil(bout_s[0] / period)))
+        n_rep = int(rng.integers(fewest, max(fewest, int(bout_s[1] // period)) + 1))
         reps.append(n_rep)
         amps.append(rng.uniform(0.7, 1.3))
         start.append(t)
