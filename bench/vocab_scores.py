@@ -202,6 +202,19 @@ def suite_main(jobs: int) -> None:
                 [[r["trial"], r["p2v"]["true_k"], r["p2v"]["behaviours"], r["p2v"]["segments"],
                   r["p2v"]["primitives"], r["p2v"]["accuracy"],
                   *[r["peers"][p]["accuracy"] for p in PEERS]] for r in rows]))
+    size_rows = []
+    for g in groups:
+        rs = [r["p2v"] for r in rows if r["group"] == g]
+        size_rows.append([g, float(np.mean([r["segments"] for r in rs])),
+                          float(np.mean([r["primitives"] for r in rs])),
+                          float(np.mean([r["unassigned"] / max(r["segments"], 1) for r in rs])),
+                          float(np.mean([r["in_frequent"] for r in rs])),
+                          float(np.mean([r["behaviours"] for r in rs])),
+                          float(np.mean([r["true_k"] for r in rs]))])
+    print("\nVocabulary sizes (defaults, means per trial): share of segments unassigned and in "
+          "primitives of 3 or more instances; behaviours found against the truth")
+    print(table(["group", "segments", "primitives", "unassigned", "in primitives >= 3",
+                 "behaviours", "true behaviours"], size_rows))
     skel = [t for t in trials if t.group in ("routines-amc", "recombined-amc", "cmu-86")]
     zf = run(skel, {"method": "zfunction"}, jobs=jobs)
     kc = {r["trial"]: r for r in rows}

@@ -57,6 +57,10 @@ TRIALS_PER_GROUP = {"routines-amc": 6, "routines-csv": 8, "routines-bvh": 6,
                     "recombined-amc": 6, "recombined-csv": 6, "short-csv": 6,
                     "bodies-bvh": 6, "long-bvh": 3}
 
+BVH_FORMATS = {"routines-bvh": (60.0, True, "cm"), "bodies-bvh": (30.0, True, "m"),
+               "long-bvh": (30.0, False, "cm")}
+"""Group -> (frame rate [Hz], Mixamo joint names, length unit) of the BVH groups."""
+
 DOZEN = ("lowerback.rx", "lfemur.rx", "lfemur.rz", "rfemur.rx", "rfemur.rz", "ltibia.rx",
          "rtibia.rx", "lhumerus.rx", "lhumerus.rz", "rhumerus.rx", "rhumerus.rz",
          "lradius.rx", "rradius.rx")
@@ -158,26 +162,18 @@ def _write(group: str, k: int, motion: Motion, truth: tuple, out: Path
         path = stem.with_suffix(".csv")
         save_motion(m, path)
         return path, {"fps": fps}, m
-    if group == "routines-bvh":
-        m = _renamed(motion.resample(fps=60.0), MIXAMO)
+    if group in BVH_FORMATS:
+        fps, mixamo, units = BVH_FORMATS[group]
+        m = motion.resample(fps=fps)
+        m = _renamed(m, MIXAMO) if mixamo else m
         path = stem.with_suffix(".bvh")
-        save_motion(m, path, units="cm")
+        save_motion(m, path, units=units)
         return path, {}, m
     if group == "short-csv":
         path = stem.with_suffix(".csv")
         m = Motion(motion.values, motion.channels, motion.fps)
         save_motion(m, path)
         return path, {"fps": motion.fps}, m
-    if group == "bodies-bvh":
-        m = _renamed(motion.resample(fps=30.0), MIXAMO)
-        path = stem.with_suffix(".bvh")
-        save_motion(m, path, units="m")
-        return path, {}, m
-    if group == "long-bvh":
-        m = motion.resample(fps=30.0)
-        path = stem.with_suffix(".bvh")
-        save_motion(m, path, units="cm")
-        return path, {}, m
     if group == "recombined-csv":
         m = _unknown_names(motion.resample(fps=30.0))
         path = stem.with_suffix(".csv")

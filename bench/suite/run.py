@@ -39,11 +39,15 @@ def derive_scores(trial: SuiteTrial, params: dict[str, Any] | None = None) -> di
         try:
             vocab = VocabularyLearner(**(params or {})).fit(motion).vocabulary_
             frames = np.asarray(vocab.frame_behaviors)
+            lab = vocab.primitive_labels
+            sizes = np.bincount(lab[lab >= 0], minlength=1)
             info = {"segments": vocab.n_segments, "primitives": vocab.n_primitives,
-                    "behaviours": vocab.n_behaviors}
+                    "behaviours": vocab.n_behaviors, "unassigned": len(vocab.unassigned),
+                    "in_frequent": float(np.mean([p >= 0 and sizes[p] >= 3 for p in lab]))}
         except CoreError as e:
             frames = np.zeros(motion.n_frames, dtype=np.int64)
-            info = {"error": str(e)[:120], "segments": 0, "primitives": 0, "behaviours": 1}
+            info = {"error": str(e)[:120], "segments": 0, "primitives": 0, "behaviours": 1,
+                    "unassigned": 0, "in_frequent": 0.0}
     info["seconds"] = time.perf_counter() - t
     assert trial.labels is not None
     info.update(score_trial(frames, trial.labels, motion.fps))
