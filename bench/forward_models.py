@@ -214,6 +214,11 @@ def warp(values: np.ndarray, labels: np.ndarray, rng: np.random.Generator
     return out, labels[np.clip(np.round(pos).astype(int), 0, n - 1)]
 
 
+def _agree(pred, truth) -> float:
+    ok = np.asarray(truth) >= 0
+    return float(np.mean(np.asarray(pred)[ok] == np.asarray(truth)[ok]))
+
+
 def classification_rows(trial: str, motion, vocab) -> list[list[object]]:
     rng = np.random.default_rng(0)
     models = ForwardModels().fit(vocab)
@@ -228,8 +233,10 @@ def classification_rows(trial: str, motion, vocab) -> list[list[object]]:
         wv, wl = warp(vocab.features, truth, rng)
         warped = models.classify(wv, method=method)
         capture = rough_models.classify(rough.features, method=method)
-        rows.append([trial, method, float(np.mean(own == truth)), float(np.mean(warped == wl)),
-                     float(np.mean(capture == rough.frame_table()[:, 2]))])
+        rough_truth = rough.frame_table()[:, 2]
+        # Frames of unassigned segments (-1) have no primitive to agree with.
+        rows.append([trial, method, _agree(own, truth), _agree(warped, wl),
+                     _agree(capture, rough_truth)])
     return rows
 
 
@@ -240,8 +247,9 @@ def half_row(trial: str, motion) -> list[object]:
     models = ForwardModels().fit(vocab)
     full = VocabularyLearner().fit(motion).vocabulary_.features  # same channels
     second = full[half:]
-    prims = models.classify(second)
-    behs = models.behaviors_of(prims, motion.fps)
+    behs = vocab.classify_behaviors(second, motion.fps)
+    if behs is None:  # a meta-level vocabulary: behaviours through the primitives
+        behs = models.behaviors_of(models.classify(second), motion.fps)
     labels = load_labels(LABELS, trial)
     mask = ~labels.in_transition[half:]
     acc = hungarian_accuracy(behs, labels.frame_labels[half:], mask)

@@ -14,9 +14,9 @@ instances of the same primitives.
 This replaces the published meta-level (a second spatio-temporal Isomap over the
 primitive sequence, :mod:`core.vocab.behaviors`, still there as ``behaviors="meta"``),
 which needs each hand-over between primitives to recur three times: on the development
-suite's generated routines and recombined CMU performances (``bench/suite``) it reached
-0.66 mean behaviour accuracy on the recombined groups, this 0.9 (``python
-bench/vocab_scores.py --suite`` has the figures of every group).
+suite (``bench/suite``, ``python bench/vocab_scores.py --suite``) it reaches 0.72 / 0.78
+mean behaviour accuracy on the recombined CMU groups and 0.61 on four-minute performances,
+this 0.91 / 0.92 and 0.92 (suite mean 0.94; CMU 86_01 / 86_09 0.99 / 0.95).
 
 References:
     P. J. Rousseeuw, "Silhouettes: a graphical aid to the interpretation and validation of
