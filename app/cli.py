@@ -506,7 +506,7 @@ def build_parser() -> argparse.ArgumentParser:
     g.add_argument("--gap", type=float, default=0.5,
                    help="sweep-and-prune gap in median neighbour distances")
     g.add_argument("--threshold", type=float, help="absolute sweep-and-prune threshold")
-    g.add_argument("--min-run", type=float, default=1.0, help="shortest behaviour run [s]")
+    g.add_argument("--min-run", type=float, default=2.0, help="shortest behaviour run [s]")
     g.add_argument("--refine", type=float, default=0.5,
                    help="how far behaviour boundaries may move to the best frame [s]")
     g.add_argument("--behaviors", choices=("windows", "meta"), default="windows",

@@ -119,3 +119,17 @@ def test_render_refuses_a_vocabulary_without_a_skill(tmp_path, capsys):
     assert main(["render", str(vocab), "--size", "big", "--primitive", "0",
                  "-o", str(tmp_path / "x.mp4")]) == 2
     assert "WIDTHxHEIGHT" in capsys.readouterr().err
+
+
+def test_derive_flags_default_to_the_learners_defaults():
+    """The command line and the API (which leaves unset options to the learner) derive
+    with the same parameters."""
+    from app.cli import build_parser
+    from app.services.tasks import DERIVE_OPTIONS
+    from core.vocab.derive import VocabularyLearner
+
+    args = build_parser().parse_args(["derive", "x.csv", "-o", "v.json"])
+    defaults = VocabularyLearner().get_params()
+    differ = {flag: (getattr(args, flag), defaults[param])
+              for flag, param in DERIVE_OPTIONS.items() if getattr(args, flag) != defaults[param]}
+    assert differ == {}
