@@ -488,8 +488,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--labels-out", metavar="LABELS.csv",
                    help="per-frame table frame,segment,primitive,behavior")
     g = p.add_argument_group("derivation parameters (defaults work across inputs)")
-    g.add_argument("--method", default="auto", choices=("auto", "kcs", "zfunction"),
-                   help="segmentation (auto: KCS with a skeleton, else z-function)")
+    g.add_argument("--method", default="auto", choices=("auto", "kcs", "angles", "zfunction"),
+                   help="segmentation (auto: KCS with a skeleton, else KCS on groups of "
+                   "channels that move together: angles)")
     g.add_argument("--n", type=int, default=50, help="frames per normalised segment")
     g.add_argument("--k", type=int, default=5, help="ST-Isomap neighbours")
     g.add_argument("--c-ctn", type=float, default=10.0, help="common temporal neighbour factor")

@@ -49,7 +49,7 @@ class DeriveRequest(BaseModel):
     """The optional parameters of ``p2v derive``; omitted ones take the defaults."""
 
     model_config = ConfigDict(extra="forbid")
-    method: Literal["auto", "kcs", "zfunction"] | None = None
+    method: Literal["auto", "kcs", "angles", "zfunction"] | None = None
     n: int | None = None
     k: int | None = None
     c_ctn: float | None = None

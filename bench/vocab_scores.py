@@ -216,22 +216,22 @@ def suite_main(jobs: int) -> None:
     print(table(["group", "segments", "primitives", "unassigned", "in primitives >= 3",
                  "behaviours", "true behaviours"], size_rows))
     skel = [t for t in trials if t.group in ("routines-amc", "recombined-amc", "cmu-86")]
-    zf = run(skel, {"method": "zfunction"}, jobs=jobs)
     kc = {r["trial"]: r for r in rows}
+    by_method = {m: run(skel, {"method": m}, jobs=jobs) for m in ("angles", "zfunction")}
     seg_rows = []
     for g in ("routines-amc", "recombined-amc", "cmu-86"):
-        a = [kc[r["trial"]]["p2v"] for r in zf if r["group"] == g]
-        b = [r["p2v"] for r in zf if r["group"] == g]
-        seg_rows.append([g, float(np.mean([x["accuracy"] for x in a])),
-                         float(np.mean([x["accuracy"] for x in b])),
-                         float(np.mean([x["accuracy"] for x in b]) -
-                               np.mean([x["accuracy"] for x in a])),
-                         float(np.mean([x["segments"] for x in a])),
-                         float(np.mean([x["segments"] for x in b]))])
-    print("\nSegmentation from angles alone: the same files derived with KCS (skeleton) and "
-          "with the z-function (angles only), behaviour accuracy")
-    print(table(["group", "KCS acc", "z-function acc", "difference", "KCS segments",
-                 "z-function segments"], seg_rows))
+        ref = float(np.mean([kc[r["trial"]]["p2v"]["accuracy"] for r in by_method["angles"]
+                             if r["group"] == g]))
+        row: list[object] = [g, ref]
+        for m in ("angles", "zfunction"):
+            acc = float(np.mean([r["p2v"]["accuracy"] for r in by_method[m] if r["group"] == g]))
+            row += [acc, acc - ref]
+        seg_rows.append(row)
+    print("\nSegmentation from angles alone: the same files derived with KCS (skeleton), with "
+          "KCS on groups of channels that move together (angles, the default without a "
+          "skeleton) and with the z-function; behaviour accuracy")
+    print(table(["group", "KCS", "angles", "angles - KCS", "z-function", "z-function - KCS"],
+                seg_rows))
     cross = cross_routine_rows()
     print("\nCross-routine classification: a vocabulary derived on routine A labels routine B "
           "(B performs A's exercises in another order, seed, tempo and noise)")

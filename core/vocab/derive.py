@@ -162,7 +162,7 @@ class VocabularyLearner:
        runs shorter than ``min_run_s`` join their neighbours.
 
     Args:
-        method: segmentation, ``"auto"``, ``"kcs"`` or ``"zfunction"``.
+        method: segmentation, ``"auto"``, ``"kcs"``, ``"angles"`` or ``"zfunction"``.
         n_samples: frames per time-normalised segment (n).
         n_neighbors: k of the primitive-level ST-Isomap.
         c_ctn: common-temporal-neighbour factor.
@@ -207,7 +207,7 @@ class VocabularyLearner:
     """
 
     _constraints = {
-        "method": [Options(("auto", "kcs", "zfunction"))],
+        "method": [Options(("auto", "kcs", "angles", "zfunction"))],
         "n_samples": [Interval("int", 2, None)],
         "n_neighbors": [Interval("int", 1, None)],
         "c_ctn": [Interval("real", 1, None)],

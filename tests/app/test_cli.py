@@ -48,7 +48,7 @@ def test_derive_writes_vocabulary_and_labels(tmp_path, capsys):
     save_motion(motion, src)
     out = tmp_path / "v.json"
     labels = tmp_path / "labels.csv"
-    assert main(["derive", str(src), "--fps", "60", "-o", str(out),
+    assert main(["derive", str(src), "--fps", "60", "-o", str(out), "--method", "zfunction",
                  "--labels-out", str(labels)]) == 0
     text = capsys.readouterr().out
     assert "3 primitives" in text and "behaviours" in text

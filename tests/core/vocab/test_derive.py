@@ -16,8 +16,10 @@ from tests.utils.synthetic import repeated_behaviours
 @pytest.fixture(scope="module")
 def synthetic():
     # A, B, C, A, B, C, ...: three primitives that together make one behaviour.
+    # The z-function cuts at every pause, so each movement is one segment (by default a
+    # motion without a skeleton is cut by KCS on channel groups, at each swing's far end).
     motion, truth = repeated_behaviours(blocks=False)
-    learner = VocabularyLearner().fit(motion)
+    learner = VocabularyLearner(method="zfunction").fit(motion)
     return motion, truth, learner
 
 

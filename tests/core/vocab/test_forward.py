@@ -173,8 +173,9 @@ def test_rbf_interpolation_returns_the_exemplars_at_their_points():
 
 @pytest.fixture(scope="module")
 def cyclic():
+    # Cut at every pause (z-function), each movement is one segment and one primitive.
     motion, _ = repeated_behaviours(blocks=False)
-    vocab = VocabularyLearner().fit(motion).vocabulary_
+    vocab = VocabularyLearner(method="zfunction").fit(motion).vocabulary_
     return vocab, ForwardModels().fit(vocab)
 
 

@@ -105,10 +105,32 @@ def test_a_csv_of_unknown_joints_drops_the_free_joints_heading(tmp_path):
     assert loaded.skeleton is None  # no rig knows these names
     learner = VocabularyLearner().fit(loaded)
     vocab = learner.vocabulary_
-    assert learner.segmentation_.method == "zfunction"
+    assert learner.segmentation_.method == "angles"  # KCS on channel groups
     assert not {"j00.rx", "j00.ry", "j00.rz"} & set(vocab.channels)
     assert not any(c.startswith("j00.") or c.startswith("root.") for c in vocab.channels)
     # Every other joint angle is kept.
     expected = {c for c in channels if not is_translation(c) and not c.startswith("j00.")}
     assert set(vocab.channels) == expected
     assert vocab.features.shape == (motion.n_frames, len(vocab.channels))
+
+
+def test_angles_alone_cut_near_where_kcs_cuts():
+    """Without a skeleton, KCS on groups of channels that move together finds most of the
+    boundaries KCS finds on the limbs (suite: F1 0.67 within 0.1 s, the z-function 0.18)."""
+    from core.vocab.features import vocabulary_features
+    from core.vocab.segment import Segmenter
+
+    motion = routine(0).motion
+    kcs = Segmenter(method="kcs").fit(motion).segmentation_.bounds[1:, 0]
+    feats = vocabulary_features(motion)
+    angles = Motion(feats.values, feats.channels, motion.fps)  # no skeleton
+    seg = Segmenter().fit(angles)
+    assert seg.method_ == "angles"
+    cuts = seg.segmentation_.bounds[1:, 0]
+    tol = int(0.1 * motion.fps)
+    recall = np.mean([np.min(np.abs(cuts - b)) <= tol for b in kcs])
+    precision = np.mean([np.min(np.abs(kcs - c)) <= tol for c in cuts])
+    z = Segmenter(method="zfunction").fit(angles).segmentation_.bounds[1:, 0]
+    z_recall = np.mean([np.min(np.abs(z - b)) <= tol for b in kcs])
+    assert recall >= 0.5 and precision >= 0.5
+    assert recall > z_recall + 0.2
