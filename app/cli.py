@@ -312,9 +312,7 @@ def cmd_classify(args: argparse.Namespace) -> int:
     vocab, models = _forward_models(args.vocab)
     obs = _observed(args, vocab, args.motion)
     prims = models.classify(obs.values, method=args.method)
-    behs = vocab.classify_behaviors(obs.values, obs.fps)
-    if behs is None:
-        behs = models.behaviors_of(prims, obs.fps)
+    behs = models.classify_behaviors(obs.values, obs.fps, prims)
     Path(args.output).parent.mkdir(parents=True, exist_ok=True)
     lines = ["frame,primitive,behavior"] + [f"{t},{int(p)},{int(b)}"
                                             for t, (p, b) in enumerate(zip(prims, behs,

@@ -247,9 +247,7 @@ def half_row(trial: str, motion) -> list[object]:
     models = ForwardModels().fit(vocab)
     full = VocabularyLearner().fit(motion).vocabulary_.features  # same channels
     second = full[half:]
-    behs = vocab.classify_behaviors(second, motion.fps)
-    if behs is None:  # a meta-level vocabulary: behaviours through the primitives
-        behs = models.behaviors_of(models.classify(second), motion.fps)
+    behs = models.classify_behaviors(second, motion.fps)
     labels = load_labels(LABELS, trial)
     mask = ~labels.in_transition[half:]
     acc = hungarian_accuracy(behs, labels.frame_labels[half:], mask)

@@ -171,7 +171,7 @@ def suite_main(jobs: int) -> None:
         print(f"[{name}: {time.perf_counter() - t0:.0f} s]", file=sys.stderr)
     rows = per["defaults"]
 
-    def mean(rs, key, who="p2v", peer=None):
+    def mean(rs, key, peer=None):
         vals = [r["p2v"][key] if peer is None else r["peers"][peer][key] for r in rs]
         return float(np.mean(vals))
 

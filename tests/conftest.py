@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+import sys
 from pathlib import Path
 
 import pytest
@@ -10,6 +11,8 @@ import pytest
 os.environ.setdefault("MUJOCO_GL", "egl")  # offscreen rendering, before mujoco is imported
 
 ROOT = Path(__file__).resolve().parents[1]
+if str(ROOT) not in sys.path:  # bench/ (the suite's generators) is not installed
+    sys.path.insert(0, str(ROOT))
 DATA = ROOT / "tests" / "data"
 DEMO = ROOT / "sessions" / "demo"
 

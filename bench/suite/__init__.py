@@ -97,7 +97,7 @@ class SuiteTrial:
     """The motion itself, for trials not read from a file (CMU 86)."""
 
     def motion(self) -> Motion:
-        return load_motion(self.path, **self.load)
+        return load_motion(self.path, **self.load) if self.source is None else self.source
 
 
 def labels_at(name: str, frame_labels: npt.ArrayLike, names: Sequence[str],
@@ -144,7 +144,7 @@ def _unknown_names(motion: Motion) -> Motion:
     return Motion(motion.values, chans, motion.fps)
 
 
-def _write(group: str, k: int, motion: Motion, truth: tuple, out: Path
+def _write(group: str, k: int, motion: Motion, out: Path
            ) -> tuple[Path, dict[str, Any], Motion]:
     """Write trial ``k`` of ``group`` in the group's format; return path, load kwargs and
     the motion as written (rate and channels)."""
@@ -231,7 +231,7 @@ def build_suite(*, seed: int = 0, groups: Sequence[str] | None = None,
                 if sources is None and (group.startswith("recombined") or group == "long-bvh"):
                     sources = {n: load_motion(p, asf=ASF) for n, p in SOURCES.items()}
                 motion, lab, names, windows = _generate(group, k, seed, sources)
-                path, load, written = _write(group, k, motion, (lab, names), out)
+                path, load, written = _write(group, k, motion, out)
                 truth = labels_at(f"{group}-{k:02d}", lab, names, windows, motion.fps,
                                   written.fps, written.n_frames)
                 meta.write_text(json.dumps({

@@ -31,7 +31,7 @@ def derive_scores(trial: SuiteTrial, params: dict[str, Any] | None = None) -> di
     """p2v's scores on one trial (a failed derivation scores as one behaviour)."""
     from core.vocab.derive import VocabularyLearner
 
-    motion = trial.motion() if trial.source is None else trial.source
+    motion = trial.motion()
     t = time.perf_counter()
     info: dict[str, Any] = {}
     with warnings.catch_warnings():
@@ -56,7 +56,7 @@ def derive_scores(trial: SuiteTrial, params: dict[str, Any] | None = None) -> di
 
 
 def _features(trial: SuiteTrial) -> tuple[np.ndarray, float]:
-    motion = trial.motion() if trial.source is None else trial.source
+    motion = trial.motion()
     return motion.values[:, motion.rotation_mask()], motion.fps
 
 

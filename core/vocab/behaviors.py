@@ -23,13 +23,13 @@ from core.manifold import StIsomap
 from core.vocab.primitives import renumber
 
 __all__ = ["BehaviorResult", "derive_behaviors", "meta_level", "rare_transitions",
-           "absorb_short_runs",
+           "absorb_short_runs", "join_short_runs", "MIN_RECURRENCE",
            "refine_boundaries", "primitive_sequence"]
 
 _RADIUS = 0.5
 """Neighbourhood radius at the meta level, in one-hot units: distinct labels lie sqrt(2)
 apart, instances of one label within a few hundredths."""
-_MIN_RECURRENCE = 3
+MIN_RECURRENCE = 3
 """A change of primitive must happen this often to join its two sides in one behaviour."""
 _TYPICAL = 0.95
 """Share of a behaviour's own frames that count as typical of it: a boundary moves back
@@ -61,7 +61,7 @@ def _one_hot_points(labels: npt.NDArray[np.int64], embedding: npt.NDArray[np.flo
     return np.concatenate([np.eye(k)[labels], _JITTER * e], axis=1)
 
 
-def rare_transitions(labels: npt.NDArray[np.int64], min_count: int = _MIN_RECURRENCE
+def rare_transitions(labels: npt.NDArray[np.int64], min_count: int = MIN_RECURRENCE
                      ) -> npt.NDArray[np.bool_]:
     """(S,) True after a segment whose change of label to the next happens fewer than
     ``min_count`` times in the whole sequence.
@@ -108,23 +108,25 @@ def _runs(labels: npt.NDArray[np.int64]) -> tuple[npt.NDArray[np.int64], npt.NDA
     return starts, np.r_[starts[1:], len(labels)]
 
 
-def absorb_short_runs(labels: npt.ArrayLike, durations: npt.ArrayLike, min_run_s: float
-                      ) -> npt.NDArray[np.int64]:
-    """Runs of segments shorter than ``min_run_s`` join a neighbouring run (the longer one).
+def join_short_runs(labels: npt.ArrayLike, durations: npt.ArrayLike, min_run: float
+                    ) -> npt.NDArray[np.int64]:
+    """Runs shorter than ``min_run`` (summed ``durations``) take the label of their longer
+    neighbour, shortest first; labels keep their ids.
 
-    A behaviour is something done for a while; a lone segment between two runs is a
-    transition, not a behaviour of its own.
+    Args:
+        labels: (N,) int label per item (segment or sample), in time order.
+        durations: (N,) duration of each item, in the unit of ``min_run``.
     """
     lab = np.asarray(labels, dtype=np.int64).copy()
     dur = np.asarray(durations, dtype=np.float64)
     while True:
         starts, ends = _runs(lab)
         if len(starts) <= 1:
-            break
-        run_d = np.array([dur[a:b].sum() for a, b in zip(starts, ends, strict=True)])
+            return lab
+        run_d = np.add.reduceat(dur, starts)
         r = int(np.argmin(run_d))
-        if run_d[r] >= min_run_s:
-            break
+        if run_d[r] >= min_run:
+            return lab
         a, b = starts[r], ends[r]
         if r == 0:
             lab[a:b] = lab[b]
@@ -132,7 +134,16 @@ def absorb_short_runs(labels: npt.ArrayLike, durations: npt.ArrayLike, min_run_s
             lab[a:b] = lab[a - 1]
         else:
             lab[a:b] = lab[a - 1] if run_d[r - 1] >= run_d[r + 1] else lab[b]
-    return renumber(lab)
+
+
+def absorb_short_runs(labels: npt.ArrayLike, durations: npt.ArrayLike, min_run_s: float
+                      ) -> npt.NDArray[np.int64]:
+    """Runs of segments shorter than ``min_run_s`` join a neighbouring run (the longer one).
+
+    A behaviour is something done for a while; a lone segment between two runs is a
+    transition, not a behaviour of its own.
+    """
+    return renumber(join_short_runs(labels, durations, min_run_s))
 
 
 def _neg_loglik(z: npt.NDArray[np.float64], mean: npt.NDArray[np.float64],

@@ -7,12 +7,18 @@ from collections.abc import Callable, Sequence
 from typing import Any
 
 import numpy as np
+from scipy.sparse.csgraph import connected_components
 
 from core._validation import Interval, Options
 from core._validation import check_params as _check_params
 from core.errors import DataError
 from core.motion import Motion
-from core.vocab.behaviors import BehaviorResult, derive_behaviors, refine_boundaries
+from core.vocab.behaviors import (
+    MIN_RECURRENCE,
+    BehaviorResult,
+    derive_behaviors,
+    refine_boundaries,
+)
 from core.vocab.distance import boundary_shifts, distance_points, segment_distances
 from core.vocab.features import repair_nans, up_axis, vocabulary_features
 from core.vocab.normalize import time_normalise
@@ -28,9 +34,6 @@ Progress = Callable[[float, str], None]
 
 MIN_SEGMENTS = 6
 """Fewer segments than this cannot show a primitive performed more than once."""
-
-MIN_RECURRENCE = 3
-"""A hand-over between two behaviours that happens this often makes them one behaviour."""
 
 MAX_PHASE_S = 3.0
 """Runs longer than this [s] are behaviours, not phases of one (exercise bouts and the CMU
@@ -54,8 +57,6 @@ def sharing_groups(labels: np.ndarray, primitives: np.ndarray, share: float, *,
     """(n_labels,) int64 group of each behaviour label: labels whose segments' primitive
     histograms have a Bhattacharyya coefficient of at least ``share`` are joined
     (transitively). Labels no segment has stay on their own."""
-    from scipy.sparse.csgraph import connected_components
-
     hist = np.zeros((n_labels, max(int(primitives.max()) + 1, 1)))
     ok = primitives >= 0  # unassigned segments say nothing about shared primitives
     np.add.at(hist, (labels[ok], primitives[ok]), 1.0)
@@ -80,8 +81,6 @@ def recurring_groups(labels: np.ndarray, durations: np.ndarray, *, n_labels: int
         labels: (S,) int behaviour of each segment, in time order.
         durations: (S,) segment durations in [s].
     """
-    from scipy.sparse.csgraph import connected_components
-
     group = np.arange(n_labels)
     while True:
         lab = group[labels]

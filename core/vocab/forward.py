@@ -475,3 +475,16 @@ class ForwardModels:
         width = max(1, int(round(min_run_s * fps)) | 1)
         return majority_filter(beh, width) if len(beh) > width else beh
 
+    def classify_behaviors(self, values: npt.ArrayLike, fps: float,
+                           primitives: npt.ArrayLike | None = None) -> npt.NDArray[np.int64]:
+        """(T,) behaviour of each frame of ``values`` (the vocabulary's channels): the
+        nearest windowed behaviour (:meth:`Vocabulary.classify_behaviors`), or for a
+        meta-level vocabulary the behaviour of each frame's primitive (``primitives``, by
+        default :meth:`classify`'s)."""
+        check_is_fitted(self, "models_")
+        behs = self.vocabulary_.classify_behaviors(values, fps)
+        if behs is None:
+            prims = self.classify(values) if primitives is None else primitives
+            behs = self.behaviors_of(prims, fps)
+        return behs
+

@@ -35,6 +35,8 @@ from scipy.spatial.distance import cdist
 
 from core._validation import Interval, check_is_fitted, check_params
 from core.errors import DataError
+from core.vocab.behaviors import join_short_runs
+from core.vocab.primitives import renumber
 
 __all__ = ["window_descriptors", "silhouette", "WindowBehaviors", "WindowClassifier"]
 
@@ -80,7 +82,7 @@ def silhouette(x: npt.ArrayLike, labels: npt.ArrayLike) -> float:
 
 
 def _mode_filter(labels: npt.NDArray[np.int64], width: int) -> npt.NDArray[np.int64]:
-    """Sliding-window majority of labels (window truncated at the ends)."""
+    """Sliding-window majority of labels (the end labels repeated past the ends)."""
     if width <= 1 or len(labels) == 0:
         return labels.copy()
     k = int(labels.max()) + 1
@@ -91,28 +93,16 @@ def _mode_filter(labels: npt.NDArray[np.int64], width: int) -> npt.NDArray[np.in
 
 def _absorb_short(labels: npt.NDArray[np.int64], min_len: int) -> npt.NDArray[np.int64]:
     """Runs shorter than ``min_len`` samples take the label of their longer neighbour."""
-    lab = labels.copy()
-    while True:
-        starts = np.flatnonzero(np.r_[True, lab[1:] != lab[:-1]])
-        ends = np.r_[starts[1:], len(lab)]
-        if len(starts) <= 1:
-            return lab
-        lengths = ends - starts
-        r = int(np.argmin(lengths))
-        if lengths[r] >= min_len:
-            return lab
-        if r == 0:
-            lab[starts[r]:ends[r]] = lab[ends[r]]
-        elif r == len(starts) - 1:
-            lab[starts[r]:ends[r]] = lab[starts[r] - 1]
-        else:
-            left, right = lengths[r - 1], lengths[r + 1]
-            lab[starts[r]:ends[r]] = lab[starts[r] - 1] if left >= right else lab[ends[r]]
+    return join_short_runs(labels, np.ones(len(labels)), min_len)
 
 
-def _renumber(labels: npt.NDArray[np.int64]) -> npt.NDArray[np.int64]:
-    _, first, inv = np.unique(labels, return_index=True, return_inverse=True)
-    return np.argsort(np.argsort(first))[inv].astype(np.int64)
+def _standardise(desc: npt.NDArray[np.float64]) -> tuple[npt.NDArray[np.float64],
+                                                         npt.NDArray[np.float64], float]:
+    """Descriptors centred and divided by one scale for all channels (a still channel must
+    not be blown up to unit spread); also the mean and the scale."""
+    mean = desc.mean(axis=0)
+    scale = float(desc.std(axis=0).mean()) or 1.0
+    return (desc - mean) / scale, mean, scale
 
 
 @dataclass(frozen=True, eq=False)
@@ -195,7 +185,7 @@ class WindowBehaviors:
                 if cost < best_cost:
                     best_lab, best_cost = lab.astype(np.int64), cost
             assert best_lab is not None
-            lab = _renumber(_absorb_short(_mode_filter(best_lab, run | 1), run))
+            lab = renumber(_absorb_short(_mode_filter(best_lab, run | 1), run))
             if lab.max() + 1 < 2 or any(c.k == lab.max() + 1 and np.array_equal(c.labels, lab)
                                         for c in candidates):
                 continue
@@ -218,9 +208,7 @@ class WindowBehaviors:
                             f"shape {x.shape}.")
         n_frames = len(x)
         step = max(1, int(round(fps / self.rate)))
-        desc = window_descriptors(x, fps, self.width_s)[::step]  # (N, 2D)
-        # One scale for all channels: a still channel must not be blown up to unit spread.
-        desc = (desc - desc.mean(axis=0)) / (float(desc.std(axis=0).mean()) or 1.0)
+        desc, _, _ = _standardise(window_descriptors(x, fps, self.width_s)[::step])  # (N, 2D)
         n = len(desc)
         run = max(1, int(round(self.min_run_s * fps / step)))
         rng = np.random.default_rng(self.seed)
@@ -229,7 +217,7 @@ class WindowBehaviors:
         # Sample i stands at frame i * step: every frame takes its nearest sample's label.
         # Sample i stands at frame i * step: every frame takes its nearest sample's label.
         nearest = np.minimum(np.round(np.arange(n_frames) / step).astype(np.int64), n - 1)
-        self.labels_ = _renumber(labels[nearest])
+        self.labels_ = renumber(labels[nearest])
         self.n_behaviors_ = int(self.labels_.max()) + 1
         self.scores_ = {c.tried: c.score for c in candidates}
         self.chosen_k_ = chosen.tried
@@ -274,10 +262,7 @@ class WindowClassifier:
         if x.ndim != 2 or len(x) != len(lab) or not (lab >= 0).any():
             raise DataError(f"a classifier needs (T, D) values and (T,) labels, some >= 0; got "
                             f"shapes {x.shape} and {lab.shape}.")
-        desc = window_descriptors(x, fps, self.width_s)
-        self.mean_ = desc.mean(axis=0)
-        self.scale_ = float(desc.std(axis=0).mean()) or 1.0
-        z = (desc - self.mean_) / self.scale_
+        z, self.mean_, self.scale_ = _standardise(window_descriptors(x, fps, self.width_s))
         ids = np.arange(int(lab.max()) + 1)
         self.centres_ = np.stack([z[lab == b].mean(axis=0) if (lab == b).any()
                                   else np.full(z.shape[1], np.inf) for b in ids])

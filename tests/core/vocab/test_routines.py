@@ -1,23 +1,16 @@
 """Known answers through the whole derivation, on the suite's generated exercise routines."""
 
-import sys
 from functools import cache
-from pathlib import Path
 
 import numpy as np
 import pytest
 
+from bench.suite.exercises import ASF_PATH, make_routine, to_trial_labels
 from core.io import load_motion, read_asf, save_motion, write_amc
 from core.motion import Motion, is_translation
 from core.vocab.derive import VocabularyLearner
 from core.vocab.score import score_trial
 from core.vocab.segment import Segmenter
-
-ROOT = Path(__file__).resolve().parents[3]
-if str(ROOT) not in sys.path:  # bench/ is not installed; its own scripts add the root too
-    sys.path.insert(0, str(ROOT))
-
-from bench.suite.exercises import ASF_PATH, make_routine, to_trial_labels  # noqa: E402
 
 LIBRARY = ("jumping_jacks", "squats", "boxing")
 """Three exercises that move different limbs in different ways."""

@@ -3,23 +3,18 @@ editable; the windows classifier carries a vocabulary's behaviours to new motion
 
 from __future__ import annotations
 
-import sys
 import warnings
-from pathlib import Path
 
 import numpy as np
 import pytest
 
+from bench.suite.exercises import make_routine, to_trial_labels
 from core.errors import EditError
 from core.vocab.derive import VocabularyLearner
 from core.vocab.primitives import UNASSIGNED, transition_matrix, unassign_rare
+from core.vocab.score import hungarian_accuracy
 from core.vocab.vocabulary import load_vocabulary
 from core.vocab.windows import WindowClassifier
-
-sys.path.insert(0, str(Path(__file__).resolve().parents[3]))  # bench is not installed
-
-from bench.suite.exercises import make_routine, to_trial_labels  # noqa: E402
-from core.vocab.score import hungarian_accuracy  # noqa: E402
 
 
 def blobs(rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
