@@ -48,7 +48,7 @@ SOURCES = {"86_01": ROOT / "sessions" / "demo" / "86_01.amc",
            "86_09": ROOT / "tests" / "data" / "cmu86" / "86_09.amc"}
 LABELS = ROOT / "tests" / "data" / "cmu86" / "labels.json"
 CACHE = ROOT / "bench" / ".cache" / "suite"
-VERSION = 1
+VERSION = 2
 """Bump when a generator changes, so cached files are written anew."""
 
 GROUPS = ("routines-amc", "routines-csv", "routines-bvh", "recombined-amc", "recombined-csv",
