@@ -42,19 +42,47 @@ def reprojection_iou(cam, volume, mask) -> float:
     return float((img & mask).sum() / (img | mask).sum())
 
 
+def _ious(cams, points, voxel_size, masks) -> list[float]:
+    from core.capture.carve import Volume
+
+    vol = Volume(points, voxel_size, None, np.arange(len(points)))  # type: ignore[arg-type]
+    return [reprojection_iou(c, vol, m) for c, m in zip(cams, masks, strict=True)]
+
+
 def dino_rows() -> list[list[object]]:
+    """p2v's carver (as ``p2v carve DIR`` runs it, with and without the published box)
+    against a plain carver (every voxel centre projected, in the published box), IoU of
+    each view's projected hull with the data set's recipe silhouette (threshold 0.19,
+    dilate 10, erode 7; ``threshold_mask``'s defaults)."""
+    from core.capture.pipeline import session_bounds
+
     s = open_session(DINO)
     masks = s.masks(0)
+    rows = []
     t = time.perf_counter()
-    carver = Carver(s.cameras, TIGHT, resolution=128)
-    t_lut = time.perf_counter() - t
+    hull_box = session_bounds(s)
+    t_box = time.perf_counter() - t
+    for name, box, extra in (("p2v carve, published tight box", TIGHT, 0.0),
+                             ("p2v carve DIR (box from the hull)", hull_box, t_box)):
+        t = time.perf_counter()
+        carver = Carver(s.cameras, box, resolution=128)
+        t_lut = time.perf_counter() - t + extra
+        t = time.perf_counter()
+        vol = carver.carve(masks)
+        t_carve = time.perf_counter() - t
+        ious = _ious(s.cameras, vol.points, vol.voxel_size, masks)
+        rows.append([name, len(s.cameras), len(vol.points), float(np.median(ious)), min(ious),
+                     t_lut, t_carve])
+    from core.capture.carve import VoxelGrid
+
+    grid = VoxelGrid.covering(TIGHT, 128)
     t = time.perf_counter()
-    vol = carver.carve(masks)
-    t_carve = time.perf_counter() - t
-    ious = [reprojection_iou(c, vol, m) for c, m in zip(s.cameras, masks, strict=True)]
-    inside = bool(np.all(vol.points >= TIGHT[0] - 1e-9) and np.all(vol.points <= TIGHT[1] + 1e-9))
-    return [[len(s.cameras), len(vol.points), min(ious), float(np.mean(ious)),
-             "yes" if inside else "no", t_lut, t_carve]]
+    keep = carve_naive(s.cameras, grid, masks)
+    t_plain = time.perf_counter() - t
+    ious = _ious(s.cameras, grid.centres(keep), grid.voxel_size, masks)
+    rows.append(["plain carver (peer), tight box", len(s.cameras), len(keep),
+                 float(np.median(ious)), min(ious), 0.0, t_plain])
+    return rows
 
 
 def _inside(points: np.ndarray, model, data) -> np.ndarray:
@@ -189,8 +217,8 @@ def main() -> None:
     ap.add_argument("--folder", help="where to render the synthetic sessions (kept)")
     args = ap.parse_args()
     folder = Path(args.folder or tempfile.mkdtemp())
-    print("Middlebury dino, 128^3 inside the published tight box")
-    print(table(["views", "voxels", "IoU min", "IoU mean", "inside tight box", "LUT [s]",
+    print("Middlebury dino, 128^3: projected hull vs the recipe silhouettes")
+    print(table(["carver", "views", "voxels", "IoU median", "IoU min", "box + LUT [s]",
                  "carve [s]"], dino_rows()))
     quality, speed = synthetic_rows(args.frames, folder, 8)
     print("\nSynthetic sessions of 86_01 (MuJoCo humanoid), 128^3")

@@ -156,8 +156,9 @@ def write_calibration(cameras: list[Camera], path: str | os.PathLike[str]) -> No
     atomic_write_text(path, "\n".join(lines))
 
 
-def common_bounds(cameras: list[Camera], samples: int = 48) -> npt.NDArray[np.float64]:
-    """(2, 3) box of the points every camera sees (min, max), metres.
+def common_bounds(cameras: list[Camera], samples: int = 48, share: float = 1.0
+                  ) -> npt.NDArray[np.float64]:
+    """(2, 3) box of the points at least ``share`` of the cameras see (min, max), metres.
 
     Searched in the box spanned by the camera centres and the points they look at.
     """
@@ -166,11 +167,16 @@ def common_bounds(cameras: list[Camera], samples: int = 48) -> npt.NDArray[np.fl
                      for c in cameras])
     pts = np.concatenate([centres, look])
     lo, hi = pts.min(axis=0), pts.max(axis=0)
+    # A flat ring of cameras spans no height: widen the search box so the views' overlap
+    # is not cut at the ring's plane (the Middlebury dino reaches 2 cm below it).
+    grow = 0.25 * float(np.max(hi - lo))
+    lo, hi = lo - grow, hi + grow
     axes = [np.linspace(a, b, samples) for a, b in zip(lo, hi, strict=True)]
     grid = np.stack(np.meshgrid(*axes, indexing="ij"), -1).reshape(-1, 3)
-    seen = np.ones(len(grid), dtype=bool)
+    views = np.zeros(len(grid), dtype=np.int64)
     for c in cameras:
-        seen &= c.pixel_index(grid) >= 0
+        views += c.pixel_index(grid) >= 0
+    seen = views >= max(1, int(np.ceil(share * len(cameras) - 1e-9)))
     if not seen.any():
         raise CalibrationError("no point is seen by every camera; check the extrinsics")
     return np.stack([grid[seen].min(axis=0), grid[seen].max(axis=0)])

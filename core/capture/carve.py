@@ -12,6 +12,7 @@ understanding", IEEE TPAMI 16(2), 1994.
 
 from __future__ import annotations
 
+from collections.abc import Iterable
 from dataclasses import dataclass
 
 import cv2
@@ -21,7 +22,7 @@ import numpy.typing as npt
 from core.capture.cameras import Camera
 from core.capture.errors import CaptureError, EmptyVolumeError
 
-__all__ = ["VoxelGrid", "Volume", "Carver", "carve_naive"]
+__all__ = ["VoxelGrid", "Volume", "Carver", "carve_naive", "hull_bounds"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -204,6 +205,37 @@ class Carver:
             raise EmptyVolumeError("no voxel survived carving: the subject is outside the "
                                    "capture volume, or the masks are empty.")
         return Volume(self.fine.centres(keep), self.fine.voxel_size, self.fine, keep)
+
+
+def hull_bounds(cameras: list[Camera], frames: Iterable[list[npt.ArrayLike]],
+                bounds: npt.ArrayLike, *, resolution: int = 64, pad: float = 2.0
+                ) -> npt.NDArray[np.float64]:
+    """(2, 3) box around the hull of some frames' masks, metres, inside ``bounds``.
+
+    A session without capture bounds is carved in the box every camera sees, mostly
+    empty: at 128^3 its voxels are several times coarser than the subject needs (the
+    Middlebury dino, 16 views: reprojection IoU 0.71 in that box, 0.98 in its published
+    tight box). Carving once coarsely (footprint margin, so nothing is lost) and keeping
+    the occupied voxels' box plus ``pad`` coarse voxels gives the fine grid to the subject.
+
+    Args:
+        frames: masks of the frames to cover, one list per frame (one mask per camera).
+        bounds: (2, 3) box to search in, metres.
+    """
+    box = np.asarray(bounds, dtype=np.float64).reshape(2, 3)
+    coarse = Carver(cameras, box, resolution=resolution, levels=1, margin=0.87)
+    lo, hi = np.full(3, np.inf), np.full(3, -np.inf)
+    for masks in frames:
+        try:
+            pts = coarse.carve(masks).points
+        except EmptyVolumeError:
+            continue
+        lo, hi = np.minimum(lo, pts.min(axis=0)), np.maximum(hi, pts.max(axis=0))
+    if not np.all(np.isfinite(lo)):
+        raise EmptyVolumeError("no voxel survived carving in any frame: the subject is "
+                               "outside the cameras' common view, or the masks are empty.")
+    reach = (pad + 0.5) * coarse.fine.voxel_size
+    return np.stack([np.maximum(lo - reach, box[0]), np.minimum(hi + reach, box[1])])
 
 
 def carve_naive(cameras: list[Camera], grid: VoxelGrid, masks: list[npt.ArrayLike],

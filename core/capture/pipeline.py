@@ -41,7 +41,8 @@ import numpy as np
 import numpy.typing as npt
 
 from core.capture.align import AlignedChains, align_frames
-from core.capture.carve import Carver, Volume
+from core.capture.cameras import common_bounds
+from core.capture.carve import Carver, Volume, hull_bounds
 from core.capture.errors import CaptureError, EmptyVolumeError
 from core.capture.kinematic import FrameKinematics, FrameModel
 from core.capture.model import CommonModel, CommonModeller
@@ -50,7 +51,8 @@ from core.capture.reapply import SMOOTH_S, reapply
 from core.capture.session import CaptureSession
 from core.motion import Motion
 
-__all__ = ["CaptureResult", "FrameOutcome", "capture", "frame_outcome", "INTERMEDIATES"]
+__all__ = ["CaptureResult", "FrameOutcome", "capture", "frame_outcome", "session_bounds",
+           "INTERMEDIATES"]
 
 INTERMEDIATES = ("volumes", "curves", "models")
 """What ``keep_intermediate`` can keep."""
@@ -183,6 +185,21 @@ def _run(frame: int) -> FrameOutcome:
     return out
 
 
+BOUNDS_FRAMES = 12
+"""Frames sampled to find a capture volume when the session gives none."""
+
+
+def session_bounds(session: CaptureSession, frames: Iterable[int] | None = None
+                   ) -> npt.NDArray[np.float64]:
+    """(2, 3) capture volume of a session without bounds, metres: the box around the hull of
+    up to :data:`BOUNDS_FRAMES` of ``frames`` (all when None), carved coarsely in the space at
+    least half of the cameras see (an object partly out of some views is not cut)."""
+    todo = list(range(session.n_frames)) if frames is None else list(frames)
+    pick = np.unique(np.linspace(0, len(todo) - 1, min(BOUNDS_FRAMES, len(todo))).round())
+    search = common_bounds(session.cameras, share=0.5)
+    return hull_bounds(session.cameras, (session.masks(todo[int(i)]) for i in pick), search)
+
+
 def _keep(keep_intermediate: bool | Iterable[str] | None) -> frozenset[str]:
     if keep_intermediate is None or keep_intermediate is False:
         return frozenset()
@@ -231,14 +248,13 @@ def capture(session: CaptureSession, frames: Iterable[int] | None = None, resolu
         raise CaptureError(f"jobs must be at least 1; got {jobs}.")
     keep = _keep(keep_intermediate)
     box = session.bounds if bounds is None else np.asarray(bounds, dtype=np.float64)
-    if box is None:
-        raise CaptureError(f"session {session.root} has no capture bounds (session.toml "
-                           "'bounds'); pass bounds=[[xmin, ymin, zmin], [xmax, ymax, zmax]].")
     todo = list(range(session.n_frames)) if frames is None else [int(f) for f in frames]
     bad = [f for f in todo if not 0 <= f < session.n_frames]
     if not todo or bad:
         raise CaptureError(f"frames must be a non-empty list of frames 0 to "
                            f"{session.n_frames - 1}; got {bad[:5] if bad else 'none'}.")
+    if box is None:  # no session.toml bounds: the hull's box over some of the frames
+        box = session_bounds(session, todo)
     t = time.perf_counter()
     carver = Carver(session.cameras, box, resolution=resolution, margin=margin,
                     tolerance=tolerance)

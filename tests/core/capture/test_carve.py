@@ -87,3 +87,26 @@ def test_bad_masks_and_parameters():
         Carver(cams, BOUNDS, resolution=30)
     with pytest.raises(CaptureError, match="min < max"):
         VoxelGrid.covering([[0, 0, 0], [1, 0, 1]], 8)
+
+
+def test_hull_bounds_fit_the_subject_not_the_search_box():
+    """A 0.3 m sphere off-centre in a 1.4 m box: the hull's box holds the sphere with a
+    margin of a few coarse voxels, not the whole search box."""
+    from core.capture.carve import hull_bounds
+
+    cams = axis_cameras()
+    centre = np.array([0.3, -0.2, 0.1])
+    masks = []
+    for c in cams:
+        w, h = c.size
+        v, u = np.mgrid[0:h, 0:w]
+        p = c.project(centre[None])[0]
+        r_px = c.matrix[0, 0] * 0.3 / float(c.depth(centre[None])[0])
+        masks.append((u + 0.5 - p[0]) ** 2 + (v + 0.5 - p[1]) ** 2 <= r_px**2)
+    box = hull_bounds(cams, [masks], [[-0.7] * 3, [0.7] * 3], resolution=64)
+    coarse = 1.4 / 64
+    assert np.all(box[0] <= centre - 0.3) and np.all(box[1] >= centre + 0.3)
+    assert np.all(box[0] >= centre - 0.3 - 5 * coarse)
+    assert np.all(box[1] <= centre + 0.3 + 5 * coarse)
+    with pytest.raises(EmptyVolumeError):
+        hull_bounds(cams, [[np.zeros_like(m) for m in masks]], BOUNDS)
