@@ -11,14 +11,18 @@ pooled into a Gaussian kernel density; its peaks above a threshold are the commo
 
 so that a joint found at the same place in every one of the chain's ``n_c`` valid frames
 peaks at 1. Left and right limbs are pooled (one density for the arms, one for the legs)
-so both sides get the same joints. Chain bases and ends are joints too: the root where the
-torso passes nearest the volume's centre (the innermost NSS shell, median over frames; the
-paper roots its model at the torso), the neck at the torso's top where the arms fork, an end
-site at every chain's end, and a ball joint ``<limb>_base`` for each limb at no offset from
-the neck (arms) or the root (legs), so each limb turns on its own. A leg's chain starts at
-its hip (placed on the thigh's axis by :class:`~core.capture.kinematic.FrameKinematics`,
-not at the fork of the curve at the crotch): ``<leg>_hip`` at the chain's base, whose bone
-from the root is the half pelvis.
+so both sides get the same joints. A joint seen in at least ``min_peak`` = 15% of the
+frames is a joint: an elbow held straight most of the time bends in few frames (on the
+synthetic 86_01 punches its peak is 0.22, the wrists' 0.19; at 0.25 both were missed, the
+arms one bone from the neck to the hand). Chain bases and ends are joints too: the root
+where the torso passes nearest the volume's centre (the innermost NSS shell, median over
+frames; the paper roots its model at the torso), the neck at the torso's top where the
+arms fork, an end site at every chain's end, and a ball joint ``<arm>_base`` for each arm
+at no offset from the neck, so each arm turns on its own. A leg's chain starts at its hip
+(placed on the thigh's axis by :class:`~core.capture.kinematic.FrameKinematics`, not at
+the fork of the curve at the crotch): ``<leg>_hip``, a child of the root, which is the
+pelvis (the hips a rigid offset from it; a ball joint at no offset from the root for each
+leg put two joints at one point, 9 and 13 cm from any body joint of the humanoid).
 
 Reference: C.-W. Chu, O. C. Jenkins and M. J. Mataric, "Markerless kinematic model and
 motion capture from volume sequences", CVPR 2003.
@@ -135,7 +139,7 @@ class CommonModeller:
         "min_gap": [Interval("real", 0, 1)],
     }
 
-    def __init__(self, *, bandwidth: float = 0.03, min_peak: float = 0.25,
+    def __init__(self, *, bandwidth: float = 0.03, min_peak: float = 0.15,
                  margin: float = 0.08, min_valid: float = 0.05, min_gap: float = 0.15
                  ) -> None:
         self.bandwidth = bandwidth
@@ -209,9 +213,8 @@ class CommonModeller:
                 base = neck
             elif chain.startswith("arm"):  # a ball joint at the neck: each arm turns alone
                 base = add(f"{chain}_base", neck, chain, 0.0, np.nan)
-            else:  # ... and at the root for each leg, whose chain starts at its hip
-                base = add(f"{chain}_base", root, "torso", c, np.nan)
-                base = add(f"{chain}_hip", base, chain, 0.0, np.nan)
+            else:  # a leg's chain starts at its hip, a rigid pelvis offset from the root
+                base = add(f"{chain}_hip", root, chain, 0.0, np.nan)
             chain_joints(chain, base, f"{chain}_")
         return CommonModel(tuple(names), tuple(parents), tuple(chains), np.array(fracs),
                            np.array(peaks))

@@ -7,15 +7,13 @@ in the root's frame (the rest pose is the mean pose). A frame's rotations, paren
 
 * the rest pose is expressed in a torso frame: z along the spine (root to neck), x from one
   hip to the other (the elbows' when there are no hips), y = z x x;
-* the root: the torso frame, then the smallest rotation that turns the spine's rest
-  direction onto the observed one;
-* the legs' ball joints at the root share one rotation, fitted to both hips: the pelvis is
-  rigid;
-* a joint with one child (children at no offset, the limbs' ball joints, do not count):
-  the parent's rotation, then the smallest rotation that turns the child's rest direction
-  onto the observed one (a bone has no twist to observe);
-* a joint with several children (the root, the neck): the rotation that best maps the rest
-  offsets onto the observed ones (Kabsch).
+* a joint with one child (children at no offset, the arms' bases when the frames show no
+  shoulder, do not count): the parent's rotation, then the smallest rotation that turns the
+  child's rest direction onto the observed one (a bone has no twist to observe);
+* a joint with several children (the root with the spine and both hips, the neck with
+  the head and the arms): the rotation that best maps the rest offsets onto the observed
+  ones (Kabsch). The root is the pelvis: its hips are a rigid offset from it, not joints
+  at no offset from it (two joints at one point, one of them where no body joint is).
 
 "Observed" is measured from where the skeleton has put the joint so far (forward kinematics
 of the rotations above it), not from the joint's own observed position: the bones are rigid
@@ -51,13 +49,6 @@ millimetre between a chain's base and its parent, aimed at, would set the parent
 at random (its rotation is fitted to all its children's offsets)."""
 
 
-PELVIS = ("leg1_base", "leg2_base")
-"""The legs' ball joints at the root turn as one: the pelvis is one rigid bone (root to
-both hips), turned by the lower back against the root at the torso's centre. Each half
-aimed at its own observed hip would carry the hips' position error (35 mm) into six
-channels with little else in them (on the captured 86_01 the hip bases' angles were
-0.13-0.16 rad off against a true spread of 0.05-0.07); one rotation fitted to both hips
-keeps the lower back's bend (a kick tilts the pelvis) in three."""
 SMOOTH_S = 0.05
 """Width in [s] of the Gaussian that low-pass filters the joint positions over time before
 the angles are fitted (about 2.6 Hz at half power). Every frame is carved and fitted on its
@@ -98,19 +89,6 @@ def _kabsch(rest: npt.NDArray[np.float64], seen: npt.NDArray[np.float64]
     fix = np.broadcast_to(np.eye(3), h.shape).copy()
     fix[:, 2, 2] = d
     return np.einsum("tji,tjk,tlk->til", vt, fix, u)
-
-
-def _pelvis(model: CommonModel, offsets: npt.NDArray[np.float64], children: list[list[int]],
-            pos: npt.NDArray[np.float64], root: npt.NDArray[np.float64]
-            ) -> npt.NDArray[np.float64] | None:
-    """(T, 3, 3) world rotation of the pelvis: the one that best maps both hips' rest
-    offsets from the root onto where they are seen (Kabsch); None without two hips."""
-    hips = [k for b in PELVIS if b in model.names for k in children[model.names.index(b)]
-            if np.linalg.norm(offsets[k]) > 0]
-    if len(hips) < 2:
-        return None
-    seen = np.stack([pos[:, k] - root for k in hips], axis=1)  # (T, 2, 3)
-    return _kabsch(offsets[hips], seen)
 
 
 def torso_frames(model: CommonModel, positions: npt.NDArray[np.float64]
@@ -179,19 +157,12 @@ def reapply(model: CommonModel, aligned: AlignedChains, fps: float, *, snap: flo
         offsets[j] = length * _unit(local.mean(axis=0))
     world = np.empty((n_t, n_j, 3, 3))
     fk = np.empty_like(pos)  # where the skeleton puts each joint (forward kinematics)
-    pelvis = None
     for j in range(n_j):
         base = r_root if j == 0 else world[:, parents[j]]
         fk[:, j] = pos[:, 0] if j == 0 else fk[:, parents[j]] + np.einsum(
             "tij,j->ti", base, offsets[j])
         kids = [c for c in children[j] if np.linalg.norm(offsets[c]) > 0]
-        if j == 0 and kids:
-            kids = kids[:1]  # the root keeps the torso's twist; the spine's child is exact
-        if parents[j] == 0 and model.names[j] in PELVIS:
-            if pelvis is None:
-                pelvis = _pelvis(model, offsets, children, pos, fk[:, 0])
-            world[:, j] = pelvis if pelvis is not None else base
-        elif not kids:
+        if not kids:
             world[:, j] = base
         elif len(kids) == 1:
             c = kids[0]

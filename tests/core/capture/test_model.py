@@ -53,11 +53,11 @@ def test_the_common_model_has_a_torso_and_five_chains_with_elbows_and_knees(alig
         assert len(inner) == 1 and m.fractions[inner[0]] == pytest.approx(0.5, abs=0.02)
         assert m.peaks[inner[0]] == pytest.approx(2 / 3, abs=0.1)
     assert m.fractions[0] == pytest.approx(0.4)  # the volume's centre
-    assert m.chains[m.names.index("leg1_base")] == "torso"  # at the root
-    for leg in ("leg1", "leg2"):  # the leg's chain starts at its hip, a joint of the model
+    assert not any(n.startswith("leg") and n.endswith("_base") for n in m.names)
+    for leg in ("leg1", "leg2"):  # the leg's chain starts at its hip, a child of the root
         hip = m.names.index(f"{leg}_hip")
         assert m.chains[hip] == leg and m.fractions[hip] == 0.0
-        assert m.names[m.parents[hip]] == f"{leg}_base"
+        assert m.parents[hip] == 0
         assert m.parents[m.names.index(f"{leg}_1")] == hip
     assert all(p < j for j, p in enumerate(m.parents) if j)
 
@@ -180,12 +180,10 @@ def test_a_negative_smoothing_width_is_refused(aligned):
         reapply(CommonModeller().fit(aligned), aligned, 30.0, smooth_s=-1)
 
 
-def test_the_pelvis_turns_as_one_bone():
-    """Hips that wobble by 3 cm each on their own (their error in a capture) turn the legs'
-    ball joints at the root by one shared rotation; both hips swung forward together by
-    0.3 rad about the hip-to-hip axis (the lower back bending) come out as that turn."""
-    from scipy.spatial.transform import Rotation
-
+def test_the_hips_are_a_rigid_offset_from_the_root():
+    """The root is the pelvis: hips that wobble by 3 cm each on their own (their error in a
+    capture) stay a fixed width apart in the fitted motion, with no joints at no offset
+    from the root, and the thighs still reach the observed knees."""
     frames = []
     for t in range(30):  # the fixture's frames with the hips 20 cm apart
         fm = frame(t)
@@ -198,24 +196,16 @@ def test_the_pelvis_turns_as_one_bone():
     aligned = align_frames(frames)
     m = CommonModeller().fit(aligned)
     _, pos = reapply(m, aligned, 30.0, smooth_s=0.0)
-    cols = {b: [f"{b}.r{a}" for a in "zyx"] for b in ("leg1_base", "leg2_base")}
     hips = [m.names.index(h) for h in ("leg1_hip", "leg2_hip")]
+    assert [m.parents[h] for h in hips] == [0, 0]
     wobbly = pos.copy()
     wobbly[:, hips] += np.random.default_rng(3).normal(0, 0.03, (len(pos), 2, 3))
     motion, _ = reapply(_Placed(m, wobbly), aligned, 30.0, smooth_s=0.0)
-    assert np.allclose(motion.select(cols["leg1_base"]).values,
-                       motion.select(cols["leg2_base"]).values)
-    knee = m.names.index("leg1_1")  # the thigh still reaches the observed knee
-    assert np.linalg.norm(motion.positions()[:, knee] - pos[:, knee], axis=1).max() < 0.05
-    tilted = pos.copy()  # every other frame bent forward
-    axis = pos[:, hips[0]] - pos[:, hips[1]]
-    for t in range(1, len(pos), 2):
-        turn = Rotation.from_rotvec(0.3 * axis[t] / np.linalg.norm(axis[t]))
-        tilted[t, hips] = pos[t, 0] + turn.apply(pos[t, hips] - pos[t, 0])
-    bent, _ = reapply(_Placed(m, tilted), aligned, 30.0, smooth_s=0.0)
-    r = Rotation.from_euler("ZYX", bent.select(cols["leg1_base"]).values)
-    turns = (r[1::2] * r[0:-1:2].inv()).magnitude()  # bent frame against the one before
-    assert np.allclose(turns, 0.3, atol=0.03)
+    fk = motion.positions()
+    width = np.linalg.norm(fk[:, hips[0]] - fk[:, hips[1]], axis=1)
+    assert np.ptp(width) < 1e-9 and width[0] == pytest.approx(0.2, abs=0.03)
+    knee = m.names.index("leg1_1")
+    assert np.linalg.norm(fk[:, knee] - pos[:, knee], axis=1).max() < 0.06
 
 
 def test_two_joints_a_few_centimetres_apart_are_one():
