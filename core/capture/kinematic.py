@@ -13,6 +13,13 @@ count is not.
 The template, from the tree's largest piece with at most ``n_limbs`` leaves after pruning
 light short branches and then the lightest ones:
 
+* the legs are found from the tree's shape, whatever the posture: of the ways to split
+  the leaves into a pair and the rest, the legs' pair is the one whose part of the tree
+  lies furthest from the rest's (the torso between them), and the hip node ``H`` is where
+  the way between them starts (``_legs_by_topology``). On the capture suite's postures
+  (``bench/capture_suite.py``, 8 cameras) this lowers the MPJPE of lying on the back from
+  171 to 79 mm, sitting on the floor from 130 to 111, a toe touch from 164 to 126, at
+  +1.5 mm on the 86_01 walk and punch. With fewer than four leaves, as before:
 * the legs are the lowest leaf (the session's world is z up: the subject stands on a
   foot) and the leaf whose path from it branches off first (at the crotch; the arms and
   the head branch off at the shoulders), the lower of leaves branching off within
@@ -193,6 +200,53 @@ def _legs(adj: list[list[int]], lengths: dict[tuple[int, int], float], leaves: l
     return [low, other]
 
 
+def _legs_by_topology(adj: list[list[int]], lengths: dict[tuple[int, int], float],
+                      leaves: list[int], thick: dict[int, float]
+                      ) -> tuple[list[int], int] | None:
+    """The two leg leaves and the hip node from the tree's shape alone, or None.
+
+    Whatever the posture (bent to the floor with the hands at the feet, lying, sitting),
+    the legs meet at one end of the torso and the arms and the head at the other: of the
+    ways to split the leaves into two and the rest, the legs' is the one whose two parts
+    of the tree lie furthest apart (the torso between them; any other pair shares the
+    neck or the crotch with the rest). With four leaves (an arm against the body, a
+    subject with one arm) the two pairs of a 2-2 split tie; the pair holding the thickest
+    end (the head) is the upper body. None with fewer than four leaves or no gap.
+    """
+    if len(leaves) < 4:
+        return None
+    search = {leaf: _bfs(adj, lengths, leaf) for leaf in leaves}
+
+    def nodes_between(a: int, b: int) -> list[int]:
+        return _path(search[a][1], a, b)
+
+    head = max(leaves, key=lambda leaf: thick[leaf])
+    best: tuple[float, list[int], int] | None = None
+    for i, a in enumerate(leaves):
+        for b in leaves[i + 1:]:
+            rest = [c for c in leaves if c not in (a, b)]
+            pair = set(nodes_between(a, b))
+            other: set[int] = set()
+            for k, c in enumerate(rest):
+                for e in rest[k + 1:]:
+                    other |= set(nodes_between(c, e))
+            if pair & other:
+                continue
+            # The way from the pair's part to the rest's: along the path from a to a leaf
+            # of the rest, the last node in the pair's part and the first in the rest's.
+            way = nodes_between(a, rest[0])
+            x = max(k for k, n in enumerate(way) if n in pair)
+            y = min(k for k, n in enumerate(way) if n in other)
+            dist = search[a][0]
+            gap = float(dist[way[y]] - dist[way[x]])
+            score = gap - (1.0 if head in (a, b) else 0.0)
+            if best is None or score > best[0]:
+                best = (score, [a, b], way[x])
+    if best is None or best[0] <= 0:
+        return None
+    return best[1], best[2]
+
+
 def _corners(poly: npt.NDArray[np.float64], cut: list[int], reach: float, min_turn: float,
              span: float) -> npt.NDArray[np.float64]:
     """The chain with each joint node moved to where its two parts' axes meet.
@@ -293,6 +347,9 @@ class FrameKinematics:
         min_turn: the chain's turn at a joint, in [rad], from which the joint is moved.
         corner_span: arc length, in [m], on each side of a joint whose nodes give the
             parts' axes.
+        topology: find the legs from the tree's shape (:func:`_legs_by_topology`), any
+            posture; False, or fewer than four leaves: the lowest leaf and the leaf that
+            branches off its path first (a standing subject).
     """
 
     _constraints = {
@@ -307,14 +364,16 @@ class FrameKinematics:
         "corner": [Interval("real", 0, None)],
         "min_turn": [Interval("real", 0, np.pi)],
         "corner_span": [Interval("real", 0, None, open_low=True)],
+        "topology": [bool],
     }
 
     def __init__(self, *, tolerance: float = 0.04, relative: float = 0.12,
                  min_branch: float = 0.1, n_limbs: int = 5, end_length: float = 0.15,
                  max_fork: float = 0.3, min_share: float = 0.02,
                  thigh: tuple[float, float] = (0.2, 0.4), hip_lift: float = 0.04,
-                 corner: float = 0.08, min_turn: float = 0.8, corner_span: float = 0.25
-                 ) -> None:
+                 corner: float = 0.08, min_turn: float = 0.8, corner_span: float = 0.25,
+                 topology: bool = True) -> None:
+        self.topology = topology
         self.corner_span = corner_span
         self.corner = corner
         self.min_turn = min_turn
@@ -353,16 +412,26 @@ class FrameKinematics:
         leaves = [i for i, a in enumerate(adj) if len(a) == 1]
         if len(leaves) < 3:
             return FrameModel(note=f"{len(leaves)} limb ends found, at least 3 needed")
-        legs = _legs(adj, lengths, leaves, nodes[:, 2])
-        uppers = [leaf for leaf in sorted(leaves, key=lambda i: nodes[i, 2])
-                  if leaf not in legs]
-        top = uppers[int(np.argmax(nodes[uppers, 2]))]
-        # H: the node on all three paths between the legs and the highest leaf.
-        d0, p0 = _bfs(adj, lengths, legs[0])
-        d1, _ = _bfs(adj, lengths, legs[1])
-        dt, _ = _bfs(adj, lengths, top)
-        on = [n for n in _path(p0, legs[0], legs[1])]
-        hip = min(on, key=lambda n: d0[n] + d1[n] + dt[n])
+        ends = {}
+        for leaf in leaves:  # thickness: voxels on the nodes of its last end_length metres
+            dl, _ = _bfs(adj, lengths, leaf)
+            ends[leaf] = float(np.mean(size[dl <= self.end_length]))
+        split = _legs_by_topology(adj, lengths, leaves, ends) if self.topology else None
+        if split is not None:
+            legs, hip = split
+            uppers = [leaf for leaf in sorted(leaves, key=lambda i: nodes[i, 2])
+                      if leaf not in legs]
+        else:
+            legs = _legs(adj, lengths, leaves, nodes[:, 2])
+            uppers = [leaf for leaf in sorted(leaves, key=lambda i: nodes[i, 2])
+                      if leaf not in legs]
+            top = uppers[int(np.argmax(nodes[uppers, 2]))]
+            # H: the node on all three paths between the legs and the highest leaf.
+            d0, p0 = _bfs(adj, lengths, legs[0])
+            d1, _ = _bfs(adj, lengths, legs[1])
+            dt, _ = _bfs(adj, lengths, top)
+            on = [n for n in _path(p0, legs[0], legs[1])]
+            hip = min(on, key=lambda n: d0[n] + d1[n] + dt[n])
         dh, ph = _bfs(adj, lengths, hip)
         thick = []
         for u in uppers:

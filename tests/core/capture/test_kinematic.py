@@ -199,3 +199,30 @@ def test_a_joint_whose_upper_part_has_one_node_still_moves_to_the_corner():
     poly = np.array([[0.40, 0.0, 0.0], [0.04, 0.0, 0.0]] + forearm)
     assert np.allclose(_corners(poly, [1], reach=0.08, min_turn=0.8, span=0.25)[1], 0.0,
                        atol=1e-9)
+
+
+def test_the_legs_are_found_from_the_trees_shape_in_any_posture():
+    """A body lying on its side with the hands lower than the feet (z plays no part): the
+    legs are the two leaves whose part of the tree lies furthest from the rest's (the
+    torso between them), the hip where that way starts; with one arm left (four leaves)
+    the thickest end, the head, marks the upper pair."""
+    from core.capture.kinematic import _adjacency, _legs_by_topology
+
+    pts = {0: (0, 0, 0.3), 1: (0.2, 0, 0.3), 2: (0.4, 0, 0.3), 3: (0.55, 0, 0.3),
+           4: (-0.4, 0.1, 0.4), 5: (-0.8, 0.1, 0.5), 6: (-0.4, -0.1, 0.4), 7: (-0.8, -0.1, 0.5),
+           8: (0.7, 0, 0.3), 9: (0.8, 0, 0.3), 10: (0.6, 0.3, 0.1), 11: (0.5, 0.6, 0.0),
+           12: (0.6, -0.3, 0.1), 13: (0.5, -0.6, 0.0)}
+    edges = [(0, 1), (1, 2), (2, 3), (0, 4), (4, 5), (0, 6), (6, 7), (3, 8), (8, 9),
+             (3, 10), (10, 11), (3, 12), (12, 13)]
+    nodes = np.array([pts[i] for i in range(14)], dtype=float)
+    lengths = {(a, b): float(np.linalg.norm(nodes[a] - nodes[b])) for a, b in edges}
+    adj = _adjacency(np.array(edges), 14)
+    thick = {5: 20.0, 7: 20.0, 9: 60.0, 11: 10.0, 13: 10.0}
+    legs, hip = _legs_by_topology(adj, lengths, [5, 7, 9, 11, 13], thick)
+    assert sorted(legs) == [5, 7] and hip == 0
+    one_arm = _adjacency(np.array(edges[:-2]), 14)
+    lengths_one = {k: v for k, v in lengths.items() if k not in ((3, 12), (12, 13))}
+    legs, hip = _legs_by_topology(one_arm, lengths_one, [5, 7, 9, 11],
+                                  {k: v for k, v in thick.items() if k != 13})
+    assert sorted(legs) == [5, 7] and hip == 0
+    assert _legs_by_topology(adj, lengths, [5, 7, 9], thick) is None
