@@ -17,7 +17,13 @@ import numpy.typing as npt
 from core.capture.cameras import Camera, read_calibration
 from core.capture.errors import CaptureError
 from core.capture.middlebury import find_par, read_par
-from core.capture.silhouettes import Mog2Masks, background_mask, threshold_mask
+from core.capture.silhouettes import (
+    CameraCheck,
+    Mog2Masks,
+    check_silhouettes,
+    plate_mask,
+    threshold_mask,
+)
 
 __all__ = ["CaptureSession", "open_session"]
 
@@ -80,7 +86,7 @@ class CaptureSession:
             elif src.kind == "still":
                 m = threshold_mask(self.image(i, frame))
             elif src.background is not None:
-                m = background_mask(self.image(i, frame), src.background)
+                m = plate_mask(self.image(i, frame), src.background)
             else:
                 if self._mog is None:
                     self._mog = [Mog2Masks() for _ in self.cameras]
@@ -91,6 +97,25 @@ class CaptureSession:
                                    f"{cam.size[0]}x{cam.size[1]}.")
             out.append(m)
         return out
+
+    def check_silhouettes(self, frames: list[int] | None = None, n: int = 7
+                          ) -> list[CameraCheck]:
+        """Per camera, whether its silhouettes are plausible (:func:`check_silhouettes`).
+
+        Args:
+            frames: session frames to check; ``n`` spread over the session when None.
+            n: how many frames to check when ``frames`` is None.
+
+        Returns:
+            One :class:`CameraCheck` per camera; ``ok`` False with a ``reason`` for a camera
+            to drop or to tolerate when carving.
+        """
+        if frames is None:
+            frames = sorted({int(round(x)) for x in np.linspace(0, self.n_frames - 1,
+                                                                 min(n, self.n_frames))})
+        masks = [self.masks(f) for f in frames]
+        centre = None if self.bounds is None else self.bounds.mean(axis=0)
+        return check_silhouettes(masks, self.cameras, centre)
 
 
 def _read_video(path: Path, cam: Camera) -> list[npt.NDArray[np.uint8]]:

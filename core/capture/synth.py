@@ -5,13 +5,16 @@ The humanoid's joints carry the CMU bones' names and dof (``lfemurrx``...), appl
 ASF's order, so AMC angles drive it directly; its root turns the ASF's y-up world into
 MuJoCo's z-up one. Frames, exact masks (segmentation rendering), a background plate,
 ``calibration.toml`` and ``ground_truth.npz`` are written in the session layout of
-``docs/sessions.md``.
+``docs/sessions.md``. :class:`SessionOptions` changes the subject (size, thickness, missing
+bodies, a held stick) and adds the nuisances a silhouette stage must survive (shadows from a
+fixed light, sensor noise, JPEG, a slow light drift), or leaves the masks out.
 """
 
 from __future__ import annotations
 
 import os
 from collections.abc import Callable
+from dataclasses import dataclass, fields
 from pathlib import Path
 
 import numpy as np
@@ -26,8 +29,8 @@ from core.sim.errors import RetargetError
 from core.sim.humanoid import HUMANOID_XML, R_MJ_ASF, load_spec, mujoco_module
 from core.sim.retarget import retarget_direct
 
-__all__ = ["HUMANOID_XML", "R_MJ_ASF", "ring_cameras", "humanoid_qpos", "make_session",
-           "load_humanoid"]
+__all__ = ["HUMANOID_XML", "R_MJ_ASF", "LIGHTS", "SessionOptions", "ring_cameras",
+           "humanoid_qpos", "make_session", "load_humanoid", "subject_spec"]
 
 _mujoco = mujoco_module
 
@@ -58,9 +61,182 @@ def ring_cameras(n: int, size: tuple[int, int], *, radius: tuple[float, float] =
     return cams
 
 
-def load_humanoid(cameras: list[Camera] = (), xml: str | os.PathLike[str] = HUMANOID_XML):
-    """The MuJoCo model with a fixed camera for each of ``cameras``."""
+LIGHTS = ("fixed", "tracking", "shadowless")
+"""The lights of :class:`SessionOptions`."""
+
+FIXED_LIGHT_POS = (2.0, -1.5, 6.0)
+"""Where the fixed light hangs, world frame [m]: off the vertical, so the subject casts a
+shadow beside its feet (a nuisance the silhouette stage must reject)."""
+
+STICK_LENGTH = 0.6
+"""End-to-end length of the held stick [m]."""
+STICK_RADIUS = 0.015
+"""Radius of the held stick [m]."""
+
+
+@dataclass(frozen=True)
+class SessionOptions:
+    """The subject and the nuisances of a synthetic session (see :func:`make_session`)."""
+
+    light: str = "fixed"
+    """'fixed': a spot light hung over the volume at :data:`FIXED_LIGHT_POS`, so the plate
+    matches the frames except for the subject, its shadow and its reflection; 'tracking':
+    the model's own light, which follows the subject (the whole floor's brightness changes
+    between plate and frames); 'shadowless': the fixed light casting no shadow (a
+    baseline)."""
+    scale: float = 1.0
+    """Size of the subject (0.8 to 1.2): body offsets and geom sizes; the walk scales too."""
+    thickness: float = 1.0
+    """Factor on the limbs' radii (0.5 to 2), for thinner or thicker subjects."""
+    remove: tuple[str, ...] = ()
+    """Bodies removed with their subtrees (``lradius``: the left forearm and hand)."""
+    holding: str | None = None
+    """Body that holds a stick (:data:`STICK_LENGTH`, :data:`STICK_RADIUS`), e.g. ``rhand``."""
+    masks: bool = True
+    """Write the exact masks (``camN_masks/``); False leaves frames and plates only."""
+    noise: float = 0.0
+    """Gaussian sensor noise per channel [grey levels, 0..255], drawn independently on every
+    frame and on the plates."""
+    jpeg: int | None = None
+    """JPEG quality (1..100) of the frames, None for PNG."""
+    drift: float = 0.0
+    """Global light drift: the frames' gain is ``1 + drift sin(2 pi t / T)`` (0 to 0.5)."""
+    seed: int = 0
+    """Seed of the sensor noise."""
+
+    def __post_init__(self) -> None:
+        remove = (self.remove,) if isinstance(self.remove, str) else tuple(self.remove)
+        object.__setattr__(self, "remove", remove)
+        if self.light not in LIGHTS:
+            raise CaptureError(f"light must be one of {list(LIGHTS)}; got {self.light!r}.")
+        for name, value, lo, hi in (("scale", self.scale, 0.8, 1.2),
+                                    ("thickness", self.thickness, 0.5, 2.0),
+                                    ("noise", self.noise, 0.0, 50.0),
+                                    ("drift", self.drift, 0.0, 0.5)):
+            if not lo <= float(value) <= hi:
+                raise CaptureError(f"{name} must be in [{lo:g}, {hi:g}]; got {value!r}.")
+        if self.jpeg is not None and not 1 <= int(self.jpeg) <= 100:
+            raise CaptureError(f"jpeg quality must be in [1, 100] (or None for PNG frames); "
+                               f"got {self.jpeg!r}.")
+        if self.holding is not None and self.holding in self.remove:
+            raise CaptureError(f"the body holding the stick, {self.holding!r}, is removed; "
+                               "hold it with another body.")
+
+    def describe(self) -> str:
+        """The options that differ from the defaults, for ``session.toml`` notes."""
+        default = SessionOptions()
+        parts = [f"{f.name}={getattr(self, f.name)!r}" for f in fields(self)
+                 if getattr(self, f.name) != getattr(default, f.name)]
+        return ", ".join(parts) if parts else "defaults"
+
+    def toml(self) -> str:
+        """A ``[synthetic]`` TOML table of every option (None written as "none")."""
+        lines = ["[synthetic]"]
+        for f in fields(self):
+            v = getattr(self, f.name)
+            if v is None:
+                text = '"none"'
+            elif isinstance(v, bool):
+                text = str(v).lower()
+            elif isinstance(v, str):
+                text = f'"{v}"'
+            elif isinstance(v, tuple):
+                text = "[" + ", ".join(f'"{x}"' for x in v) + "]"
+            else:
+                text = f"{v:g}" if isinstance(v, float) else str(v)
+            lines.append(f"{f.name} = {text}")
+        return "\n".join(lines) + "\n"
+
+
+def _subtree(body) -> list:
+    out = [body]
+    for child in body.bodies:
+        out += _subtree(child)
+    return out
+
+
+def subject_spec(options: SessionOptions | None = None,
+                 xml: str | os.PathLike[str] = HUMANOID_XML, *, stick: bool = True):
+    """An editable ``mujoco.MjSpec`` of the humanoid as ``options`` change it.
+
+    Args:
+        options: the light, size, thickness, removed bodies and held stick; defaults when None.
+        xml: the MJCF model.
+        stick: add the held stick (False gives the same joints without it, for grounding).
+
+    Raises:
+        CaptureError: a removed or holding body that the humanoid does not have (the message
+            lists those it has).
+    """
+    mujoco = _mujoco()
+    opt = options or SessionOptions()
     spec = load_spec(xml)
+    names = [b.name for b in spec.bodies if b.name not in ("world", "")]
+    asked = [*opt.remove, *([opt.holding] if opt.holding else [])]
+    bad = [n for n in asked if n not in names]
+    if bad:
+        raise CaptureError(f"bodies {bad} are not bodies of the humanoid. Available: {names}")
+    if "root" in opt.remove:
+        raise CaptureError("the root body cannot be removed (it is the whole humanoid); "
+                           f"remove one of its descendants: {names[1:]}")
+    if opt.light in ("fixed", "shadowless"):
+        for light in spec.lights:
+            # A light that follows the subject relights the whole floor as the subject moves;
+            # fixed, the plate differs from the frames only where the subject is.
+            light.mode = mujoco.mjtCamLight.mjCAMLIGHT_FIXED
+            light.pos = list(FIXED_LIGHT_POS)
+            d = -np.asarray(FIXED_LIGHT_POS)
+            light.dir = (d / np.linalg.norm(d)).tolist()
+            light.cutoff = 60.0
+            light.exponent = 2.0
+            light.castshadow = opt.light == "fixed"
+    for name in opt.remove:
+        if name in [b.name for b in spec.bodies]:  # not already gone with a removed parent
+            spec.delete(spec.body(name))
+    left = [b.name for b in spec.bodies]
+    if opt.holding and opt.holding not in left:
+        raise CaptureError(f"the body holding the stick, {opt.holding!r}, went with the removed "
+                           f"bodies {list(opt.remove)}; hold it with one of {left[1:]}")
+    s, k = float(opt.scale), float(opt.thickness)
+    if s != 1.0 or k != 1.0:
+        for body in _subtree(spec.body("root")):
+            body.pos = (np.asarray(body.pos) * s).tolist()
+            for j in body.joints:
+                j.pos = (np.asarray(j.pos) * s).tolist()
+            for site in body.sites:
+                site.pos = (np.asarray(site.pos) * s).tolist()
+                site.size = (np.asarray(site.size) * s).tolist()
+            for g in body.geoms:
+                g.pos = (np.asarray(g.pos) * s).tolist()
+                if np.isfinite(g.fromto[0]):
+                    g.fromto = (np.asarray(g.fromto) * s).tolist()
+                size = np.asarray(g.size, dtype=float) * s
+                if g.type in (mujoco.mjtGeom.mjGEOM_CAPSULE, mujoco.mjtGeom.mjGEOM_CYLINDER,
+                              mujoco.mjtGeom.mjGEOM_SPHERE):
+                    size[0] *= k  # the radius; a capsule's half-length stays the bone's
+                elif g.type == mujoco.mjtGeom.mjGEOM_ELLIPSOID:
+                    size[np.argsort(size)[:2]] *= k  # across the long axis
+                else:
+                    size *= k
+                g.size = size.tolist()
+    if stick and opt.holding:
+        g = spec.body(opt.holding).add_geom()
+        g.name = "stick"
+        g.type = mujoco.mjtGeom.mjGEOM_CAPSULE
+        g.size = [STICK_RADIUS, STICK_LENGTH / 2 - STICK_RADIUS, 0.0]
+        # Across the palm (the hand's local x; its bone runs along -y), gripped at its middle.
+        g.pos = [0.0, -0.06 * s, 0.0]
+        g.quat = [np.sqrt(0.5), 0.0, np.sqrt(0.5), 0.0]  # capsule z onto the hand's x
+        g.rgba = [0.45, 0.3, 0.15, 1.0]
+        g.contype = g.conaffinity = 0
+        g.mass = 0.2
+    return spec
+
+
+def load_humanoid(cameras: list[Camera] = (), xml: str | os.PathLike[str] = HUMANOID_XML,
+                  options: SessionOptions | None = None, *, stick: bool = True):
+    """The MuJoCo model (:func:`subject_spec`) with a fixed camera for each of ``cameras``."""
+    spec = subject_spec(options, xml, stick=stick)
     for c in cameras:
         r = c.R_cam_world
         # MuJoCo cameras look down their -z with y up: columns right, up, back.
@@ -74,16 +250,29 @@ def load_humanoid(cameras: list[Camera] = (), xml: str | os.PathLike[str] = HUMA
     return spec.compile()
 
 
-def humanoid_qpos(model, motion: Motion) -> npt.NDArray[np.float64]:
+def humanoid_qpos(model, motion: Motion, root_scale: float = 1.0) -> npt.NDArray[np.float64]:
     """(T, nq) humanoid joint positions from an ASF/AMC motion (radians, metres).
 
     The direct retargeting of :func:`core.sim.retarget_direct`: angles clipped to the joint
-    ranges, the first frame standing on the floor.
+    ranges, the root's path times ``root_scale`` (a scaled subject's steps), the first frame
+    standing on the floor.
     """
     try:
-        return retarget_direct(model, motion).qpos.copy()
+        return retarget_direct(model, motion, root_scale=root_scale).qpos.copy()
     except RetargetError as err:
         raise CaptureError(str(err)) from err
+
+
+def _sensor(image: npt.NDArray[np.uint8], gain: float, noise: float,
+            rng: np.random.Generator) -> npt.NDArray[np.uint8]:
+    """(H, W, 3) uint8: ``image`` times ``gain`` plus Gaussian noise of ``noise`` grey
+    levels, clipped to 0..255 as a sensor saturates."""
+    if gain == 1.0 and noise == 0.0:
+        return image
+    out = image.astype(np.float32) * gain
+    if noise > 0:
+        out += rng.normal(0.0, noise, image.shape).astype(np.float32)
+    return np.clip(np.rint(out), 0, 255).astype(np.uint8)
 
 
 def make_session(motion: Motion, out: str | os.PathLike[str], *, cameras: int = 8,
@@ -91,14 +280,29 @@ def make_session(motion: Motion, out: str | os.PathLike[str], *, cameras: int = 
                  progress: Callable[[float, str], None] | None = None,
                  radius: tuple[float, float] = (2.5, 4.0), height: float = 1.5,
                  target: tuple[float, float, float] = (0.0, 0.0, 0.9),
-                 fovy_deg: float = 45.0) -> Path:
+                 fovy_deg: float = 45.0, light: str = "fixed", scale: float = 1.0,
+                 thickness: float = 1.0, remove: tuple[str, ...] | list[str] = (),
+                 holding: str | None = None, masks: bool = True, noise: float = 0.0,
+                 jpeg: int | None = None, drift: float = 0.0, seed: int = 0) -> Path:
     """Render a synthetic session of ``motion`` into the folder ``out`` (made new).
 
     ``radius``, ``height``, ``target`` and ``fovy_deg`` place the camera ring (see
-    :func:`ring_cameras`); widen it for motions that travel beyond the default views.
+    :func:`ring_cameras`); widen it for motions that travel beyond the default views. The
+    other keywords are the fields of :class:`SessionOptions`: the subject (``scale``,
+    ``thickness``, ``remove``, ``holding``) and the nuisances (``light``, ``noise``,
+    ``jpeg``, ``drift``), recorded in ``session.toml`` (``notes`` and a ``[synthetic]``
+    table). ``ground_truth.npz`` lists only the bodies the subject has; with ``holding``
+    it adds ``stick_ends`` (T, 2, 3) [m], the held stick's two ends (not a joint).
+
+    Raises:
+        CaptureError: ``out`` is not empty, ``frames`` are outside the motion, or an option
+            is invalid (the message says which and what it takes).
     """
     import cv2
 
+    opt = SessionOptions(light=light, scale=scale, thickness=thickness, remove=remove,
+                         holding=holding, masks=masks, noise=noise, jpeg=jpeg, drift=drift,
+                         seed=seed)
     mujoco = _mujoco()
     out = Path(out)
     if out.exists() and any(out.iterdir()):
@@ -109,59 +313,80 @@ def make_session(motion: Motion, out: str | os.PathLike[str], *, cameras: int = 
     motion = motion.frames(a, b)
     cams = ring_cameras(cameras, size, radius=radius, height=height, target=target,
                         fovy_deg=fovy_deg)
-    model = load_humanoid(cams)
+    model = load_humanoid(cams, options=opt)
+    # Grounded without the stick, so a stick held low does not lift the subject.
+    qpos = humanoid_qpos(load_humanoid(options=opt, stick=False), motion, root_scale=opt.scale)
     data = mujoco.MjData(model)
-    qpos = humanoid_qpos(model, motion)
+    rng = np.random.default_rng(opt.seed)
+    suffix = ".png" if opt.jpeg is None else ".jpg"
+    params = [] if opt.jpeg is None else [int(cv2.IMWRITE_JPEG_QUALITY), int(opt.jpeg)]
     out.mkdir(parents=True, exist_ok=True)
     tmp = out / ".partial"
     tmp.mkdir()
     renderer = mujoco.Renderer(model, size[1], size[0])
-    seg = mujoco.Renderer(model, size[1], size[0])
-    seg.enable_segmentation_rendering()
+    seg = None
+    if opt.masks:
+        seg = mujoco.Renderer(model, size[1], size[0])
+        seg.enable_segmentation_rendering()
     body_geoms = np.flatnonzero(model.geom_bodyid > 0)
-    # The background plate: the humanoid moved far below the floor.
+    stick = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, "stick")
+    # The background plate: the humanoid moved far below the floor (its own sensor noise,
+    # but no drift: the plate is the reference the drift is measured against).
     data.qpos[:] = qpos[0]
     data.qpos[2] = -100.0
     mujoco.mj_forward(model, data)
     for c in cams:
         renderer.update_scene(data, camera=c.name)
-        cv2.imwrite(str(tmp / f"{c.name}_background.png"), renderer.render()[:, :, ::-1])
+        plate = _sensor(renderer.render(), 1.0, opt.noise, rng)
+        cv2.imwrite(str(tmp / f"{c.name}_background.png"), plate[:, :, ::-1])
         (tmp / c.name).mkdir()
-        (tmp / f"{c.name}_masks").mkdir()
-    joints = np.empty((motion.n_frames, model.nbody - 1, 3))
+        if opt.masks:
+            (tmp / f"{c.name}_masks").mkdir()
+    n = motion.n_frames
+    joints = np.empty((n, model.nbody - 1, 3))  # (T, B, 3) [m]
+    stick_ends = np.empty((n, 2, 3))  # (T, 2, 3) [m]
     lo, hi = np.full(3, np.inf), np.full(3, -np.inf)
-    for t in range(motion.n_frames):
+    for t in range(n):
         data.qpos[:] = qpos[t]
         mujoco.mj_forward(model, data)
         joints[t] = data.xpos[1:]
+        if stick >= 0:
+            axis = data.geom_xmat[stick].reshape(3, 3)[:, 2] * (STICK_LENGTH / 2)
+            stick_ends[t] = data.geom_xpos[stick] - axis, data.geom_xpos[stick] + axis
         reach = data.geom_xpos[body_geoms]
         pad = model.geom_rbound[body_geoms][:, None]
         lo = np.minimum(lo, (reach - pad).min(axis=0))
         hi = np.maximum(hi, (reach + pad).max(axis=0))
+        gain = 1.0 + opt.drift * np.sin(2 * np.pi * t / n)
         for c in cams:
             renderer.update_scene(data, camera=c.name)
-            cv2.imwrite(str(tmp / c.name / f"{t + 1:06d}.png"), renderer.render()[:, :, ::-1])
-            seg.update_scene(data, camera=c.name)
-            ids = seg.render()
-            mask = (ids[:, :, 1] == int(mujoco.mjtObj.mjOBJ_GEOM)) & np.isin(ids[:, :, 0],
-                                                                            body_geoms)
-            cv2.imwrite(str(tmp / f"{c.name}_masks" / f"{t + 1:06d}.png"),
-                        mask.astype(np.uint8) * 255)
+            img = _sensor(renderer.render(), gain, opt.noise, rng)
+            cv2.imwrite(str(tmp / c.name / f"{t + 1:06d}{suffix}"), img[:, :, ::-1], params)
+            if seg is not None:
+                seg.update_scene(data, camera=c.name)
+                ids = seg.render()
+                mask = (ids[:, :, 1] == int(mujoco.mjtObj.mjOBJ_GEOM)) & \
+                    np.isin(ids[:, :, 0], body_geoms)
+                cv2.imwrite(str(tmp / f"{c.name}_masks" / f"{t + 1:06d}.png"),
+                            mask.astype(np.uint8) * 255)
         if progress is not None:
-            progress((t + 1) / motion.n_frames, f"frame {t + 1} of {motion.n_frames}")
+            progress((t + 1) / n, f"frame {t + 1} of {n}")
     renderer.close()
-    seg.close()
+    if seg is not None:
+        seg.close()
     write_calibration(cams, tmp / "calibration.toml")
+    extra = {"stick_ends": stick_ends} if stick >= 0 else {}
     np.savez_compressed(tmp / "ground_truth.npz", joint_positions=joints,
                         joint_names=np.array([model.body(i).name for i in range(1, model.nbody)]),
-                        qpos=qpos, fps=np.array(motion.fps), first_frame=np.array(a))
+                        qpos=qpos, fps=np.array(motion.fps), first_frame=np.array(a), **extra)
     # The capture volume: where the subject went, with a 10 cm margin (floor at 0).
     lo, hi = lo - 0.1, hi + 0.1
     lo[2] = max(lo[2], 0.0)
     bounds = "[[" + ", ".join(f"{x:.3f}" for x in lo) + "], [" + \
         ", ".join(f"{x:.3f}" for x in hi) + "]]"
     atomic_write_text(tmp / "session.toml", f"fps = {motion.fps:g}\nbounds = {bounds}\n"
-                      f'notes = "synthetic: MuJoCo CMU humanoid, frames {a}:{b}"\n')
+                      f'notes = "synthetic: MuJoCo CMU humanoid, frames {a}:{b}; '
+                      f'{opt.describe().replace(chr(34), chr(39))}"\n\n{opt.toml()}')
     for item in tmp.iterdir():
         os.replace(item, out / item.name)
     tmp.rmdir()

@@ -103,3 +103,40 @@ def test_middlebury_dino_hull_covers_every_silhouette():
 
     ious = [reprojection_iou(c, vol, m) for c, m in zip(s.cameras, masks, strict=True)]
     assert min(ious) >= 0.95
+
+
+def make_plate_session(tmp_path, frames=2):
+    """The sphere of :func:`make_mask_session` as orange frames over blue checker plates
+    (with a shadow beside it), 6 cameras of 300x300; returns the folder and the masks."""
+    from tests.core.capture.test_carve import sphere_masks
+
+    cams = axis_cameras()
+    write_calibration(cams, tmp_path / "calibration.toml")
+    yy, xx = np.mgrid[:300, :300]
+    check = ((yy // 25 + xx // 25) % 2).astype(bool)
+    plate = np.where(check[..., None], [90, 65, 40], [110, 80, 50]).astype(np.uint8)
+    masks = sphere_masks(cams)
+    for c, m in zip(cams, masks, strict=True):
+        cv2.imwrite(str(tmp_path / f"{c.name}_background.png"), plate)
+        (tmp_path / c.name).mkdir()
+        img = plate.copy()
+        shadow = np.roll(m, (20, 30), axis=(0, 1)) & ~m
+        img[shadow] = img[shadow] // 2
+        img[m] = (60, 130, 190)
+        for f in range(frames):
+            cv2.imwrite(str(tmp_path / c.name / f"{f + 1:06d}.png"), img)
+    return tmp_path, masks
+
+
+def test_plate_session_silhouettes_and_their_check(tmp_path):
+    root, truth = make_plate_session(tmp_path)
+    s = open_session(root)
+    for m, t in zip(s.masks(1), truth, strict=True):
+        assert (m & t).sum() / (m | t).sum() > 0.98  # the shadow is not foreground
+    assert all(c.ok for c in s.check_silhouettes())
+    # c2 given a plate of another scene: most of its image turns foreground.
+    cv2.imwrite(str(root / "c2_background.png"), np.full((300, 300, 3), (30, 160, 60), np.uint8))
+    checks = open_session(root).check_silhouettes()
+    assert [c.ok for c in checks] == [True, True, False, True, True, True]
+    assert checks[2].reason.startswith("camera 'c2': more than 50% of the image is foreground "
+                                       "in 2 of 2 checked frames")

@@ -50,3 +50,123 @@ def test_carving_the_session_holds_the_joints(session):
     occ = vol.occupancy()
     ijk = np.round((joints - vol.grid.origin) / vol.voxel_size).astype(int)
     assert occ[tuple(ijk.T)].mean() > 0.9
+
+
+@pytest.fixture(scope="module")
+def variants(tmp_path_factory, motion_01):
+    """2 cameras, 160x120, 3 frames of 86_01 (the arms away from the body): the default
+    subject, the same holding a stick, and one missing its left forearm and lower left leg
+    written without masks as JPEG, and the old tracking light."""
+    from core.capture.synth import make_session
+
+    root = tmp_path_factory.mktemp("variants")
+    common = {"cameras": 2, "size": (160, 120), "frames": (600, 603)}
+    out = {}
+    for name, kw in (("base", {}), ("stick", {"holding": "rhand"}),
+                     ("amputee", {"remove": ["lradius", "ltibia"], "masks": False,
+                                  "jpeg": 80, "noise": 2.0, "drift": 0.1}),
+                     ("tracking", {"light": "tracking"})):
+        out[name] = make_session(motion_01, root / name, **common, **kw)
+    return out
+
+
+def test_removed_bodies_leave_the_ground_truth(variants):
+    base = list(np.load(variants["base"] / "ground_truth.npz")["joint_names"])
+    gt = np.load(variants["amputee"] / "ground_truth.npz")
+    names = list(gt["joint_names"])
+    gone = {"lradius", "lwrist", "lhand", "lfingers", "lthumb", "ltibia", "lfoot", "ltoes"}
+    assert set(names) == set(base) - gone
+    assert gt["joint_positions"].shape == (3, len(names), 3)
+    assert "stick_ends" not in gt
+
+
+def test_no_masks_jpeg_frames_and_options_in_session_toml(variants):
+    import tomllib
+
+    root = variants["amputee"]
+    assert not list(root.glob("*_masks"))
+    assert sorted(p.name for p in (root / "cam1").iterdir()) == \
+        ["000001.jpg", "000002.jpg", "000003.jpg"]
+    meta = tomllib.loads((root / "session.toml").read_text())
+    assert meta["synthetic"]["remove"] == ["lradius", "ltibia"]
+    assert meta["synthetic"]["masks"] is False and meta["synthetic"]["jpeg"] == 80
+    assert "remove=('lradius', 'ltibia')" in meta["notes"]
+    s = open_session(root)  # frames + plates: the plate stage
+    assert all(0.005 < m.mean() < 0.4 for m in s.masks(1))
+
+
+def test_holding_a_stick_adds_foreground_outside_the_body(variants):
+    base, stick = open_session(variants["base"]), open_session(variants["stick"])
+    gt = np.load(variants["stick"] / "ground_truth.npz")
+    assert list(gt["joint_names"]) == \
+        list(np.load(variants["base"] / "ground_truth.npz")["joint_names"])
+    ends = gt["stick_ends"]  # (T, 2, 3)
+    np.testing.assert_allclose(np.linalg.norm(ends[:, 1] - ends[:, 0], axis=1), 0.6)
+    added = 0
+    for a, b in zip(base.masks(0), stick.masks(0), strict=True):
+        assert not (a & ~b).any()  # the same pose: the body's pixels stay
+        added += (b & ~a).sum()
+    assert added > 30  # and the stick adds some (in one view it is mostly behind the body)
+
+
+def test_fixed_light_plate_matches_the_frames_away_from_the_subject(variants):
+    """Pixels more than 15 px from the subject that differ from the plate by > 3 grey
+    levels: a few with the fixed light (its long shadow), half the image with tracking."""
+    import cv2
+
+    diffs = {}
+    for name in ("base", "tracking"):
+        root = variants[name]
+        s = open_session(root)
+        near = cv2.dilate(s.masks(2)[0].astype(np.uint8), np.ones((31, 31))) > 0
+        frame = cv2.imread(str(root / "cam1" / "000003.png")).astype(float)
+        plate = cv2.imread(str(root / "cam1_background.png")).astype(float)
+        diffs[name] = (np.abs(frame - plate).max(axis=2) > 3)[~near].mean()
+    assert diffs["base"] < 0.05  # only the shadow and the reflection reach that far
+    assert diffs["tracking"] > 0.3  # the light followed the subject: the floor changed
+
+
+def test_a_bad_body_name_lists_the_bodies(tmp_path, motion_01):
+    from core.capture.errors import CaptureError
+    from core.capture.synth import make_session
+
+    with pytest.raises(CaptureError, match=r"bodies \['lforearm'\] are not bodies of the "
+                                           r"humanoid. Available: \['root', 'lhipjoint', "):
+        make_session(motion_01, tmp_path / "x", cameras=2, size=(64, 48), frames=(0, 1),
+                     remove=["lforearm"])
+    assert not (tmp_path / "x").exists()
+    with pytest.raises(CaptureError, match=r"scale must be in \[0.8, 1.2\]; got 2"):
+        make_session(motion_01, tmp_path / "x", scale=2)
+
+
+def test_scale_and_thickness_change_the_subject():
+    from core.capture.synth import SessionOptions, load_humanoid
+
+    base = load_humanoid()
+    big = load_humanoid(options=SessionOptions(scale=1.2, thickness=0.5))
+    i = base.body("ltibia").id
+    np.testing.assert_allclose(big.body_pos[i], 1.2 * base.body_pos[i])
+    g = base.geom("ltibia").id
+    assert big.geom_size[g][0] == pytest.approx(base.geom_size[g][0] * 1.2 * 0.5)
+    assert big.geom_size[g][1] == pytest.approx(base.geom_size[g][1] * 1.2)
+
+
+def test_make_session_flags_parse_and_a_bad_body_exits_2(tmp_path, amc_01, capsys):
+    from app.cli import build_parser, main
+
+    args = build_parser().parse_args([
+        "make-session", str(amc_01), "-o", str(tmp_path / "s"), "--light", "tracking",
+        "--scale", "0.9", "--thickness", "1.5", "--remove", "lradius", "--remove", "ltibia",
+        "--holding", "rhand", "--no-masks", "--noise", "3", "--jpeg", "70", "--drift", "0.2"])
+    assert (args.light, args.scale, args.thickness, args.remove, args.holding, args.masks,
+            args.noise, args.jpeg, args.drift) == \
+        ("tracking", 0.9, 1.5, ["lradius", "ltibia"], "rhand", False, 3.0, 70, 0.2)
+    defaults = build_parser().parse_args(["make-session", str(amc_01), "-o", "x"])
+    assert (defaults.light, defaults.masks, defaults.remove, defaults.jpeg) == \
+        ("fixed", True, [], None)
+    code = main(["make-session", str(amc_01), "-o", str(tmp_path / "s"), "--cameras", "2",
+                 "--size", "64x48", "--frames", "0:1", "--remove", "lforearm"])
+    err = capsys.readouterr().err
+    assert code == 2 and err.count("\n") == 1
+    assert err.startswith("p2v make-session: error: bodies ['lforearm'] are not bodies of "
+                          "the humanoid. Available: ['root', ")
