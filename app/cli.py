@@ -345,17 +345,21 @@ def cmd_make_session(args: argparse.Namespace) -> int:
     motion = read_motion(args, args.motion)
     frames = _frame_range(args.frames, motion.n_frames)
     out = make_session(motion, args.output, cameras=args.cameras, size=_size(args.size),
-                       frames=frames, progress=ProgressBar())
-    _out(f"wrote {out}: {args.cameras} cameras, frames {frames[0]}:{frames[1]}")
+                       frames=frames, progress=ProgressBar(), light=args.light,
+                       scale=args.scale, thickness=args.thickness, remove=tuple(args.remove),
+                       holding=args.holding, masks=args.masks, noise=args.noise,
+                       jpeg=args.jpeg, drift=args.drift, seed=args.seed)
+    _out(f"wrote {out}: {args.cameras} cameras, frames {frames[0]}:{frames[1]}"
+         + ("" if args.masks else ", no masks (silhouettes from frames and plates)"))
     return 0
 
 
 def cmd_carve(args: argparse.Namespace) -> int:
     import numpy as np
 
-    from core.capture.cameras import common_bounds
     from core.capture.carve import Carver
     from core.capture.errors import EmptyVolumeError
+    from core.capture.pipeline import session_bounds
     from core.capture.session import open_session
     from core.capture.volumes import save_volumes
 
@@ -366,7 +370,9 @@ def cmd_carve(args: argparse.Namespace) -> int:
     elif session.bounds is not None:
         bounds = session.bounds
     else:
-        bounds = common_bounds(session.cameras)
+        bounds = session_bounds(session, range(a, b))
+        _out("capture volume from the hull: [" + ", ".join(
+            "[" + ", ".join(f"{x:.4g}" for x in row) + "]" for row in bounds) + "]")
     carver = Carver(session.cameras, bounds, resolution=args.resolution,
                     tolerance=args.tolerance)
     bar = ProgressBar()
@@ -402,6 +408,8 @@ def cmd_capture(args: argparse.Namespace) -> int:
     _out(f"wrote {args.output}: {result.motion.n_frames} frames, a common model of "
          f"{model.n_joints} joints on {len(chains)} chains ({', '.join(chains)}), "
          f"{result.timings.get('wall', 0.0):.1f} s")
+    for why in result.dropped:
+        _out(f"  left out: {why}")
     bad = [(int(f), s) for f, s in zip(result.frames, result.status, strict=True) if s != "ok"]
     for f, why in bad[:10]:
         _out(f"  frame {f}: {why}")
@@ -581,6 +589,26 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--cameras", type=int, default=8)
     p.add_argument("--size", default="640x480", help="WIDTHxHEIGHT")
     p.add_argument("--frames", metavar="a:b", help="frame range of the motion")
+    p.add_argument("--light", choices=("fixed", "tracking", "shadowless"), default="fixed",
+                   help="fixed: a light over the volume (plates match the frames, shadows "
+                        "stay); tracking: the model's light following the subject; "
+                        "shadowless: fixed, casting no shadow")
+    p.add_argument("--scale", type=float, default=1.0, help="subject size, 0.8 to 1.2")
+    p.add_argument("--thickness", type=float, default=1.0,
+                   help="factor on the limbs' radii, 0.5 to 2")
+    p.add_argument("--remove", action="append", default=[], metavar="BODY",
+                   help="remove a body and its subtree (e.g. lradius: the left forearm and "
+                        "hand); repeatable")
+    p.add_argument("--holding", metavar="BODY", help="a 0.6 m stick held by this body "
+                   "(e.g. rhand)")
+    p.add_argument("--no-masks", dest="masks", action="store_false",
+                   help="write no exact masks: capture must use the frames and plates")
+    p.add_argument("--noise", type=float, default=0.0, metavar="SIGMA",
+                   help="Gaussian sensor noise in grey levels (frames and plates)")
+    p.add_argument("--jpeg", type=int, metavar="QUALITY", help="write frames as JPEG")
+    p.add_argument("--drift", type=float, default=0.0,
+                   help="slow global light change: gain 1 +- drift over the session")
+    p.add_argument("--seed", type=int, default=0, help="seed of the sensor noise")
     add_motion_options(p)
     p.set_defaults(func=cmd_make_session)
 

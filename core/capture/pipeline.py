@@ -92,6 +92,8 @@ class CaptureResult:
     volumes: list[Volume | None] | None = None
     curves: list[SkeletonCurve | None] | None = None
     frame_models: list[FrameModel | None] | None = None
+    dropped: tuple[str, ...] = ()
+    """Why cameras were left out (their silhouettes implausible), one line per camera."""
 
     @property
     def bad_frames(self) -> tuple[int, ...]:
@@ -185,6 +187,37 @@ def _run(frame: int) -> FrameOutcome:
     return out
 
 
+MIN_CAMERAS = 4
+"""Implausible cameras are dropped only while at least this many cameras remain."""
+
+
+def _drop_implausible(session: CaptureSession, frames: list[int]
+                      ) -> tuple[CaptureSession, tuple[str, ...]]:
+    """The session without cameras whose silhouettes from frames fail the check."""
+    import dataclasses
+    import warnings
+
+    if all(src.kind in ("masks", "still") for src in session._sources):
+        return session, ()  # given masks are taken as they are
+    pick = sorted({frames[int(i)] for i in np.linspace(0, len(frames) - 1, min(7, len(frames)))})
+    checks = session.check_silhouettes(pick)
+    session._mog = None  # the check read frames out of order; MOG2 starts afresh
+    bad = [i for i, c in enumerate(checks) if not c.ok]
+    if not bad:
+        return session, ()
+    if len(session.cameras) - len(bad) < MIN_CAMERAS:
+        for i in bad:
+            warnings.warn(f"{checks[i].reason} It is kept: fewer than {MIN_CAMERAS} cameras "
+                          "would remain.", stacklevel=3)
+        return session, ()
+    for i in bad:
+        warnings.warn(f"{checks[i].reason} It is left out of this capture.", stacklevel=3)
+    keep = [i for i in range(len(session.cameras)) if i not in bad]
+    return (dataclasses.replace(session, cameras=[session.cameras[i] for i in keep],
+                                _sources=[session._sources[i] for i in keep], _mog=None),
+            tuple(checks[i].reason for i in bad))
+
+
 BOUNDS_FRAMES = 12
 """Frames sampled to find a capture volume when the session gives none."""
 
@@ -218,6 +251,7 @@ def capture(session: CaptureSession, frames: Iterable[int] | None = None, resolu
             keep_intermediate: bool | Iterable[str] | None = None, *,
             bounds: npt.ArrayLike | None = None, margin: float = 0.0, tolerance: int = 0,
             min_views: int | None = None, smooth_s: float = SMOOTH_S,
+            check_cameras: bool = True,
             nss: NonlinearSphericalShells | None = None,
             kinematics: FrameKinematics | None = None,
             modeller: CommonModeller | None = None) -> CaptureResult:
@@ -238,6 +272,13 @@ def capture(session: CaptureSession, frames: Iterable[int] | None = None, resolu
             than this is bad ("outside"). Default: all cameras but two, at least 3.
         smooth_s: width in [s] of the low-pass filter over the joint positions
             (:data:`~core.capture.reapply.SMOOTH_S`; 0 for none).
+        check_cameras: silhouettes made from frames or video are checked first
+            (:meth:`~core.capture.session.CaptureSession.check_silhouettes`) and a camera
+            whose silhouettes are implausible (a moved camera, a plate that no longer
+            matches) is left out with a warning, while at least :data:`MIN_CAMERAS` remain;
+            its reason is in ``CaptureResult.dropped``. (Carving that tolerates one camera's
+            rejection instead loosens every frame's hull: on 86_01 with 8 cameras the MPJPE
+            went from 42 to 113 mm.)
         nss, kinematics, modeller: the stages' estimators, defaults when None.
 
     Returns:
@@ -255,6 +296,9 @@ def capture(session: CaptureSession, frames: Iterable[int] | None = None, resolu
                            f"{session.n_frames - 1}; got {bad[:5] if bad else 'none'}.")
     if box is None:  # no session.toml bounds: the hull's box over some of the frames
         box = session_bounds(session, todo)
+    dropped: tuple[str, ...] = ()
+    if check_cameras:
+        session, dropped = _drop_implausible(session, todo)
     t = time.perf_counter()
     carver = Carver(session.cameras, box, resolution=resolution, margin=margin,
                     tolerance=tolerance)
@@ -313,4 +357,4 @@ def capture(session: CaptureSession, frames: Iterable[int] | None = None, resolu
         timings,
         volumes=[o.volume for o in outcomes] if "volumes" in keep else None,
         curves=[o.curve for o in outcomes] if "curves" in keep else None,
-        frame_models=models if "models" in keep else None)
+        frame_models=models if "models" in keep else None, dropped=dropped)

@@ -110,3 +110,31 @@ def test_bad_arguments(session):
         capture(session, frames=[7])
     with pytest.raises(CaptureError, match="keep_intermediate takes some of"):
         capture(session, keep_intermediate=["voxels"])
+
+
+def test_a_camera_whose_silhouettes_are_implausible_is_left_out(tiny_session, tmp_path):
+    """Silhouettes from frames and plates: a camera whose frames went black (its plate no
+    longer matches) is left out with a warning naming it; the other five carve."""
+    import shutil
+
+    import cv2
+
+    root = tmp_path / "session"
+    shutil.copytree(tiny_session, root, ignore=shutil.ignore_patterns("*_masks"))
+    for png in sorted((root / "cam3").glob("*.png")):
+        cv2.imwrite(str(png), np.zeros_like(cv2.imread(str(png))))
+    from core.capture.pipeline import _drop_implausible
+
+    s = open_session(root)
+    with pytest.warns(UserWarning, match="cam3"):
+        kept, dropped = _drop_implausible(s, list(range(s.n_frames)))
+    assert len(dropped) == 1 and "cam3" in dropped[0]
+    assert [c.name for c in kept.cameras] == ["cam1", "cam2", "cam4", "cam5", "cam6"]
+    assert len(kept.masks(0)) == 5
+    fewer = dataclasses.replace(s, cameras=s.cameras[:4], _sources=s._sources[:4])
+    with pytest.warns(UserWarning, match="kept"):  # it would leave three: kept, warned
+        assert _drop_implausible(fewer, [0])[1] == ()
+
+
+def test_given_masks_are_not_second_guessed(result):
+    assert result.dropped == ()
