@@ -9,6 +9,7 @@ from core.capture.cameras import write_calibration as write_calibration
 from core.capture.carve import Carver as Carver
 from core.capture.carve import Volume as Volume
 from core.capture.carve import VoxelGrid as VoxelGrid
+from core.capture.carve import hull_bounds as hull_bounds
 from core.capture.errors import CalibrationError as CalibrationError
 from core.capture.errors import CaptureError as CaptureError
 from core.capture.errors import EmptyVolumeError as EmptyVolumeError
@@ -21,10 +22,15 @@ from core.capture.nss import NonlinearSphericalShells as NonlinearSphericalShell
 from core.capture.nss import SkeletonCurve as SkeletonCurve
 from core.capture.pipeline import CaptureResult as CaptureResult
 from core.capture.pipeline import capture as capture
+from core.capture.pipeline import session_bounds as session_bounds
 from core.capture.reapply import reapply as reapply
+from core.capture.silhouettes import CameraCheck as CameraCheck
+from core.capture.silhouettes import check_silhouettes as check_silhouettes
+from core.capture.silhouettes import plate_mask as plate_mask
 
 __all__ = ["Camera", "read_calibration", "write_calibration", "Carver", "Volume", "VoxelGrid",
            "CalibrationError", "CaptureError", "EmptyVolumeError", "NonlinearSphericalShells",
            "SkeletonCurve", "CHAINS", "FrameKinematics", "FrameModel", "AlignedChains",
            "align_frames", "CommonModel", "CommonModeller", "reapply", "CaptureResult",
-           "capture"]
+           "capture", "hull_bounds", "session_bounds", "CameraCheck", "check_silhouettes",
+           "plate_mask"]
