@@ -129,6 +129,9 @@ class CommonModeller:
         min_gap: peaks nearer each other than this fraction of the chain are one joint
             (the higher peak): a limb's joints are a quarter of it or more apart, and a
             bone of a few centimetres has an angle no capture can measure.
+        pool_tolerance: left and right limbs pool their joints when their median lengths
+            differ by at most this fraction (a leg missing below the knee, at half the
+            other's length, keeps its own).
     """
 
     _constraints = {
@@ -137,11 +140,13 @@ class CommonModeller:
         "margin": [Interval("real", 0, 0.5)],
         "min_valid": [Interval("real", 0, 1)],
         "min_gap": [Interval("real", 0, 1)],
+        "pool_tolerance": [Interval("real", 0, None)],
     }
 
     def __init__(self, *, bandwidth: float = 0.03, min_peak: float = 0.15,
-                 margin: float = 0.08, min_valid: float = 0.05, min_gap: float = 0.15
-                 ) -> None:
+                 margin: float = 0.08, min_valid: float = 0.05, min_gap: float = 0.15,
+                 pool_tolerance: float = 0.25) -> None:
+        self.pool_tolerance = pool_tolerance
         self.bandwidth = bandwidth
         self.min_peak = min_peak
         self.margin = margin
@@ -177,8 +182,15 @@ class CommonModeller:
             peaks.append(peak)
             return len(names) - 1
 
+        typical = {c: float(np.nanmedian(aligned.lengths[aligned.valid[:, aligned.index(c)],
+                                                         aligned.index(c)]))
+                   for c in have}
+
         def inner(chain: str) -> list[tuple[float, float]]:
-            pool = [c for c in _POOLS.get(chain, (chain,)) if c in have]
+            # Left and right pool their joints only when they are alike: a leg that ends at
+            # the knee (an amputee) has its own joints, not its other leg's at its fractions.
+            pool = [c for c in _POOLS.get(chain, (chain,)) if c in have
+                    and abs(typical[c] / typical[chain] - 1) <= self.pool_tolerance]
             f = np.concatenate([aligned.joints[aligned.index(c)] for c in pool])
             n = int(sum(aligned.valid[:, aligned.index(c)].sum() for c in pool))
             d = joint_density(f, n, self.bandwidth, grid)

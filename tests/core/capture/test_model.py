@@ -229,3 +229,22 @@ def test_two_joints_a_few_centimetres_apart_are_one():
     assert arm_joints(CommonModeller().fit(frames(0.5 + 0.08 / 0.7))) == \
         pytest.approx([0.5], abs=0.02)
     assert arm_joints(CommonModeller().fit(frames(0.83))) == pytest.approx([0.5, 0.83], abs=0.02)
+
+
+def test_a_leg_ending_at_the_knee_keeps_its_own_joints():
+    """leg1 stops at the knee (an amputee: half the other leg, no bend found on it): it
+    does not take leg2's knee at its own half, which would put a joint mid-thigh."""
+    frames = []
+    for t in range(30):
+        fm = frame(t)
+        chains, joints = dict(fm.chains), dict(fm.joints)
+        x = 0.02 * t
+        chains["leg1"] = np.linspace((x, 0, 0.9), (x - 0.1, 0, 0.45), 11)
+        joints["leg1"] = np.zeros(0)
+        frames.append(FrameModel(chains, joints, "", 0.4))
+    m = CommonModeller().fit(align_frames(frames))
+    leg1 = [n for n, c in zip(m.names, m.chains, strict=True) if c == "leg1"]
+    leg2 = [n for n, c in zip(m.names, m.chains, strict=True) if c == "leg2"]
+    assert leg1 == ["leg1_hip", "leg1_end"] and leg2 == ["leg2_hip", "leg2_1", "leg2_end"]
+    pooled = CommonModeller(pool_tolerance=1.0).fit(align_frames(frames))
+    assert "leg1_1" in pooled.names  # pooled as before: the knee's fraction on the stump
