@@ -401,6 +401,7 @@ def cmd_capture(args: argparse.Namespace) -> int:
     a, b = _frame_range(args.frames, session.n_frames)
     result = capture(session, frames=range(a, b), resolution=args.resolution, jobs=args.jobs,
                      progress=ProgressBar(), keep_intermediate=bool(args.keep_intermediate),
+                     track=args.track,
                      **({} if args.smooth is None else {"smooth_s": args.smooth}))
     save_motion(result.motion, args.output, units=args.out_units or "m")
     model = result.model
@@ -636,6 +637,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--smooth", type=float, metavar="SECONDS",
                    help="low-pass the joint positions over time with a Gaussian this wide "
                         "before fitting angles (default 0.05; 0 for none)")
+    p.add_argument("--track", action="store_true",
+                   help="follow a chain a frame lacks from the frames around it into that "
+                        "frame's skeleton curve before interpolating it")
     p.add_argument("--keep-intermediate", action="store_true",
                    help="also write OUT.capture.npz: voxels, curves and model per frame")
     p.add_argument("--units", dest="out_units", choices=tuple(UNITS),

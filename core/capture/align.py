@@ -31,7 +31,7 @@ middle one) and, unlike a Gaussian, without blurring a turn or a contact. On the
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -43,7 +43,7 @@ from core.capture.errors import CaptureError
 from core.capture.kinematic import CHAINS, FrameModel, arc_length
 from core.errors import ParameterError
 
-__all__ = ["AlignedChains", "align_frames", "resample_polyline"]
+__all__ = ["AlignedChains", "align_frames", "follow", "resample_polyline"]
 
 LIMBS = ("arm1", "arm2", "leg1", "leg2")
 """The chains held to ``short_tolerance``."""
@@ -84,6 +84,9 @@ class AlignedChains:
     """Per frame, chain name -> (n,) fractions of the joints found on it (valid chains)."""
     centre: npt.NDArray[np.float64] | None = None
     """(T,) fraction along the torso nearest the volume's centre, NaN where unknown."""
+    tracked: npt.NDArray[np.bool_] | None = None
+    """(T, C) chain followed from a neighbouring frame into this frame's curve (valid,
+    but not found by the frame's own model), or None."""
 
     @property
     def n_frames(self) -> int:
@@ -120,9 +123,71 @@ def _interpolate(samples: npt.NDArray[np.float64], valid: npt.NDArray[np.bool_])
         samples[:, c] = flat.reshape(samples[:, c].shape)
 
 
+TRACK_REACH = 0.15
+"""A chain followed into a frame ends within this [m] of where it ended the frame before."""
+TRACK_STEP = 0.1
+"""... and its points moved at most this far on average [m] (a hand in a fast punch moves
+about 10 cm a frame at 30 fps)."""
+
+
+def _tree_path(nodes: npt.NDArray[np.float64], edges: npt.NDArray[np.int64], a: int, b: int
+               ) -> list[int] | None:
+    """Nodes on the tree path from ``a`` to ``b``, None when they are not connected."""
+    adj: list[list[int]] = [[] for _ in range(len(nodes))]
+    for u, v in edges:
+        adj[int(u)].append(int(v))
+        adj[int(v)].append(int(u))
+    parent = {a: -1}
+    stack = [a]
+    while stack:
+        u = stack.pop()
+        if u == b:
+            break
+        for v in adj[u]:
+            if v not in parent:
+                parent[v] = u
+                stack.append(v)
+    if b not in parent:
+        return None
+    out = [b]
+    while out[-1] != a:
+        out.append(parent[out[-1]])
+    return out[::-1]
+
+
+def follow(tree: tuple[npt.NDArray[np.float64], npt.NDArray[np.int64]],
+           previous: npt.NDArray[np.float64], fractions: npt.NDArray[np.float64]
+           ) -> npt.NDArray[np.float64] | None:
+    """(K, 3) the path of a frame's skeleton curve (nodes (M, 3), edges (E, 2)) that
+    continues a chain seen the frame before (``previous`` (S, 3) at ``fractions``), or None
+    when the curve has no such path (:data:`TRACK_REACH`, :data:`TRACK_STEP`)."""
+    nodes, edges = tree
+    if len(nodes) < 2 or not len(edges):
+        return None
+    da = np.linalg.norm(nodes - previous[0], axis=1)
+    db = np.linalg.norm(nodes - previous[-1], axis=1)
+    a, b = int(np.argmin(da)), int(np.argmin(db))
+    if a == b or da[a] > TRACK_REACH or db[b] > TRACK_REACH:
+        return None
+    path = _tree_path(nodes, edges, a, b)
+    if path is None or len(path) < 2:
+        return None
+    poly = nodes[path]
+    if arc_length(poly)[-1] <= 0:
+        return None
+    step = float(np.mean(np.linalg.norm(resample_polyline(poly, fractions) - previous, axis=1)))
+    return poly if step <= TRACK_STEP else None
+
+
 def align_frames(models: Sequence[FrameModel | None], *, n_samples: int = 41,
                  length_tolerance: float = 0.3, short_tolerance: float | None = 0.15,
-                 median: int = 3) -> AlignedChains:
+                 median: int = 3,
+                 trees: Sequence[tuple[npt.NDArray[np.float64], npt.NDArray[np.int64]] | None]
+                 | None = None,
+                 chain_joints: Callable[[str, npt.NDArray[np.float64]],
+                                        tuple[npt.NDArray[np.float64],
+                                              npt.NDArray[np.float64]]] | None = None
+                 ) -> AlignedChains:
     """Match the chains of every frame and put them in common coordinates.
 
     Args:
@@ -136,6 +201,13 @@ def align_frames(models: Sequence[FrameModel | None], *, n_samples: int = 41,
         length_tolerance: a chain whose length differs from its median over the valid
             frames by more than this fraction is invalid in that frame.
         median: frames of the running median over the chains' points (odd; 1 for none).
+        trees: per frame, the skeleton curve's (nodes (M, 3), edges (E, 2)), or None. A
+            chain the frame's model lacks or got wrong (an arm against the body, limbs
+            touching) is then followed from the frame before (or after) into the curve
+            (:func:`follow`) before it is interpolated: ``tracked`` marks those frames.
+        chain_joints: (name, nodes) -> (nodes, joint fractions) for a followed chain
+            (:meth:`~core.capture.kinematic.FrameKinematics.chain_joints`); no joints
+            when None.
 
     Returns:
         The aligned chains; raises :class:`CaptureError` when no frame has any chain.
@@ -197,6 +269,12 @@ def align_frames(models: Sequence[FrameModel | None], *, n_samples: int = 41,
             dev = lengths[:, c] / med - 1.0
             low = short if names[c] in LIMBS else length_tolerance
             valid[:, c] &= (dev <= length_tolerance) & (-dev <= low)
+    tracked = np.zeros_like(valid)
+    if trees is not None:
+        if len(trees) != n:
+            raise CaptureError(f"{len(trees)} skeleton curves for {n} frames.")
+        _track(trees, samples, lengths, valid, tracked, per_frame, frac, names, chain_joints,
+               length_tolerance)
     frame_joints = []
     for t in range(n):
         kept = {}
@@ -205,7 +283,7 @@ def align_frames(models: Sequence[FrameModel | None], *, n_samples: int = 41,
                 kept[c] = np.asarray(f, dtype=np.float64)
                 joint_lists[col[c]].append(kept[c])
         frame_joints.append(kept)
-    centre[~valid[:, col["torso"]]] = np.nan
+    centre[~valid[:, col["torso"]] | tracked[:, col["torso"]]] = np.nan
     _interpolate(samples, valid)
     if median > 1:
         for c in range(len(names)):
@@ -213,7 +291,39 @@ def align_frames(models: Sequence[FrameModel | None], *, n_samples: int = 41,
                 samples[:, c] = median_filter(samples[:, c], size=(median, 1, 1), mode="nearest")
     joints = tuple(np.concatenate(j) if j else np.zeros(0) for j in joint_lists)
     return AlignedChains(names, frac, samples, valid, lengths, joints, tuple(frame_joints),
-                         centre)
+                         centre, tracked)
+
+
+def _track(trees, samples, lengths, valid, tracked, per_frame, frac, names, chain_joints,
+           tolerance: float) -> None:
+    """Follow each chain into the frames where it is invalid, forwards then backwards from
+    the frames where it is valid, in place (see :func:`align_frames`)."""
+    n = len(trees)
+    for c, name in enumerate(names):
+        if not valid[:, c].any():
+            continue
+        typical = float(np.median(lengths[valid[:, c], c]))
+        for order in (range(n), range(n - 1, -1, -1)):
+            prev = None
+            for t in order:
+                if valid[t, c]:
+                    prev = samples[t, c]
+                    continue
+                poly = None if prev is None or trees[t] is None else \
+                    follow(trees[t], prev, frac)
+                length = float(arc_length(poly)[-1]) if poly is not None else np.nan
+                if poly is None or abs(length / typical - 1) > tolerance:
+                    prev = None  # the track is lost until the chain is seen again
+                    continue
+                if chain_joints is not None:
+                    poly, found = chain_joints(name, poly)
+                else:
+                    found = np.zeros(0)
+                samples[t, c] = resample_polyline(poly, frac)
+                lengths[t, c] = length
+                valid[t, c] = tracked[t, c] = True
+                per_frame[t][name] = found
+                prev = samples[t, c]
 
 
 def _by_side(found: list[str], order: list[str], res: dict[str, npt.NDArray[np.float64]]

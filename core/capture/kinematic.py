@@ -470,12 +470,7 @@ class FrameKinematics:
             if arc[-1] <= 0:
                 del chains[name]
                 continue
-            cut = _split(poly, self.tolerance, self.relative)
-            if self.corner > 0 and name != "torso" and cut:
-                poly = _corners(poly, cut, self.corner, self.min_turn, self.corner_span)
-                chains[name] = poly
-                arc = arc_length(poly)
-            joints[name] = arc[cut] / arc[-1]
+            chains[name], joints[name] = self.chain_joints(name, poly)
         centre = float("nan")
         if "torso" in chains:
             inner = np.flatnonzero(curve.shell == 0)
@@ -484,6 +479,17 @@ class FrameKinematics:
         if not note and len(chains) < len(CHAINS):
             note = f"chains {sorted(set(CHAINS) - set(chains))} of a single node left out"
         return FrameModel(chains, joints, note, centre)
+
+    def chain_joints(self, name: str, poly: npt.NDArray[np.float64]
+                     ) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]]:
+        """A chain's (K, 3) nodes with its joints moved to their corners, and the (n,)
+        arc-length fractions of its joints (where it bends off its chord)."""
+        check_params(self)
+        cut = _split(poly, self.tolerance, self.relative)
+        if self.corner > 0 and name != "torso" and cut:
+            poly = _corners(poly, cut, self.corner, self.min_turn, self.corner_span)
+        arc = arc_length(poly)
+        return poly, arc[cut] / arc[-1]
 
     def _prune(self, adj: list[list[int]], lengths: dict[tuple[int, int], float],
                size: npt.NDArray[np.int64]) -> list[list[int]]:

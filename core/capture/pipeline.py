@@ -70,6 +70,9 @@ class FrameOutcome:
     curve: SkeletonCurve | None = None
     seconds: dict[str, float] = field(default_factory=dict)
     """Time of each stage ("masks", "carve", "nss", "kinematic") in [s]."""
+    tree: tuple[npt.NDArray[np.float64], npt.NDArray[np.int64]] | None = None
+    """The skeleton curve's nodes (M, 3) and edges (E, 2), for following chains across
+    frames (a few kB, where the curve with its voxels is megabytes)."""
 
 
 @dataclass(frozen=True, eq=False)
@@ -152,7 +155,8 @@ def frame_outcome(volume: Volume | None, bounds: npt.ArrayLike | None,
     seconds["kinematic"] = time.perf_counter() - t
     return FrameOutcome(model, "ok" if model.complete else model.note,
                         volume if "volumes" in keep else None,
-                        curve if "curves" in keep else None, seconds)
+                        curve if "curves" in keep else None, seconds,
+                        (curve.nodes, curve.edges))
 
 
 _STATE: dict[str, Any] = {}
@@ -251,7 +255,7 @@ def capture(session: CaptureSession, frames: Iterable[int] | None = None, resolu
             keep_intermediate: bool | Iterable[str] | None = None, *,
             bounds: npt.ArrayLike | None = None, margin: float = 0.0, tolerance: int = 0,
             min_views: int | None = None, smooth_s: float = SMOOTH_S,
-            check_cameras: bool = True,
+            check_cameras: bool = True, track: bool = False,
             nss: NonlinearSphericalShells | None = None,
             kinematics: FrameKinematics | None = None,
             modeller: CommonModeller | None = None) -> CaptureResult:
@@ -279,6 +283,12 @@ def capture(session: CaptureSession, frames: Iterable[int] | None = None, resolu
             its reason is in ``CaptureResult.dropped``. (Carving that tolerates one camera's
             rejection instead loosens every frame's hull: on 86_01 with 8 cameras the MPJPE
             went from 42 to 113 mm.)
+        track: a chain a frame's model lacks or got wrong is first followed into the
+            frame's skeleton curve from the neighbouring frames
+            (:func:`~core.capture.align.follow`; status "tracked ..."), and only then
+            interpolated. Off by default: on the capture suite (8 cameras) it lowers the
+            toe touch's MPJPE from 125.5 to 121.2 mm and the tuck jump's from 78.4 to
+            77.9, but raises the spin's from 69.5 to 73.1 and 86_01's from 44.0 to 44.9.
         nss, kinematics, modeller: the stages' estimators, defaults when None.
 
     Returns:
@@ -305,8 +315,9 @@ def capture(session: CaptureSession, frames: Iterable[int] | None = None, resolu
     t_lut = time.perf_counter() - t
     if min_views is None:
         min_views = max(3, len(session.cameras) - 2)
+    _kinematics = kinematics or FrameKinematics()
     _STATE.update(session=session, carver=carver, nss=nss or NonlinearSphericalShells(),
-                  kinematics=kinematics or FrameKinematics(), keep=keep, min_views=min_views)
+                  kinematics=_kinematics, keep=keep, min_views=min_views)
     outcomes: list[FrameOutcome] = []
 
     def tick(out: FrameOutcome) -> None:
@@ -328,7 +339,8 @@ def capture(session: CaptureSession, frames: Iterable[int] | None = None, resolu
         _STATE.clear()
     t = time.perf_counter()
     models = [o.model for o in outcomes]
-    aligned = align_frames(models)
+    aligned = align_frames(models, trees=[o.tree for o in outcomes] if track else None,
+                           chain_joints=_kinematics.chain_joints)
     t_align = time.perf_counter() - t
     t = time.perf_counter()
     model = (modeller or CommonModeller()).fit(aligned)
@@ -343,9 +355,12 @@ def capture(session: CaptureSession, frames: Iterable[int] | None = None, resolu
             status.append(o.status)
             continue
         off = [aligned.names[c] for c in used if not aligned.valid[i, c]]
-        if off:
-            status.append(f"interpolated {', '.join(off)}" + (f" ({o.status})"
-                                                               if o.status != "ok" else ""))
+        followed = [aligned.names[c] for c in used
+                    if aligned.tracked is not None and aligned.tracked[i, c]]
+        what = ([f"interpolated {', '.join(off)}"] if off else []) + \
+            ([f"tracked {', '.join(followed)}"] if followed else [])
+        if what:
+            status.append("; ".join(what) + (f" ({o.status})" if o.status != "ok" else ""))
         else:
             status.append("ok")
     timings = {"lut": t_lut, "align": t_align, "model": t_model, "reapply": t_reapply}

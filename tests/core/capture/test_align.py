@@ -133,3 +133,39 @@ def test_an_arm_back_after_a_turn_keeps_its_side(monkeypatch, rule):
     same_side = np.einsum("ti,ti->t", elbow - neck, lateral) > 0
     assert same_side[26:].all() == rule
     assert same_side[:5].all()
+
+
+def _tree(t, arm_drop=0.0):
+    """Frame t's skeleton curve as (nodes, edges): the chains of :func:`model` joined at the
+    neck and the hip, the -x arm lowered by ``arm_drop`` m at its hand."""
+    m = model(t)
+    x = 0.01 * t
+    arm = line((x, 0, 1.4), (x - 0.6, 0, 1.4 - arm_drop))
+    parts = [m.chains["torso"], m.chains["head"][1:], arm[1:], m.chains["arm2"][1:],
+             m.chains["leg1"][1:], m.chains["leg2"][1:]]
+    nodes = np.concatenate(parts)
+    edges, start = [], 0
+    neck, hip = 4, 0  # the torso's top and bottom nodes
+    for k, p in enumerate(parts):
+        idx = list(range(start, start + len(p)))
+        if k:
+            edges.append((neck if k < 4 else hip, idx[0]))
+        edges.extend(zip(idx[:-1], idx[1:], strict=True))
+        start += len(p)
+    return nodes, np.array(edges)
+
+
+def test_a_chain_the_model_lost_is_followed_into_the_curve():
+    """Frames 3-5 have no -x arm in their model (against the body); their curves still hold
+    it, a little lower each frame: it is followed there, not interpolated, and marked."""
+    drops = [0, 0, 0, 0.03, 0.06, 0.09, 0.0, 0.0]
+    models = [model(t, drop=("arm1",) if 3 <= t <= 5 else ()) for t in range(8)]
+    trees = [_tree(t, d) for t, d in enumerate(drops)]
+    al = align_frames(models, trees=trees, median=1)
+    arm = al.index("arm1") if al.samples[0, al.index("arm1"), -1, 0] < 0 else al.index("arm2")
+    assert al.tracked[3:6, arm].all() and not al.tracked[:3].any() and al.valid[:, arm].all()
+    assert np.allclose(al.samples[5, arm, -1, 2], 1.4 - 0.09)  # where the curve had it
+    plain = align_frames(models, median=1)
+    assert not plain.valid[3:6, arm].any() and np.allclose(plain.samples[5, arm, -1, 2], 1.4)
+    far = [_tree(t, 0.5 if 3 <= t <= 5 else 0.0) for t in range(8)]  # a jump: not the arm
+    assert not align_frames(models, trees=far, median=1).tracked.any()
