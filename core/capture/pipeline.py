@@ -30,11 +30,12 @@ Example (``session`` from :func:`~core.capture.session.open_session`)::
 
 from __future__ import annotations
 
+import inspect
 import multiprocessing as mp
 import time
 from collections.abc import Callable, Iterable
 from concurrent.futures import ProcessPoolExecutor
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
@@ -73,6 +74,9 @@ class FrameOutcome:
     tree: tuple[npt.NDArray[np.float64], npt.NDArray[np.int64]] | None = None
     """The skeleton curve's nodes (M, 3) and edges (E, 2), for following chains across
     frames (a few kB, where the curve with its voxels is megabytes)."""
+    upright: FrameModel | None = None
+    """The frame read as standing (legs from the lowest leaf) where ``model`` read the legs
+    from the tree's shape; None when only one reading was made."""
 
 
 @dataclass(frozen=True, eq=False)
@@ -97,6 +101,9 @@ class CaptureResult:
     frame_models: list[FrameModel | None] | None = None
     dropped: tuple[str, ...] = ()
     """Why cameras were left out (their silhouettes implausible), one line per camera."""
+    legs_agreement: float = float("nan")
+    """Share of frames whose legs the two readings (tree shape, lowest leaf) found alike;
+    at or above :data:`AGREE` the session was read standing (NaN: one reading)."""
 
     @property
     def bad_frames(self) -> tuple[int, ...]:
@@ -119,13 +126,15 @@ def _at_edge(points: npt.NDArray[np.float64], bounds: npt.NDArray[np.float64],
 
 def frame_outcome(volume: Volume | None, bounds: npt.ArrayLike | None,
                   nss: NonlinearSphericalShells, kinematics: FrameKinematics,
-                  keep: frozenset[str] = frozenset()) -> FrameOutcome:
+                  keep: frozenset[str] = frozenset(),
+                  upright: FrameKinematics | None = None) -> FrameOutcome:
     """The per-frame stages after carving: the curve and the frame model of a volume.
 
     Args:
         volume: the frame's volume, None when carving left nothing.
         bounds: (2, 3) capture volume in [m]; a frame with much of its volume on the sides
             or top is bad ("outside"), a chain ending there is left out. None: no test.
+        upright: a second reading of the frame (``FrameOutcome.upright``), or None.
     """
     if volume is None:
         return FrameOutcome(None, "empty: no voxel survived carving")
@@ -143,20 +152,67 @@ def frame_outcome(volume: Volume | None, bounds: npt.ArrayLike | None,
         return FrameOutcome(None, f"empty: {e}", volume if "volumes" in keep else None)
     seconds["nss"] = time.perf_counter() - t
     t = time.perf_counter()
-    model = kinematics.fit(curve)
-    if box is not None:  # a limb ending on the volume's edge is cut short
-        cut = [c for c, poly in model.chains.items()
-               if _at_edge(poly[-1:], box, 2.0 * volume.voxel_size)[0]]
-        if cut:
-            note = f"cut by the edge of the capture volume: {', '.join(cut)}"
-            model = FrameModel({c: p for c, p in model.chains.items() if c not in cut},
-                               {c: j for c, j in model.joints.items() if c not in cut},
-                               "; ".join(x for x in (model.note, note) if x), model.centre)
+    models = []
+    for kin in (kinematics, *((upright,) if upright is not None else ())):
+        model = kin.fit(curve)
+        if box is not None:  # a limb ending on the volume's edge is cut short
+            cut = [c for c, poly in model.chains.items()
+                   if _at_edge(poly[-1:], box, 2.0 * volume.voxel_size)[0]]
+            if cut:
+                note = f"cut by the edge of the capture volume: {', '.join(cut)}"
+                model = FrameModel({c: p for c, p in model.chains.items() if c not in cut},
+                                   {c: j for c, j in model.joints.items() if c not in cut},
+                                   "; ".join(x for x in (model.note, note) if x), model.centre)
+        models.append(model)
     seconds["kinematic"] = time.perf_counter() - t
+    model = models[0]
     return FrameOutcome(model, "ok" if model.complete else model.note,
                         volume if "volumes" in keep else None,
                         curve if "curves" in keep else None, seconds,
-                        (curve.nodes, curve.edges))
+                        (curve.nodes, curve.edges), models[1] if len(models) > 1 else None)
+
+
+def _same_legs(a: FrameModel | None, b: FrameModel | None) -> bool | None:
+    """Whether two readings of a frame end their legs at the same nodes; None if either
+    lacks a leg."""
+    if a is None or b is None or any(c not in m.chains for m in (a, b)
+                                     for c in ("leg1", "leg2")):
+        return None
+    ends = [sorted(tuple(m.chains[c][-1]) for c in ("leg1", "leg2")) for m in (a, b)]
+    return ends[0] == ends[1]
+
+
+AGREE = 0.9
+"""Share of frames whose legs the tree's shape and the lowest leaf read alike from which
+the session is read standing (the lowest leaf, in every frame). On the capture suite with
+8 cameras the standing trials agree in 0.90-1.00 of their frames (86_01 and its subjects,
+tuck jumps, a spin, kneeling on one knee), the toe touch in 0.84, sitting on the floor
+0.42, lying on the back 0.01; every 8-camera trial then scores at or below the better of
+the two readings used throughout (the spin 55.5 mm against 69.5 by shape, the toe touch
+125.5 against 163.7 standing). The threshold lies in the narrow gap between 0.84 and 0.90
+of those same trials: no held-out trial confirms it. Loose 4-camera hulls agree less (ghost
+limbs: 0.41-0.96) and are often read by shape, where neither reading holds. One reading
+for the whole session: switching frame by frame names the limbs differently from one frame
+to the next (lying on the back: 302 mm against 79)."""
+
+
+def _legs_reading(outcomes: list[FrameOutcome]) -> tuple[list[FrameOutcome], float]:
+    """The outcomes with the session's reading of the legs, and the share of frames the
+    two readings agree on (NaN when there was only one)."""
+    same = [_same_legs(o.model, o.upright) for o in outcomes]
+    known = [x for x in same if x is not None]
+    if not known:
+        return outcomes, float("nan")
+    share = float(np.mean(known))
+    if share < AGREE:
+        return outcomes, share
+    out = []
+    for o in outcomes:
+        m = o.upright if o.upright is not None else o.model
+        status = o.status if m is None or o.upright is None else \
+            ("ok" if m.complete else m.note)
+        out.append(replace(o, model=m, status=status))
+    return out, share
 
 
 _STATE: dict[str, Any] = {}
@@ -186,7 +242,8 @@ def _run(frame: int) -> FrameOutcome:
     except EmptyVolumeError:
         volume = None
     t_carve = time.perf_counter() - t
-    out = frame_outcome(volume, st["carver"].bounds, st["nss"], st["kinematics"], st["keep"])
+    out = frame_outcome(volume, st["carver"].bounds, st["nss"], st["kinematics"], st["keep"],
+                        st["upright"])
     out.seconds.update(masks=t_masks, carve=t_carve)
     return out
 
@@ -316,8 +373,13 @@ def capture(session: CaptureSession, frames: Iterable[int] | None = None, resolu
     if min_views is None:
         min_views = max(3, len(session.cameras) - 2)
     _kinematics = kinematics or FrameKinematics()
+    upright = None
+    if _kinematics.topology:  # both readings of the legs; the session picks one
+        params = {k: getattr(_kinematics, k)
+                  for k in inspect.signature(FrameKinematics).parameters}
+        upright = FrameKinematics(**{**params, "topology": False})
     _STATE.update(session=session, carver=carver, nss=nss or NonlinearSphericalShells(),
-                  kinematics=_kinematics, keep=keep, min_views=min_views)
+                  kinematics=_kinematics, keep=keep, min_views=min_views, upright=upright)
     outcomes: list[FrameOutcome] = []
 
     def tick(out: FrameOutcome) -> None:
@@ -337,6 +399,7 @@ def capture(session: CaptureSession, frames: Iterable[int] | None = None, resolu
                     tick(out)
     finally:
         _STATE.clear()
+    outcomes, agreement = _legs_reading(outcomes)
     t = time.perf_counter()
     models = [o.model for o in outcomes]
     aligned = align_frames(models, trees=[o.tree for o in outcomes] if track else None,
@@ -372,4 +435,5 @@ def capture(session: CaptureSession, frames: Iterable[int] | None = None, resolu
         timings,
         volumes=[o.volume for o in outcomes] if "volumes" in keep else None,
         curves=[o.curve for o in outcomes] if "curves" in keep else None,
-        frame_models=models if "models" in keep else None, dropped=dropped)
+        frame_models=models if "models" in keep else None, dropped=dropped,
+        legs_agreement=agreement)

@@ -138,3 +138,26 @@ def test_a_camera_whose_silhouettes_are_implausible_is_left_out(tiny_session, tm
 
 def test_given_masks_are_not_second_guessed(result):
     assert result.dropped == ()
+
+
+def test_the_session_reads_its_legs_one_way():
+    """Both readings of every frame are made; a session whose frames mostly read alike is
+    read standing in every frame, one whose readings mostly differ by the tree's shape."""
+    from core.capture.kinematic import FrameModel
+    from core.capture.pipeline import FrameOutcome, _legs_reading
+
+    def fm(foot):
+        legs = {"leg1": np.array([[0, 0, 0.9], foot]), "leg2": np.array([[0, 0, 0.9],
+                                                                         [0.2, 0, 0]])}
+        return FrameModel(legs, {c: np.zeros(0) for c in legs}, "", 0.4)
+
+    same, other = fm([-0.2, 0, 0]), fm([0.5, 0.5, 1.2])
+    mostly_alike = [FrameOutcome(same, "ok", upright=same) for _ in range(9)] + \
+        [FrameOutcome(other, "ok", upright=same)]
+    out, share = _legs_reading(mostly_alike)
+    assert share == pytest.approx(0.9) and all(o.model is same for o in out)
+    mostly_not = [FrameOutcome(other, "ok", upright=same) for _ in range(9)] + \
+        [FrameOutcome(same, "ok", upright=same)]
+    out, share = _legs_reading(mostly_not)
+    assert share == pytest.approx(0.1) and out[0].model is other
+    assert np.isnan(_legs_reading([FrameOutcome(same, "ok")])[1])
