@@ -182,18 +182,18 @@ def _same_legs(a: FrameModel | None, b: FrameModel | None) -> bool | None:
     return ends[0] == ends[1]
 
 
-AGREE = 0.9
+AGREE = 0.8
 """Share of frames whose legs the tree's shape and the lowest leaf read alike from which
 the session is read standing (the lowest leaf, in every frame). On the capture suite with
-8 cameras the standing trials agree in 0.90-1.00 of their frames (86_01 and its subjects,
-tuck jumps, a spin, kneeling on one knee), the toe touch in 0.84, sitting on the floor
-0.42, lying on the back 0.01; every 8-camera trial then scores at or below the better of
-the two readings used throughout (the spin 55.5 mm against 69.5 by shape, the toe touch
-125.5 against 163.7 standing). The threshold lies in the narrow gap between 0.84 and 0.90
-of those same trials: no held-out trial confirms it. Loose 4-camera hulls agree less (ghost
-limbs: 0.41-0.96) and are often read by shape, where neither reading holds. One reading
-for the whole session: switching frame by frame names the limbs differently from one frame
-to the next (lying on the back: 302 mm against 79)."""
+8 cameras the standing trials agree in 0.87-1.00 of their frames (86_01 and its subjects,
+squats, tuck jumps, a spin, kneeling, arms crossed), the toe touch in 0.84, sitting on
+the floor 0.42, lying on the back 0.01. A threshold of 0.9, set before the squats were
+rendered, read them by shape (166.5 mm against 80.0 standing); 0.8 lies in the wide gap
+between sitting and the toe touch, which it reads standing (163.7 mm against 125.5 by
+shape). Loose 4-camera hulls agree less (ghost limbs: 0.41-0.96) and are often read by
+shape, where neither reading holds. One reading for the whole session: switching frame by
+frame names the limbs differently from one frame to the next (lying on the back: 302 mm
+against 79)."""
 
 
 def _legs_reading(outcomes: list[FrameOutcome]) -> tuple[list[FrameOutcome], float]:

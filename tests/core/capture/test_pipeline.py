@@ -152,10 +152,10 @@ def test_the_session_reads_its_legs_one_way():
         return FrameModel(legs, {c: np.zeros(0) for c in legs}, "", 0.4)
 
     same, other = fm([-0.2, 0, 0]), fm([0.5, 0.5, 1.2])
-    mostly_alike = [FrameOutcome(same, "ok", upright=same) for _ in range(9)] + \
-        [FrameOutcome(other, "ok", upright=same)]
+    mostly_alike = [FrameOutcome(same, "ok", upright=same) for _ in range(8)] + \
+        [FrameOutcome(other, "ok", upright=same) for _ in range(2)]
     out, share = _legs_reading(mostly_alike)
-    assert share == pytest.approx(0.9) and all(o.model is same for o in out)
+    assert share == pytest.approx(0.8) and all(o.model is same for o in out)
     mostly_not = [FrameOutcome(other, "ok", upright=same) for _ in range(9)] + \
         [FrameOutcome(same, "ok", upright=same)]
     out, share = _legs_reading(mostly_not)
