@@ -19,7 +19,9 @@ light short branches and then the lightest ones:
   the way between them starts (``_legs_by_topology``). On the capture suite's postures
   (``bench/capture_suite.py``, 8 cameras) this lowers the MPJPE of lying on the back from
   171 to 79 mm, sitting on the floor from 130 to 111, a toe touch from 164 to 126, at
-  +1.5 mm on the 86_01 walk and punch. With fewer than four leaves, as before:
+  +1.5 mm on the 86_01 walk and punch; :func:`~core.capture.pipeline.capture` makes both
+  readings of every frame and reads the whole session one way (``pipeline.AGREE``). With
+  fewer than four leaves, or ``topology=False``:
 * the legs are the lowest leaf (the session's world is z up: the subject stands on a
   foot) and the leaf whose path from it branches off first (at the crotch; the arms and
   the head branch off at the shoulders), the lower of leaves branching off within
