@@ -47,12 +47,6 @@ def render(folder: Path, frames: int, step: int = 3) -> Path:
     return out
 
 
-def subset(session: CaptureSession, cameras: list[int]) -> CaptureSession:
-    """The same session seen by some of its cameras."""
-    return dataclasses.replace(session, cameras=[session.cameras[i] for i in cameras],
-                               _sources=[session._sources[i] for i in cameras])
-
-
 def in_view(result: CaptureResult) -> np.ndarray:
     """(T,) frames whose subject was in view (not "outside"/"empty"): held poses after the
     subject walked away say nothing about the capture."""
@@ -124,7 +118,7 @@ def main() -> None:
           f"{float(np.max(s8.bounds[1] - s8.bounds[0])) / 128 * 1000:.1f} mm\n")
     rows, per_joint, res8 = [], [], None
     for n_cams, cams in ((8, list(range(8))), (6, [0, 1, 3, 4, 5, 7]), (4, [0, 2, 4, 6])):
-        s = subset(s8, cams)
+        s = s8.subset(cams)
         try:
             res = capture(s, resolution=128, jobs=args.jobs)
         except CaptureError as e:

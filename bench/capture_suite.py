@@ -27,7 +27,6 @@ Run: MUJOCO_GL=egl python bench/capture_suite.py [--quick] [--groups kneel,lie]
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import inspect
 import json
 import os
@@ -265,12 +264,6 @@ def render(trial: Trial, frames: int = N_FRAMES, log: Callable[[str], None] = pr
     return out
 
 
-def _subset(session, cameras: Sequence[int]):
-    """The same session seen by some of its cameras (as ``bench/capture.py``)."""
-    return dataclasses.replace(session, cameras=[session.cameras[i] for i in cameras],
-                               _sources=[session._sources[i] for i in cameras])
-
-
 def _removed_bodies(names: Sequence[str], removed: Sequence[str]) -> set[str]:
     """The humanoid bodies a ``remove=`` option takes away: the named ones and their
     descendants (by the standard humanoid's tree)."""
@@ -348,7 +341,7 @@ def score_trial(session_dir: str | os.PathLike[str], cameras: Sequence[int] | No
     root = Path(session_dir)
     session = open_session(root)
     if cameras is not None:
-        session = _subset(session, list(cameras))
+        session = session.subset(cameras)
     t = time.perf_counter()
     try:
         res = capture(session, resolution=resolution, jobs=jobs, **capture_kwargs)

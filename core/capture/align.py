@@ -37,6 +37,8 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.typing as npt
 from scipy.ndimage import median_filter
+from scipy.sparse import coo_matrix
+from scipy.sparse.csgraph import breadth_first_order
 
 from core._validation import Interval, validate_params
 from core.capture.errors import CaptureError
@@ -130,28 +132,16 @@ TRACK_STEP = 0.1
 about 10 cm a frame at 30 fps)."""
 
 
-def _tree_path(nodes: npt.NDArray[np.float64], edges: npt.NDArray[np.int64], a: int, b: int
-               ) -> list[int] | None:
+def _tree_path(n_nodes: int, edges: npt.NDArray[np.int64], a: int, b: int) -> list[int] | None:
     """Nodes on the tree path from ``a`` to ``b``, None when they are not connected."""
-    adj: list[list[int]] = [[] for _ in range(len(nodes))]
-    for u, v in edges:
-        adj[int(u)].append(int(v))
-        adj[int(v)].append(int(u))
-    parent = {a: -1}
-    stack = [a]
-    while stack:
-        u = stack.pop()
-        if u == b:
-            break
-        for v in adj[u]:
-            if v not in parent:
-                parent[v] = u
-                stack.append(v)
-    if b not in parent:
+    e = np.asarray(edges, dtype=np.int64).reshape(-1, 2)
+    graph = coo_matrix((np.ones(len(e)), (e[:, 0], e[:, 1])), shape=(n_nodes, n_nodes))
+    _, parent = breadth_first_order(graph, a, directed=False, return_predecessors=True)
+    if b != a and parent[b] < 0:
         return None
     out = [b]
     while out[-1] != a:
-        out.append(parent[out[-1]])
+        out.append(int(parent[out[-1]]))
     return out[::-1]
 
 
@@ -169,7 +159,7 @@ def follow(tree: tuple[npt.NDArray[np.float64], npt.NDArray[np.int64]],
     a, b = int(np.argmin(da)), int(np.argmin(db))
     if a == b or da[a] > TRACK_REACH or db[b] > TRACK_REACH:
         return None
-    path = _tree_path(nodes, edges, a, b)
+    path = _tree_path(len(nodes), edges, a, b)
     if path is None or len(path) < 2:
         return None
     poly = nodes[path]

@@ -178,5 +178,6 @@ def common_bounds(cameras: list[Camera], samples: int = 48, share: float = 1.0
         views += c.pixel_index(grid) >= 0
     seen = views >= max(1, int(np.ceil(share * len(cameras) - 1e-9)))
     if not seen.any():
-        raise CalibrationError("no point is seen by every camera; check the extrinsics")
+        raise CalibrationError(f"no point is seen by {share:.0%} of the cameras; check the "
+                               "extrinsics")
     return np.stack([grid[seen].min(axis=0), grid[seen].max(axis=0)])

@@ -414,26 +414,25 @@ class FrameKinematics:
         leaves = [i for i, a in enumerate(adj) if len(a) == 1]
         if len(leaves) < 3:
             return FrameModel(note=f"{len(leaves)} limb ends found, at least 3 needed")
-        ends = {}
-        for leaf in leaves:  # thickness: voxels on the nodes of its last end_length metres
-            dl, _ = _bfs(adj, lengths, leaf)
-            ends[leaf] = float(np.mean(size[dl <= self.end_length]))
-        split = _legs_by_topology(adj, lengths, leaves, ends) if self.topology else None
+        split = None
+        if self.topology and len(leaves) >= 4:
+            ends = {}
+            for leaf in leaves:  # thickness: voxels on the nodes of its last end_length m
+                dl, _ = _bfs(adj, lengths, leaf)
+                ends[leaf] = float(np.mean(size[dl <= self.end_length]))
+            split = _legs_by_topology(adj, lengths, leaves, ends)
         if split is not None:
             legs, hip = split
-            uppers = [leaf for leaf in sorted(leaves, key=lambda i: nodes[i, 2])
-                      if leaf not in legs]
         else:
             legs = _legs(adj, lengths, leaves, nodes[:, 2])
-            uppers = [leaf for leaf in sorted(leaves, key=lambda i: nodes[i, 2])
-                      if leaf not in legs]
-            top = uppers[int(np.argmax(nodes[uppers, 2]))]
+            top = max((leaf for leaf in leaves if leaf not in legs), key=lambda i: nodes[i, 2])
             # H: the node on all three paths between the legs and the highest leaf.
             d0, p0 = _bfs(adj, lengths, legs[0])
             d1, _ = _bfs(adj, lengths, legs[1])
             dt, _ = _bfs(adj, lengths, top)
             on = [n for n in _path(p0, legs[0], legs[1])]
             hip = min(on, key=lambda n: d0[n] + d1[n] + dt[n])
+        uppers = [leaf for leaf in sorted(leaves, key=lambda i: nodes[i, 2]) if leaf not in legs]
         dh, ph = _bfs(adj, lengths, hip)
         thick = []
         for u in uppers:

@@ -30,7 +30,7 @@ Example (``session`` from :func:`~core.capture.session.open_session`)::
 
 from __future__ import annotations
 
-import inspect
+import copy
 import multiprocessing as mp
 import time
 from collections.abc import Callable, Iterable
@@ -248,6 +248,12 @@ def _run(frame: int) -> FrameOutcome:
     return out
 
 
+def _spread(frames: list[int], n: int) -> list[int]:
+    """Up to ``n`` of ``frames`` spread evenly over them, in order."""
+    pick = np.unique(np.linspace(0, len(frames) - 1, min(n, len(frames))).round())
+    return [frames[int(i)] for i in pick]
+
+
 MIN_CAMERAS = 4
 """Implausible cameras are dropped only while at least this many cameras remain."""
 
@@ -255,13 +261,11 @@ MIN_CAMERAS = 4
 def _drop_implausible(session: CaptureSession, frames: list[int]
                       ) -> tuple[CaptureSession, tuple[str, ...]]:
     """The session without cameras whose silhouettes from frames fail the check."""
-    import dataclasses
     import warnings
 
     if all(src.kind in ("masks", "still") for src in session._sources):
         return session, ()  # given masks are taken as they are
-    pick = sorted({frames[int(i)] for i in np.linspace(0, len(frames) - 1, min(7, len(frames)))})
-    checks = session.check_silhouettes(pick)
+    checks = session.check_silhouettes(_spread(frames, 7))
     session._mog = None  # the check read frames out of order; MOG2 starts afresh
     bad = [i for i, c in enumerate(checks) if not c.ok]
     if not bad:
@@ -274,9 +278,7 @@ def _drop_implausible(session: CaptureSession, frames: list[int]
     for i in bad:
         warnings.warn(f"{checks[i].reason} It is left out of this capture.", stacklevel=3)
     keep = [i for i in range(len(session.cameras)) if i not in bad]
-    return (dataclasses.replace(session, cameras=[session.cameras[i] for i in keep],
-                                _sources=[session._sources[i] for i in keep], _mog=None),
-            tuple(checks[i].reason for i in bad))
+    return session.subset(keep), tuple(checks[i].reason for i in bad)
 
 
 BOUNDS_FRAMES = 12
@@ -289,9 +291,9 @@ def session_bounds(session: CaptureSession, frames: Iterable[int] | None = None
     up to :data:`BOUNDS_FRAMES` of ``frames`` (all when None), carved coarsely in the space at
     least half of the cameras see (an object partly out of some views is not cut)."""
     todo = list(range(session.n_frames)) if frames is None else list(frames)
-    pick = np.unique(np.linspace(0, len(todo) - 1, min(BOUNDS_FRAMES, len(todo))).round())
     search = common_bounds(session.cameras, share=0.5)
-    return hull_bounds(session.cameras, (session.masks(todo[int(i)]) for i in pick), search)
+    return hull_bounds(session.cameras, (session.masks(f) for f in _spread(todo, BOUNDS_FRAMES)),
+                       search)
 
 
 def _keep(keep_intermediate: bool | Iterable[str] | None) -> frozenset[str]:
@@ -361,11 +363,11 @@ def capture(session: CaptureSession, frames: Iterable[int] | None = None, resolu
     if not todo or bad:
         raise CaptureError(f"frames must be a non-empty list of frames 0 to "
                            f"{session.n_frames - 1}; got {bad[:5] if bad else 'none'}.")
+    dropped: tuple[str, ...] = ()
+    if check_cameras:  # first, so a camera left out does not shape the capture volume
+        session, dropped = _drop_implausible(session, todo)
     if box is None:  # no session.toml bounds: the hull's box over some of the frames
         box = session_bounds(session, todo)
-    dropped: tuple[str, ...] = ()
-    if check_cameras:
-        session, dropped = _drop_implausible(session, todo)
     t = time.perf_counter()
     carver = Carver(session.cameras, box, resolution=resolution, margin=margin,
                     tolerance=tolerance)
@@ -375,9 +377,8 @@ def capture(session: CaptureSession, frames: Iterable[int] | None = None, resolu
     _kinematics = kinematics or FrameKinematics()
     upright = None
     if _kinematics.topology:  # both readings of the legs; the session picks one
-        params = {k: getattr(_kinematics, k)
-                  for k in inspect.signature(FrameKinematics).parameters}
-        upright = FrameKinematics(**{**params, "topology": False})
+        upright = copy.copy(_kinematics)
+        upright.topology = False
     _STATE.update(session=session, carver=carver, nss=nss or NonlinearSphericalShells(),
                   kinematics=_kinematics, keep=keep, min_views=min_views, upright=upright)
     outcomes: list[FrameOutcome] = []

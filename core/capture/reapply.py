@@ -7,8 +7,8 @@ in the root's frame (the rest pose is the mean pose). A frame's rotations, paren
 
 * the rest pose is expressed in a torso frame: z along the spine (root to neck), x from one
   hip to the other (the elbows' when there are no hips), y = z x x;
-* a joint with one child (children at no offset, the arms' bases when the frames show no
-  shoulder, do not count): the parent's rotation, then the smallest rotation that turns the
+* a joint with one child (children at no offset, the arms' ball joints at the neck, do not
+  count): the parent's rotation, then the smallest rotation that turns the
   child's rest direction onto the observed one (a bone has no twist to observe);
 * a joint with several children (the root with the spine and both hips, the neck with
   the head and the arms): the rotation that best maps the rest offsets onto the observed

@@ -5,8 +5,10 @@ See ``docs/sessions.md`` for the layout.
 
 from __future__ import annotations
 
+import dataclasses
 import os
 import tomllib
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -97,6 +99,12 @@ class CaptureSession:
                                    f"{cam.size[0]}x{cam.size[1]}.")
             out.append(m)
         return out
+
+    def subset(self, cameras: Sequence[int]) -> CaptureSession:
+        """The same session seen by some of its cameras (indices, in the order given)."""
+        keep = [int(i) for i in cameras]
+        return dataclasses.replace(self, cameras=[self.cameras[i] for i in keep],
+                                   _sources=[self._sources[i] for i in keep], _mog=None)
 
     def check_silhouettes(self, frames: list[int] | None = None, n: int = 7
                           ) -> list[CameraCheck]:

@@ -131,7 +131,7 @@ def test_a_camera_whose_silhouettes_are_implausible_is_left_out(tiny_session, tm
     assert len(dropped) == 1 and "cam3" in dropped[0]
     assert [c.name for c in kept.cameras] == ["cam1", "cam2", "cam4", "cam5", "cam6"]
     assert len(kept.masks(0)) == 5
-    fewer = dataclasses.replace(s, cameras=s.cameras[:4], _sources=s._sources[:4])
+    fewer = s.subset(range(4))
     with pytest.warns(UserWarning, match="kept"):  # it would leave three: kept, warned
         assert _drop_implausible(fewer, [0])[1] == ()
 
