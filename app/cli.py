@@ -101,7 +101,8 @@ def cmd_derive(args: argparse.Namespace) -> int:
         c_atn=args.c_atn, c_offset=args.c_offset, ctn_support=args.ctn_support,
         max_shift_s=args.max_shift, gap=args.gap,
         threshold=args.threshold, min_run_s=args.min_run, refine_s=args.refine,
-        behaviors=args.behaviors, share=args.share, channels=channels, n_jobs=args.jobs)
+        behaviors=args.behaviors, share=args.share, extent_weight=args.extent_weight,
+        channels=channels, n_jobs=args.jobs)
     learner.fit(motion, progress=ProgressBar(), source={"file": Path(args.motion).name})
     vocab = learner.vocabulary_
     vocab.save(args.output)
@@ -520,9 +521,12 @@ def build_parser() -> argparse.ArgumentParser:
     g.add_argument("--behaviors", choices=("windows", "meta"), default="windows",
                    help="behaviours from windowed posture statistics (default) or the "
                    "published meta-level spatio-temporal Isomap of the primitive sequence")
-    g.add_argument("--share", type=float, default=0.85,
+    g.add_argument("--share", type=float, default=1.0,
                    help="windows: behaviours whose primitive histograms overlap this much "
                    "(Bhattacharyya coefficient) are one; 1 joins none")
+    g.add_argument("--extent-weight", type=float, default=0.5,
+                   help="windows: a channel counts in proportion to the body beyond its "
+                   "joint up to this share of the median joint's; 0 counts all alike")
     g.add_argument("--channels", help="comma-separated channel names or patterns "
                    "(default: every joint angle plus root.pitch,root.roll)")
     g.add_argument("--jobs", type=int, default=1, help="processes (-1: one per core)")

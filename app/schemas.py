@@ -64,6 +64,7 @@ class DeriveRequest(BaseModel):
     channels: str | list[str] | None = None
     behaviors: Literal["windows", "meta"] | None = None
     share: float | None = Field(default=None, ge=0, le=1)
+    extent_weight: float | None = Field(default=None, ge=0)
 
 
 class CaptureRequest(BaseModel):

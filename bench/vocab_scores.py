@@ -109,10 +109,13 @@ def main() -> None:
 
 CANDIDATES = {
     "defaults": {},
-    "no sharing": {"share": 1.0},
-    "share 0.6": {"share": 0.6},
+    "unweighted": {"extent_weight": 0.0},
+    "extent 1.0": {"extent_weight": 1.0},
+    "extent 2.0": {"extent_weight": 2.0},
+    "share 0.85": {"share": 0.85},
+    "unweighted, share 0.85": {"extent_weight": 0.0, "share": 0.85},
     "runs of 1 s": {"min_run_s": 1.0},
-    "published meta level": {"behaviors": "meta", "min_run_s": 1.0},
+    "published meta level": {"behaviors": "meta", "min_run_s": 1.0, "extent_weight": 0.0},
 }
 """Settings the defaults were chosen from (the first is the chosen one)."""
 
@@ -160,7 +163,7 @@ def suite_main(jobs: int) -> None:
     from bench.suite import build_suite
     from bench.suite.exercises import make_routine
     from bench.suite.run import run
-    from bench.suite.select import leave_one_group_out
+    from bench.suite.heldout import leave_one_group_out
 
     trials = build_suite() + _cmu_trials()
     groups = list(dict.fromkeys(t.group for t in trials))

@@ -20,7 +20,7 @@ from core.vocab.behaviors import (
     refine_boundaries,
 )
 from core.vocab.distance import boundary_shifts, distance_points, segment_distances
-from core.vocab.features import repair_nans, up_axis, vocabulary_features
+from core.vocab.features import extent_weights, repair_nans, up_axis, vocabulary_features
 from core.vocab.normalize import time_normalise
 from core.vocab.primitives import cluster_primitives, renumber, unassign_rare
 from core.vocab.segment import Segmenter
@@ -102,21 +102,25 @@ def recurring_groups(labels: np.ndarray, durations: np.ndarray, *, n_labels: int
 def window_behaviors(features: np.ndarray, bounds: np.ndarray, fps: float, *, width_s: float,
                      parsimony: float, k_max: int, min_run_s: float, n_components: int,
                      primitives: np.ndarray | None = None, share: float = 1.0,
-                     refine_s: float = 0.0) -> BehaviorResult:
+                     refine_s: float = 0.0, weights: np.ndarray | None = None
+                     ) -> BehaviorResult:
     """Behaviours of :class:`~core.vocab.windows.WindowBehaviors` as a
     :class:`~core.vocab.behaviors.BehaviorResult`.
 
     A segment's behaviour is the one most of its frames have; its behaviour embedding is
-    the leading principal components of the descriptor at its middle frame. Behaviours
-    whose segments are instances of the same primitives (Bhattacharyya coefficient of their
-    histograms of sweep-and-prune groups, rare ones included, at least ``share``) are one
-    behaviour performed twice: a walk that turns and one that does not share their steps.
-    The groups before rare ones are dissolved are finer: dissolved into a few frequent
-    primitives, every behaviour of a recombined CMU performance shares them (recombined
-    groups of the suite: 0.80 accuracy with those, 0.91 with these).
+    the leading principal components of the descriptor at its middle frame; ``weights``
+    (D,) weigh the channels (None: all alike).
+
+    With ``share`` below 1, behaviours whose segments are instances of the same primitives
+    (Bhattacharyya coefficient of their histograms of sweep-and-prune groups, rare ones
+    included, at least ``share``) are one behaviour performed twice. That joined 86_01's
+    walks, which only its right toe's drift told apart, but also distinct behaviours whose
+    segments fall into the few coarse primitives of a recombined performance (0.91 against
+    0.99 without); weighting the channels by the body beyond their joint joins the walks
+    without it, so ``share`` is 1 by default.
     """
     wb = WindowBehaviors(width_s=width_s, parsimony=parsimony, k_max=k_max,
-                         min_run_s=min_run_s).fit(features, fps=fps)
+                         min_run_s=min_run_s).fit(features, fps=fps, weights=weights)
     frames = wb.labels_
     seg = np.array([np.bincount(frames[a:b]).argmax() for a, b in bounds], dtype=np.int64)
     if primitives is not None and share < 1.0:
@@ -193,6 +197,9 @@ class VocabularyLearner:
         max_behaviors: most behaviours considered.
         share: behaviours whose primitive histograms overlap this much (Bhattacharyya
             coefficient) are joined; 1 joins none.
+        extent_weight: windows: a channel counts in proportion to its joint's distal
+            extent (the body beyond it) up to this share of the median extent, fully
+            above it (:func:`~core.vocab.features.extent_weights`); 0 counts all alike.
         min_instances: windows: a primitive is performed at least this often; the
             segments of rarer groups join the nearest primitive when they are as close to
             it as its instances are to each other, and are otherwise unassigned (-1).
@@ -228,6 +235,7 @@ class VocabularyLearner:
         "parsimony": [Interval("real", 0, 1)],
         "max_behaviors": [Interval("int", 1, None)],
         "share": [Interval("real", 0, 1)],
+        "extent_weight": [Interval("real", 0, None)],
         "min_instances": [Interval("int", 1, None)],
         "n_jobs": [Interval("int", -1, None)],
     }
@@ -240,7 +248,8 @@ class VocabularyLearner:
                  max_len_s: float = 1.5, smooth_s: float = 1 / 15,
                  max_shift_s: float = 0.1, channels: Sequence[str] | None = None,
                  behaviors: str = "windows", window_s: float = 1.0, parsimony: float = 1.0,
-                 max_behaviors: int = 10, share: float = 0.85, min_instances: int = 3,
+                 max_behaviors: int = 10, share: float = 1.0, extent_weight: float = 0.5,
+                 min_instances: int = 3,
                  n_jobs: int = 1) -> None:
         self.method = method
         self.n_samples = n_samples
@@ -264,6 +273,7 @@ class VocabularyLearner:
         self.parsimony = parsimony
         self.max_behaviors = max_behaviors
         self.share = share
+        self.extent_weight = extent_weight
         self.min_instances = min_instances
         self.n_jobs = n_jobs
 
@@ -339,7 +349,9 @@ class VocabularyLearner:
                                    parsimony=self.parsimony, k_max=self.max_behaviors,
                                    min_run_s=self.min_run_s, n_components=self.n_components,
                                    primitives=clusters, share=self.share,
-                                   refine_s=self.refine_s)
+                                   refine_s=self.refine_s,
+                                   weights=extent_weights(motion.skeleton, feats.channels,
+                                                          self.extent_weight))
         else:
             res = derive_behaviors(prim, st.embedding_, bounds, feats.values, motion.fps,
                                    c_ctn=self.c_ctn, c_atn=self.c_atn, c_offset=self.c_offset,

@@ -16,7 +16,7 @@ from core.skeleton import Skeleton
 
 __all__ = ["vocabulary_features", "repair_nans", "limb_centroids", "find_limbs",
            "body_frame_positions", "up_axis", "gimbal_joints", "rotation_vector_joints",
-           "TILT_ORDERS", "GIMBAL_MARGIN", "ROTATION_VECTOR_DOFS"]
+           "distal_extents", "extent_weights", "TILT_ORDERS", "GIMBAL_MARGIN", "ROTATION_VECTOR_DOFS"]
 
 
 TILT_ORDERS = {"x": "XYZ", "y": "YXZ", "z": "ZXY"}
@@ -217,6 +217,46 @@ def _as_rotation_vectors(motion: Motion, values: npt.NDArray[np.float64],
         columns[at:at] = list(vec.T)
         out_names[at:at] = [f"{joint}.{d}" for d in ROTATION_VECTOR_DOFS]
     return np.stack(columns, axis=1), out_names
+
+
+def distal_extents(skeleton: Skeleton) -> npt.NDArray[np.float64]:
+    """(J,) float64 length in [m] of the body beyond each joint: the summed bone lengths
+    (offsets) of its descendants, end sites included."""
+    length = np.linalg.norm(skeleton.offsets, axis=1)  # (J,) bone into each joint
+    below = length.copy()
+    for j in range(len(skeleton.names) - 1, 0, -1):  # parents come first
+        if skeleton.parents[j] >= 0:
+            below[skeleton.parents[j]] += below[j]
+    return below - length
+
+
+def extent_weights(skeleton: Skeleton | None, channels: Sequence[str], share: float
+                   ) -> npt.NDArray[np.float64]:
+    """(D,) float64 weight of each channel: its joint's distal extent over ``share`` times
+    the channels' median extent, capped at 1.
+
+    A turn of a joint moves the body beyond it; a toe, a finger or the head carries little
+    of the posture but much of a capture's glitches (CMU 86_01's right toe drifts by 80
+    degrees halfway through the trial, and the walks before and after it looked like two
+    behaviours). Channels of joints the skeleton does not name (``root.pitch``), every
+    channel without a skeleton, and every channel with ``share`` 0 weigh 1.
+
+    Args:
+        skeleton: the motion's joint tree, or None.
+        channels: the D feature channels, ``<joint>.<dof>``.
+        share: extents below this share of the median are weighed down in proportion.
+    """
+    out = np.ones(len(channels))
+    if skeleton is None or share <= 0 or not len(channels):
+        return out
+    ext = dict(zip(skeleton.names, distal_extents(skeleton), strict=True))
+    d = np.array([ext.get(c.rsplit(".", 1)[0], np.nan) for c in channels])
+    if np.all(np.isnan(d)):
+        return out
+    ref = share * float(np.nanmedian(d))
+    if ref <= 0:
+        return out
+    return np.where(np.isnan(d), 1.0, np.minimum(d, ref) / ref)
 
 
 def find_limbs(source: Motion | Skeleton, min_reach: float = 0.15) -> list[list[int]]:

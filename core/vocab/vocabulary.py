@@ -23,6 +23,7 @@ from core.io._text import atomic_write_bytes, atomic_write_text
 from core.io.npz import skeleton_arrays, skeleton_from_arrays
 from core.skeleton import Skeleton
 from core.vocab.behaviors import derive_behaviors, primitive_sequence
+from core.vocab.features import extent_weights
 from core.vocab.primitives import transition_matrix
 from core.vocab.windows import WindowClassifier
 
@@ -173,7 +174,10 @@ class Vocabulary:
             return None
         clf = WindowClassifier(width_s=float(self.params.get("window_s", 1.0)),
                                min_run_s=float(self.params.get("min_run_s", 2.0)))
-        clf.fit(self.features, self.frame_behaviors, fps=self.fps)
+        # A vocabulary saved before the weights were introduced found its behaviours unweighted.
+        weights = extent_weights(self.skeleton, self.channels,
+                                 float(self.params.get("extent_weight", 0.0)))
+        clf.fit(self.features, self.frame_behaviors, fps=self.fps, weights=weights)
         return clf.predict(values, fps=self.fps if fps is None else fps)
 
     def frame_table(self) -> npt.NDArray[np.int64]:

@@ -8,8 +8,9 @@ descriptors, wherever and how often the behaviour comes back. The groups are fou
 k-means for every k up to ``k_max``, each labelling smoothed over ``min_run_s`` (a
 behaviour lasts longer than that), and the number of behaviours is the k of the best mean
 silhouette (with ``parsimony`` below 1, the smallest k within that share of the best).
-:func:`core.vocab.derive.window_behaviors` then joins behaviours whose segments are
-instances of the same primitives.
+Each channel counts with a weight, the body beyond its joint
+(:func:`core.vocab.features.extent_weights`): a toe's or a finger's glitch must not make
+one behaviour two.
 
 This replaces the published meta-level (a second spatio-temporal Isomap over the
 primitive sequence, :mod:`core.vocab.behaviors`, still there as ``behaviors="meta"``),
@@ -94,6 +95,19 @@ def _mode_filter(labels: npt.NDArray[np.int64], width: int) -> npt.NDArray[np.in
 def _absorb_short(labels: npt.NDArray[np.int64], min_len: int) -> npt.NDArray[np.int64]:
     """Runs shorter than ``min_len`` samples take the label of their longer neighbour."""
     return join_short_runs(labels, np.ones(len(labels)), min_len)
+
+
+def _weighted(x: npt.NDArray[np.float64], weights: npt.ArrayLike | None, what: str
+              ) -> npt.NDArray[np.float64]:
+    """``x`` (T, D) with each channel scaled by its weight (a window's mean and spread
+    scale with it)."""
+    if weights is None:
+        return x
+    w = np.asarray(weights, dtype=np.float64)
+    if w.shape != (x.shape[1],) or not np.all(np.isfinite(w)) or np.any(w < 0):
+        raise DataError(f"{what}: weights must be {x.shape[1]} finite values >= 0, one per "
+                        f"channel; got shape {w.shape}.")
+    return x * w[None, :]
 
 
 def _standardise(desc: npt.NDArray[np.float64]) -> tuple[npt.NDArray[np.float64],
@@ -199,13 +213,17 @@ class WindowBehaviors:
                      key=lambda c: c.k, default=candidates[0])
         return chosen, candidates
 
-    def fit(self, values: npt.ArrayLike, y: object = None, *, fps: float) -> WindowBehaviors:
-        """Label the frames of ``values`` (T, D) recorded at ``fps`` [Hz]."""
+    def fit(self, values: npt.ArrayLike, y: object = None, *, fps: float,
+            weights: npt.ArrayLike | None = None) -> WindowBehaviors:
+        """Label the frames of ``values`` (T, D) recorded at ``fps`` [Hz], each channel
+        counted with its ``weights`` (D,) (:func:`core.vocab.features.extent_weights`;
+        None: all alike)."""
         check_params(self)
         x = np.asarray(values, dtype=np.float64)
         if x.ndim != 2 or len(x) < 2:
             raise DataError(f"behaviours need (T, D) channels over at least 2 frames; got "
                             f"shape {x.shape}.")
+        x = _weighted(x, weights, "behaviours")
         n_frames = len(x)
         step = max(1, int(round(fps / self.rate)))
         desc, _, _ = _standardise(window_descriptors(x, fps, self.width_s)[::step])  # (N, 2D)
@@ -214,7 +232,6 @@ class WindowBehaviors:
         rng = np.random.default_rng(self.seed)
         chosen, candidates = self._best_split(desc, run, rng)
         labels = chosen.labels
-        # Sample i stands at frame i * step: every frame takes its nearest sample's label.
         # Sample i stands at frame i * step: every frame takes its nearest sample's label.
         nearest = np.minimum(np.round(np.arange(n_frames) / step).astype(np.int64), n - 1)
         self.labels_ = renumber(labels[nearest])
@@ -242,6 +259,7 @@ class WindowClassifier:
         centres_: (B, 2D) descriptor centre of each behaviour.
         spread_: (B,) root-mean-square distance of a behaviour's frames to its centre.
         mean_, scale_: (2D,) and scalar, the training descriptors' standardisation.
+        weights_: (D,) weight of each channel, or None.
     """
 
     _constraints = {
@@ -253,15 +271,19 @@ class WindowClassifier:
         self.width_s = width_s
         self.min_run_s = min_run_s
 
-    def fit(self, values: npt.ArrayLike, labels: npt.ArrayLike, *, fps: float
-            ) -> WindowClassifier:
-        """Learn from (T, D) ``values`` at ``fps`` [Hz] and their (T,) behaviour labels."""
+    def fit(self, values: npt.ArrayLike, labels: npt.ArrayLike, *, fps: float,
+            weights: npt.ArrayLike | None = None) -> WindowClassifier:
+        """Learn from (T, D) ``values`` at ``fps`` [Hz] and their (T,) behaviour labels,
+        each channel counted with its ``weights`` (D,) (None: all alike), as the
+        behaviours were found."""
         check_params(self)
         x = np.asarray(values, dtype=np.float64)
         lab = np.asarray(labels, dtype=np.int64)
         if x.ndim != 2 or len(x) != len(lab) or not (lab >= 0).any():
             raise DataError(f"a classifier needs (T, D) values and (T,) labels, some >= 0; got "
                             f"shapes {x.shape} and {lab.shape}.")
+        self.weights_ = None if weights is None else np.asarray(weights, dtype=np.float64)
+        x = _weighted(x, self.weights_, "classifier")
         z, self.mean_, self.scale_ = _standardise(window_descriptors(x, fps, self.width_s))
         ids = np.arange(int(lab.max()) + 1)
         self.centres_ = np.stack([z[lab == b].mean(axis=0) if (lab == b).any()
@@ -278,6 +300,7 @@ class WindowClassifier:
         if x.ndim != 2 or x.shape[1] != self.centres_.shape[1] // 2:
             raise DataError(f"values must be (T, {self.centres_.shape[1] // 2}) over the "
                             f"vocabulary's channels; got shape {x.shape}.")
+        x = _weighted(x, self.weights_, "classifier")
         z = (window_descriptors(x, fps, self.width_s) - self.mean_) / self.scale_
         d = cdist(z, np.where(np.isfinite(self.centres_), self.centres_, 1e300))
         lab = np.argmin(d / self.spread_[None, :], axis=1).astype(np.int64)

@@ -71,23 +71,26 @@ def accuracy_86_01(motion, labels_path, **params):
 
 
 def test_86_01_keeps_its_behaviours_under_noise(motion_01, labels_path):
-    """At 30 fps with 0.01 rad of white noise on every angle (a capture's jitter). The
-    windowed behaviours keep 86_01's four behaviours on seeds 3 and 4 (0.99); on seed 0
-    one walk stretch stays a behaviour of its own (0.86), which is the floor here."""
+    """At 30 fps with 0.01 rad of white noise on every angle (a capture's jitter), the
+    windowed behaviours keep 86_01's four behaviours (0.99 on each seed; before channels
+    were weighted by the body beyond their joint, one walk stretch of seed 0 stayed a
+    behaviour of its own, 0.86)."""
     acc = [accuracy_86_01(noisy_30fps(motion_01, seed, 0.01), labels_path) for seed in (0, 3, 4)]
-    assert min(acc) >= 0.85
-    assert np.mean(acc) >= 0.93
+    assert min(acc) >= 0.95
 
 
 @pytest.mark.parametrize("seed", [1, 3])
 def test_86_01_keeps_its_behaviours_under_a_capture_like_error(motion_01, labels_path, seed):
     """At 30 fps with 0.02 rad of noise correlated over a frame (a capture's error persists
-    a few frames), the segmentation's boundaries move by a few frames: the seeds that joined
-    the kicks to walking or punching before segments were compared with their ends moved
-    (``max_shift_s``); with the exemplars compared as cut they score 0.81."""
+    a few frames), the segmentation's boundaries move by a few frames. Behaviours joined by
+    the primitives their segments share (``share`` 0.85, the default until the channels
+    were weighted) joined the kicks to walking or punching unless segments were compared
+    with their ends moved (``max_shift_s``): 0.81 with the exemplars compared as cut. The
+    windowed behaviours alone do not depend on the primitives (0.99 either way)."""
     noisy = noisy_30fps(motion_01, seed, 0.02, correlated=1.0)
-    assert accuracy_86_01(noisy, labels_path, max_shift_s=0.1) >= 0.95
-    assert accuracy_86_01(noisy, labels_path, max_shift_s=0.0) < 0.9
+    assert accuracy_86_01(noisy, labels_path) >= 0.95
+    assert accuracy_86_01(noisy, labels_path, max_shift_s=0.0) >= 0.95
+    assert accuracy_86_01(noisy, labels_path, max_shift_s=0.0, share=0.85) < 0.9
 
 
 def test_a_negative_boundary_shift_is_refused(motion_01):

@@ -3,12 +3,16 @@
 from types import SimpleNamespace
 
 import numpy as np
+import pytest
+from hypothesis import given
+from hypothesis import strategies as st
 from scipy.spatial.transform import Rotation
 
 from core.motion import Motion
 from core.skeleton import Skeleton
 from core.vocab.export import to_motion
-from core.vocab.features import find_limbs, up_axis, vocabulary_features
+from core.vocab.features import (distal_extents, extent_weights, find_limbs, up_axis,
+                                 vocabulary_features)
 
 ROT = ("rz", "ry", "rx")
 
@@ -123,3 +127,52 @@ def test_a_knee_near_gimbal_lock_is_seen_as_a_rotation_vector(bvh_files):
 
 def test_cmu_joints_stay_euler_angles(motion_09):
     assert not [c for c in vocabulary_features(motion_09).channels if c.endswith(".vx")]
+
+
+# -- channel weights by the body beyond each joint ---------------------------------------------
+
+def chain() -> Skeleton:
+    """root -> hip (0.1 m) -> knee (0.4 m) -> ankle (0.4 m) -> toe (0.05 m) -> toe_end (0.02 m)."""
+    names = ["root", "hip", "knee", "ankle", "toe", "toe_end"]
+    offsets = np.array([[0, 0, 0], [0, -0.1, 0], [0, -0.4, 0], [0, -0.4, 0], [0, 0, 0.05],
+                        [0, 0, 0.02]], float)
+    chans = [("tx", "ty", "tz", "rx")] + [("rx",)] * 4 + [()]
+    return Skeleton(names, [-1, 0, 1, 2, 3, 4], offsets, chans,
+                    ["X", "X", "X", "X", "X", ""])
+
+
+def test_distal_extents_sum_the_bones_beyond_each_joint():
+    np.testing.assert_allclose(distal_extents(chain()), [0.97, 0.87, 0.47, 0.07, 0.02, 0.0])
+    sk = captured_like()[0].skeleton
+    ext = dict(zip(sk.names, distal_extents(sk), strict=True))
+    # Both legs and an arm hang below the root; the neck carries the head and both arms.
+    assert ext["leg1_1"] == pytest.approx(0.42 + np.hypot(0.05, 0.42))
+    assert ext["neck"] == pytest.approx(0.25 + 2 * (np.hypot(0.2, 0.05) + 0.3 + 0.25))
+    assert ext["arm1_end"] == 0.0
+
+
+def test_extent_weights_scale_down_the_small_joints_only():
+    channels = ["hip.rx", "knee.rx", "ankle.rx", "toe.rx", "root.pitch"]
+    # Extents 0.87, 0.47, 0.07, 0.02 and the root's 0.97 (its tilt turns the whole body):
+    # median 0.47.
+    w = extent_weights(chain(), channels, 0.5)
+    np.testing.assert_allclose(w, [1.0, 1.0, 0.07 / 0.235, 0.02 / 0.235, 1.0])
+    np.testing.assert_array_equal(extent_weights(chain(), channels, 0.0), np.ones(5))
+    np.testing.assert_array_equal(extent_weights(None, channels, 0.5), np.ones(5))
+    np.testing.assert_array_equal(extent_weights(chain(), ["a.rx", "b.ry"], 0.5), np.ones(2))
+    assert extent_weights(chain(), [], 0.5).shape == (0,)
+
+
+@given(st.floats(0.0, 10.0), st.lists(st.sampled_from(
+    ["hip.rx", "knee.rx", "ankle.rx", "toe.rx", "root.rx", "toe_end.rx", "x.ry"]), max_size=8))
+def test_extent_weights_lie_in_zero_one_and_grow_with_the_extent(share, channels):
+    w = extent_weights(chain(), channels, share)
+    assert w.shape == (len(channels),)
+    assert np.all((w >= 0) & (w <= 1))
+    ext = dict(zip(chain().names, distal_extents(chain()), strict=True))
+    known = [(ext[c.split(".")[0]], wi) for c, wi in zip(channels, w, strict=True)
+             if c.split(".")[0] in ext]
+    for (ea, wa) in known:
+        for (eb, wb) in known:
+            if ea < eb:
+                assert wa <= wb

@@ -114,3 +114,20 @@ def test_window_classifier_known_answer():
     pred = clf.predict(test, fps=fps)
     truth = np.r_[np.ones(600, int), np.zeros(600, int), np.ones(300, int)]
     assert (pred == truth).mean() > 0.95
+
+
+def test_window_classifier_sees_the_channels_as_weighted_in_fit():
+    fps = 60.0
+    t = np.arange(int(20 * fps)) / fps
+    a = np.stack([np.sin(2 * np.pi * t), np.zeros_like(t)], axis=1)
+    b = a + np.array([0.0, 0.3])  # b differs from a only by channel 1's level
+    train, labels = np.concatenate([a, b]), np.r_[np.zeros(len(t), int), np.ones(len(t), int)]
+    test = np.concatenate([b[:600], a[:600]])
+    truth = np.r_[np.ones(600, int), np.zeros(600, int)]
+    plain = WindowClassifier().fit(train, labels, fps=fps)
+    assert (plain.predict(test, fps=fps) == truth).mean() > 0.95
+    weighted = WindowClassifier().fit(train, labels, fps=fps, weights=[1.0, 0.5])
+    np.testing.assert_array_equal(weighted.weights_, [1.0, 0.5])
+    # Channel 1 weighs half in training and in prediction alike: the same answer.
+    assert (weighted.predict(test, fps=fps) == truth).mean() > 0.95
+    assert plain.weights_ is None

@@ -271,3 +271,26 @@ def test_fits_are_deterministic():
     assert a.scores_ == b.scores_
     # Refitting the same learner gives the same again.
     np.testing.assert_array_equal(a.fit(x, fps=FPS).labels_, b.labels_)
+
+
+def test_a_lightly_weighted_glitch_does_not_split_a_behaviour():
+    # Two regimes, A B A B; one channel (a toe, say) jumps by 1 rad halfway and stays, as
+    # 86_01's right toe does: each regime before and after looks like another behaviour.
+    x, truth = regimes("ABAB", 0)
+    x[len(x) // 2:, 3] += 1.0
+    plain = WindowBehaviors().fit(x, fps=FPS)
+    assert plain.n_behaviors_ >= 4 and hungarian_accuracy(plain.labels_, truth) < 0.6
+    w = np.ones(x.shape[1])
+    w[3] = 0.1
+    weighted = WindowBehaviors().fit(x, fps=FPS, weights=w)
+    assert weighted.n_behaviors_ == 2 and hungarian_accuracy(weighted.labels_, truth) > 0.95
+    # Weights scale the channels: weighting by 2 is the unweighted fit of twice the values.
+    a = WindowBehaviors().fit(x, fps=FPS, weights=np.full(x.shape[1], 2.0))
+    np.testing.assert_array_equal(a.labels_, WindowBehaviors().fit(2 * x, fps=FPS).labels_)
+
+
+def test_weights_must_be_one_finite_non_negative_value_per_channel():
+    x, _ = regimes("AB")
+    for bad in (np.ones(3), np.r_[np.ones(9), np.nan], np.r_[np.ones(9), -1.0]):
+        with pytest.raises(DataError, match=r"weights must be 10 finite values >= 0"):
+            WindowBehaviors().fit(x, fps=FPS, weights=bad)
