@@ -152,6 +152,29 @@ def cross_routine_rows(pairs: int = 6) -> list[list[object]]:
     return rows
 
 
+SEGMENT_TOL_S = 0.1
+"""Two segmentations agree on a boundary when they cut within this many seconds."""
+
+
+def _segment_agreement(trials, method: str) -> float:
+    """Mean F1 of ``method``'s segment starts against KCS's on the same files (one-to-one
+    matches within ``SEGMENT_TOL_S``)."""
+    from scipy.optimize import linear_sum_assignment
+
+    from core.vocab.segment import Segmenter
+
+    f1 = []
+    for t in trials:
+        motion = t.motion()
+        ref, got = (Segmenter(method=m).fit(motion).segmentation_.bounds[1:, 0]
+                    for m in ("kcs", method))
+        hit = np.abs(got[:, None] - ref[None, :]) <= SEGMENT_TOL_S * motion.fps
+        rows, cols = linear_sum_assignment(hit, maximize=True)
+        matched = int(hit[rows, cols].sum())
+        f1.append(2 * matched / max(len(ref) + len(got), 1))
+    return float(np.mean(f1))
+
+
 def _above(row: dict) -> bool:
     return row["p2v"]["accuracy"] > max(v["accuracy"] for v in row["peers"].values())
 
@@ -230,11 +253,16 @@ def suite_main(jobs: int) -> None:
             acc = float(np.mean([r["p2v"]["accuracy"] for r in by_method[m] if r["group"] == g]))
             row += [acc, acc - ref]
         seg_rows.append(row)
+    for row, g in zip(seg_rows, ("routines-amc", "recombined-amc", "cmu-86"), strict=True):
+        row += [_segment_agreement([t for t in skel if t.group == g], m)
+                for m in ("angles", "zfunction")]
     print("\nSegmentation from angles alone: the same files derived with KCS (skeleton), with "
           "KCS on groups of channels that move together (angles, the default without a "
-          "skeleton) and with the z-function; behaviour accuracy")
-    print(table(["group", "KCS", "angles", "angles - KCS", "z-function", "z-function - KCS"],
-                seg_rows))
+          "skeleton) and with the z-function; behaviour accuracy (the windowed behaviours "
+          "do not depend on the segments), and the segment boundaries' F1 against KCS's "
+          f"within {SEGMENT_TOL_S} s")
+    print(table(["group", "KCS", "angles", "angles - KCS", "z-function", "z-function - KCS",
+                 "angles bnd F1", "z-function bnd F1"], seg_rows))
     cross = cross_routine_rows()
     print("\nCross-routine classification: a vocabulary derived on routine A labels routine B "
           "(B performs A's exercises in another order, seed, tempo and noise)")
