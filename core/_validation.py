@@ -10,7 +10,7 @@ from typing import Any
 
 from core.errors import NotFittedError, ParameterError
 
-__all__ = ["Interval", "Options", "validate_params", "check_params", "check_is_fitted"]
+__all__ = ["Interval", "Options", "SubsetOf", "validate_params", "check_params", "check_is_fitted"]
 
 
 @dataclass(frozen=True)
@@ -56,6 +56,20 @@ class Options:
 
     def __str__(self) -> str:
         return "one of " + ", ".join(repr(v) for v in self.values)
+
+
+@dataclass(frozen=True)
+class SubsetOf:
+    """A tuple or list of distinct values, each one of a fixed set (possibly empty)."""
+
+    values: tuple[Any, ...]
+
+    def accepts(self, value: Any) -> bool:
+        return (isinstance(value, (tuple, list)) and len(set(value)) == len(value)
+                and all(v in self.values for v in value))
+
+    def __str__(self) -> str:
+        return "a tuple of distinct values among " + ", ".join(repr(v) for v in self.values)
 
 
 def _describe(constraint: Any) -> str:

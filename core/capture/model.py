@@ -11,7 +11,9 @@ pooled into a Gaussian kernel density; its peaks above a threshold are the commo
 
 so that a joint found at the same place in every one of the chain's ``n_c`` valid frames
 peaks at 1. Left and right limbs are pooled (one density for the arms, one for the legs)
-so both sides get the same joints. A joint seen in at least ``min_peak`` = 15% of the
+so both sides get the same joints; a pair of alike legs that never shows a knee or an
+ankle bend (a subject standing straight) gets it where captures find it (:data:`LIMB_JOINTS`),
+since a leg without a knee is no human's. A joint seen in at least ``min_peak`` = 15% of the
 frames is a joint: an elbow held straight most of the time bends in few frames (on the
 synthetic 86_01 punches its peak is 0.22, the wrists' 0.19; at 0.25 both were missed, the
 arms one bone from the neck to the hand). Chain bases and ends are joints too: the root
@@ -36,7 +38,7 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.typing as npt
 
-from core._validation import Interval, check_params
+from core._validation import Interval, SubsetOf, check_params
 from core.capture.align import AlignedChains
 from core.capture.errors import CaptureError
 
@@ -44,6 +46,13 @@ __all__ = ["CommonModel", "CommonModeller", "joint_density"]
 
 _POOLS = {"arm1": ("arm1", "arm2"), "arm2": ("arm1", "arm2"),
           "leg1": ("leg1", "leg2"), "leg2": ("leg1", "leg2")}
+
+LIMB_JOINTS = {"arm": (0.47, 0.76), "leg": (0.46, 0.91)}
+"""Arc-length fractions of the elbow and the wrist along an arm's chain (neck to hand), of
+the knee and the ankle along a leg's (hip to toes), where the capture finds them when they
+bend: the 86_01 reference at 8 cameras (the same at scale 1.2: 0.48 / 0.74, 0.46 / 0.91).
+A limb held straight never shows its joint: a knee of a standing subject, a wrist of an arm
+pressed to the body."""
 
 
 @dataclass(frozen=True, eq=False)
@@ -132,6 +141,17 @@ class CommonModeller:
         pool_tolerance: left and right limbs pool their joints when their median lengths
             differ by at most this fraction (a leg missing below the knee, at half the
             other's length, keeps its own).
+        complete_limbs: the kinds of limb (``"arm"``, ``"leg"``) whose pair, when alike
+            (pooled) and showing fewer than two joints, gets the missing ones at their
+            :data:`LIMB_JOINTS` fractions (a found joint takes the nearer of the two); a
+            limb of its own (an amputee's) keeps what it shows. Legs only by default: on
+            the capture suite (8 cameras) the knees of straight legs take lying on the side
+            from 73.7 to 56.7 mm MPJPE and jumping jacks from 52.4 to 42.1, and cost
+            sitting on the floor 4.5 mm; the arms' wrists cost the toe touch 8 mm and
+            crossed arms 10.
+        min_whole: limbs are completed only when at least this share of the frames found
+            every chain of the model: with 4 cameras, whose hulls grow ghost limbs in most
+            frames, knees on them cost lying on the side 80 mm and the spin 44.
     """
 
     _constraints = {
@@ -141,12 +161,17 @@ class CommonModeller:
         "min_valid": [Interval("real", 0, 1)],
         "min_gap": [Interval("real", 0, 1)],
         "pool_tolerance": [Interval("real", 0, None)],
+        "complete_limbs": [SubsetOf(tuple(LIMB_JOINTS))],
+        "min_whole": [Interval("real", 0, 1)],
     }
 
     def __init__(self, *, bandwidth: float = 0.03, min_peak: float = 0.15,
                  margin: float = 0.08, min_valid: float = 0.05, min_gap: float = 0.15,
-                 pool_tolerance: float = 0.25) -> None:
+                 pool_tolerance: float = 0.25,
+                 complete_limbs: tuple[str, ...] = ("leg",), min_whole: float = 0.5) -> None:
+        self.min_whole = min_whole
         self.pool_tolerance = pool_tolerance
+        self.complete_limbs = complete_limbs
         self.bandwidth = bandwidth
         self.min_peak = min_peak
         self.margin = margin
@@ -182,6 +207,11 @@ class CommonModeller:
             peaks.append(peak)
             return len(names) - 1
 
+        # Joints from a prior are hung on chains the frames found: only when most frames
+        # found the whole body (a hull of few cameras grows ghost limbs, and a knee on a
+        # ghost is one more joint off).
+        modelled = [aligned.index(c) for c in aligned.names if c in have]
+        whole = float(aligned.valid[:, modelled].all(axis=1).mean()) >= self.min_whole
         typical = {c: float(np.nanmedian(aligned.lengths[aligned.valid[:, aligned.index(c)],
                                                          aligned.index(c)]))
                    for c in have}
@@ -203,7 +233,16 @@ class CommonModeller:
             for i in sorted(top, key=lambda i: -d[i]):
                 if all(abs(grid[i] - grid[k]) >= gap for k in kept):
                     kept.append(i)
-            return [(float(grid[i]), float(d[i])) for i in sorted(kept)]
+            found = [(float(grid[i]), float(d[i])) for i in sorted(kept)]
+            kind = chain.rstrip("12")
+            prior = LIMB_JOINTS.get(kind) if kind in self.complete_limbs and whole else None
+            if prior is None or len(pool) < 2 or len(found) >= 2:
+                return found
+            # A found joint is the prior's nearer one; the other comes from the prior (no
+            # density peak: NaN).
+            taken = {int(np.argmin([abs(f - q) for q in prior])) for f, _ in found}
+            found += [(q, float("nan")) for k, q in enumerate(prior) if k not in taken]
+            return sorted(found)
 
         def chain_joints(chain: str, parent: int, prefix: str) -> None:
             for k, (f, p) in enumerate(inner(chain), start=1):

@@ -3,7 +3,7 @@ import pytest
 
 from core.capture.align import align_frames
 from core.capture.kinematic import FrameModel
-from core.capture.model import CommonModeller, joint_density
+from core.capture.model import LIMB_JOINTS, CommonModeller, joint_density
 from core.capture.reapply import reapply
 from core.errors import ParameterError
 
@@ -44,7 +44,7 @@ def test_the_density_is_one_where_every_frame_has_the_joint():
 
 
 def test_the_common_model_has_a_torso_and_five_chains_with_elbows_and_knees(aligned):
-    m = CommonModeller().fit(aligned)
+    m = CommonModeller(complete_limbs=()).fit(aligned)
     assert m.chain_names() == ("torso", "head", "arm1", "arm2", "leg1", "leg2")
     assert m.names[0] == "root" and m.parents[0] == -1
     for limb in ("arm1", "arm2", "leg1", "leg2"):
@@ -226,9 +226,9 @@ def test_two_joints_a_few_centimetres_apart_are_one():
         return [f for f, c, n in zip(m.fractions, m.chains, m.names, strict=True)
                 if c == "arm1" and not n.endswith(("_end", "_base"))]
 
-    assert arm_joints(CommonModeller().fit(frames(0.5 + 0.08 / 0.7))) == \
-        pytest.approx([0.5], abs=0.02)
-    assert arm_joints(CommonModeller().fit(frames(0.83))) == pytest.approx([0.5, 0.83], abs=0.02)
+    plain = CommonModeller(complete_limbs=())
+    assert arm_joints(plain.fit(frames(0.5 + 0.08 / 0.7))) == pytest.approx([0.5], abs=0.02)
+    assert arm_joints(plain.fit(frames(0.83))) == pytest.approx([0.5, 0.83], abs=0.02)
 
 
 def test_a_leg_ending_at_the_knee_keeps_its_own_joints():
@@ -248,3 +248,58 @@ def test_a_leg_ending_at_the_knee_keeps_its_own_joints():
     assert leg1 == ["leg1_hip", "leg1_end"] and leg2 == ["leg2_hip", "leg2_1", "leg2_end"]
     pooled = CommonModeller(pool_tolerance=1.0).fit(align_frames(frames))
     assert "leg1_1" in pooled.names  # pooled as before: the knee's fraction on the stump
+
+
+def test_alike_limbs_that_show_one_joint_get_the_other_at_its_typical_fraction(aligned):
+    """The synthetic limbs bend only at half their length (an elbow, a knee): the wrist and
+    the ankle, never seen to bend, are added where a capture finds them when they do."""
+    m = CommonModeller(complete_limbs=("arm", "leg")).fit(aligned)
+    for limb, kind in (("arm1", "arm"), ("arm2", "arm"), ("leg1", "leg"), ("leg2", "leg")):
+        inner = [j for j, (c, n) in enumerate(zip(m.chains, m.names, strict=True))
+                 if c == limb and not n.endswith(("_end", "_base", "_hip"))]
+        assert [m.fractions[j] for j in inner] == pytest.approx([0.5, LIMB_JOINTS[kind][1]],
+                                                                abs=0.02)
+        assert m.peaks[inner[0]] == pytest.approx(2 / 3, abs=0.1)  # seen: its density
+        assert np.isnan(m.peaks[inner[1]])  # from the prior
+        assert m.parents[inner[1]] == inner[0] and m.names[inner[1]] == f"{limb}_2"
+
+
+def test_a_limb_never_seen_to_bend_gets_both_joints_and_a_found_one_keeps_its_place():
+    frames = []
+    for t in range(30):
+        fm = frame(t)
+        joints = dict(fm.joints)
+        joints["leg1"] = joints["leg2"] = np.zeros(0)  # straight legs: no knee, no ankle
+        joints["arm1"] = joints["arm2"] = np.array([0.8])  # a wrist, the elbow held straight
+        frames.append(FrameModel(fm.chains, joints, "", 0.4))
+    m = CommonModeller(complete_limbs=("arm", "leg")).fit(align_frames(frames))
+
+    def inner(limb):
+        return [float(f) for f, c, n in zip(m.fractions, m.chains, m.names, strict=True)
+                if c == limb and not n.endswith(("_end", "_base", "_hip"))]
+
+    assert inner("leg1") == inner("leg2") == pytest.approx(list(LIMB_JOINTS["leg"]))
+    assert inner("arm1") == pytest.approx([LIMB_JOINTS["arm"][0], 0.8], abs=0.01)
+
+
+def test_by_default_only_the_legs_are_completed(aligned):
+    m = CommonModeller().fit(aligned)
+    assert "leg1_2" in m.names and "leg2_2" in m.names
+    assert "arm1_2" not in m.names and "arm2_2" not in m.names
+    with pytest.raises(ParameterError, match="'complete_limbs'.*among 'arm', 'leg'"):
+        CommonModeller(complete_limbs=("tail",)).fit(aligned)
+
+
+def test_limbs_are_completed_only_when_most_frames_found_the_whole_body():
+    """An arm lost in two frames of three (as a hull of few cameras loses and grows limbs):
+    the legs' chains are not trusted with joints no frame showed."""
+    frames = []
+    for t in range(30):
+        fm = frame(t)
+        chains, joints = dict(fm.chains), dict(fm.joints)
+        if t % 3:
+            del chains["arm1"], joints["arm1"]
+        frames.append(FrameModel(chains, joints, "", 0.4))
+    aligned = align_frames(frames)
+    assert "leg1_2" not in CommonModeller().fit(aligned).names
+    assert "leg1_2" in CommonModeller(min_whole=0.3).fit(aligned).names
