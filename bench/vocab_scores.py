@@ -185,8 +185,8 @@ def suite_main(jobs: int) -> None:
     from bench.peers import PEERS
     from bench.suite import build_suite
     from bench.suite.exercises import make_routine
-    from bench.suite.run import run
     from bench.suite.heldout import leave_one_group_out
+    from bench.suite.run import run
 
     trials = build_suite() + _cmu_trials()
     groups = list(dict.fromkeys(t.group for t in trials))

@@ -16,7 +16,8 @@ from core.skeleton import Skeleton
 
 __all__ = ["vocabulary_features", "repair_nans", "limb_centroids", "find_limbs",
            "body_frame_positions", "up_axis", "gimbal_joints", "rotation_vector_joints",
-           "distal_extents", "extent_weights", "TILT_ORDERS", "GIMBAL_MARGIN", "ROTATION_VECTOR_DOFS"]
+           "distal_extents", "extent_weights", "TILT_ORDERS", "GIMBAL_MARGIN",
+           "ROTATION_VECTOR_DOFS"]
 
 
 TILT_ORDERS = {"x": "XYZ", "y": "YXZ", "z": "ZXY"}

@@ -11,8 +11,13 @@ from scipy.spatial.transform import Rotation
 from core.motion import Motion
 from core.skeleton import Skeleton
 from core.vocab.export import to_motion
-from core.vocab.features import (distal_extents, extent_weights, find_limbs, up_axis,
-                                 vocabulary_features)
+from core.vocab.features import (
+    distal_extents,
+    extent_weights,
+    find_limbs,
+    up_axis,
+    vocabulary_features,
+)
 
 ROT = ("rz", "ry", "rx")
 
