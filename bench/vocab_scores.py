@@ -175,6 +175,53 @@ def _segment_agreement(trials, method: str) -> float:
     return float(np.mean(f1))
 
 
+GLITCHES = ("rtoes.rx", "ltoes.rx", "rfingers.rx", "lthumb.rx")
+"""Channels of small joints a capture glitches on (CMU names)."""
+
+
+def glitched(trial, seed: int, size: float = 1.4):
+    """``trial`` with one of :data:`GLITCHES` offset by ``size`` [rad] from a random frame of
+    its middle third to the end, as 86_01's right toe drifts (about 80 degrees at frame
+    2800 of 4579); None when the trial has none of those channels."""
+    from bench.suite import SuiteTrial
+    from core.motion import Motion as _Motion
+
+    motion = trial.motion()
+    have = [c for c in GLITCHES if c in motion.channels]
+    if not have:
+        return None
+    rng = np.random.default_rng(seed)
+    ch = have[int(rng.integers(len(have)))]
+    start = int(rng.integers(motion.n_frames // 3, 2 * motion.n_frames // 3))
+    vals = motion.values.copy()
+    vals[start:, motion.index(ch)] += size
+    return SuiteTrial(f"{trial.name}+{ch}", trial.group, Path(), {}, trial.labels,
+                      f"{ch} +{size} rad from frame {start}",
+                      _Motion(vals, motion.channels, motion.fps, motion.skeleton))
+
+
+def glitch_rows(trials, jobs: int) -> list[list[object]]:
+    """Accuracy with and without the extent weights, clean and with a small joint's glitch,
+    per group of trials with CMU channel names (none of them was tuned on)."""
+    from bench.suite.run import run
+
+    out = []
+    for g in ("routines-amc", "routines-csv", "bodies-bvh"):
+        clean = [t for t in trials if t.group == g]
+        bad = [x for k, t in enumerate(clean) if (x := glitched(t, k)) is not None]
+        keep = {t.name.split("+")[0] for t in bad}
+        clean = [t for t in clean if t.name in keep]
+        if not bad:
+            continue
+        row: list[object] = [g, len(bad)]
+        for params in ({}, {"extent_weight": 0.0}):
+            for ts in (clean, bad):
+                row.append(float(np.mean([r["p2v"]["accuracy"]
+                                          for r in run(ts, params, jobs=jobs)])))
+        out.append(row)
+    return out
+
+
 def _above(row: dict) -> bool:
     return row["p2v"]["accuracy"] > max(v["accuracy"] for v in row["peers"].values())
 
@@ -263,6 +310,12 @@ def suite_main(jobs: int) -> None:
           f"within {SEGMENT_TOL_S} s")
     print(table(["group", "KCS", "angles", "angles - KCS", "z-function", "z-function - KCS",
                  "angles bnd F1", "z-function bnd F1"], seg_rows))
+    glitch = glitch_rows(trials, jobs)
+    print("\nA small joint's glitch (a toe, finger or thumb channel offset by 1.4 rad from a "
+          "random frame of the middle third on): behaviour accuracy with the defaults and "
+          "with every channel weighed alike")
+    print(table(["group", "trials", "defaults, clean", "defaults, glitch",
+                 "unweighted, clean", "unweighted, glitch"], glitch))
     cross = cross_routine_rows()
     print("\nCross-routine classification: a vocabulary derived on routine A labels routine B "
           "(B performs A's exercises in another order, seed, tempo and noise)")
