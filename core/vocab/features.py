@@ -239,8 +239,9 @@ def extent_weights(skeleton: Skeleton | None, channels: Sequence[str], share: fl
     A turn of a joint moves the body beyond it; a toe, a finger or the head carries little
     of the posture but much of a capture's glitches (CMU 86_01's right toe drifts by 80
     degrees halfway through the trial, and the walks before and after it looked like two
-    behaviours). Channels of joints the skeleton does not name (``root.pitch``), every
-    channel without a skeleton, and every channel with ``share`` 0 weigh 1.
+    behaviours). Channels of joints the skeleton does not name (a BVH rig's ``root.pitch``;
+    an ASF root is called root, and its tilt turns the whole body), every channel without
+    a skeleton, and every channel with ``share`` 0 weigh 1.
 
     Args:
         skeleton: the motion's joint tree, or None.
