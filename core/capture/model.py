@@ -143,12 +143,13 @@ class CommonModeller:
             other's length, keeps its own).
         complete_limbs: the kinds of limb (``"arm"``, ``"leg"``) whose pair, when alike
             (pooled) and showing fewer than two joints, gets the missing ones at their
-            :data:`LIMB_JOINTS` fractions (a found joint takes the nearer of the two); a
+            :data:`LIMB_JOINTS` fractions (a found joint takes the nearer of the two, and
+            the other keeps its proportion to it); a
             limb of its own (an amputee's) keeps what it shows. Legs only by default: on
             the capture suite (8 cameras) the knees of straight legs take lying on the side
             from 73.7 to 56.7 mm MPJPE and jumping jacks from 52.4 to 42.1, and cost
-            sitting on the floor 4.5 mm; the arms' wrists cost the toe touch 8 mm and
-            crossed arms 10.
+            sitting on the floor 1.9 mm; the arms' wrists (at fixed fractions) cost the
+            toe touch 8 mm and crossed arms 10.
         min_whole: limbs are completed only when at least this share of the frames found
             every chain of the model: with 4 cameras, whose hulls grow ghost limbs in most
             frames, knees on them cost lying on the side 80 mm and the spin 44.
@@ -238,10 +239,18 @@ class CommonModeller:
             prior = LIMB_JOINTS.get(kind) if kind in self.complete_limbs and whole else None
             if prior is None or len(pool) < 2 or len(found) >= 2:
                 return found
-            # A found joint is the prior's nearer one; the other comes from the prior (no
-            # density peak: NaN).
-            taken = {int(np.argmin([abs(f - q) for q in prior])) for f, _ in found}
-            found += [(q, float("nan")) for k, q in enumerate(prior) if k not in taken]
+            # A found joint is the prior's nearer one, and the missing one keeps the prior's
+            # proportion to it (a chain whose hip sits lower, as in sitting, has its ankle
+            # and knee nearer its base alike); none found: both from the prior. No density
+            # peak: NaN.
+            if found:
+                f0 = found[0][0]
+                k0 = int(np.argmin([abs(f0 - q) for q in prior]))
+                scale = f0 / prior[k0]
+                found += [(min(q * scale, 1 - self.margin), float("nan"))
+                          for k, q in enumerate(prior) if k != k0]
+            else:
+                found = [(q, float("nan")) for q in prior]
             return sorted(found)
 
         def chain_joints(chain: str, parent: int, prefix: str) -> None:

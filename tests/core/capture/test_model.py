@@ -252,13 +252,16 @@ def test_a_leg_ending_at_the_knee_keeps_its_own_joints():
 
 def test_alike_limbs_that_show_one_joint_get_the_other_at_its_typical_fraction(aligned):
     """The synthetic limbs bend only at half their length (an elbow, a knee): the wrist and
-    the ankle, never seen to bend, are added where a capture finds them when they do."""
+    the ankle, never seen to bend, are added in the proportion a capture finds them when
+    they do (the ankle at most a margin short of the chain's end)."""
     m = CommonModeller(complete_limbs=("arm", "leg")).fit(aligned)
+    elbow, wrist = LIMB_JOINTS["arm"]
+    knee, ankle = LIMB_JOINTS["leg"]
+    expected = {"arm": [0.5, wrist * 0.5 / elbow], "leg": [0.5, min(ankle * 0.5 / knee, 0.92)]}
     for limb, kind in (("arm1", "arm"), ("arm2", "arm"), ("leg1", "leg"), ("leg2", "leg")):
         inner = [j for j, (c, n) in enumerate(zip(m.chains, m.names, strict=True))
                  if c == limb and not n.endswith(("_end", "_base", "_hip"))]
-        assert [m.fractions[j] for j in inner] == pytest.approx([0.5, LIMB_JOINTS[kind][1]],
-                                                                abs=0.02)
+        assert [m.fractions[j] for j in inner] == pytest.approx(expected[kind], abs=0.02)
         assert m.peaks[inner[0]] == pytest.approx(2 / 3, abs=0.1)  # seen: its density
         assert np.isnan(m.peaks[inner[1]])  # from the prior
         assert m.parents[inner[1]] == inner[0] and m.names[inner[1]] == f"{limb}_2"
@@ -279,7 +282,8 @@ def test_a_limb_never_seen_to_bend_gets_both_joints_and_a_found_one_keeps_its_pl
                 if c == limb and not n.endswith(("_end", "_base", "_hip"))]
 
     assert inner("leg1") == inner("leg2") == pytest.approx(list(LIMB_JOINTS["leg"]))
-    assert inner("arm1") == pytest.approx([LIMB_JOINTS["arm"][0], 0.8], abs=0.01)
+    elbow, wrist = LIMB_JOINTS["arm"]
+    assert inner("arm1") == pytest.approx([elbow * 0.8 / wrist, 0.8], abs=0.01)
 
 
 def test_by_default_only_the_legs_are_completed(aligned):
