@@ -159,8 +159,7 @@ SEGMENT_TOL_S = 0.1
 def _segment_agreement(trials, method: str) -> float:
     """Mean F1 of ``method``'s segment starts against KCS's on the same files (one-to-one
     matches within ``SEGMENT_TOL_S``)."""
-    from scipy.optimize import linear_sum_assignment
-
+    from core.vocab.score import boundary_agreement
     from core.vocab.segment import Segmenter
 
     f1 = []
@@ -168,10 +167,7 @@ def _segment_agreement(trials, method: str) -> float:
         motion = t.motion()
         ref, got = (Segmenter(method=m).fit(motion).segmentation_.bounds[1:, 0]
                     for m in ("kcs", method))
-        hit = np.abs(got[:, None] - ref[None, :]) <= SEGMENT_TOL_S * motion.fps
-        rows, cols = linear_sum_assignment(hit, maximize=True)
-        matched = int(hit[rows, cols].sum())
-        f1.append(2 * matched / max(len(ref) + len(got), 1))
+        f1.append(boundary_agreement(got, ref, SEGMENT_TOL_S * motion.fps))
     return float(np.mean(f1))
 
 
@@ -184,7 +180,6 @@ def glitched(trial, seed: int, size: float = 1.4):
     its middle third to the end, as 86_01's right toe drifts (about 80 degrees at frame
     2800 of 4579); None when the trial has none of those channels."""
     from bench.suite import SuiteTrial
-    from core.motion import Motion as _Motion
 
     motion = trial.motion()
     have = [c for c in GLITCHES if c in motion.channels]
@@ -197,7 +192,7 @@ def glitched(trial, seed: int, size: float = 1.4):
     vals[start:, motion.index(ch)] += size
     return SuiteTrial(f"{trial.name}+{ch}", trial.group, Path(), {}, trial.labels,
                       f"{ch} +{size} rad from frame {start}",
-                      _Motion(vals, motion.channels, motion.fps, motion.skeleton))
+                      Motion(vals, motion.channels, motion.fps, motion.skeleton))
 
 
 def glitch_rows(trials, jobs: int) -> list[list[object]]:

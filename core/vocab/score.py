@@ -188,12 +188,26 @@ def boundary_f1(pred_boundaries: npt.ArrayLike, trial: TrialLabels, fps: float,
     true, win = trial.boundaries, trial.windows
     hit = ((pred[:, None] >= win[None, :, 0]) & (pred[:, None] <= win[None, :, 1])) | (
         np.abs(pred[:, None] - true[None, :]) <= tol_s * fps)
+    return _matched_f1(hit)
+
+
+def boundary_agreement(a: npt.ArrayLike, b: npt.ArrayLike, tol: float) -> float:
+    """F1 of two sets of boundaries (frames) matched one-to-one within ``tol`` frames (1 when
+    both are empty), e.g. two segmentations of one motion."""
+    x = np.unique(np.asarray(a, dtype=np.int64).ravel())
+    y = np.unique(np.asarray(b, dtype=np.int64).ravel())
+    return _matched_f1(np.abs(x[:, None] - y[None, :]) <= tol)[2]
+
+
+def _matched_f1(hit: npt.NDArray[np.bool_]) -> tuple[float, float, float]:
+    """Precision, recall and F1 of a maximum one-to-one matching of predicted (rows) to true
+    (columns) boundaries where ``hit`` allows it."""
     matched = 0
     if hit.any():
         rows, cols = linear_sum_assignment(hit, maximize=True)
         matched = int(hit[rows, cols].sum())
-    precision = matched / pred.size if pred.size else 1.0
-    recall = matched / true.size if true.size else 1.0
+    precision = matched / hit.shape[0] if hit.shape[0] else 1.0
+    recall = matched / hit.shape[1] if hit.shape[1] else 1.0
     f1 = 2 * precision * recall / (precision + recall) if precision + recall > 0 else 0.0
     return float(precision), float(recall), float(f1)
 

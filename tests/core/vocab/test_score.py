@@ -245,3 +245,13 @@ def test_majority_filter_matches_brute_force(labels, width):
         top = max(counts.values())
         modes = sorted(v for v, c in counts.items() if c == top)
         assert value == (labels[t] if labels[t] in modes else modes[0])
+
+
+def test_boundary_agreement_matches_one_to_one_within_the_tolerance():
+    from core.vocab.score import boundary_agreement
+
+    # 10 matches 8 or 12 (once); 50 matches 53; 90 matches nothing: 2 of 3 and 2 of 4.
+    assert boundary_agreement([10, 50, 90], [8, 12, 53, 200], 3) == pytest.approx(
+        2 * (2 / 3) * (2 / 4) / (2 / 3 + 2 / 4))
+    assert boundary_agreement([], [], 3) == 1.0
+    assert boundary_agreement([5], [], 3) == 0.0
