@@ -34,7 +34,8 @@ class VocabularyService:
 
     def __init__(self, store: SessionStore) -> None:
         self.store = store
-        self._locks: dict[str, threading.Lock] = {}
+        # Re-entrant: an edit reads the vocabulary under the same lock it writes under.
+        self._locks: dict[str, threading.RLock] = {}
         self._cache: dict[str, tuple[float, Vocabulary]] = {}
         self._guard = threading.Lock()
         self._listeners: list[Listener] = []
@@ -42,9 +43,9 @@ class VocabularyService:
     def subscribe(self, listener: Listener) -> None:
         self._listeners.append(listener)
 
-    def _lock(self, sid: str) -> threading.Lock:
+    def _lock(self, sid: str) -> threading.RLock:
         with self._guard:
-            return self._locks.setdefault(sid, threading.Lock())
+            return self._locks.setdefault(sid, threading.RLock())
 
     def path(self, sid: str) -> Path:
         return self.store.vocabulary_path(sid)
@@ -70,8 +71,10 @@ class VocabularyService:
             from app.services.jobs import JobConflict
 
             raise JobConflict("a derivation of this session is running; edit when it is done.")
-        current = self.get(sid)
+        # Read, apply and save under one lock: reading first would let two concurrent edits
+        # start from the same vocabulary and the second save drop the first edit.
         with self._lock(sid):
+            current = self.get(sid)
             new = getattr(current, op)(**kwargs)
             new.save(self.path(sid))
             self._cache[sid] = (self.path(sid).stat().st_mtime, new)

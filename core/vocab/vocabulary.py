@@ -2,6 +2,9 @@
 
 A :class:`Vocabulary` is immutable; every edit returns a new one whose history can undo it.
 Saved as JSON (schema ``p2v.vocabulary`` version 1) with the arrays in a sidecar ``.npz``.
+The sidecar also holds the JSON document and both carry one revision id, so a save torn
+by a crash between the two renames still reads back whole (the sidecar is written first and
+wins when the revisions differ), and the ``.npz`` alone is a complete vocabulary.
 """
 
 from __future__ import annotations
@@ -9,6 +12,7 @@ from __future__ import annotations
 import io
 import json
 import os
+import uuid
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field, replace
 from pathlib import Path
@@ -32,6 +36,8 @@ __all__ = ["Vocabulary", "Primitive", "Behavior", "Edit", "SCHEMA", "SCHEMA_VERS
 
 SCHEMA = "p2v.vocabulary"
 SCHEMA_VERSION = 1
+DOCUMENT = "document"
+"""The sidecar's member holding the JSON document, (N,) uint8 UTF-8."""
 
 
 @dataclass(frozen=True)
@@ -362,7 +368,13 @@ class Vocabulary:
         }
 
     def save(self, path: str | os.PathLike[str]) -> Path:
-        """Write ``path`` (JSON) and its arrays beside it (same name, ``.npz``)."""
+        """Write ``path`` (JSON) and its arrays beside it (same name, ``.npz``).
+
+        Each file is written to a temporary name and renamed; the ``.npz`` goes first and
+        holds the JSON document too, so a crash at any step leaves the old or the new
+        vocabulary readable, never a mixture. A path ending in ``.npz`` writes that file
+        alone.
+        """
         p = Path(path)
         p.parent.mkdir(parents=True, exist_ok=True)
         side = p.with_suffix(".npz")
@@ -379,10 +391,9 @@ class Vocabulary:
         for kind, stack in (("history", self.history), ("redo", self.redo_stack)):
             for i, e in enumerate(stack):
                 arrays[f"{kind}_{i}_labels"] = np.asarray(e.primitive_labels, dtype=np.int64)
-        buf = io.BytesIO()
-        np.savez_compressed(buf, **arrays)
         doc = self.to_dict()
         doc["arrays"] = side.name
+        doc["revision"] = uuid.uuid4().hex
         doc["root_position"] = None if self.root_position is None else list(self.root_position)
         doc["history"] = [{"description": e.description, "primitive_names":
                            list(e.primitive_names), "behavior_names": list(e.behavior_names)}
@@ -390,32 +401,70 @@ class Vocabulary:
         doc["redo"] = [{"description": e.description, "primitive_names":
                         list(e.primitive_names), "behavior_names": list(e.behavior_names)}
                        for e in self.redo_stack]
-        atomic_write_bytes(side, buf.getvalue())
-        atomic_write_text(p, json.dumps(doc, indent=1) + "\n")
+        text = json.dumps(doc, indent=1) + "\n"
+        arrays[DOCUMENT] = np.frombuffer(text.encode("utf-8"), dtype=np.uint8)
+        atomic_write_bytes(side, _npz_bytes(arrays))
+        if p.suffix.lower() != ".npz":
+            atomic_write_text(p, text)
         return p
 
 
+def _npz_bytes(arrays: Mapping[str, npt.NDArray[Any]]) -> bytes:
+    """The ``.npz`` of ``arrays``, stored without compression: every edit saves, and the
+    float arrays that make most of it deflate by only ~10% at several times the cost."""
+    buf = io.BytesIO()
+    np.savez(buf, **arrays)
+    return buf.getvalue()
+
+
 def load_vocabulary(path: str | os.PathLike[str]) -> Vocabulary:
-    """Read a vocabulary written by :meth:`Vocabulary.save`."""
+    """Read a vocabulary written by :meth:`Vocabulary.save`: its JSON, or its ``.npz`` alone.
+
+    When the JSON and its sidecar disagree on the revision (a save interrupted between its
+    two renames), the sidecar's own copy of the document is used: it belongs to its arrays.
+    """
     p = Path(path)
     if not p.is_file():
         raise FormatError("file not found", path=p)
+    if p.suffix.lower() == ".npz":
+        side, doc = p, None
+    else:
+        try:
+            doc = json.loads(p.read_text(encoding="utf-8"))
+        except (UnicodeDecodeError, json.JSONDecodeError) as e:
+            raise FormatError(f"not a JSON vocabulary ({e})", path=p) from None
+        if not isinstance(doc, dict) or doc.get("schema") != SCHEMA:
+            raise FormatError(f"not a p2v vocabulary (expected \"schema\": \"{SCHEMA}\")",
+                              path=p)
+        side = p.parent / Path(str(doc.get("arrays", p.with_suffix(".npz").name))).name
+        if not side.is_file():
+            raise FormatError(f"its arrays file {side.name} is missing; keep it beside the "
+                              "JSON", path=p)
     try:
-        doc = json.loads(p.read_text(encoding="utf-8"))
-    except (UnicodeDecodeError, json.JSONDecodeError) as e:
-        raise FormatError(f"not a JSON vocabulary ({e})", path=p) from None
+        with np.load(side, allow_pickle=False) as f:
+            arr = {k: f[k] for k in f.files}
+    except (OSError, ValueError, EOFError, KeyError) as e:
+        raise FormatError(f"unreadable arrays file {side.name} ({type(e).__name__}: {e})",
+                          path=p) from None
+    own = arr.pop(DOCUMENT, None)
+    if own is not None:
+        try:
+            own = json.loads(own.tobytes().decode("utf-8"))
+        except (UnicodeDecodeError, json.JSONDecodeError) as e:
+            raise FormatError(f"the document inside {side.name} is damaged ({e})",
+                              path=p) from None
+        if doc is None or not isinstance(own, dict) or \
+                own.get("revision") != doc.get("revision"):
+            doc = own
+    if doc is None:
+        raise FormatError("this .npz holds no vocabulary document; open the vocabulary's "
+                          ".json", path=p)
     if not isinstance(doc, dict) or doc.get("schema") != SCHEMA:
         raise FormatError(f"not a p2v vocabulary (expected \"schema\": \"{SCHEMA}\")", path=p)
     if doc.get("version") != SCHEMA_VERSION:
         raise FormatError(f"vocabulary version {doc.get('version')!r}; this p2v reads version "
                           f"{SCHEMA_VERSION}", path=p)
-    side = p.parent / str(doc.get("arrays", p.with_suffix(".npz").name))
-    if not side.is_file():
-        raise FormatError(f"its arrays file {side.name} is missing; keep it beside the JSON",
-                          path=p)
     try:
-        with np.load(side, allow_pickle=False) as f:
-            arr = {k: f[k] for k in f.files}
         levels = tuple(arr[f"level_{i}"] for i in range(len(doc.get("meta_levels", []))))
 
         def edits(kind: str) -> tuple[Edit, ...]:
