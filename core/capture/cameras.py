@@ -18,6 +18,7 @@ import cv2
 import numpy as np
 import numpy.typing as npt
 
+from core.capture._files import MAX_PIXELS, read_text
 from core.capture.errors import CalibrationError
 from core.io._text import atomic_write_text
 
@@ -51,8 +52,16 @@ class Camera:
             if arr.shape != shape:
                 raise CalibrationError(f"camera {self.name!r}: {field} must have shape {shape}; "
                                        f"got {arr.shape}")
+            if not np.all(np.isfinite(arr)):
+                raise CalibrationError(f"camera {self.name!r}: {field} has a value that is not "
+                                       "finite (inf or nan); every value must be a number")
             arr.setflags(write=False)
             object.__setattr__(self, field, arr)
+        # Projection divides by K's rows and back-projection inverts K: a singular K (a zero
+        # focal length, a zero last row) would spread nan through carving.
+        if not np.linalg.cond(self.matrix) < 1e12:
+            raise CalibrationError(f"camera {self.name!r}: matrix is not invertible; expected "
+                                   "[[fx, 0, cx], [0, fy, cy], [0, 0, 1]] with fx, fy non-zero")
         w, h = (int(x) for x in self.size)
         if w <= 0 or h <= 0:
             raise CalibrationError(f"camera {self.name!r}: size must be positive; got "
@@ -106,38 +115,59 @@ def _get(table: dict, key: str, cam: str, path: str | os.PathLike[str]):
     return table[key]
 
 
-def read_calibration(path: str | os.PathLike[str]) -> list[Camera]:
-    """Cameras of a ``calibration.toml``, translations converted to metres."""
+def read_calibration(path: str | os.PathLike[str], *, shown: str | None = None
+                     ) -> list[Camera]:
+    """Cameras of a ``calibration.toml``, translations converted to metres.
+
+    Args:
+        path: the file.
+        shown: how messages name the file (a session names it relative to its folder, so
+            that no server path reaches an uploader); the path as given by default.
+
+    Raises:
+        CalibrationError: the file is missing, not UTF-8 TOML, or a camera's table lacks a
+            key or has a value of the wrong shape, not finite, or an image above
+            :data:`~core.capture._files.MAX_PIXELS`.
+    """
     p = Path(path)
+    where = os.fspath(p) if shown is None else shown
     if not p.is_file():
-        raise CalibrationError("file not found", path=p)
+        raise CalibrationError("file not found", path=where)
     try:
-        doc = tomllib.loads(p.read_text(encoding="utf-8"))
-    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as e:
-        raise CalibrationError(f"not valid TOML ({e})", path=p) from None
+        doc = tomllib.loads(read_text(p, where, CalibrationError))
+    except tomllib.TOMLDecodeError as e:
+        raise CalibrationError(f"not valid TOML ({e})", path=where) from None
     unit = str(doc.get("unit", "m"))
     if unit not in UNIT_SCALE:
-        raise CalibrationError(f"unit {unit!r}: expected one of {sorted(UNIT_SCALE)}", path=p)
+        raise CalibrationError(f"unit {unit!r}: expected one of {sorted(UNIT_SCALE)}",
+                               path=where)
     tables = [(k, v) for k, v in doc.items() if isinstance(v, dict) and k.startswith("cam")]
     if not tables:
-        raise CalibrationError("no [cam_N] tables", path=p)
+        raise CalibrationError("no [cam_N] tables", path=where)
     cams = []
     for key, t in tables:
         try:
-            cams.append(Camera(
-                name=str(_get(t, "name", key, p)), size=tuple(_get(t, "size", key, p)),
-                matrix=_get(t, "matrix", key, p), distortions=_get(t, "distortions", key, p),
-                rotation=_get(t, "rotation", key, p),
-                translation=np.asarray(_get(t, "translation", key, p), dtype=float)
-                * UNIT_SCALE[unit]))
+            cam = Camera(
+                name=str(_get(t, "name", key, where)), size=tuple(_get(t, "size", key, where)),
+                matrix=_get(t, "matrix", key, where),
+                distortions=_get(t, "distortions", key, where),
+                rotation=_get(t, "rotation", key, where),
+                translation=np.asarray(_get(t, "translation", key, where), dtype=float)
+                * UNIT_SCALE[unit])
         except CalibrationError as e:
-            raise CalibrationError(f"[{key}] {e.message}", path=p) from None
-        except (TypeError, ValueError) as e:
-            raise CalibrationError(f"[{key}] has a value of the wrong kind ({e})", path=p) \
+            raise CalibrationError(f"[{key}] {e.message}", path=where) from None
+        # OverflowError: TOML's inf as a size.
+        except (TypeError, ValueError, OverflowError) as e:
+            raise CalibrationError(f"[{key}] has a value of the wrong kind ({e})", path=where) \
                 from None
+        if cam.size[0] * cam.size[1] > MAX_PIXELS:
+            raise CalibrationError(f"[{key}] size {list(cam.size)} is more than "
+                                   f"{MAX_PIXELS // 1_000_000} megapixels, the most p2v reads",
+                                   path=where)
+        cams.append(cam)
     names = [c.name for c in cams]
     if len(set(names)) != len(names):
-        raise CalibrationError(f"camera names repeat: {names}", path=p)
+        raise CalibrationError(f"camera names repeat: {names}", path=where)
     return cams
 
 

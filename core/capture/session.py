@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import dataclasses
 import os
+import reprlib
 import tomllib
 from collections.abc import Sequence
 from dataclasses import dataclass, field
@@ -16,6 +17,14 @@ import cv2
 import numpy as np
 import numpy.typing as npt
 
+from core.capture._files import (
+    SessionFolder,
+    check_video,
+    check_video_size,
+    plain_name,
+    read_image,
+    read_text,
+)
 from core.capture.cameras import Camera, read_calibration
 from core.capture.errors import CaptureError
 from core.capture.middlebury import find_par, read_par
@@ -33,8 +42,16 @@ IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff")
 VIDEO_SUFFIXES = (".mp4", ".avi", ".mov", ".mkv")
 
 
-def _images(folder: Path) -> list[Path]:
-    return sorted(p for p in folder.iterdir() if p.suffix.lower() in IMAGE_SUFFIXES)
+def _images(folder: SessionFolder, sub: Path) -> list[Path]:
+    """The images in the folder ``sub`` (resolved, inside ``folder``), each resolved; a
+    link among them leading out of the session is refused."""
+    try:
+        names = sorted(p.name for p in sub.iterdir() if p.suffix.lower() in IMAGE_SUFFIXES)
+    except OSError as e:
+        raise CaptureError(f"{folder.shown(sub)}/: cannot be listed "
+                           f"({e.strerror or type(e).__name__}).") from None
+    rel = sub.relative_to(folder.real)
+    return [folder.path(n, CaptureError, what="image", under=rel) for n in names]
 
 
 @dataclass
@@ -61,18 +78,24 @@ class CaptureSession:
     kind: str
     _sources: list[_Source] = field(default_factory=list, repr=False)
     _mog: list[Mog2Masks] | None = field(default=None, repr=False)
+    _folder: SessionFolder | None = field(default=None, repr=False)
 
     def image(self, camera: int, frame: int) -> npt.NDArray[np.uint8]:
+        """(H, W, 3) uint8 BGR frame ``frame`` of camera ``camera`` (an index)."""
+        if not 0 <= frame < self.n_frames:
+            raise CaptureError(f"frame {frame} is outside the session (0 to {self.n_frames - 1}).")
         src = self._sources[camera]
         if src.kind == "video":
+            assert src.video is not None
+            shown = self._shown(src.video)
             if src.frames is None:
-                src.frames = _read_video(src.video, self.cameras[camera])
+                src.frames = _read_video(src.video, shown, self.n_frames)
+            if frame >= len(src.frames):
+                raise CaptureError(f"{shown}: only {len(src.frames)} frames could be read, its "
+                                   f"header says {self.n_frames}; re-encode the video.")
             return src.frames[frame]
         path = src.paths[frame]
-        img = cv2.imread(str(path), cv2.IMREAD_COLOR)
-        if img is None:
-            raise CaptureError(f"{path}: not a readable image.")
-        return img
+        return read_image(path, cv2.IMREAD_COLOR, self._shown(path), CaptureError)
 
     def masks(self, frame: int) -> list[npt.NDArray[np.bool_]]:
         """One (H, W) bool silhouette per camera for ``frame``."""
@@ -81,9 +104,8 @@ class CaptureSession:
         out = []
         for i, (cam, src) in enumerate(zip(self.cameras, self._sources, strict=True)):
             if src.kind == "masks":
-                m = cv2.imread(str(src.paths[frame]), cv2.IMREAD_GRAYSCALE)
-                if m is None:
-                    raise CaptureError(f"{src.paths[frame]}: not a readable image.")
+                path = src.paths[frame]
+                m = read_image(path, cv2.IMREAD_GRAYSCALE, self._shown(path), CaptureError)
                 m = m > 127
             elif src.kind == "still":
                 m = threshold_mask(self.image(i, frame))
@@ -99,6 +121,12 @@ class CaptureSession:
                                    f"{cam.size[0]}x{cam.size[1]}.")
             out.append(m)
         return out
+
+    def _shown(self, path: Path) -> str:
+        """``path`` relative to the session folder, for messages."""
+        if self._folder is None:
+            self._folder = SessionFolder.of(self.root)
+        return self._folder.shown(path)
 
     def subset(self, cameras: Sequence[int]) -> CaptureSession:
         """The same session seen by some of its cameras (indices, in the order given)."""
@@ -126,86 +154,153 @@ class CaptureSession:
         return check_silhouettes(masks, self.cameras, centre)
 
 
-def _read_video(path: Path, cam: Camera) -> list[npt.NDArray[np.uint8]]:
-    cap = cv2.VideoCapture(str(path))
-    frames = []
-    while True:
-        ok, img = cap.read()
-        if not ok:
-            break
-        frames.append(img)
-    cap.release()
+def _read_video(path: Path, shown: str, limit: int) -> list[npt.NDArray[np.uint8]]:
+    """The first ``limit`` (H, W, 3) uint8 BGR frames of a video (FFmpeg only: OpenCV's
+    other back-ends read image sequences and devices under a file's name)."""
+    check_video(path, shown, CaptureError)
+    cap = cv2.VideoCapture(str(path), cv2.CAP_FFMPEG)
+    try:
+        check_video_size(cap, shown, CaptureError)
+        frames = []
+        while len(frames) < limit:
+            ok, img = cap.read()
+            if not ok:
+                break
+            frames.append(img)
+    finally:
+        cap.release()
     if not frames:
-        raise CaptureError(f"{path}: no frames could be read (codec?).")
+        raise CaptureError(f"{shown}: no frames could be read (codec?).")
     return frames
 
 
-def _video_length(path: Path) -> int:
-    cap = cv2.VideoCapture(str(path))
-    n = int(cap.get(cv2.CAP_PROP_FRAME_COUNT))
-    cap.release()
+def _video_length(path: Path, shown: str) -> int:
+    """The frame count a video's header gives, once its container and size are checked."""
+    check_video(path, shown, CaptureError)
+    cap = cv2.VideoCapture(str(path), cv2.CAP_FFMPEG)
+    try:
+        if not cap.isOpened():
+            raise CaptureError(f"{shown}: cannot be opened (corrupt, or a codec FFmpeg does "
+                               "not have); give the frames as images.")
+        check_video_size(cap, shown, CaptureError)
+        n = int(cap.get(cv2.CAP_PROP_FRAME_COUNT))
+    finally:
+        cap.release()
+    if n <= 0:
+        raise CaptureError(f"{shown}: its header gives no frame count; re-encode it, or give "
+                           "the frames as images.")
     return n
 
 
+def _read_meta(folder: SessionFolder) -> tuple[float, npt.NDArray[np.float64] | None]:
+    """The frame rate [Hz] and the (2, 3) capture volume [m] (or None) of ``session.toml``."""
+    path = folder.path("session.toml", CaptureError)
+    if not path.is_file():
+        return 30.0, None
+    try:
+        meta = tomllib.loads(read_text(path, "session.toml", CaptureError))
+    except tomllib.TOMLDecodeError as e:
+        raise CaptureError(f"session.toml: not valid TOML ({e}).") from None
+    fps = meta.get("fps", 30.0)
+    # bool is an int to Python; "fps = true" is a mistake, not 1 Hz.
+    if isinstance(fps, bool) or not isinstance(fps, int | float) or \
+            not (np.isfinite(fps) and fps > 0):
+        raise CaptureError(f"session.toml: fps must be a positive number of frames per "
+                           f"second; got {reprlib.repr(fps)}.")
+    if "bounds" not in meta:
+        return float(fps), None
+    expected = "bounds must be [[xmin, ymin, zmin], [xmax, ymax, zmax]] in metres"
+    try:
+        bounds = np.asarray(meta["bounds"], dtype=np.float64)
+    except (TypeError, ValueError):
+        raise CaptureError(f"session.toml: {expected}; got "
+                           f"{reprlib.repr(meta['bounds'])}.") from None
+    if bounds.shape != (2, 3):
+        raise CaptureError(f"session.toml: {expected}; got shape {bounds.shape}.")
+    if not np.all(np.isfinite(bounds)) or not np.all(bounds[0] < bounds[1]):
+        raise CaptureError(f"session.toml: {expected}, finite, each min below its max; got "
+                           f"{bounds.tolist()}.")
+    return float(fps), bounds
+
+
 def open_session(path: str | os.PathLike[str]) -> CaptureSession:
-    """Open a session folder (``calibration.toml``) or a Middlebury folder (``*_par.txt``)."""
+    """Open a session folder (``calibration.toml``) or a Middlebury folder (``*_par.txt``).
+
+    Every file the session names (camera folders, videos, plates, par entries) must lie in
+    the folder, links resolved; messages name files relative to it.
+
+    Raises:
+        CoreError: a :class:`~core.capture.errors.CaptureError` or a
+            :class:`~core.capture.errors.CalibrationError` with a one-line message: the
+            folder is not a session, a file is missing, outside the folder, unreadable or
+            too large (``core.capture._files.MAX_PIXELS``), or the cameras disagree.
+    """
     root = Path(path)
+    name = root.name or os.fspath(root)
     if not root.is_dir():
-        raise CaptureError(f"{root}: not a folder; a session is a folder with "
+        raise CaptureError(f"{name}: not a folder; a session is a folder with "
                            "calibration.toml (or a Middlebury *_par.txt).")
-    if not (root / "calibration.toml").is_file():
+    folder = SessionFolder.of(root)
+    calibration = folder.path("calibration.toml", CaptureError)
+    if not calibration.is_file():
         if list(root.glob("*_par.txt")):
-            return _open_middlebury(root)
-        raise CaptureError(f"{root}: no calibration.toml (nor a Middlebury *_par.txt).")
-    cams = read_calibration(root / "calibration.toml")
-    meta = {}
-    if (root / "session.toml").is_file():
-        try:
-            meta = tomllib.loads((root / "session.toml").read_text(encoding="utf-8"))
-        except tomllib.TOMLDecodeError as e:
-            raise CaptureError(f"{root / 'session.toml'}: not valid TOML ({e})") from None
+            return _open_middlebury(folder)
+        raise CaptureError(f"{name}: no calibration.toml (nor a Middlebury *_par.txt).")
+    cams = read_calibration(calibration, shown="calibration.toml")
+    for i, c in enumerate(cams):
+        # A camera's name becomes file names: checked by its spelling (never echoed, it may
+        # be a server path) before any file is looked for.
+        if not plain_name(c.name):
+            raise CaptureError(f"calibration.toml: the name of camera {i + 1} (in file order) "
+                               "is a path, not a plain name; its files are <name>/, "
+                               "<name>_masks/ and <name>.mp4 in the session folder, so name "
+                               "it like 'cam1' (no '/', '\\', ':' or '..').")
+    fps, bounds = _read_meta(folder)
     sources, counts = [], []
     for c in cams:
-        masks = root / f"{c.name}_masks"
-        frames = root / c.name
-        bg_path = root / f"{c.name}_background.png"
-        videos = [root / f"{c.name}{s}" for s in VIDEO_SUFFIXES
-                  if (root / f"{c.name}{s}").is_file()]
-        background = cv2.imread(str(bg_path), cv2.IMREAD_COLOR) if bg_path.is_file() else None
-        if masks.is_dir() and _images(masks):
-            src = _Source("masks", _images(masks))
+        masks = folder.path(f"{c.name}_masks", CaptureError, what="camera folder")
+        frames = folder.path(c.name, CaptureError, what="camera folder")
+        bg_path = folder.path(f"{c.name}_background.png", CaptureError, what="image")
+        videos = [v for v in (folder.path(f"{c.name}{s}", CaptureError, what="video")
+                              for s in VIDEO_SUFFIXES) if v.is_file()]
+        background = read_image(bg_path, cv2.IMREAD_COLOR, folder.shown(bg_path),
+                                CaptureError) if bg_path.is_file() else None
+        mask_images = _images(folder, masks) if masks.is_dir() else []
+        frame_images = _images(folder, frames) if frames.is_dir() and not mask_images else []
+        if mask_images:
+            src = _Source("masks", mask_images)
             counts.append(len(src.paths))
-        elif frames.is_dir() and _images(frames):
-            src = _Source("frames", _images(frames), background)
+        elif frame_images:
+            src = _Source("frames", frame_images, background)
             counts.append(len(src.paths))
         elif videos:
             src = _Source("video", background=background, video=videos[0])
-            counts.append(_video_length(videos[0]))
+            counts.append(_video_length(videos[0], folder.shown(videos[0])))
         else:
             raise CaptureError(f"camera {c.name!r} has no frames: expected {c.name}_masks/, "
-                               f"{c.name}/000001.png or {c.name}.mp4 in {root}.")
+                               f"{c.name}/000001.png or {c.name}.mp4 in the session folder.")
         sources.append(src)
     if len(set(counts)) != 1:
         detail = ", ".join(f"{c.name}: {n}" for c, n in zip(cams, counts, strict=True))
         raise CaptureError(f"cameras have different numbers of frames ({detail}).")
-    bounds = None
-    if "bounds" in meta:
-        bounds = np.asarray(meta["bounds"], dtype=np.float64)
-        if bounds.shape != (2, 3):
-            raise CaptureError("session.toml: bounds must be [[xmin, ymin, zmin], [xmax, ymax, "
-                               f"zmax]]; got shape {bounds.shape}.")
-    return CaptureSession(root, cams, float(meta.get("fps", 30.0)), counts[0], bounds, "folder",
-                          sources)
+    return CaptureSession(root, cams, fps, counts[0], bounds, "folder", sources,
+                          _folder=folder)
 
 
-def _open_middlebury(root: Path) -> CaptureSession:
-    par = find_par(root)
-    pairs = read_par(par)
-    good_file = sorted(root.glob("*_good_silhouette_images.txt"))
+def _open_middlebury(folder: SessionFolder) -> CaptureSession:
+    par = find_par(folder.root)
+    pairs = read_par(par, root=folder.root)
+    good_file = sorted(folder.root.glob("*_good_silhouette_images.txt"))
     if good_file:
-        good = {ln.strip() for ln in good_file[0].read_text().splitlines()
+        path = folder.path(good_file[0].name, CaptureError)
+        text = read_text(path, folder.shown(path), CaptureError)
+        good = {ln.strip() for ln in text.splitlines()
                 if ln.strip().lower().endswith(IMAGE_SUFFIXES)}
         pairs = [(c, p) for c, p in pairs if p.name in good]
+    if not pairs:
+        raise CaptureError(f"{folder.shown(par)}: no image is listed (or none is in the "
+                           "*_good_silhouette_images.txt list).")
     cams = [c for c, _ in pairs]
     sources = [_Source("still", [p]) for _, p in pairs]
-    return CaptureSession(root, cams, 1.0, 1, None, "middlebury", sources)
+    return CaptureSession(folder.root, cams, 1.0, 1, None, "middlebury", sources,
+                          _folder=folder)
