@@ -45,7 +45,7 @@ def serve(settings: Settings, *, demo: bool = False) -> int:
         raise ServeError(f"binding to {settings.host} exposes p2v beyond this machine; give "
                          "--token (or P2V_TOKEN) so every API call must carry it.")
     viewer = Viewer(host=settings.host if settings.needs_token else "127.0.0.1",
-                    port=settings.viewer_port)
+                    port=settings.viewer_port, token=settings.token)
     app = create_app(settings, viewer=viewer)
     if demo:
         ensure_demo(app.state.store, app.state.jobs)

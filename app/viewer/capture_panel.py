@@ -9,6 +9,7 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
+from app.viewer.markup import text
 from app.viewer.state import ClientState
 from core.capture.record import CaptureRecord
 
@@ -86,4 +87,4 @@ def draw_capture_frame(state: ClientState, record: CaptureRecord, t: int) -> Non
     status = record.status[t]
     if "cap_status" in state.gui:
         state.gui["cap_status"].content = (
-            f"Frame {int(record.frames[t])}: " + ("ok" if status == "ok" else f"**{status}**"))
+            f"Frame {int(record.frames[t])}: " + ("ok" if status == "ok" else f"**{text(status)}**"))

@@ -5,6 +5,7 @@ from __future__ import annotations
 from collections.abc import Callable
 from typing import Any
 
+from app.viewer.markup import text
 from app.viewer.state import ClientState
 from core.vocab.vocabulary import Vocabulary
 
@@ -95,5 +96,5 @@ def fill_primitives(state: ClientState, vocab: Vocabulary,
         f"**{vocab.n_segments}** segments · **{vocab.n_primitives}** primitives · "
         f"**{len(vocab.unassigned)}** unassigned (grey; select them and split them off to "
         f"make a primitive) · **{vocab.n_behaviors}** behaviours  \n"
-        + "  \n".join(f"B{b.id} {b.name}: " + " → ".join(f"P{x}" for x in b.primitives)
+        + "  \n".join(f"B{b.id} {text(b.name)}: " + " → ".join(f"P{x}" for x in b.primitives)
                       for b in vocab.behaviors))

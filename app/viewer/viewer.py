@@ -7,9 +7,11 @@ import threading
 import time
 from collections.abc import Callable
 from typing import Any
+from urllib.parse import quote
 
 import numpy as np
 
+from app.viewer import guard
 from app.viewer.capture_panel import draw_capture_frame, populate_capture_tab
 from app.viewer.clusters_panel import (
     fill_primitives,
@@ -25,6 +27,7 @@ from app.viewer.humanoid_panel import (
     populate_humanoid_tab,
     segment_qpos,
 )
+from app.viewer.markup import text
 from app.viewer.playback_panel import bones, draw_figure, figure_frames
 from app.viewer.state import FIGURE_OFFSET, ClientState, label_colours
 from app.viewer.synthesis_panel import (
@@ -52,14 +55,22 @@ class Viewer:
     Args:
         host: address to bind (127.0.0.1 unless told otherwise).
         port: port; 0 picks a free one.
+        token: the API's token; when given, a browser must present it to the viewer too
+            (see :mod:`app.viewer.guard`).
+        public_urls: other base URLs the browser reaches the viewer at (Host check).
     """
 
-    def __init__(self, host: str = "127.0.0.1", port: int = 8080) -> None:
+    def __init__(self, host: str = "127.0.0.1", port: int = 8080, *, token: str | None = None,
+                 public_urls: tuple[str | None, ...] = ()) -> None:
         import viser
 
+        guard.install()  # before the server thread starts, so no request passes unchecked
         self.server = viser.ViserServer(host=host, port=port, label="p2v", verbose=False)
         self.port = self.server.get_port()
-        self.url = f"http://{'127.0.0.1' if host in ('0.0.0.0', '') else host}:{self.port}"
+        guard.register(self.port, guard.ViewerGuard(host, self.port, token, public_urls))
+        self.host = host
+        self.token = token
+        self.url = self.url_for("127.0.0.1" if host in ("0.0.0.0", "::", "") else host)
         self.store = None
         self.vocab = None
         self.synthesis = None
@@ -91,7 +102,15 @@ class Viewer:
         with self._lock:
             self._preferred = session_id
 
+    def url_for(self, hostname: str) -> str:
+        """The viewer's address as reached at ``hostname``; with the token, so that a
+        browser that opens it is let in (and then holds a cookie instead)."""
+        name = f"[{hostname}]" if ":" in hostname else hostname
+        query = f"/?token={quote(self.token, safe='')}" if self.token else ""
+        return f"http://{name}:{self.port}{query}"
+
     def stop(self) -> None:
+        guard.unregister(self.port)
         self._stop.set()
         self._tasks.put(None)
         self.server.stop()
@@ -118,17 +137,17 @@ class Viewer:
             try:
                 task()
             except Exception as e:  # a failed redraw must not kill the viewer
-                self._notify_all(f"viewer error: {e}")
+                self._notify_all(f"viewer error: {text(e)}")
 
     def _submit(self, fn: Callable[[], None]) -> None:
         self._tasks.put(fn)
 
-    def _notify_all(self, text: str) -> None:
+    def _notify_all(self, message: str) -> None:
         with self._lock:
             states = list(self._clients.values())
         for st in states:
             if "selection" in st.gui:
-                st.gui["selection"].content = text
+                st.gui["selection"].content = message
 
     # -- clients ---------------------------------------------------------------------------
     def _derived_sessions(self) -> list[tuple[str, str]]:
@@ -229,7 +248,7 @@ class Viewer:
         try:
             vocab = self.vocab.get(state.session)
         except CoreError as e:
-            state.gui["status"].content = str(e)
+            state.gui["status"].content = text(e)
             return
         with state.lock:
             state.version += 1
@@ -260,7 +279,7 @@ class Viewer:
         s = max(state.selected) if state.playing is None else state.playing
         a, b = vocab.bounds[s]
         p = int(vocab.primitive_labels[s])
-        prim = f"P{p} {vocab.primitive_names[p]}" if p >= 0 else "unassigned"
+        prim = f"P{p} {text(vocab.primitive_names[p])}" if p >= 0 else "unassigned"
         state.gui["selection"].content = (
             f"Selected {len(state.selected)} segment(s). Playing segment {s}: frames {a}–{b} "
             f"({(b - a) / vocab.fps:.2f} s), {prim}, "
@@ -274,7 +293,7 @@ class Viewer:
         try:
             self.vocab.edit(state.session, op, **kw)  # listeners redraw every open view
         except CoreError as e:
-            state.gui["selection"].content = f"**Not done:** {e}"
+            state.gui["selection"].content = f"**Not done:** {text(e)}"
 
     def _do(self, action: str, state: ClientState, args: dict[str, Any]) -> None:
         if action == "select_session":
@@ -355,7 +374,7 @@ class Viewer:
                 state.session, primitive=ident if kind == "P" else None,
                 behavior=ident if kind == "B" else None, start_frame=start)
         except CoreError as e:
-            state.gui["synth_info"].content = f"**Not done:** {e}"
+            state.gui["synth_info"].content = f"**Not done:** {text(e)}"
             return
         if self._humanoid_on(state):
             try:
@@ -369,7 +388,7 @@ class Viewer:
                 state.gui["synth_frame"] = 0
                 self._show_humanoid(state, "synth", q, FIGURE_OFFSET + SYNTH_SHIFT, vocab.fps)
                 state.gui["synth_info"].content = (
-                    f"Synthesised {choice} on the humanoid: {len(q)} frames, end region "
+                    f"Synthesised {text(choice)} on the humanoid: {len(q)} frames, end region "
                     f"{'reached' if synth.reached_end else 'not reached'}"
                     + (f", from segment {max(state.selected)}" if state.selected else ""))
                 return
@@ -381,7 +400,7 @@ class Viewer:
         state.gui["synth_frames"], state.gui["synth_bones"] = fig
         state.gui["synth_frame"] = 0
         state.gui["synth_info"].content = (
-            f"Synthesised {choice}: {len(synth.values)} frames, end region "
+            f"Synthesised {text(choice)}: {len(synth.values)} frames, end region "
             f"{'reached' if synth.reached_end else 'not reached'}"
             + (f", from segment {max(state.selected)}" if state.selected else ""))
 

@@ -120,10 +120,9 @@ def test_upload_derive_view_and_merge(server, tmp_path):
         browser.close()
 
 
-def test_humanoid_plays_in_the_viewer(server):
-    """A fresh viewer tab plays P0's first segment on the MuJoCo humanoid: the poses
-    stream at >= 30 frames per second and the picture changes; the synthesis panel then
-    synthesises P0 and says how long it runs."""
+@pytest.fixture(scope="module")
+def derived(server):
+    """A session of CMU 86_01 derived through the API."""
     files = {n: (DEMO / n).read_bytes() for n in ("86_01.amc", "86.asf")}
     import httpx
 
@@ -135,8 +134,21 @@ def test_humanoid_plays_in_the_viewer(server):
         while c.get(f"/api/sessions/{sid}").json()["state"] != "derived":
             assert time.monotonic() < deadline, "derive did not finish"
             time.sleep(0.3)
-        viewer_url = c.get(f"/api/sessions/{sid}/viewer", follow_redirects=False
-                           ).headers["location"]
+    return sid
+
+
+def viewer_of(server: str, sid: str) -> str:
+    import httpx
+
+    return httpx.get(f"{server}/api/sessions/{sid}/viewer", follow_redirects=False
+                     ).headers["location"]
+
+
+def test_humanoid_plays_in_the_viewer(server, derived):
+    """A fresh viewer tab plays P0's first segment on the MuJoCo humanoid: the poses
+    stream at >= 30 frames per second and the picture changes; the synthesis panel then
+    synthesises P0 and says how long it runs."""
+    viewer_url = viewer_of(server, derived)
     with playwright.sync_playwright() as p:
         browser = p.chromium.launch(executable_path=CHROMIUM, args=ARGS)
         page = browser.new_page(viewport={"width": 1000, "height": 700})
@@ -158,4 +170,47 @@ def test_humanoid_plays_in_the_viewer(server):
         done.first.wait_for(timeout=60_000)
         frames = int(re.search(r": (\d+) frames", done.first.inner_text()).group(1))
         assert frames > 10, done.first.inner_text()
+        browser.close()
+
+
+PAYLOADS = [
+    "<iframe srcdoc=\"<script>parent.document.title='pwned'</script>\"></iframe>",
+    "<object data=\"data:text/html,<script>parent.document.title='pwned'</script>\">"
+    "</object>",
+    "<img src=\"http://beacon.invalid/i.png\" onerror=\"document.title='pwned'\">",
+    "<style>body{display:none}</style>![b](http://beacon.invalid/m.png)",
+]
+
+
+def test_names_with_markup_show_as_text_in_the_viewer(server, derived):
+    """Primitive and behaviour names that are HTML or markdown are shown as typed: no
+    frame, object, image or style appears, no script runs, nothing is fetched."""
+    import httpx
+
+    base = f"{server}/api/sessions/{derived}/vocabulary"
+    vocab = httpx.get(base).json()
+    for i, p in enumerate(vocab["primitives"]):
+        assert httpx.post(f"{base}/rename", json={"primitive": p["id"],
+                          "name": PAYLOADS[i % len(PAYLOADS)]}).status_code == 200
+    for i, b in enumerate(vocab["behaviors"]):
+        assert httpx.post(f"{base}/rename", json={"behavior": b["id"],
+                          "name": PAYLOADS[(i + 1) % len(PAYLOADS)]}).status_code == 200
+    with playwright.sync_playwright() as p:
+        browser = p.chromium.launch(executable_path=CHROMIUM, args=ARGS)
+        page = browser.new_page(viewport={"width": 1200, "height": 800})
+        fetched: list[str] = []
+        page.on("request", lambda r: fetched.append(r.url))
+        page.goto(viewer_of(server, derived))
+        title = page.title()
+        # The behaviours' names are in the status text, the primitives' in the checkboxes
+        # and in the text of the segment being played.
+        page.get_by_text(re.compile(r"B0 <")).first.wait_for(timeout=60_000)
+        page.get_by_text(re.compile(r"P0 <iframe")).first.wait_for(timeout=30_000)
+        page.wait_for_timeout(1500)
+        assert page.locator("iframe, object, embed, style:has-text('display:none')"
+                            ).count() == 0
+        assert page.locator("img[src*='beacon']").count() == 0
+        assert page.title() == title != "pwned"
+        assert not [u for u in fetched if "beacon" in u]
+        assert page.locator("body").is_visible()
         browser.close()

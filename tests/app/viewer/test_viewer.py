@@ -25,7 +25,7 @@ def test_viewer_serves_redirects_and_frees_its_port(tmp_path):
         assert not port_is_free(port)
         assert viewer.url == f"http://127.0.0.1:{port}"
         app = create_app(Settings(sessions=tmp_path / "s"), viewer=viewer)
-        with TestClient(app) as c:
+        with TestClient(app, base_url="http://127.0.0.1:8000") as c:
             from tests.app.conftest import upload_files
 
             sid = c.post("/api/sessions", files=upload_files("86_01.amc", "86.asf")).json()["id"]
