@@ -2,13 +2,13 @@
 
 from __future__ import annotations
 
-from core.errors import CoreError, FormatError
+from core.errors import DataError, FormatError
 
 __all__ = ["CaptureError", "CalibrationError", "EmptyVolumeError"]
 
 
-class CaptureError(CoreError):
-    """A capture session cannot be used as given."""
+class CaptureError(DataError):
+    """A capture session cannot be used as given (input data, so HTTP 422)."""
 
 
 class CalibrationError(FormatError):
