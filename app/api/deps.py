@@ -7,6 +7,7 @@ from typing import Annotated
 
 from fastapi import Depends, HTTPException, Request
 
+from app.api.security import SAFE_METHODS
 from app.config import Settings
 from app.services.jobs import JobRunner
 from app.services.store import Session, SessionStore
@@ -51,9 +52,14 @@ def require_token(request: Request) -> None:
     if not token:
         return
     got = request.headers.get("authorization", "")
-    # EventSource and plain links cannot set headers, so ?token= is accepted too.
-    given = got[7:] if got.startswith("Bearer ") else request.query_params.get("token", "")
-    if not given or not hmac.compare_digest(given, token):
+    given = got[7:] if got.startswith("Bearer ") else ""
+    if not given and request.method in SAFE_METHODS:
+        # EventSource and plain links cannot set headers, so a read may carry ?token=; a
+        # change may not (a URL leaks into logs and history, and a form could carry it).
+        given = request.query_params.get("token", "")
+    # Bytes: compare_digest refuses str with non-ASCII characters.
+    if not given or not hmac.compare_digest(given.encode("utf-8", "surrogateescape"),
+                                            token.encode("utf-8")):
         raise HTTPException(status_code=401, detail="missing or wrong token; send "
                             "'Authorization: Bearer <token>' (the token p2v serve was given).",
                             headers={"WWW-Authenticate": "Bearer"})

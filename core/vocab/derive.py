@@ -214,7 +214,8 @@ class VocabularyLearner:
 
     _constraints = {
         "method": [Options(("auto", "kcs", "angles", "zfunction"))],
-        "n_samples": [Interval("int", 2, None)],
+        # Bounded above so that a typo cannot ask for terabytes (S x n x d floats).
+        "n_samples": [Interval("int", 2, 2000)],
         "n_neighbors": [Interval("int", 1, None)],
         "c_ctn": [Interval("real", 1, None)],
         "c_atn": [Interval("real", 1, None)],

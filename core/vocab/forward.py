@@ -32,6 +32,8 @@ from core.vocab.vocabulary import Vocabulary
 
 __all__ = ["ForwardModels", "PrimitiveModel", "Synthesis"]
 
+MAX_FRAMES = 1_000_000
+"""Longest synthesis, in frames (hours at 120 fps; more is a typo, not a request)."""
 END_PHASE = 0.9
 """Share of a primitive's time after which arriving in its end region ends a synthesis
 (earlier, a posture passing near the end region halfway would cut the movement short)."""
@@ -245,6 +247,8 @@ class ForwardModels:
         """Integrate ``x_{t+1} = x_t + f(x_t)`` from ``start`` (default: the mean start
         posture) until the end region or ``max_frames`` (default three typical lengths)."""
         m = self._model(primitive)
+        if max_frames is not None and not 1 <= int(max_frames) <= MAX_FRAMES:
+            raise ParameterError(f"max_frames must be 1 to {MAX_FRAMES}; got {max_frames}.")
         if start is None:
             x, phase = m.start_posture.copy(), 0.0
         else:
@@ -272,6 +276,10 @@ class ForwardModels:
         seq = list(vocab.behaviors[int(behavior)].primitives)
         if not seq:
             raise DataError(f"behaviour {behavior} has no primitives.")
+        if seed is not None and not 0 <= int(seed) < 2**63:
+            raise ParameterError(f"seed must be a whole number from 0 to 2**63 - 1; got {seed}.")
+        if frames is not None and not 1 <= int(frames) <= MAX_FRAMES:
+            raise ParameterError(f"frames must be 1 to {MAX_FRAMES}; got {frames}.")
         rng = np.random.default_rng(seed)
         total = frames or 2 * sum(self.models_[p].length for p in seq)
         tr = vocab.transitions

@@ -283,7 +283,11 @@ class Vocabulary:
                 part = (np.arange(len(members)) >= len(members) // 2).astype(int)
             chosen = members[part == 1]
         else:
-            chosen = np.asarray(sorted({int(s) for s in segments}), dtype=np.int64)
+            wanted = sorted({int(s) for s in segments})
+            if wanted and not 0 <= wanted[0] <= wanted[-1] < self.n_segments:
+                raise EditError(f"segments are 0 to {self.n_segments - 1}; got "
+                                f"{[s for s in wanted if not 0 <= s < self.n_segments][:5]}.")
+            chosen = np.asarray(wanted, dtype=np.int64)
             outside = sorted(set(chosen.tolist()) - set(members.tolist()))
             if outside:
                 raise EditError(f"segments {outside[:10]} are not in primitive {pid}; its "

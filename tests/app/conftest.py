@@ -11,6 +11,8 @@ from app.config import Settings
 from app.main import create_app
 
 ROOT = Path(__file__).resolve().parents[2]
+BASE = "http://127.0.0.1:8000"
+"""Where test clients send requests: a host the server answers to (the Host check)."""
 DEMO = ROOT / "sessions" / "demo"
 
 
@@ -25,7 +27,7 @@ def settings(tmp_path) -> Settings:
 
 @pytest.fixture
 def client(settings):
-    with TestClient(create_app(settings)) as c:
+    with TestClient(create_app(settings), base_url=BASE) as c:
         yield c
 
 
@@ -33,7 +35,7 @@ def client(settings):
 def derived(tmp_path_factory):
     """A client whose store holds the demo clip, derived once for the module."""
     settings = Settings(sessions=tmp_path_factory.mktemp("derived") / "sessions")
-    with TestClient(create_app(settings)) as c:
+    with TestClient(create_app(settings), base_url=BASE) as c:
         r = c.post("/api/sessions", files=upload_files("86_01.amc", "86.asf"),
                    data={"name": "walk"})
         sid = r.json()["id"]

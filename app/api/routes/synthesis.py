@@ -6,7 +6,7 @@ from typing import Any
 
 from fastapi import APIRouter, Request
 from fastapi.responses import FileResponse
-from pydantic import BaseModel, ConfigDict
+from pydantic import BaseModel, ConfigDict, Field
 
 from app.api.deps import CurrentSessionDep
 from app.services.store import SessionNotFound
@@ -20,9 +20,9 @@ class SynthesizeRequest(BaseModel):
     model_config = ConfigDict(extra="forbid")
     primitive: int | None = None
     behavior: int | None = None
-    start_frame: int | None = None
-    frames: int | None = None
-    seed: int | None = None
+    start_frame: int | None = Field(default=None, ge=0)
+    frames: int | None = Field(default=None, ge=1, le=1_000_000)
+    seed: int | None = Field(default=None, ge=0, lt=2**63)
 
 
 @router.post("/synthesize")

@@ -4,7 +4,7 @@ from fastapi.testclient import TestClient
 
 from app.config import Settings
 from app.main import create_app
-from tests.app.conftest import upload_files
+from tests.app.conftest import BASE, upload_files
 
 
 def test_health(client):
@@ -55,7 +55,7 @@ def test_refused_uploads_leave_nothing_behind(client, settings, tmp_path):
 
 def test_upload_over_the_limit_is_413(tmp_path):
     settings = Settings(sessions=tmp_path / "s", max_upload=10_000)
-    with TestClient(create_app(settings)) as c:
+    with TestClient(create_app(settings), base_url=BASE) as c:
         r = c.post("/api/sessions", files=upload_files("86_01.amc", "86.asf"))
         assert r.status_code == 413 and "--max-upload" in r.json()["detail"]
         assert c.get("/api/sessions").json() == []
@@ -105,13 +105,13 @@ def test_a_failing_job_is_reported(client, settings):
 
 
 def test_restart_finds_every_session_and_fails_interrupted_jobs(settings):
-    with TestClient(create_app(settings)) as c:
+    with TestClient(create_app(settings), base_url=BASE) as c:
         ids = [c.post("/api/sessions", files=upload_files("86_01.amc", "86.asf")).json()["id"]
                for _ in range(2)]
         job_id = c.post(f"/api/sessions/{ids[0]}/derive").json()["job_id"]
         # Stop the server while the job runs (the worker is killed with it).
         time.sleep(0.2)
-    with TestClient(create_app(settings)) as c:
+    with TestClient(create_app(settings), base_url=BASE) as c:
         listed = {s["id"]: s for s in c.get("/api/sessions").json()}
         assert set(listed) == set(ids)
         job = c.get(f"/api/jobs/{job_id}").json()
@@ -126,7 +126,7 @@ def test_restart_finds_every_session_and_fails_interrupted_jobs(settings):
 
 def test_token_is_required_when_configured(tmp_path):
     settings = Settings(sessions=tmp_path / "s", token="s3cret")
-    with TestClient(create_app(settings)) as c:
+    with TestClient(create_app(settings), base_url=BASE) as c:
         assert c.get("/api/sessions").status_code == 401
         assert c.get("/api/sessions", headers={"Authorization": "Bearer wrong"}).status_code == 401
         ok = c.get("/api/sessions", headers={"Authorization": "Bearer s3cret"})
