@@ -22,8 +22,13 @@ class Settings(BaseSettings):
     viewer_port: int = 8080
     token: str | None = None
     workers: int = 1
-    max_upload: int = 2 * 1024**3
-    """Largest upload in [bytes]."""
+    max_upload: int = 128 * 1024**2
+    """Largest upload in [bytes] (default 128 MB). Checking an upload reads it, which takes up
+    to 32 bytes of memory per byte: the server's peak RSS over 48 MB uploads grew by 32x for a
+    BVH (1.65 GB), 25x for a CSV, 6x for an AMC and 7x for an NPZ. So a default-sized upload
+    takes about 4 GB and two checked at once (``app.api.routes.sessions.VALIDATIONS``) 8 GB,
+    leaving a 24 GB machine room for a derivation beside them. A ``.zip`` or ``.npz`` may
+    unpack to 8 times this (``app.services.store.UNPACKED_PER_UPLOAD``)."""
     public_url: str | None = None
     """Base URL the browser reaches the API at (default http://host:port)."""
 

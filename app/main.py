@@ -80,16 +80,10 @@ def create_app(settings: Settings | None = None, *, viewer=None) -> FastAPI:
             parts.append(f"{where}: {err.get('msg')}" if where else str(err.get("msg")))
         return JSONResponse({"detail": "; ".join(parts) or "invalid request"}, status_code=422)
 
-    @app.middleware("http")
-    async def upload_limit(request: Request, call_next):
-        # Refuse an oversized upload before reading a byte of it.
-        length = request.headers.get("content-length")
-        if request.method == "POST" and length and length.isdigit() and \
-                int(length) > settings.max_upload + (1 << 20):
-            return JSONResponse({"detail": f"the upload is larger than the limit of "
-                                 f"{settings.max_upload} bytes (--max-upload)."},
-                                status_code=413)
-        return await call_next(request)
+    # Bodies are counted as they stream in: 413 once past --max-upload, chunked or not.
+    from app.api.limits import BodyLimit
+
+    app.add_middleware(BodyLimit, limit=settings.max_upload)
 
     guard = [Depends(require_token)]
     for r in (health.router, sessions.router, jobs.router, vocabulary.router, synthesis.router):

@@ -3,15 +3,20 @@
 from __future__ import annotations
 
 import json
+import math
 import os
 import secrets
 import shutil
 import threading
 import time
+import zipfile
+import zlib
 from collections.abc import Iterable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
+
+import numpy as np
 
 from core.errors import CoreError
 from core.io import MOTION_SUFFIXES, load_motion
@@ -25,6 +30,19 @@ STAGING = ".staging"
 ACCEPTED = (".amc", ".asf", ".bvh", ".csv", ".npz", ".zip")
 MAX_ZIP_MEMBERS = 200_000
 VOCAB_FILE = "vocabulary.json"
+UNPACKED_PER_UPLOAD = 8
+"""A ``.zip`` or ``.npz`` upload may unpack to this many times ``--max-upload``."""
+MAX_UNPACKED = UNPACKED_PER_UPLOAD * 128 * 2**20
+"""What an archive may unpack to when the caller gives no limit [bytes] (8 x 128 MB)."""
+MAX_RATIO = 500
+"""Largest ratio of unpacked to packed bytes of an archive, or of one of its members, over
+:data:`RATIO_FREE`: deflated zeros reach 1030, BMP masks with a silhouette 260, PNG and JPEG
+frames 1 to 2."""
+RATIO_FREE = 16 * 2**20
+"""Unpacked size [bytes] up to which the ratio is not checked: an empty 4K BMP mask (8 MB)
+deflates like zeros, and a few of them are harmless."""
+CHUNK = 1 << 20
+"""Bytes copied at a time while unpacking."""
 
 
 class SessionNotFound(CoreError):
@@ -170,13 +188,27 @@ class SessionStore:
         return d
 
     def create(self, staged: Path, files: Iterable[str], name: str | None,
-               sid: str | None = None) -> Session:
-        """Validate staged uploads and turn them into a session; on failure remove them."""
+               sid: str | None = None, *, max_unpacked: int = MAX_UNPACKED) -> Session:
+        """Validate staged uploads and turn them into a session; on failure remove them.
+
+        Args:
+            staged: the staging folder holding ``files``.
+            files: the uploaded file names.
+            name: the session's name (the motion's stem when empty).
+            sid: the session id (a random one when None).
+            max_unpacked: what a ``.zip`` or ``.npz`` may unpack to [bytes], checked on its
+                headers before anything is unpacked and counted while unpacking.
+
+        Raises:
+            UploadRejected: 422 for a file that cannot become a session, 413 for an archive
+                that unpacks to more than ``max_unpacked`` or more than :data:`MAX_RATIO`
+                times its size.
+        """
         try:
             files = list(files)
             if any(f.lower().endswith(".zip") for f in files):
-                return self._create_capture(staged, files, name, sid)
-            motion, asf = self._validate(staged, files)
+                return self._create_capture(staged, files, name, sid, max_unpacked)
+            motion, asf = self._validate(staged, files, max_unpacked)
             sid = sid or secrets.token_hex(6)
             s = Session(id=sid, name=(name or "").strip() or Path(motion).stem,
                         created=time.time(), inputs=files, motion=motion, asf=asf)
@@ -194,10 +226,8 @@ class SessionStore:
             shutil.rmtree(staged, ignore_errors=True)
 
     def _create_capture(self, staged: Path, files: list[str], name: str | None,
-                        sid: str | None) -> Session:
+                        sid: str | None, max_unpacked: int) -> Session:
         """A multi-camera session uploaded as one ``.zip``: unpacked safely, then opened."""
-        import zipfile
-
         from core.capture.session import open_session
 
         if len(files) != 1:
@@ -218,9 +248,15 @@ class SessionStore:
                     if (m.external_attr >> 16) & 0o170000 == 0o120000:
                         raise UploadRejected(f"{files[0]}: entry {m.filename!r} is a link; "
                                              "links are refused.")
-                z.extractall(target)
-        except zipfile.BadZipFile:
-            raise UploadRejected(f"{files[0]}: not a readable zip archive.") from None
+                _check_unpacked(files[0], members, archive.stat().st_size, max_unpacked)
+                _unpack(files[0], z, members, target, max_unpacked)
+        except (zipfile.BadZipFile, zlib.error, EOFError):
+            raise UploadRejected(f"{files[0]}: not a readable zip archive (damaged, or an "
+                                 "entry is not what its header says).") from None
+        except (RuntimeError, NotImplementedError) as e:  # encrypted; deflate64, lzma, ...
+            raise UploadRejected(f"{files[0]}: an entry cannot be unpacked ({e}); zip the "
+                                 "session again without a password, stored or deflated.") \
+                from None
         # A session zipped as one top folder is opened inside it.
         entries = [p for p in target.iterdir() if not p.name.startswith("__MACOSX")]
         root = entries[0] if len(entries) == 1 and entries[0].is_dir() else target
@@ -244,7 +280,8 @@ class SessionStore:
             self._sessions[sid] = s
         return s
 
-    def _validate(self, staged: Path, files: list[str]) -> tuple[str, str | None]:
+    def _validate(self, staged: Path, files: list[str], max_unpacked: int = MAX_UNPACKED
+                  ) -> tuple[str, str | None]:
         if not files:
             raise UploadRejected("no files uploaded; send one or more motion files in the "
                                  "'files' field (.bvh, .amc with its .asf, .csv, .npz).")
@@ -264,6 +301,8 @@ class SessionStore:
                                  f"it; got {len(asfs)}.")
         asf = asfs[0] if asfs else None
         for f in motions:
+            if f.lower().endswith(".npz"):
+                _check_npz(staged / f, f, max_unpacked)
             try:
                 load_motion(staged / f, asf=(staged / asf) if asf else None)
             except CoreError as e:
@@ -295,3 +334,99 @@ class SessionStore:
                         s.state = "failed"
                         s.error = "derivation interrupted by a server restart"
                     self._save(s)
+
+
+def _check_unpacked(shown: str, members: list[zipfile.ZipInfo], packed: int,
+                    max_unpacked: int) -> None:
+    """Refuse an archive whose headers say it unpacks to more than ``max_unpacked`` [bytes],
+    or to more than :data:`MAX_RATIO` times its ``packed`` size (a zip bomb), before any of
+    it is unpacked. :func:`_unpack` then holds the entries to what the headers say."""
+    unpacked = 0
+    for m in members:
+        if m.file_size > max(RATIO_FREE, MAX_RATIO * m.compress_size):
+            raise UploadRejected(
+                f"{shown}: entry {m.filename!r} unpacks to {m.file_size} bytes from "
+                f"{m.compress_size} (more than {MAX_RATIO} to 1); refused as a zip bomb.", 413)
+        unpacked += m.file_size
+    if unpacked > max_unpacked:
+        raise UploadRejected(
+            f"{shown}: unpacks to {unpacked} bytes, more than the {max_unpacked} an upload may "
+            f"unpack to ({UNPACKED_PER_UPLOAD} x --max-upload).", 413)
+    if unpacked > max(RATIO_FREE, MAX_RATIO * packed):
+        raise UploadRejected(f"{shown}: unpacks to {unpacked} bytes from {packed} (more than "
+                             f"{MAX_RATIO} to 1); refused as a zip bomb.", 413)
+
+
+def _unpack(shown: str, z: zipfile.ZipFile, members: list[zipfile.ZipInfo], target: Path,
+            max_unpacked: int) -> None:
+    """Unpack checked ``members`` of ``z`` into ``target``, counting the bytes: an entry that
+    yields more than its header's size, or all of them more than ``max_unpacked`` [bytes],
+    stops the unpacking (headers are not trusted alone)."""
+    target.mkdir()
+    real = os.path.realpath(target)
+    total = 0
+    for m in members:
+        dest = target / m.filename
+        inside = os.path.realpath(dest)
+        if inside == real:  # "./"
+            continue
+        if not inside.startswith(real + os.sep):
+            raise UploadRejected(f"{shown}: entry {m.filename!r} points outside the archive; "
+                                 "refused.")
+        try:
+            if m.is_dir():
+                dest.mkdir(parents=True, exist_ok=True)
+                continue
+            dest.parent.mkdir(parents=True, exist_ok=True)
+            with z.open(m) as src, open(dest, "wb") as out:
+                written = 0
+                while chunk := src.read(CHUNK):
+                    written += len(chunk)
+                    total += len(chunk)
+                    if written > m.file_size:
+                        raise UploadRejected(f"{shown}: entry {m.filename!r} unpacks to more "
+                                             f"than the {m.file_size} bytes its header says; "
+                                             "refused.", 422)
+                    if total > max_unpacked:
+                        raise UploadRejected(f"{shown}: unpacks to more than the "
+                                             f"{max_unpacked} bytes an upload may unpack to "
+                                             f"({UNPACKED_PER_UPLOAD} x --max-upload).", 413)
+                    out.write(chunk)
+        except (IsADirectoryError, NotADirectoryError, FileExistsError):
+            raise UploadRejected(f"{shown}: entry {m.filename!r} clashes with another entry "
+                                 "(a file and a folder of the same name).") from None
+
+
+def _check_npz(path: Path, shown: str, max_unpacked: int) -> None:
+    """Refuse a ``.npz`` whose arrays would take more than ``max_unpacked`` [bytes] before
+    NumPy allocates them: the zip entries' sizes and ratio (:func:`_check_unpacked`), and
+    each ``.npy`` header's shape x itemsize, which must fit in its entry. A file these
+    headers cannot be read from is left to the reader to report. As each array fits its
+    entry, the entries' sizes bound the arrays' together."""
+    with open(path, "rb") as f:
+        magic = f.read(len(np.lib.format.MAGIC_PREFIX))
+    if magic == np.lib.format.MAGIC_PREFIX:  # a bare .npy: np.load would allocate it
+        raise UploadRejected(f"{shown}: a single .npy array, not a .npz archive; save the "
+                             "motion with p2v convert (values, channels, fps).")
+    try:
+        with zipfile.ZipFile(path) as z:
+            members = z.infolist()
+            _check_unpacked(shown, members, path.stat().st_size, max_unpacked)
+            for m in members:
+                if not m.filename.endswith(".npy"):
+                    continue
+                with z.open(m) as f:
+                    version = np.lib.format.read_magic(f)
+                    read = np.lib.format.read_array_header_1_0 if version == (1, 0) else \
+                        np.lib.format.read_array_header_2_0  # 2.0, and 3.0 (UTF-8 names)
+                    shape, _, dtype = read(f)
+                nbytes = math.prod(shape) * dtype.itemsize
+                if nbytes > m.file_size:
+                    raise UploadRejected(f"{shown}: array {m.filename[:-4]!r} says {shape} of "
+                                         f"{dtype} ({nbytes} bytes) but holds {m.file_size} "
+                                         "bytes; refused.")
+    except UploadRejected:
+        raise
+    except (zipfile.BadZipFile, zlib.error, EOFError, ValueError, RuntimeError,
+            NotImplementedError):
+        return  # np.load fails on it the same way, before allocating

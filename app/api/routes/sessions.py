@@ -6,17 +6,27 @@ import shutil
 from pathlib import PurePath
 from typing import Annotated, Any
 
+import anyio
+import anyio.to_thread
 from fastapi import APIRouter, File, Form, Request, UploadFile
 from fastapi.responses import RedirectResponse, Response
 
 from app.api.deps import CurrentSessionDep, JobsDep, SettingsDep, StoreDep
+from app.api.limits import too_large
+from app.config import Settings
 from app.schemas import CaptureRequest, DeriveRequest, JobCreated, SessionPublic
-from app.services.store import Session, UploadRejected
+from app.services.store import UNPACKED_PER_UPLOAD, Session, SessionStore, UploadRejected
 from app.services.tasks import learner_kwargs
+
+__all__ = ["router", "VALIDATIONS"]
 
 router = APIRouter(prefix="/api/sessions", tags=["sessions"])
 
 CHUNK = 1 << 20
+VALIDATIONS = 2
+"""Uploads checked at once, each in a worker thread (the others wait without holding one):
+reading an upload takes up to 32 bytes of memory per byte (see ``Settings.max_upload``)."""
+_validations = anyio.CapacityLimiter(VALIDATIONS)
 
 
 def public(request: Request, s: Session) -> SessionPublic:
@@ -46,25 +56,35 @@ async def create_session(request: Request, store: StoreDep, settings: SettingsDe
                          files: Annotated[list[UploadFile], File()],
                          name: Annotated[str | None, Form()] = None) -> SessionPublic:
     """Upload one or more motion files (``.bvh``, ``.amc`` with its ``.asf``, ``.csv``,
-    ``.npz``); they are read before the session is made."""
+    ``.npz``) or a capture session as one ``.zip``; they are read before the session is
+    made, in a worker thread, so the server keeps answering meanwhile."""
+    session = await anyio.to_thread.run_sync(_stage_and_create, store, settings, files, name,
+                                             limiter=_validations)
+    return public(request, session)
+
+
+def _stage_and_create(store: SessionStore, settings: Settings, files: list[UploadFile],
+                      name: str | None) -> Session:
+    """In a worker thread: copy the uploads (spooled by the form parser) to a staging folder
+    and make the session of them; nothing stays staged when they are refused."""
     staged = store.staging_dir()
     try:
         names: list[str] = []
         total = 0
         for up in files:
             fname = _safe_name(up.filename)
+            up.file.seek(0)
             with open(staged / fname, "wb") as out:
-                while chunk := await up.read(CHUNK):
+                while chunk := up.file.read(CHUNK):
                     total += len(chunk)
                     if total > settings.max_upload:
-                        raise UploadRejected(f"the upload is larger than the limit of "
-                                             f"{settings.max_upload} bytes (--max-upload).", 413)
+                        raise UploadRejected(too_large(settings.max_upload), 413)
                     out.write(chunk)
             names.append(fname)
-        session = store.create(staged, names, name)
+        return store.create(staged, names, name,
+                            max_unpacked=UNPACKED_PER_UPLOAD * settings.max_upload)
     finally:
         shutil.rmtree(staged, ignore_errors=True)
-    return public(request, session)
 
 
 @router.get("", response_model=list[SessionPublic])
