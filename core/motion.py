@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections import Counter
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 
@@ -69,7 +70,7 @@ class Motion:
             raise DataError(f"Motion has {vals.shape[1]} value columns but {len(chans)} "
                             "channel names.")
         if len(set(chans)) != len(chans):
-            dup = sorted({c for c in chans if chans.count(c) > 1})
+            dup = sorted(c for c, k in Counter(chans).items() if k > 1)
             raise DataError(f"Motion channel names must be unique; repeated: {dup}.")
         fps = float(self.fps)
         if not np.isfinite(fps) or fps <= 0:
@@ -103,12 +104,24 @@ class Motion:
             seen.setdefault(c.rsplit(".", 1)[0], None)
         return tuple(seen)
 
+    def _columns(self) -> dict[str, int]:
+        # Built on first use and kept: a search of ``channels`` per lookup makes selecting
+        # D channels quadratic in D.
+        col = self.__dict__.get("_col")
+        if col is None:
+            col = {c: i for i, c in enumerate(self.channels)}
+            object.__setattr__(self, "_col", col)
+        return col
+
     def index(self, channel: str) -> int:
         try:
-            return self.channels.index(channel)
-        except ValueError:
+            i = self._columns().get(channel)
+        except TypeError:  # an unhashable name is no channel's name either
+            i = None
+        if i is None:
             raise DataError(f"Channel {channel!r} not in motion. Available: "
-                            f"{list(self.channels)}") from None
+                            f"{list(self.channels)}")
+        return i
 
     def rotation_mask(self) -> npt.NDArray[np.bool_]:
         """(D,) bool, True for angle channels."""

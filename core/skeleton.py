@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections import Counter
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 
@@ -70,7 +71,7 @@ class Skeleton:
             raise DataError("Skeleton fields must all have one entry per joint "
                             f"({n} names were given).")
         if len(set(self.names)) != n:
-            dup = sorted({s for s in self.names if self.names.count(s) > 1})
+            dup = sorted(s for s, k in Counter(self.names).items() if k > 1)
             raise DataError(f"Skeleton joint names must be unique; repeated: {dup}.")
         for j, p in enumerate(self.parents):
             if not (p == -1 and j == 0) and not (0 <= p < j):
@@ -88,6 +89,20 @@ class Skeleton:
                                 f"match its rotation channels {rot}.")
 
     # -- names ---------------------------------------------------------------------------
+    def _lookups(self) -> tuple[dict[str, int], tuple[tuple[int, ...], ...]]:
+        # Joint index by name and children by joint, built on first use and kept, so that
+        # walking the tree stays linear in its size (a search of ``names`` or ``parents``
+        # per joint is quadratic: minutes at 30,000 joints).
+        found = self.__dict__.get("_lookup")
+        if found is None:
+            kids: list[list[int]] = [[] for _ in self.names]
+            for j, p in enumerate(self.parents):
+                if p >= 0:
+                    kids[p].append(j)
+            found = ({s: j for j, s in enumerate(self.names)}, tuple(tuple(k) for k in kids))
+            object.__setattr__(self, "_lookup", found)
+        return found
+
     @property
     def n_joints(self) -> int:
         return len(self.names)
@@ -95,10 +110,13 @@ class Skeleton:
     def index(self, name: str) -> int:
         """Index of joint ``name``; the error lists the joints there are."""
         try:
-            return self.names.index(name)
-        except ValueError:
+            j = self._lookups()[0].get(name)
+        except TypeError:  # an unhashable name is no joint's name either
+            j = None
+        if j is None:
             raise DataError(f"Joint {name!r} not in skeleton. Available: "
-                            f"{list(self.names)}") from None
+                            f"{list(self.names)}")
+        return j
 
     def channel_names(self) -> tuple[str, ...]:
         """Motion channel names of this skeleton, ``"<joint>.<dof>"``, in file order."""
@@ -106,7 +124,11 @@ class Skeleton:
                      for c in chans)
 
     def children(self, j: int) -> list[int]:
-        return [k for k, p in enumerate(self.parents) if p == j]
+        """Indices of joint ``j``'s children, in index order (a new list)."""
+        if 0 <= j < self.n_joints:
+            return list(self._lookups()[1][j])
+        # What a search of ``parents`` for ``j`` finds: the root for -1, nothing otherwise.
+        return [0] if j == -1 and self.n_joints else []
 
     # -- kinematics ----------------------------------------------------------------------
     def local_transforms(self, values: npt.ArrayLike, channels: Sequence[str]

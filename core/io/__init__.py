@@ -6,6 +6,7 @@ import os
 from pathlib import Path
 
 from core.errors import CoreError, FormatError
+from core.io._text import is_file, one_line
 from core.io.amc import find_asf as find_asf
 from core.io.amc import read_amc as read_amc
 from core.io.amc import write_amc as write_amc
@@ -61,7 +62,7 @@ def load_motion(path: str | os.PathLike[str], *, asf: str | os.PathLike[str] | N
     if rig not in ("auto", "none", *RIGS):
         raise FormatError(f"unknown rig {rig!r}; expected auto, none or one of "
                           f"{' '.join(RIGS)}", path=path)
-    if not Path(path).is_file():
+    if not is_file(path):
         raise FormatError("file not found", path=path)
     if suffix == ".amc":
         motion = read_amc(path, asf, fps=fps)
@@ -77,7 +78,7 @@ def load_motion(path: str | os.PathLike[str], *, asf: str | os.PathLike[str] | N
         try:
             motion = with_standard_skeleton(motion, rig=rig)
         except CoreError as e:  # a named rig the channels do not follow, said about the file
-            raise FormatError(str(e), path=path) from None
+            raise FormatError(one_line(e, 500), path=path) from None
     return motion
 
 

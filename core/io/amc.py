@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 
 from core.errors import FormatError
-from core.io._text import atomic_write_text, parse_floats, read_lines
+from core.io._text import atomic_write_text, parse_floats, read_lines, short_list
 from core.io.asf import AsfSkeleton, read_asf
 from core.motion import Motion, is_translation
 
@@ -73,7 +73,7 @@ def read_amc(path: str | os.PathLike[str], asf: str | os.PathLike[str] | AsfSkel
                 degrees = False
             continue
         tokens = line.split()
-        if len(tokens) == 1 and tokens[0].isdigit():
+        if len(tokens) == 1 and tokens[0].isascii() and tokens[0].isdigit():
             if current is not None:
                 finish(lineno)
                 frames.append(current)
@@ -87,7 +87,7 @@ def read_amc(path: str | os.PathLike[str], asf: str | os.PathLike[str] | AsfSkel
         name, rest = tokens[0], tokens[1:]
         if name not in dofs:
             raise FormatError(f"unknown bone {name!r}; the skeleton {Path(asf.path).name} has "
-                              f"{sorted(dofs)}", path=path, line=lineno)
+                              f"{short_list(sorted(dofs), 40)}", path=path, line=lineno)
         want = dofs[name]
         if len(rest) != len(want):
             raise FormatError(f"bone {name!r} needs {len(want)} values ({' '.join(want)}), "

@@ -2,15 +2,17 @@
 
 from __future__ import annotations
 
+import math
 import os
+from collections import deque
 from dataclasses import dataclass
 
 import numpy as np
 import numpy.typing as npt
 from scipy.spatial.transform import Rotation
 
-from core.errors import FormatError
-from core.io._text import parse_floats, read_lines
+from core.errors import DataError, FormatError
+from core.io._text import one_line, parse_floats, read_lines, short_list
 from core.skeleton import Skeleton
 
 __all__ = ["AsfSkeleton", "read_asf"]
@@ -34,11 +36,23 @@ class AsfSkeleton:
     path: str
 
 
-def _axis_rotation(values: list[float], order: str, degrees: bool) -> npt.NDArray[np.float64]:
+def _axis_rotations(values: npt.NDArray[np.float64], order: str,
+                    degrees: bool) -> npt.NDArray[np.float64]:
+    """(K, 3, 3) rest axes from (K, 3) angles about X, Y, Z, all in one extrinsic ``order``."""
     # ASF axis orders are extrinsic: "XYZ" rotates about X first (R = Rz Ry Rx).
-    by_axis = dict(zip("XYZ", values, strict=True))
-    angles = [by_axis[a] for a in order.upper()]
+    angles = values[:, ["XYZ".index(a) for a in order.upper()]]  # (K, 3) in rotation order
     return Rotation.from_euler(order.lower(), angles, degrees=degrees).as_matrix()
+
+
+def _axis_rotation(values: list[float], order: str, degrees: bool) -> npt.NDArray[np.float64]:
+    return _axis_rotations(np.asarray([values], dtype=float), order, degrees)[0]
+
+
+def _is_axis_order(order: str) -> bool:
+    return sorted(order) == ["X", "Y", "Z"]
+
+
+_DOFS = ("tx", "ty", "tz", "rx", "ry", "rz")
 
 
 def read_asf(path: str | os.PathLike[str]) -> AsfSkeleton:
@@ -54,7 +68,23 @@ def read_asf(path: str | os.PathLike[str]) -> AsfSkeleton:
     bones: dict[str, dict] = {}
     bone: dict | None = None
     hierarchy: list[tuple[int, list[str]]] = []
-    in_limits = False
+
+    def numbers(tokens: list[str], lineno: int, what: str, n: int, *,
+                exact: bool = False) -> list[float]:
+        # n numbers after the keyword (anything after them ignored unless ``exact``): a
+        # keyword with fewer is a FormatError, not an IndexError some lines on.
+        got = parse_floats(tokens[1:] if exact else tokens[1:n + 1], path, lineno, what,
+                           finite=True)
+        if len(got) != n:
+            raise FormatError(f"{what} needs {n} number{'s' * (n > 1)}, found {len(got)}",
+                              path=path, line=lineno)
+        return got
+
+    def word(tokens: list[str], lineno: int, what: str) -> str:
+        if len(tokens) < 2:
+            raise FormatError(f"{what} needs a value after {tokens[0]!r}", path=path,
+                              line=lineno)
+        return tokens[1]
 
     for lineno, raw in enumerate(lines, start=1):
         line = raw.split("#", 1)[0].strip()
@@ -63,71 +93,79 @@ def read_asf(path: str | os.PathLike[str]) -> AsfSkeleton:
         if line.startswith(":"):
             head, *rest = line.split()
             section = head[1:].lower()
-            in_limits = False
             continue
         tokens = line.split()
         key = tokens[0].lower()
         if section == "units":
             if key == "length":
-                length_unit = parse_floats(tokens[1:2], path, lineno, "units length")[0]
+                length_unit = numbers(tokens, lineno, "units length", 1)[0]
                 if length_unit <= 0:
                     raise FormatError("units length must be positive", path=path, line=lineno)
             elif key == "angle":
-                degrees = tokens[1].lower().startswith("deg")
+                degrees = word(tokens, lineno, "units angle").lower().startswith("deg")
         elif section == "root":
             if key == "order":
                 root_order = [t.lower() for t in tokens[1:]]
-                if sorted(root_order) != sorted(set(root_order)) or \
-                        any(t not in ("tx", "ty", "tz", "rx", "ry", "rz") for t in root_order):
+                if len(root_order) != len(set(root_order)) or \
+                        any(t not in _DOFS for t in root_order):
                     raise FormatError(f"root order must list TX TY TZ RX RY RZ, found "
                                       f"{' '.join(tokens[1:])!r}", path=path, line=lineno)
             elif key == "axis":
-                root_axis = tokens[1].upper()
+                root_axis = word(tokens, lineno, "root axis").upper()
+                if not _is_axis_order(root_axis):
+                    raise FormatError(f"root axis must be an order of X, Y and Z such as XYZ, "
+                                      f"found {tokens[1]!r}", path=path, line=lineno)
             elif key == "position":
-                root_position = parse_floats(tokens[1:4], path, lineno, "root position")
+                root_position = numbers(tokens, lineno, "root position", 3)
             elif key == "orientation":
-                root_orientation = parse_floats(tokens[1:4], path, lineno, "root orientation")
+                root_orientation = numbers(tokens, lineno, "root orientation", 3)
         elif section == "bonedata":
             if key == "begin":
                 bone = {"line": lineno, "dof": (), "axis": ([0.0, 0.0, 0.0], "XYZ")}
-                in_limits = False
             elif key == "end":
                 if bone is None:
                     raise FormatError("'end' without 'begin'", path=path, line=lineno)
                 for need in ("name", "direction", "length"):
                     if need not in bone:
                         raise FormatError(f"bone has no {need!r}", path=path, line=bone["line"])
-                bones[bone["name"]] = bone
+                name = bone["name"]
+                if name in bones:
+                    raise FormatError(f"bone {name!r} is defined twice (first at line "
+                                      f"{bones[name]['line']})", path=path, line=bone["line"])
+                bones[name] = bone
                 bone = None
             elif bone is None:
                 raise FormatError(f"expected 'begin' in bonedata, found {tokens[0]!r}",
                                   path=path, line=lineno)
             elif key == "name":
-                bone["name"] = tokens[1]
+                name = word(tokens, lineno, "a bone's name")
+                if name == "root":
+                    raise FormatError("a bone cannot be named 'root'; the root is the "
+                                      ":root section", path=path, line=lineno)
+                bone["name"] = name
             elif key == "direction":
-                d = parse_floats(tokens[1:], path, lineno, "direction")
-                if len(d) != 3:
-                    raise FormatError(f"direction needs 3 numbers, found {len(d)}",
-                                      path=path, line=lineno)
-                bone["direction"] = d
+                bone["direction"] = numbers(tokens, lineno, "direction", 3, exact=True)
             elif key == "length":
-                bone["length"] = parse_floats(tokens[1:2], path, lineno, "length")[0]
+                bone["length"] = numbers(tokens, lineno, "length", 1)[0]
             elif key == "axis":
-                a = parse_floats(tokens[1:4], path, lineno, "axis")
+                a = parse_floats(tokens[1:4], path, lineno, "axis", finite=True)
                 order = tokens[4].upper() if len(tokens) > 4 else "XYZ"
-                if len(a) != 3 or sorted(order) != ["X", "Y", "Z"]:
+                if len(a) != 3 or not _is_axis_order(order):
                     raise FormatError("axis needs 3 angles and an order such as XYZ",
                                       path=path, line=lineno)
                 bone["axis"] = (a, order)
             elif key == "dof":
                 dof = tuple(t.lower() for t in tokens[1:])
-                bad = [t for t in dof if t not in ("rx", "ry", "rz", "tx", "ty", "tz")]
+                bad = [t for t in dof if t not in _DOFS]
                 if bad:
                     raise FormatError(f"unknown dof {bad[0]!r}; expected rx ry rz (tx ty tz)",
                                       path=path, line=lineno)
+                if len(set(dof)) != len(dof):
+                    raise FormatError(f"repeated dof in {' '.join(tokens[1:])!r}", path=path,
+                                      line=lineno)
                 bone["dof"] = dof
-            elif key == "limits" or in_limits:
-                in_limits = True  # limits are advisory here; the humanoid has its own
+            # Anything else (id, limits and their continuation lines, bodymass...) is
+            # advisory here; the humanoid has its own limits.
         elif section == "hierarchy":
             if key in ("begin", "end"):
                 continue
@@ -136,6 +174,9 @@ def read_asf(path: str | os.PathLike[str]) -> AsfSkeleton:
     if not bones:
         raise FormatError("no bones found; expected a :bonedata section", path=path)
     metres = INCH / length_unit
+    if not math.isfinite(metres):
+        raise FormatError(f"units length {length_unit} is too small to convert to metres",
+                          path=path)
 
     parent_of: dict[str, str] = {}
     for lineno, tokens in hierarchy:
@@ -148,63 +189,95 @@ def read_asf(path: str | os.PathLike[str]) -> AsfSkeleton:
             parent_of[kid] = parent
     orphans = [b for b in bones if b not in parent_of]
     if orphans:
-        raise FormatError(f"bones missing from :hierarchy: {orphans}", path=path)
+        raise FormatError(f"bones missing from :hierarchy: {short_list(orphans)}", path=path)
 
-    # Order joints parents first (breadth of the file's own order).
+    # Order joints parents first (breadth first, each parent's children in the file's bone
+    # order); each bone's children are listed once so that this is linear in the bones.
+    kids_of: dict[str, list[str]] = {}
+    for b in bones:
+        kids_of.setdefault(parent_of[b], []).append(b)
     names = ["root"]
-    queue = ["root"]
+    queue = deque(["root"])
     while queue:
-        p = queue.pop(0)
-        for kid in bones:
-            if parent_of.get(kid) == p:
-                names.append(kid)
-                queue.append(kid)
+        for kid in kids_of.get(queue.popleft(), ()):
+            names.append(kid)
+            queue.append(kid)
+    if len(names) != len(bones) + 1:  # a cycle (a b / b a) hangs bones off nothing
+        lost = [b for b in bones if b not in set(names)]
+        raise FormatError(f"bones not connected to root in :hierarchy (a cycle?): "
+                          f"{short_list(lost)}", path=path)
     index = {n: i for i, n in enumerate(names)}
+    ends = [f"{n}_end" for n in names[1:] if n not in kids_of]
+    clash = [e for e in ends if e in bones]
+    if clash:
+        raise FormatError(f"bone {clash[0]!r} has the name of the end site p2v gives the leaf "
+                          f"bone {clash[0][:-4]!r}; rename it", path=path)
+
+    vectors: dict[str, npt.NDArray[np.float64]] = {}
 
     def bone_vector(b: str) -> npt.NDArray[np.float64]:
-        d = np.asarray(bones[b]["direction"], dtype=float)
-        norm = np.linalg.norm(d)
-        d = d / norm if norm > 0 else d
-        return d * bones[b]["length"] * metres
+        v = vectors.get(b)
+        if v is None:
+            d = np.asarray(bones[b]["direction"], dtype=float)
+            big = np.max(np.abs(d))
+            if big > 1e150:  # the squares would overflow: scale first (1e308 0 0 is +x)
+                d = d / big
+            norm = np.linalg.norm(d)
+            d = d / norm if norm > 0 else d
+            v = vectors[b] = d * bones[b]["length"] * metres
+        return v
 
     all_names: list[str] = []
     parents: list[int] = []
     offsets: list[npt.NDArray[np.float64]] = []
     channels: list[tuple[str, ...]] = []
     orders: list[str] = []
-    axes: list[npt.NDArray[np.float64]] = []
     dofs: dict[str, tuple[str, ...]] = {"root": tuple(root_order)}
     if np.any(np.asarray(root_orientation) != 0):
         root_axes = _axis_rotation(root_orientation, root_axis, degrees)
     else:
         root_axes = np.eye(3)
+    axes = np.empty((len(names) + len(ends), 3, 3))
+    axes[0] = root_axes
+    # The root's rotations follow its axis order; a root order without some rotation just
+    # leaves that axis out.
+    root_rot = "".join(a for a in root_axis if f"r{a.lower()}" in root_order)
+    by_order: dict[str, list[int]] = {}
     for n in names:
         if n == "root":
             all_names.append("root")
             parents.append(-1)
             offsets.append(np.asarray(root_position, float) * metres)
             channels.append(tuple(root_order))
-            orders.append(root_axis.lower())
-            axes.append(root_axes)
+            orders.append(root_rot.lower())
             continue
         b = bones[n]
         p = parent_of[n]
+        by_order.setdefault(b["axis"][1], []).append(len(all_names))
         all_names.append(n)
         parents.append(index[p])
         offsets.append(np.zeros(3) if p == "root" else bone_vector(p))
         channels.append(b["dof"])
         orders.append("".join(d[1] for d in b["dof"] if d.startswith("r")))
-        axes.append(_axis_rotation(b["axis"][0], b["axis"][1], degrees))
         dofs[n] = b["dof"]
+    # One rotation call per axis order, not per bone: scipy's per-call cost dominates.
+    for order, js in by_order.items():
+        angles = np.array([bones[all_names[j]]["axis"][0] for j in js], dtype=float)
+        axes[js] = _axis_rotations(angles, order, degrees)
     # End sites, appended after all bones (parents first still holds).
-    for n in names[1:]:
-        if not any(parent_of.get(k) == n for k in bones):
-            all_names.append(f"{n}_end")
-            parents.append(index[n])
-            offsets.append(bone_vector(n))
-            channels.append(())
-            orders.append("")
-            axes.append(np.eye(3))
-    sk = Skeleton(tuple(all_names), tuple(parents), np.array(offsets), tuple(channels),
-                  tuple(orders), np.array(axes))
+    for n, e in zip((n for n in names[1:] if n not in kids_of), ends, strict=True):
+        all_names.append(e)
+        parents.append(index[n])
+        offsets.append(bone_vector(n))
+        channels.append(())
+        orders.append("")
+    axes[len(names):] = np.eye(3)
+    off = np.array(offsets)
+    if not np.all(np.isfinite(off)):  # finite lengths times a large unit can still overflow
+        raise FormatError("bone lengths too large to convert to metres", path=path)
+    try:
+        sk = Skeleton(tuple(all_names), tuple(parents), off, tuple(channels), tuple(orders),
+                      axes)
+    except DataError as e:  # the checks above should leave none; if one slips, say the file
+        raise FormatError(one_line(e, 500), path=path) from None
     return AsfSkeleton(sk, dofs, metres, degrees, os.fspath(path))

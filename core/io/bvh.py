@@ -2,13 +2,15 @@
 
 from __future__ import annotations
 
+import math
 import os
+from dataclasses import dataclass
 
 import numpy as np
 import numpy.typing as npt
 
-from core.errors import FormatError
-from core.io._text import atomic_write_text, parse_floats, read_lines
+from core.errors import DataError, FormatError
+from core.io._text import atomic_write_text, one_line, parse_count, parse_floats, read_lines
 from core.motion import Motion, is_translation
 from core.skeleton import Skeleton
 
@@ -24,23 +26,50 @@ _FROM_DOF = {"tx": "Xposition", "ty": "Yposition", "tz": "Zposition",
 
 
 class _Tokens:
-    """Whitespace tokens with their line numbers, for error messages."""
+    """Whitespace tokens with their line numbers, for error messages, split on demand.
+
+    Lines are split a chunk (~64 KB) at a time as the reader asks for tokens, so the MOTION
+    rows after the hierarchy are not tokenised here too; the caller reads them from the
+    lines.
+    """
+
+    _CHUNK = 1 << 16  # characters split per refill
 
     def __init__(self, lines: list[str], path: str) -> None:
-        self.items: list[tuple[str, int]] = []
+        self.lines = lines
         self.path = path
-        for i, line in enumerate(lines, start=1):
-            for tok in line.replace("{", " { ").replace("}", " } ").split():
-                self.items.append((tok, i))
+        self.items: list[str] = []
+        self.where: list[int] = []  # 1-based line of each token
+        self.row = 0  # index of the next line to split
         self.pos = 0
 
+    def _fill(self) -> bool:
+        if self.row >= len(self.lines):
+            return False
+        size = 0
+        while self.row < len(self.lines) and size < self._CHUNK:
+            line = self.lines[self.row]
+            self.row += 1
+            size += len(line) + 1
+            toks = line.replace("{", " { ").replace("}", " } ").split()
+            self.items.extend(toks)
+            self.where.extend([self.row] * len(toks))
+        return True
+
     def next(self, what: str) -> tuple[str, int]:
-        if self.pos >= len(self.items):
-            last = self.items[-1][1] if self.items else 1
-            raise FormatError(f"file ends early; expected {what}", path=self.path, line=last)
-        tok = self.items[self.pos]
+        while self.pos >= len(self.items):
+            if not self._fill():
+                last = self.where[-1] if self.where else 1
+                raise FormatError(f"file ends early; expected {what}", path=self.path,
+                                  line=last)
+        pos = self.pos
         self.pos += 1
-        return tok
+        return self.items[pos], self.where[pos]
+
+    @property
+    def line(self) -> int:
+        """Line of the last token handed out."""
+        return self.where[self.pos - 1] if self.pos else 1
 
     def expect(self, word: str) -> int:
         tok, line = self.next(repr(word))
@@ -48,11 +77,11 @@ class _Tokens:
             raise FormatError(f"expected {word!r}, found {tok!r}", path=self.path, line=line)
         return line
 
-    def floats(self, n: int, what: str) -> list[float]:
+    def floats(self, n: int, what: str, *, finite: bool = False) -> list[float]:
         out = []
         for _ in range(n):
             tok, line = self.next(what)
-            out.extend(parse_floats([tok], self.path, line, what))
+            out.extend(parse_floats([tok], self.path, line, what, finite=finite))
         return out
 
 
@@ -72,91 +101,115 @@ def bvh_units(path: str | os.PathLike[str]) -> str:
     return _parse(path)[-1]
 
 
+_MAX_CHANNELS = len(_TO_DOF)
+"""A joint has each of the six channels at most once."""
+
+
+@dataclass
+class _Open:
+    """A joint whose ``{`` has been read and whose ``}`` has not."""
+
+    idx: int
+    name: str
+    is_end: bool
+    chans: tuple[str, ...] = ()
+
+
 def _parse(path: str | os.PathLike[str]):
     p = os.fspath(path)
     lines = read_lines(p)
     tk = _Tokens(lines, p)
     tk.expect("HIERARCHY")
     names: list[str] = []
+    taken: set[str] = set()  # the names so far, for O(1) duplicate checks
     parents: list[int] = []
     offsets: list[list[float]] = []
     channels: list[tuple[str, ...]] = []
     orders: list[str] = []
     file_channels: list[str] = []  # Motion channel per value column, in file order
+    recorded: set[int] = set()
 
-    def joint(parent: int, name: str, is_end: bool) -> None:
+    def channels_so_far(j: _Open) -> None:
+        # A joint's channels come before its children's in the MOTION columns.
+        if j.idx in recorded:
+            return
+        recorded.add(j.idx)
+        while len(channels) <= j.idx:
+            channels.append(())
+            orders.append("")
+        channels[j.idx] = j.chans
+        orders[j.idx] = "".join(c[1].upper() for c in j.chans if c.startswith("r"))
+        file_channels.extend(f"{names[j.idx]}.{c}" for c in j.chans)
+
+    def open_joint(parent: int, name: str, is_end: bool) -> _Open:
         idx = len(names)
-        if name in names:
+        while name in taken:  # a repeated name (or a clash with a renamed one) gets the index
             name = f"{name}_{idx}"
         names.append(name)
+        taken.add(name)
         parents.append(parent)
         tk.expect("{")
         tk.expect("OFFSET")
-        offsets.append(tk.floats(3, f"OFFSET of {name!r}"))
-        chans: tuple[str, ...] = ()
-        while True:
-            tok, line = tk.next(f"CHANNELS, JOINT, End Site or '}}' in {name!r}")
-            up = tok.upper()
-            if up == "CHANNELS" and not is_end:
-                n_tok, n_line = tk.next("a channel count")
-                if not n_tok.isdigit():
-                    raise FormatError(f"expected a channel count, found {n_tok!r}",
-                                      path=p, line=n_line)
-                got = []
-                for _ in range(int(n_tok)):
-                    c, c_line = tk.next("a channel name")
-                    if c.lower() not in _TO_DOF:
-                        raise FormatError(f"unknown channel {c!r}; expected one of "
-                                          f"{sorted(_FROM_DOF.values())}", path=p, line=c_line)
-                    got.append(_TO_DOF[c.lower()])
-                if len(set(got)) != len(got):
-                    raise FormatError(f"repeated channel in {name!r}", path=p, line=line)
-                chans = tuple(got)
-            elif up == "JOINT" and not is_end:
-                child, _ = tk.next("a joint name")
-                channels_so_far(idx, chans)
-                joint(idx, child, False)
-            elif up == "END" and not is_end:
-                tk.expect("Site")
-                channels_so_far(idx, chans)
-                joint(idx, f"{name}_end", True)
-            elif up == "}":
-                channels_so_far(idx, chans)
-                return
-            else:
-                raise FormatError(f"unexpected {tok!r} in joint {name!r}", path=p, line=line)
-
-    recorded: set[int] = set()
-
-    def channels_so_far(idx: int, chans: tuple[str, ...]) -> None:
-        # A joint's channels come before its children's in the MOTION columns.
-        if idx in recorded:
-            return
-        recorded.add(idx)
-        while len(channels) <= idx:
-            channels.append(())
-            orders.append("")
-        channels[idx] = chans
-        orders[idx] = "".join(c[1].upper() for c in chans if c.startswith("r"))
-        file_channels.extend(f"{names[idx]}.{c}" for c in chans)
+        offsets.append(tk.floats(3, f"OFFSET of {name!r}", finite=True))
+        return _Open(idx, name, is_end)
 
     tok, line = tk.next("ROOT")
     if tok.upper() != "ROOT":
         raise FormatError(f"expected 'ROOT', found {tok!r}", path=p, line=line)
     root, _ = tk.next("the root's name")
-    joint(-1, root, False)
+    # The hierarchy is walked with an explicit stack, not recursion: a chain thousands of
+    # joints deep is as readable as a wide tree.
+    stack = [open_joint(-1, root, False)]
+    while stack:
+        top = stack[-1]
+        name = top.name
+        tok, line = tk.next(f"CHANNELS, JOINT, End Site or '}}' in {name!r}")
+        up = tok.upper()
+        if up == "CHANNELS" and not top.is_end:
+            n_tok, n_line = tk.next("a channel count")
+            n = parse_count(n_tok, p, n_line, "a channel count", _MAX_CHANNELS,
+                            f"the {_MAX_CHANNELS} a joint can have")
+            got = []
+            for _ in range(n):
+                c, c_line = tk.next("a channel name")
+                if c.lower() not in _TO_DOF:
+                    raise FormatError(f"unknown channel {c!r}; expected one of "
+                                      f"{sorted(_FROM_DOF.values())}", path=p, line=c_line)
+                got.append(_TO_DOF[c.lower()])
+            if len(set(got)) != len(got):
+                raise FormatError(f"repeated channel in {name!r}", path=p, line=line)
+            top.chans = tuple(got)
+        elif up == "JOINT" and not top.is_end:
+            child, _ = tk.next("a joint name")
+            channels_so_far(top)
+            stack.append(open_joint(top.idx, child, False))
+        elif up == "END" and not top.is_end:
+            tk.expect("Site")
+            channels_so_far(top)
+            stack.append(open_joint(top.idx, f"{name}_end", True))
+        elif up == "}":
+            channels_so_far(top)
+            stack.pop()
+        else:
+            raise FormatError(f"unexpected {tok!r} in joint {name!r}", path=p, line=line)
+
     tk.expect("MOTION")
     tk.expect("Frames:")
     n_tok, n_line = tk.next("the frame count")
-    if not n_tok.isdigit():
-        raise FormatError(f"expected the frame count, found {n_tok!r}", path=p, line=n_line)
-    n_frames = int(n_tok)
+    # A frame takes a line, so a count over the file's lines is a lie to refuse before use.
+    n_frames = parse_count(n_tok, p, n_line, "the frame count", len(lines),
+                           f"a file of {len(lines)} lines can hold")
+    if n_frames == 0:
+        raise FormatError("the file holds no frames (Frames: 0); a motion needs at least one",
+                          path=p, line=n_line)
     tk.expect("Frame")
     tk.expect("Time:")
     dt = tk.floats(1, "Frame Time")[0]
-    if not dt > 0:
-        raise FormatError(f"Frame Time must be positive, found {dt}", path=p, line=n_line + 1)
-    start_line = tk.items[tk.pos - 1][1] + 1
+    # 1 / dt must be a positive finite rate too: 5e-324 is positive but its inverse is not.
+    if not (math.isfinite(dt) and dt > 0 and math.isfinite(1.0 / dt)):
+        raise FormatError(f"Frame Time must be a positive number of seconds, found {dt}",
+                          path=p, line=tk.line)
+    start_line = tk.line + 1  # the rows start on the line after Frame Time's
     width = len(file_channels)
     rows: list[list[float]] = []
     for lineno in range(start_line, len(lines) + 1):
@@ -191,16 +244,24 @@ def read_bvh(path: str | os.PathLike[str], *, units: str = "auto") -> Motion:
         raise FormatError(f"unknown units {units!r}; expected auto or one of {sorted(UNITS)}",
                           path=path)
     scale = UNITS[unit]
-    sk = Skeleton(tuple(names), tuple(parents), off * scale, tuple(chans), tuple(orders))
     trans = np.array([is_translation(c) for c in file_channels], dtype=bool)
     values[:, trans] *= scale
     values[:, ~trans] = np.deg2rad(values[:, ~trans])
     if abs(fps - round(fps)) < 1e-4 * fps:
         fps = float(round(fps))  # Frame Time is printed rounded: 0.0333333 means 30 Hz
-    motion = Motion(values, tuple(file_channels), fps, sk)
+    try:
+        sk = Skeleton(tuple(names), tuple(parents), off * scale, tuple(chans), tuple(orders))
+        motion = Motion(values, tuple(file_channels), fps, sk)
+    except DataError as e:  # the parser should leave none; if one slips through, say the file
+        raise FormatError(one_line(e, 500), path=path) from None
     # Reorder to the skeleton's channel order (identical for well-formed files).
     order = sk.channel_names()
     return motion if motion.channels == order else motion.select(order)
+
+
+_MAX_INDENT = 64
+"""Tabs of indentation at most: a chain thousands deep would otherwise make the file grow with
+the square of its depth (indentation is cosmetic in BVH)."""
 
 
 def _fmt(v: float) -> str:
@@ -240,8 +301,15 @@ def write_bvh(motion: Motion, path: str | os.PathLike[str], *, units: str = "m")
     scale = 1.0 / UNITS[units]
     out: list[str] = ["HIERARCHY"]
 
-    def emit(j: int, depth: int) -> None:
-        pad = "\t" * depth
+    # Depth first with an explicit stack (no recursion, so any depth writes): an entry is
+    # (joint, depth, whether its header is out and only its closing brace is left).
+    todo: list[tuple[int, int, bool]] = [(0, 0, False)]
+    while todo:
+        j, depth, opened = todo.pop()
+        pad = "\t" * min(depth, _MAX_INDENT)
+        if opened:
+            out.append(pad + "}")
+            continue
         kids = sk.children(j)
         is_end = not sk.channels[j] and not kids and j > 0
         if is_end:
@@ -255,11 +323,9 @@ def write_bvh(motion: Motion, path: str | os.PathLike[str], *, units: str = "m")
             chans = sk.channels[j]
             out.append(f"{pad}\tCHANNELS {len(chans)} "
                        + " ".join(_FROM_DOF[c] for c in chans).rstrip())
-        for k in kids:
-            emit(k, depth + 1)
-        out.append(pad + "}")
+        todo.append((j, depth, True))
+        todo.extend((k, depth + 1, False) for k in reversed(kids))
 
-    emit(0, 0)
     # MOTION columns follow the hierarchy's depth-first order, not the skeleton's index order.
     dfs: list[int] = []
     stack = [0]

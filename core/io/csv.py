@@ -9,7 +9,7 @@ import os
 import numpy as np
 
 from core.errors import FormatError
-from core.io._text import atomic_write_text, parse_floats, read_lines
+from core.io._text import atomic_write_text, one_line, parse_floats, read_lines, short_list
 from core.motion import Motion, is_translation
 
 __all__ = ["read_csv", "write_csv", "DEFAULT_CSV_FPS"]
@@ -28,7 +28,12 @@ def read_csv(path: str | os.PathLike[str], *, fps: float | None = None,
     in degrees unless ``radians``. A leading ``frame`` or ``time`` column is skipped.
     """
     lines = read_lines(path)
-    rows = list(csv.reader(lines))
+    reader = csv.reader(lines)
+    try:
+        rows = list(reader)
+    except csv.Error as e:  # a field over the csv module's size limit, a stray quote...
+        raise FormatError(f"not a readable CSV row ({one_line(e)})", path=path,
+                          line=reader.line_num) from None
     header = [h.strip() for h in rows[0]]
     if not header or any(not h for h in header):
         raise FormatError("the header row must name every column (e.g. root.tx,root.rx,...)",
@@ -40,9 +45,11 @@ def read_csv(path: str | os.PathLike[str], *, fps: float | None = None,
     except FormatError as e:
         if "header" in e.message:
             raise
-    skip = [i for i, h in enumerate(header) if h.lower() in _INDEX_COLUMNS]
-    keep = [i for i in range(len(header)) if i not in skip]
+    keep = [i for i, h in enumerate(header) if h.lower() not in _INDEX_COLUMNS]
     channels = [header[i] for i in keep]
+    if not channels:
+        raise FormatError(f"no channel columns; the header has only {short_list(header)}",
+                          path=path, line=1)
     data = []
     for lineno, row in enumerate(rows[1:], start=2):
         if not row or all(not c.strip() for c in row):
@@ -60,7 +67,7 @@ def read_csv(path: str | os.PathLike[str], *, fps: float | None = None,
     try:
         return Motion(values, channels, DEFAULT_CSV_FPS if fps is None else fps)
     except Exception as e:  # duplicate names and the like, said about the file
-        raise FormatError(str(e), path=path, line=1) from None
+        raise FormatError(one_line(e, 500), path=path, line=1) from None
 
 
 def write_csv(motion: Motion, path: str | os.PathLike[str], *, radians: bool = False) -> None:

@@ -96,3 +96,34 @@ def test_missing_asf_file(tmp_path, amc_01):
     amc = write(tmp_path, "a.amc", first_frames(amc_01, 33))
     with pytest.raises(FormatError, match=r"nope\.asf: file not found"):
         load_motion(amc, asf=tmp_path / "nope.asf")
+
+
+def chain_asf(n_bones: int) -> str:
+    """An ASF whose bones b0..b(n-1) each hang off the one before."""
+    out = [":units", "  length 0.45", "  angle deg", ":root", "   order TX TY TZ RX RY RZ",
+           "   axis XYZ", "   position 0 0 0", "   orientation 0 0 0", ":bonedata"]
+    for i in range(n_bones):
+        out += ["  begin", f"     id {i + 1}", f"     name b{i}", "     direction 0 1 0",
+                "     length 1", f"     axis 0 0 {i % 90} XYZ", "    dof rx ry rz",
+                "    limits (-180 180)", "           (-180 180)", "           (-180 180)",
+                "  end"]
+    out += [":hierarchy", "  begin", "    root b0"]
+    out += [f"    b{i} b{i + 1}" for i in range(n_bones - 1)] + ["  end"]
+    return "\n".join(out) + "\n"
+
+
+def test_an_asf_chain_of_5000_bones_loads_with_its_amc(tmp_path):
+    # Linear in the bones (well under a second here; no time limit in tests).
+    asf = write(tmp_path, "chain.asf", chain_asf(5_000))
+    amc = write(tmp_path, "chain.amc", ":FULLY-SPECIFIED\n:DEGREES\n1\nroot 0 0 0 0 0 0\n"
+                + "".join(f"b{i} 1 2 3\n" for i in range(5_000)))
+    m = load_motion(amc, asf=asf)
+    sk = m.skeleton
+    assert sk.n_joints == 5_002 and sk.parents == (-1, *range(5_001))
+    assert sk.names[-1] == "b4999_end" and m.n_channels == 6 + 3 * 5_000
+    # Each bone's axis is its own: 0 0 (i mod 90) degrees about z.
+    c = sk.axes[sk.index("b37")]
+    np.testing.assert_allclose(c[:2, :2], [[np.cos(np.radians(37)), -np.sin(np.radians(37))],
+                                           [np.sin(np.radians(37)), np.cos(np.radians(37))]],
+                               atol=1e-12)
+    np.testing.assert_allclose(m.values[0, 6:9], np.radians([1, 2, 3]))

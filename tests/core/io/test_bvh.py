@@ -135,3 +135,56 @@ def write(tmp_path, text):
 def test_bad_bvh_names_file_line_and_problem(tmp_path, text, message):
     with pytest.raises(FormatError, match=message):
         load_motion(write(tmp_path, text))
+
+
+def chain_bvh(n_joints: int, n_frames: int = 2) -> str:
+    """A chain: the root, n_joints - 2 joints each the child of the one before, an End Site."""
+    out = ["HIERARCHY", "ROOT j0", "{", "OFFSET 0 0 0",
+           "CHANNELS 6 Xposition Yposition Zposition Zrotation Xrotation Yrotation"]
+    for i in range(1, n_joints - 1):
+        out += [f"JOINT j{i}", "{", "OFFSET 0 1 0", "CHANNELS 3 Zrotation Xrotation Yrotation"]
+    out += ["End Site", "{", "OFFSET 0 1 0", "}"] + ["}"] * (n_joints - 1)
+    width = 6 + 3 * (n_joints - 2)
+    out += ["MOTION", f"Frames: {n_frames}", "Frame Time: 0.0333333"]
+    out += [" ".join(["0"] * width)] * n_frames
+    return "\n".join(out) + "\n"
+
+
+def wide_bvh(n_joints: int, n_frames: int = 2) -> str:
+    """A bush: the root with (n_joints - 1) / 2 children, each ending in an End Site."""
+    out = ["HIERARCHY", "ROOT j0", "{", "OFFSET 0 0 0",
+           "CHANNELS 6 Xposition Yposition Zposition Zrotation Xrotation Yrotation"]
+    kids = (n_joints - 1) // 2
+    for i in range(1, kids + 1):
+        out += [f"JOINT j{i}", "{", "OFFSET 0 1 0", "CHANNELS 3 Zrotation Xrotation Yrotation",
+                "End Site", "{", "OFFSET 0 1 0", "}", "}"]
+    out += ["}", "MOTION", f"Frames: {n_frames}", "Frame Time: 0.0333333"]
+    out += [" ".join(["0"] * (6 + 3 * kids))] * n_frames
+    return "\n".join(out) + "\n"
+
+
+def test_a_30000_joint_chain_and_bush_load(tmp_path):
+    # Parsing is linear in the file (about a second each here); a deep chain needs no
+    # recursion. Timed in the issue, not here: no time limits in tests.
+    chain = tmp_path / "chain.bvh"
+    chain.write_text(chain_bvh(30_000))
+    m = read_bvh(chain)
+    assert m.skeleton.n_joints == 30_000
+    assert m.skeleton.parents == (-1, *range(29_999))
+    assert m.skeleton.names[-1] == "j29998_end" and m.n_channels == 6 + 3 * 29_998
+    bush = tmp_path / "bush.bvh"
+    bush.write_text(wide_bvh(30_001))
+    sk = read_bvh(bush).skeleton
+    assert sk.n_joints == 30_001 and len(sk.children(0)) == 15_000
+    assert sk.children(sk.index("j15000")) == [sk.index("j15000_end")]
+
+
+def test_a_5000_deep_chain_reads_writes_and_reads_back(tmp_path):
+    p = tmp_path / "deep.bvh"
+    p.write_text(chain_bvh(5_000, n_frames=3))
+    m = read_bvh(p)
+    assert m.skeleton.n_joints == 5_000 and m.n_frames == 3
+    out = tmp_path / "back.bvh"
+    write_bvh(m, out, units="m")
+    back = read_bvh(out, units="m")
+    assert back.skeleton == m.skeleton and back == m
