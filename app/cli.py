@@ -147,7 +147,7 @@ def cmd_serve(args: argparse.Namespace) -> int:
         sessions=Path(args.sessions or os.environ.get("P2V_SESSIONS", "sessions")),
         host=args.host, port=args.port, viewer_port=args.viewer_port,
         token=args.token or os.environ.get("P2V_TOKEN") or None, workers=args.workers,
-        max_upload=args.max_upload)
+        **({} if args.max_upload is None else {"max_upload": args.max_upload}))
     return serve(settings, demo=args.command == "demo")
 
 
@@ -465,8 +465,9 @@ def _server_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--sessions", help="sessions folder (default sessions/, or P2V_SESSIONS)")
     p.add_argument("--token", help="bearer token every API call must carry (or P2V_TOKEN)")
     p.add_argument("--workers", type=int, default=1, help="jobs running at once")
-    p.add_argument("--max-upload", type=int, default=2 * 1024**3,
-                   help="largest upload in bytes (default 2 GB)")
+    p.add_argument("--max-upload", type=int, default=None,
+                   help="largest upload in bytes (default 128 MB: reading a motion file "
+                        "takes up to ~30x its size in memory)")
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -2,8 +2,10 @@
 
 from __future__ import annotations
 
+import os
 from contextlib import asynccontextmanager
 from pathlib import Path
+from urllib.parse import quote
 
 from fastapi import Depends, FastAPI, Request
 from fastapi.exceptions import RequestValidationError
@@ -12,6 +14,7 @@ from fastapi.staticfiles import StaticFiles
 
 from app.api.deps import require_token
 from app.api.routes import health, jobs, sessions, synthesis, vocabulary
+from app.api.security import HostOriginGuard
 from app.config import Settings
 from app.services.jobs import JobConflict, JobNotFound, JobRunner
 from app.services.store import SessionNotFound, SessionStore, UploadRejected
@@ -56,7 +59,12 @@ def create_app(settings: Settings | None = None, *, viewer=None) -> FastAPI:
         yield
         runner.stop()
 
+    # With a token the API's description is behind it too (routes added below).
+    open_docs = not settings.token
     app = FastAPI(title="p2v", version=VERSION, lifespan=lifespan,
+                  docs_url="/docs" if open_docs else None,
+                  redoc_url="/redoc" if open_docs else None,
+                  openapi_url="/openapi.json" if open_docs else None,
                   description="Performance to vocabulary: sessions, derivation jobs and "
                               "vocabulary refinement.")
     app.state.settings = settings
@@ -68,9 +76,14 @@ def create_app(settings: Settings | None = None, *, viewer=None) -> FastAPI:
     if viewer is not None:
         viewer.attach(store, vocab, app.state.synthesis)
 
+    root = str(Path(settings.sessions).resolve())
+
     @app.exception_handler(CoreError)
     async def core_error(request: Request, exc: CoreError) -> JSONResponse:
-        return JSONResponse({"detail": str(exc)}, status_code=status_of(exc))
+        # Files are named relative to the sessions folder: a client has no business knowing
+        # where the server keeps them.
+        detail = str(exc).replace(root + os.sep, "").replace(root, "sessions")
+        return JSONResponse({"detail": detail}, status_code=status_of(exc))
 
     @app.exception_handler(RequestValidationError)
     async def bad_request(request: Request, exc: RequestValidationError) -> JSONResponse:
@@ -88,6 +101,23 @@ def create_app(settings: Settings | None = None, *, viewer=None) -> FastAPI:
     guard = [Depends(require_token)]
     for r in (health.router, sessions.router, jobs.router, vocabulary.router, synthesis.router):
         app.include_router(r, dependencies=guard)
+
+    if not open_docs:
+        @app.get("/openapi.json", include_in_schema=False, dependencies=guard)
+        def openapi() -> JSONResponse:
+            return JSONResponse(app.openapi())
+
+        @app.get("/docs", include_in_schema=False, dependencies=guard)
+        def docs(request: Request):
+            from fastapi.openapi.docs import get_swagger_ui_html
+
+            token = request.query_params.get("token", "")
+            return get_swagger_ui_html(openapi_url=f"/openapi.json?token={quote(token)}",
+                                       title="p2v API")
+
+    # Outermost: a request for another host or a cross-site change is refused before
+    # anything else reads it.
+    app.add_middleware(HostOriginGuard, settings=settings)
 
     @app.get("/", include_in_schema=False)
     def index() -> FileResponse:

@@ -50,8 +50,8 @@ class DeriveRequest(BaseModel):
 
     model_config = ConfigDict(extra="forbid")
     method: Literal["auto", "kcs", "angles", "zfunction"] | None = None
-    n: int | None = Field(default=None, ge=2, le=2000)
-    k: int | None = Field(default=None, ge=1, le=1000)
+    n: int | None = None
+    k: int | None = None
     c_ctn: float | None = None
     c_atn: float | None = None
     c_offset: float | None = None

@@ -87,4 +87,5 @@ def draw_capture_frame(state: ClientState, record: CaptureRecord, t: int) -> Non
     status = record.status[t]
     if "cap_status" in state.gui:
         state.gui["cap_status"].content = (
-            f"Frame {int(record.frames[t])}: " + ("ok" if status == "ok" else f"**{text(status)}**"))
+            f"Frame {int(record.frames[t])}: "
+            + ("ok" if status == "ok" else f"**{text(status)}**"))

@@ -117,7 +117,7 @@ def _guarded(process_request):
     return process
 
 
-class _Stand(object):
+class _Stand:
     """A module stand-in: the given attributes replaced, everything else the real module's."""
 
     def __init__(self, real: Any, **overrides: Any) -> None:

@@ -152,5 +152,8 @@ def open_viewer(request: Request, session: CurrentSessionDep) -> RedirectRespons
     if viewer is None:
         raise UploadRejected("the viewer is not running in this server.", 409)
     viewer.prefer(session.id)
-    return RedirectResponse(viewer.url, status_code=307)
+    # The viewer's port on the host name this request came to (a remote browser cannot
+    # reach the server's own 127.0.0.1).
+    return RedirectResponse(viewer.url_for(request.url.hostname or "127.0.0.1"),
+                            status_code=307)
 

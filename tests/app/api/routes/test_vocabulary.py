@@ -46,7 +46,7 @@ def test_refused_edits(derived):
     assert r.status_code == 422
     r = c.post(f"/api/sessions/{sid}/vocabulary/split", json={"primitive": 0,
                                                               "segments": [10**6]})
-    assert r.status_code == 422 and "not in primitive 0" in r.json()["detail"]
+    assert r.status_code == 422 and "segments are 0 to" in r.json()["detail"]
     r = c.post(f"/api/sessions/{sid}/vocabulary/rename", json={"name": "x"})
     assert r.status_code == 422 and "exactly one" in r.json()["detail"]
     c.post(f"/api/sessions/{sid}/vocabulary/rename", json={"primitive": 0, "name": "a"})
