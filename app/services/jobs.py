@@ -108,7 +108,7 @@ class JobRunner:
         with self._lock:
             job = self._jobs.get(job_id)
             if job is None:
-                raise JobNotFound(f"no job {job_id!r}.")
+                raise JobNotFound(f"no job {job_id[:40]!r}.")
             return dict(job)
 
     def jobs_of(self, session_id: str) -> list[dict[str, Any]]:

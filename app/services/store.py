@@ -23,7 +23,8 @@ from core.io import MOTION_SUFFIXES, load_motion
 from core.io._text import atomic_write_text
 from core.motion import Motion
 
-__all__ = ["SessionStore", "SessionNotFound", "UploadRejected", "Session", "STAGING"]
+__all__ = ["SessionStore", "SessionNotFound", "UploadRejected", "Session", "STAGING", "MAX_NAME",
+           "session_name"]
 
 STAGING = ".staging"
 """Folder under the sessions folder where uploads wait until they are validated."""
@@ -89,6 +90,28 @@ class Session:
                    error=d.get("error"), kind=d.get("kind", "motion"))
 
 
+MAX_NAME = 200
+"""Longest session name, in characters."""
+
+
+def session_name(name: str | None) -> str:
+    """A session's display name: control characters dropped, runs of white space one space.
+
+    Raises:
+        UploadRejected: 422 when it is longer than :data:`MAX_NAME`.
+    """
+    clean = " ".join("".join(c for c in (name or "") if c.isprintable() or c.isspace()).split())
+    if len(clean) > MAX_NAME:
+        raise UploadRejected(f"a session name has at most {MAX_NAME} characters; this one has "
+                             f"{len(clean)}.")
+    return clean
+
+
+def _short(text: str, n: int = 40) -> str:
+    """``text`` quoted for a message, cut to ``n`` characters (ids come from clients)."""
+    return repr(text if len(text) <= n else text[:n] + "...")
+
+
 class SessionStore:
     """Thread-safe access to the sessions folder."""
 
@@ -108,7 +131,7 @@ class SessionStore:
         for meta in sorted(self.root.glob("*/session.json")):
             try:
                 s = Session.from_dict(json.loads(meta.read_text(encoding="utf-8")))
-            except (OSError, ValueError, KeyError):
+            except (OSError, ValueError, KeyError, TypeError, AttributeError):
                 continue  # not ours, or damaged: left alone on disk
             if s.id != meta.parent.name:
                 continue
@@ -147,7 +170,8 @@ class SessionStore:
         with self._lock:
             s = self._sessions.get(sid)
             if s is None:
-                raise SessionNotFound(f"no session {sid!r}; GET /api/sessions lists them.")
+                raise SessionNotFound(f"no session {_short(sid)}; GET /api/sessions lists "
+                                      "them.")
             return s
 
     def vocabulary_path(self, sid: str) -> Path:
@@ -210,7 +234,7 @@ class SessionStore:
                 return self._create_capture(staged, files, name, sid, max_unpacked)
             motion, asf = self._validate(staged, files, max_unpacked)
             sid = sid or secrets.token_hex(6)
-            s = Session(id=sid, name=(name or "").strip() or Path(motion).stem,
+            s = Session(id=sid, name=session_name(name) or Path(motion).stem,
                         created=time.time(), inputs=files, motion=motion, asf=asf)
             final = self.folder(sid)
             (staged / "session.json").write_text(json.dumps(s.to_dict(), indent=1) + "\n")
@@ -272,7 +296,7 @@ class SessionStore:
             root.rmdir()
         archive.unlink()
         sid = sid or secrets.token_hex(6)
-        s = Session(id=sid, name=(name or "").strip() or Path(files[0]).stem,
+        s = Session(id=sid, name=session_name(name) or Path(files[0]).stem,
                     created=time.time(), inputs=files, kind="capture")
         (staged / "session.json").write_text(json.dumps(s.to_dict(), indent=1) + "\n")
         with self._lock:

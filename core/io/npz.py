@@ -17,7 +17,7 @@ from core.io._text import atomic_write_bytes, one_line
 from core.motion import Motion
 from core.skeleton import Skeleton
 
-__all__ = ["read_npz", "write_npz", "skeleton_arrays", "skeleton_from_arrays"]
+__all__ = ["read_npz", "write_npz", "read_arrays", "skeleton_arrays", "skeleton_from_arrays"]
 
 FORMAT_VERSION = 1
 
@@ -143,8 +143,11 @@ def _read_member(zf: zipfile.ZipFile, info: zipfile.ZipInfo, key: str,
         raise bad(f"not a .npy array ({one_line(e)})") from None
 
 
-def _read_members(path: str | os.PathLike[str]) -> dict[str, np.ndarray]:
-    """The arrays of :data:`_KEYS` in an ``.npz`` file, by name (without ``.npy``)."""
+def read_arrays(path: str | os.PathLike[str],
+                keys: tuple[str, ...] | None = None) -> dict[str, np.ndarray]:
+    """The arrays of an ``.npz`` file by name (without ``.npy``): ``keys`` (those present),
+    or every member. Sizes are checked before reading, as :func:`read_npz` does; a damaged
+    file is a one-line :class:`FormatError`."""
     try:
         zf = zipfile.ZipFile(path)
     except FileNotFoundError:
@@ -158,8 +161,10 @@ def _read_members(path: str | os.PathLike[str]) -> dict[str, np.ndarray]:
             raise FormatError(f"not a readable .npz file ({one_line(e)})", path=path) from None
         # As np.load: "values.npy" is the array "values"; a member named plainly is too.
         size = os.path.getsize(path)
+        if keys is None:
+            keys = tuple(dict.fromkeys(n.removesuffix(".npy") for n in infos))
         return {key: _read_member(zf, infos.get(f"{key}.npy") or infos[key], key, path, size)
-                for key in _KEYS if f"{key}.npy" in infos or key in infos}
+                for key in keys if f"{key}.npy" in infos or key in infos}
 
 
 def _array(data: dict[str, np.ndarray], key: str, kinds: str, ndim: int | None,
@@ -220,7 +225,7 @@ def read_npz(path: str | os.PathLike[str]) -> Motion:
     Only the arrays p2v writes are read (with ``allow_pickle=False``), each one's declared
     size checked against the bytes the file holds first.
     """
-    data = _read_members(path)
+    data = read_arrays(path, _KEYS)
     missing = [k for k in ("values", "channels", "fps") if k not in data]
     if missing:
         raise FormatError(f"missing arrays {missing}; a p2v motion .npz holds values, "

@@ -24,7 +24,7 @@ from scipy.cluster.vq import kmeans2
 
 from core.errors import EditError, FormatError
 from core.io._text import atomic_write_bytes, atomic_write_text
-from core.io.npz import skeleton_arrays, skeleton_from_arrays
+from core.io.npz import read_arrays, skeleton_arrays, skeleton_from_arrays
 from core.skeleton import Skeleton
 from core.vocab.behaviors import derive_behaviors, primitive_sequence
 from core.vocab.features import extent_weights
@@ -445,11 +445,9 @@ def load_vocabulary(path: str | os.PathLike[str]) -> Vocabulary:
             raise FormatError(f"its arrays file {side.name} is missing; keep it beside the "
                               "JSON", path=p)
     try:
-        with np.load(side, allow_pickle=False) as f:
-            arr = {k: f[k] for k in f.files}
-    except (OSError, ValueError, EOFError, KeyError) as e:
-        raise FormatError(f"unreadable arrays file {side.name} ({type(e).__name__}: {e})",
-                          path=p) from None
+        arr = read_arrays(side)
+    except FormatError as e:
+        raise FormatError(f"its arrays file {side.name}: {e.message}", path=p) from None
     own = arr.pop(DOCUMENT, None)
     if own is not None:
         try:

@@ -44,10 +44,19 @@ def public(request: Request, s: Session) -> SessionPublic:
                                                       "message", "error")} for j in jobs])
 
 
+MAX_FILE_NAME = 255
+"""Longest upload file name in UTF-8 bytes (what file systems hold)."""
+
+
 def _safe_name(name: str | None) -> str:
     base = PurePath((name or "").replace("\\", "/")).name
-    if not base or base.startswith(".") or base != (name or "").replace("\\", "/").split("/")[-1]:
-        raise UploadRejected(f"unusable file name {name!r}; send plain names such as 86_01.amc.")
+    shown = repr(name if name is None or len(name) <= 80 else name[:80] + "...")
+    if not base or base.startswith(".") or base != (name or "").replace("\\", "/").split("/")[-1] \
+            or any(ord(c) < 32 for c in base):
+        raise UploadRejected(f"unusable file name {shown}; send plain names such as 86_01.amc.")
+    if len(base.encode("utf-8", "surrogateescape")) > MAX_FILE_NAME:
+        raise UploadRejected(f"the file name {shown} is longer than {MAX_FILE_NAME} bytes; "
+                             "rename the file.")
     return base
 
 

@@ -96,3 +96,16 @@ def test_host_and_origin_rules():
     assert host_allowed("10.1.2.3:8000", anywhere)
     assert origin_allowed("http://10.1.2.3:8000", anywhere, "10.1.2.3:8000")
     assert not origin_allowed("http://10.1.2.4:8000", anywhere, "10.1.2.3:8000")
+
+
+def test_names_are_bounded_and_printable(client):
+    files = upload_files("86_01.amc", "86.asf")
+    r = client.post("/api/sessions", files=files, data={"name": "x" * 201})
+    assert r.status_code == 422 and "at most 200 characters" in r.json()["detail"]
+    r = client.post("/api/sessions", files=[("files", ("a" * 300 + ".bvh", b"HIERARCHY"))])
+    assert r.status_code == 422 and "longer than 255 bytes" in r.json()["detail"]
+    assert len(r.json()["detail"]) < 200
+    r = client.post("/api/sessions", files=files, data={"name": " walk\x00\x1b[31m  twice\n"})
+    assert r.status_code == 201 and r.json()["name"] == "walk[31m twice"
+    r = client.get("/api/sessions/" + "x" * 5000)
+    assert r.status_code == 404 and len(r.json()["detail"]) < 120
