@@ -41,28 +41,60 @@ def get_json(url: str):
         return json.loads(r.read())
 
 
-@pytest.fixture(scope="module")
-def server(tmp_path_factory):
+def start_server(folder: Path, *extra: str) -> tuple[subprocess.Popen, str, int]:
+    """``p2v serve`` on free ports: the process, the API's base URL, the viewer's port."""
     port, vport = free_port(), free_port()
-    folder = tmp_path_factory.mktemp("browser") / "sessions"
     proc = subprocess.Popen([sys.executable, "-m", "app", "serve", "--sessions", str(folder),
-                             "--port", str(port), "--viewer-port", str(vport)],
+                             "--port", str(port), "--viewer-port", str(vport), *extra],
                             stdout=subprocess.PIPE, stderr=subprocess.STDOUT, cwd=ROOT)
     base = f"http://127.0.0.1:{port}"
+    token = f"?token={extra[extra.index('--token') + 1]}" if "--token" in extra else ""
     deadline = time.monotonic() + 60
     while True:
         try:
-            get_json(base + "/api/health")
-            break
+            get_json(base + "/api/health" + token)
+            return proc, base, vport
         except OSError:
             if time.monotonic() > deadline or proc.poll() is not None:
                 proc.kill()
                 raise RuntimeError("server did not start: "
                                    + proc.stdout.read().decode()) from None
             time.sleep(0.2)
+
+
+@pytest.fixture(scope="module")
+def server(tmp_path_factory):
+    proc, base, _ = start_server(tmp_path_factory.mktemp("browser") / "sessions")
     yield base
     proc.terminate()
     proc.wait(timeout=20)
+
+
+def test_the_viewer_needs_the_token_and_refuses_other_sites(tmp_path):
+    """With --token, a browser that was given the token sees the viewer; a second one
+    gets a 401, and a page of another site cannot open the viewer's WebSocket."""
+    proc, base, vport = start_server(tmp_path / "sessions", "--token", "T0k")
+    try:
+        with playwright.sync_playwright() as p:
+            browser = p.chromium.launch(executable_path=CHROMIUM, args=ARGS)
+            page = browser.new_page()
+            page.goto(f"http://127.0.0.1:{vport}/?token=T0k")
+            page.get_by_text("No derived session yet").first.wait_for(timeout=60_000)
+            assert "token" not in page.url  # traded for a cookie
+            stranger = browser.new_context().new_page()
+            assert stranger.goto(f"http://127.0.0.1:{vport}/").status == 401
+            # A page served elsewhere (the API's origin here) tries the viewer's socket
+            # with the cookie the first tab holds: the origin check refuses it.
+            page.goto(f"{base}/?token=T0k")
+            closed = page.evaluate("""port => new Promise(done => {
+                const ws = new WebSocket(`ws://127.0.0.1:${port}`, ["viser-v" + "0"]);
+                ws.onopen = () => done("open"); ws.onerror = () => done("refused");
+            })""", vport)
+            assert closed == "refused"
+            browser.close()
+    finally:
+        proc.terminate()
+        proc.wait(timeout=20)
 
 
 def image_spread(png: bytes) -> tuple[float, int]:
