@@ -154,6 +154,10 @@ class CaptureSession:
         return check_silhouettes(masks, self.cameras, centre)
 
 
+MAX_VIDEO_BYTES = 4 * 2**30
+"""Most memory one camera's decoded video frames may take [bytes]."""
+
+
 def _read_video(path: Path, shown: str, limit: int) -> list[npt.NDArray[np.uint8]]:
     """The first ``limit`` (H, W, 3) uint8 BGR frames of a video (FFmpeg only: OpenCV's
     other back-ends read image sequences and devices under a file's name)."""
@@ -161,6 +165,14 @@ def _read_video(path: Path, shown: str, limit: int) -> list[npt.NDArray[np.uint8
     cap = cv2.VideoCapture(str(path), cv2.CAP_FFMPEG)
     try:
         check_video_size(cap, shown, CaptureError)
+        # The decoded frames stay in memory for the whole capture: bound them up front.
+        size = int(cap.get(cv2.CAP_PROP_FRAME_WIDTH)) * int(cap.get(cv2.CAP_PROP_FRAME_HEIGHT))
+        if size * 3 * limit > MAX_VIDEO_BYTES:
+            raise CaptureError(f"{shown}: {limit} frames of {size} pixels decode to "
+                               f"{size * 3 * limit / 2**30:.1f} GiB, more than the "
+                               f"{MAX_VIDEO_BYTES / 2**30:.0f} GiB a camera's video may take; "
+                               "capture fewer frames (frames in session.toml) or give the "
+                               "frames as images.")
         frames = []
         while len(frames) < limit:
             ok, img = cap.read()

@@ -384,3 +384,21 @@ def test_any_damage_to_a_description_loads_or_is_a_one_line_core_error(tmp_path_
     cut = min(cut, len(data))
     (root / target).write_bytes(data[:cut] + junk + data[cut + len(junk):])
     _loads_or_refuses(root)
+
+
+def test_a_video_too_large_to_hold_is_refused_before_decoding(tmp_path, sessions, monkeypatch):
+    import core.capture.session as session_module
+
+    s, _ = sessions
+    for p in (s / "c0_masks").iterdir():
+        p.unlink()
+    (s / "c0_masks").rmdir()
+    w = cv2.VideoWriter(str(s / "c0.avi"), cv2.VideoWriter_fourcc(*"MJPG"), 10, (300, 300))
+    for _ in range(2):
+        w.write(np.zeros((300, 300, 3), np.uint8))
+    w.release()
+    # Two 300x300 frames take 540 kB; a bound below that stands for hours of 4K video.
+    monkeypatch.setattr(session_module, "MAX_VIDEO_BYTES", 500_000)
+    with pytest.raises(CaptureError, match=r"c0\.avi: 2 frames .* more than the") as e:
+        open_session(s).image(0, 0)
+    assert "\n" not in str(e.value)
