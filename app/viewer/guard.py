@@ -26,7 +26,7 @@ from urllib.parse import parse_qs, urlsplit
 
 from app.api.security import allowed_hosts, host_allowed, origin_allowed
 
-__all__ = ["ViewerGuard", "install", "register", "unregister", "COOKIE"]
+__all__ = ["ViewerGuard", "install", "register", "unregister", "verify", "COOKIE"]
 
 COOKIE = "p2v_viewer"
 """Cookie that carries the token's digest after the first ``?token=`` visit."""
@@ -55,8 +55,11 @@ class ViewerGuard:
                  public_urls: tuple[str | None, ...] = ()) -> None:
         self.allowed = allowed_hosts(host, (port,), public_urls)
         self.cookie = _digest(token) if token else None
+        self.seen = 0
+        """Requests checked (the viewer's self-test reads it)."""
 
     def check(self, path: str, headers: Any) -> tuple[int, str, dict[str, str]] | None:
+        self.seen += 1
         host = headers.get("Host")
         if not host_allowed(host, self.allowed):
             return 421, f"the viewer does not answer to the host name {host!r}.\n", {}
@@ -147,3 +150,21 @@ def install() -> None:
         _infra.websockets = _Stand(websockets, asyncio=_Stand(websockets.asyncio,
                                                                 server=server))
         _INSTALLED = True
+
+
+def verify(host: str, port: int, guard: ViewerGuard) -> bool:
+    """Whether requests to the viewer at ``host:port`` really pass ``guard`` (a viser whose
+    internals moved would serve them unchecked): one request, then the guard's count."""
+    import http.client
+
+    before = guard.seen
+    conn = http.client.HTTPConnection("127.0.0.1" if host in ("0.0.0.0", "::", "") else host,
+                                      port, timeout=5)
+    try:
+        conn.request("GET", "/")  # websockets answers GET only
+        conn.getresponse().read()
+    except OSError:
+        return False
+    finally:
+        conn.close()
+    return guard.seen > before

@@ -39,7 +39,7 @@ from app.viewer.synthesis_panel import (
 from core.errors import CoreError
 from core.vocab.export import to_motion
 
-__all__ = ["Viewer"]
+__all__ = ["Viewer", "ViewerError"]
 
 FPS = 40.0
 """Playback ticks per second (poses sent to each tab)."""
@@ -47,6 +47,10 @@ CAPTURE_EVERY = 4
 """Captured volumes advance every this many ticks (voxel clouds are heavier than poses)."""
 CAPTURE_RECORD = "capture_out/capture.npz"
 """Where a session's capture job keeps what the capture panel shows."""
+
+
+class ViewerError(CoreError):
+    """The viewer cannot start safely."""
 
 
 class Viewer:
@@ -67,7 +71,13 @@ class Viewer:
         guard.install()  # before the server thread starts, so no request passes unchecked
         self.server = viser.ViserServer(host=host, port=port, label="p2v", verbose=False)
         self.port = self.server.get_port()
-        guard.register(self.port, guard.ViewerGuard(host, self.port, token, public_urls))
+        check = guard.ViewerGuard(host, self.port, token, public_urls)
+        guard.register(self.port, check)
+        if not guard.verify(host, self.port, check):
+            self.server.stop()
+            raise ViewerError(f"viser {viser.__version__} serves requests without p2v's "
+                              "viewer guard (token and origin checks); install the viser "
+                              "version pyproject.toml names.")
         self.host = host
         self.token = token
         self.url = self.url_for("127.0.0.1" if host in ("0.0.0.0", "::", "") else host)

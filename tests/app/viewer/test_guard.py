@@ -87,3 +87,12 @@ def test_the_guard_decides_from_host_origin_and_cookie():
                                 "Origin": "http://10.0.0.7:8080"}) is None
     assert anywhere.check("/", {"Host": "10.0.0.7:8080", "Upgrade": "websocket",
                                 "Origin": "http://evil:8080"})[0] == 403
+
+
+def test_the_viewer_checks_that_its_guard_is_in_the_path(open_viewer):
+    # A guard that requests do not pass (as with a viser whose internals moved) is noticed.
+    from app.viewer import guard
+
+    port = open_viewer.port
+    assert guard.verify("127.0.0.1", port, guard._GUARDS[port])
+    assert not guard.verify("127.0.0.1", port, ViewerGuard("127.0.0.1", port))

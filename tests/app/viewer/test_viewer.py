@@ -11,6 +11,8 @@ from app.viewer.state import EMBEDDING_CENTRE, EMBEDDING_SIZE, palette
 
 def port_is_free(port: int) -> bool:
     with socket.socket() as s:
+        # As servers bind (viser too): a closed connection's TIME_WAIT does not hold the port.
+        s.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
         try:
             s.bind(("127.0.0.1", port))
         except OSError:
