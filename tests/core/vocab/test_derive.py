@@ -187,7 +187,7 @@ def test_learner_parameters_are_checked_in_fit():
     learner = VocabularyLearner(n_samples=1)  # stored as given
     assert learner.n_samples == 1
     with pytest.raises(ParameterError, match=r"'n_samples' parameter of VocabularyLearner must "
-                                             r"be an int in \[2, inf\)\. Got 1 instead\."):
+                                             r"be an int in \[2, 2000\]\. Got 1 instead\."):
         learner.fit(repeated_behaviours()[0])
 
 
