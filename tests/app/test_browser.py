@@ -246,3 +246,41 @@ def test_names_with_markup_show_as_text_in_the_viewer(server, derived):
         assert not [u for u in fetched if "beacon" in u]
         assert page.locator("body").is_visible()
         browser.close()
+
+
+def test_a_page_of_another_site_cannot_change_anything(server, derived):
+    """Without a token: a page elsewhere (here a data: URL, origin "null", and the viewer's
+    own origin on another port) sends the requests a cross-site attacker would; none lands."""
+    import httpx
+
+    # An edit to undo, so that an undo that lands shows.
+    assert httpx.post(f"{server}/api/sessions/{derived}/vocabulary/rename",
+                      json={"primitive": 0, "name": "kept"}).status_code == 200
+    before = httpx.get(f"{server}/api/sessions/{derived}/vocabulary").json()["history"]
+    sessions = len(httpx.get(f"{server}/api/sessions").json())
+    with playwright.sync_playwright() as p:
+        browser = p.chromium.launch(executable_path=CHROMIUM, args=ARGS)
+        page = browser.new_page()
+        for origin in ("data:text/html,<title>elsewhere</title>", viewer_of(server, derived)):
+            page.goto(origin)
+            statuses = page.evaluate(r"""async ([api, sid]) => {
+                const out = [];
+                const form = new FormData();
+                // A motion the server would accept: 300 frames of two channels.
+                const rows = Array.from({length: 300}, (_, i) => `${i / 100},${i / 50}`);
+                form.append("files", new Blob(["a.rx,a.ry\n" + rows.join("\n")]),
+                            "planted.csv");
+                for (const [url, body] of [[`${api}/api/sessions/${sid}/vocabulary/undo`, null],
+                                           [`${api}/api/sessions`, form]]) {
+                    try {
+                        const r = await fetch(url, {method: "POST", body, mode: "cors"});
+                        out.push(r.status);
+                    } catch (e) { out.push("blocked"); }
+                    await fetch(url, {method: "POST", body, mode: "no-cors"}).catch(() => 0);
+                }
+                return out;
+            }""", [server, derived])
+            assert all(s in (403, "blocked") for s in statuses), (origin, statuses)
+        browser.close()
+    assert httpx.get(f"{server}/api/sessions/{derived}/vocabulary").json()["history"] == before
+    assert len(httpx.get(f"{server}/api/sessions").json()) == sessions
