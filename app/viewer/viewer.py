@@ -393,6 +393,9 @@ class Viewer:
                 q = None
             if q is not None:
                 state.gui["synth_frames"] = None
+                # A new figure each time: removing "/synth" leaves the old figure's handles
+                # dead, and reusing them failed every second synthesis in a tab.
+                self._hide_humanoid(state, "synth")
                 state.client.scene.remove_by_name("/synth")
                 q = self._preview(state, segment_qpos(q, 0, len(q)), vocab.fps)
                 state.gui["synth_frame"] = 0
@@ -452,8 +455,8 @@ class Viewer:
         fig.show(qpos[0])
 
     def _hide_humanoid(self, state: ClientState, key: str) -> None:
+        state.gui.pop(key + "_q", None)  # first: the player stops using the figure
         fig = state.gui.pop(key + "_fig", None)
-        state.gui.pop(key + "_q", None)
         if fig is not None:
             fig.remove()
 

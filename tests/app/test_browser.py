@@ -202,6 +202,14 @@ def test_humanoid_plays_in_the_viewer(server, derived):
         done.first.wait_for(timeout=60_000)
         frames = int(re.search(r": (\d+) frames", done.first.inner_text()).group(1))
         assert frames > 10, done.first.inner_text()
+
+        # A second synthesis in the same tab (it used to fail on the first one's figure).
+        page.get_by_label("Skill").click()
+        page.get_by_role("option", name=re.compile(r"^P1 ")).click()
+        page.get_by_role("button", name="Synthesize (from the selected segment)").click()
+        again = page.get_by_text(re.compile(r"^Synthesised P1 .*: \d+ frames, end region"))
+        again.first.wait_for(timeout=60_000)
+        assert page.get_by_text(re.compile("viewer error")).count() == 0
         browser.close()
 
 
