@@ -35,7 +35,6 @@ def populate_clusters_tab(state: ClientState, sessions: list[tuple[str, str]],
     g["redo"] = gui.add_button("Redo")
     g["clear"] = gui.add_button("Clear selection")
     g["play"] = gui.add_checkbox("Play", initial_value=True)
-    g["timeline"] = gui.add_slider("Frame", min=0, max=1, step=1, initial_value=0)
     g["folder"] = gui.add_folder("Primitives")
 
     g["session"].on_update(lambda _: act("select_session", state,
@@ -48,7 +47,6 @@ def populate_clusters_tab(state: ClientState, sessions: list[tuple[str, str]],
     g["undo"].on_click(lambda _: act("undo", state, {}))
     g["redo"].on_click(lambda _: act("redo", state, {}))
     g["clear"].on_click(lambda _: act("clear", state, {}))
-    g["timeline"].on_update(lambda _: act("seek", state, {"frame": g["timeline"].value}))
 
 
 def _option(sessions: list[tuple[str, str]], sid: str | None) -> str | None:

@@ -59,6 +59,13 @@ class ClientState:
     playing: int | None = None
     """Segment being played, if any."""
     frame: int = 0
+    """Frame shown, counted from the start of the segment being played."""
+    clock: float = 0.0
+    """Where playback is within the segment, in (fractional) frames."""
+    speed: float = 1.0
+    """Playback speed, 1 = real time."""
+    loop: bool = True
+    """Loop the segment (else play on into the next)."""
     gui: dict[str, Any] = field(default_factory=dict)
     primitive_boxes: dict[int, Any] = field(default_factory=dict)
     lock: threading.Lock = field(default_factory=threading.Lock)

@@ -36,6 +36,7 @@ from app.viewer.synthesis_panel import (
     populate_synthesis_tab,
     synthesised_figure,
 )
+from app.viewer.timeline_panel import SPEEDS, populate_timeline_tab, update_timeline
 from core.errors import CoreError
 from core.vocab.export import to_motion
 
@@ -45,6 +46,8 @@ FPS = 40.0
 """Playback ticks per second (poses sent to each tab)."""
 CAPTURE_EVERY = 4
 """Captured volumes advance every this many ticks (voxel clouds are heavier than poses)."""
+TIMELINE_EVERY = 5
+"""The timeline's playhead is redrawn every this many ticks (8 times a second)."""
 CAPTURE_RECORD = "capture_out/capture.npz"
 """Where a session's capture job keeps what the capture panel shows."""
 
@@ -178,6 +181,7 @@ class Viewer:
         client.scene.add_grid("/grid", width=8.0, height=4.0, cell_size=0.5,
                               position=(0.0, 0.0, 0.0))
         populate_clusters_tab(state, sessions, self._act)
+        populate_timeline_tab(state, self._act)
         populate_synthesis_tab(state, self._act)
         populate_humanoid_tab(state, self._act)
         self._submit(lambda: self.redraw(state))
@@ -268,6 +272,7 @@ class Viewer:
         fill_primitives(state, vocab, self._act)
         fill_synthesis_choices(state, vocab)
         self._describe_selection(state, vocab)
+        update_timeline(state, vocab, self._global_frame(state, vocab), marks=True)
         self._draw_capture(state)
 
     def _autoplay(self, state: ClientState) -> None:
@@ -323,9 +328,18 @@ class Viewer:
             with state.lock:
                 state.selected ^= {s}
                 state.playing = s if s in state.selected else None
-                state.frame = 0
+                state.frame, state.clock = 0, 0.0
             self._start_playback(state)
             self.redraw(state)
+        elif action == "seek_global":
+            self._goto(state, int(args["frame"]))
+        elif action == "transport":
+            self._transport(state, args["key"])
+        elif action == "speed":
+            state.speed = float(str(args["value"]).rstrip("x")) if args["value"] in SPEEDS \
+                else 1.0
+        elif action == "loop":
+            state.loop = bool(args["value"])
         elif action == "clear":
             with state.lock:
                 state.selected.clear()
@@ -362,9 +376,6 @@ class Viewer:
             self._edit(state, action)
         elif action == "synthesize":
             self._synthesize(state, args["choice"])
-        elif action == "seek":
-            with state.lock:
-                state.frame = int(args["frame"])
         elif action == "capture_seek":
             record = state.gui.get("cap_record")
             if record is not None:
@@ -445,14 +456,15 @@ class Viewer:
         return np.asarray(res.qpos)
 
     def _show_humanoid(self, state: ClientState, key: str, qpos: np.ndarray,
-                       offset: np.ndarray, fps: float) -> None:
+                       offset: np.ndarray, fps: float, first: int = 0) -> None:
         fig = state.gui.get(key + "_fig")
         if fig is None:
             fig = HumanoidFigure(state.client.scene, self.geometry(), f"/{key}", offset)
             state.gui[key + "_fig"] = fig
         state.gui[key + "_q"] = qpos
         state.gui[key + "_step"] = max(1, int(round(fps / FPS)))  # real time at FPS ticks
-        fig.show(qpos[0])
+        state.gui[key + "_fps"] = fps
+        fig.show(qpos[first])
 
     def _hide_humanoid(self, state: ClientState, key: str) -> None:
         state.gui.pop(key + "_q", None)  # first: the player stops using the figure
@@ -468,14 +480,13 @@ class Viewer:
         vocab = self.vocab.get(state.session)
         a, b = (int(x) for x in vocab.bounds[state.playing])
         qpos = self._session_qpos(state.session) if self._humanoid_on(state) else None
-        tl = state.gui["timeline"]
+        update_timeline(state, vocab, a + state.frame)
         if qpos is not None:
             state.client.scene.remove_by_name("/figure")
             state.gui["figure_frames"] = None
             q = self._preview(state, segment_qpos(qpos, a, b), vocab.fps)
-            self._show_humanoid(state, "humanoid", q, FIGURE_OFFSET, vocab.fps)
-            tl.max = max(1, len(q) - 1)
-            tl.value = 0
+            self._show_humanoid(state, "humanoid", q, FIGURE_OFFSET, vocab.fps,
+                                first=min(state.frame, len(q) - 1))
             return
         self._hide_humanoid(state, "humanoid")
         positions, bone_index = self._motion(state.session)
@@ -486,9 +497,89 @@ class Viewer:
         state.gui["bones"] = bone_index
         colour = label_colours([vocab.primitive_labels[state.playing]], vocab.n_primitives)[0]
         state.gui["figure_colour"] = tuple(int(c) for c in colour)
-        tl.max = max(1, len(frames) - 1)
-        tl.value = 0
-        draw_figure(state, frames[0], bone_index, state.gui["figure_colour"])
+        state.gui["figure_fps"] = vocab.fps
+        draw_figure(state, frames[min(state.frame, len(frames) - 1)], bone_index,
+                    state.gui["figure_colour"])
+
+    # -- the timeline ------------------------------------------------------------------------
+    def _global_frame(self, state: ClientState, vocab) -> int:
+        """The playhead as a frame of the whole motion."""
+        if state.playing is None or state.playing >= vocab.n_segments:
+            return int(state.gui.get("tl_at", 0))
+        return int(vocab.bounds[state.playing][0]) + state.frame
+
+    def _goto(self, state: ClientState, frame: int, play: bool | None = None) -> None:
+        """Put the playhead at ``frame`` of the motion: the segment holding it plays from
+        there (a seek inside the segment being played only moves the playhead)."""
+        vocab = self.vocab.get(state.session)
+        frame = int(np.clip(frame, 0, vocab.n_frames - 1))
+        starts = np.asarray(vocab.bounds, dtype=np.int64)[:, 0]
+        s = int(np.clip(np.searchsorted(starts, frame, side="right") - 1, 0,
+                        vocab.n_segments - 1))
+        a, b = (int(x) for x in vocab.bounds[s])
+        frame = int(np.clip(frame, a, b - 1))
+        state.gui["tl_at"] = frame
+        if play is not None:
+            state.gui["play"].value = play
+        if s == state.playing:
+            with state.lock:
+                state.frame, state.clock = frame - a, float(frame - a)
+            update_timeline(state, vocab, frame)
+            return
+        with state.lock:
+            state.selected, state.playing = {s}, s
+            state.frame, state.clock = frame - a, float(frame - a)
+        self._start_playback(state)
+        self.redraw(state)
+
+    def _transport(self, state: ClientState, key: str) -> None:
+        vocab = self.vocab.get(state.session)
+        now = self._global_frame(state, vocab)
+        starts = np.asarray(vocab.bounds, dtype=np.int64)[:, 0]
+        s = state.playing if state.playing is not None else \
+            int(np.clip(np.searchsorted(starts, now, side="right") - 1, 0, len(starts) - 1))
+        if key == "play/pause":
+            state.gui["play"].value = not state.gui["play"].value
+            if state.playing is None:
+                self._goto(state, now)
+        elif key in ("◀", "▶"):
+            self._goto(state, now + (1 if key == "▶" else -1), play=False)
+        elif key == "|◀":
+            # To the segment's start, or the previous one's when already there.
+            back = s if now > starts[s] else max(s - 1, 0)
+            self._goto(state, int(starts[back]))
+        elif key == "▶|":
+            self._goto(state, int(starts[min(s + 1, len(starts) - 1)]))
+        elif key == "next_play":  # the player reached a segment's end, not looping
+            state.gui["advancing"] = False
+            self._goto(state, int(starts[(s + 1) % len(starts)]))
+
+    def _advance(self, st: ClientState, n: int, fps: float) -> int:
+        """The next frame to show of a segment of ``n`` frames at ``fps``, moving the clock
+        by the playback speed in real time; at the end, loop or ask for the next segment."""
+        if st.gui["play"].value and not st.gui.get("advancing"):
+            st.clock += st.speed * fps / FPS
+        k = int(st.clock)
+        if k >= n:
+            if st.loop:
+                st.clock %= n
+                k = int(st.clock)
+            else:
+                st.clock, k = float(n - 1), n - 1
+                if not st.gui.get("advancing"):
+                    st.gui["advancing"] = True
+                    self._act("transport", st, {"key": "next_play"})
+        st.frame = k
+        return k
+
+    def _tick_timeline(self, st: ClientState) -> None:
+        if st.session is None or st.playing is None or not st.gui["play"].value:
+            return
+        vocab = self.vocab.get(st.session)
+        frame = self._global_frame(st, vocab)
+        if frame != st.gui.get("tl_drawn"):
+            st.gui["tl_drawn"] = frame
+            update_timeline(st, vocab, frame)
 
     def _tick_humanoids(self, st: ClientState) -> None:
         q = st.gui.get("synth_q")
@@ -499,9 +590,7 @@ class Viewer:
         q = st.gui.get("humanoid_q")
         if q is None or st.playing is None:
             return
-        if st.gui["play"].value:
-            st.frame = (st.frame + st.gui["humanoid_step"]) % len(q)
-        k = min(st.frame, len(q) - 1)
+        k = self._advance(st, len(q), st.gui["humanoid_fps"])
         st.gui["humanoid_fig"].show(q[k])
         err = st.gui.get("track_error")
         if err is not None:
@@ -539,6 +628,8 @@ class Viewer:
                     pass
                 try:
                     self._tick_humanoids(st)
+                    if tick % TIMELINE_EVERY == 0:
+                        self._tick_timeline(st)
                 except Exception:  # the tab went away mid-frame
                     pass
                 synth = st.gui.get("synth_frames")
@@ -553,10 +644,8 @@ class Viewer:
                 if st.playing is None or frames is None:
                     continue
                 try:
-                    if st.gui["play"].value:
-                        st.frame = (st.frame + 1) % len(frames)
-                    draw_figure(st, frames[min(st.frame, len(frames) - 1)], st.gui["bones"],
-                                st.gui["figure_colour"])
+                    k = self._advance(st, len(frames), st.gui["figure_fps"])
+                    draw_figure(st, frames[k], st.gui["bones"], st.gui["figure_colour"])
                 except Exception:  # the tab went away mid-frame
                     continue
             self._stop.wait(max(0.0, period - (time.perf_counter() - t0)))

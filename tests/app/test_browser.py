@@ -292,3 +292,57 @@ def test_a_page_of_another_site_cannot_change_anything(server, derived):
         browser.close()
     assert httpx.get(f"{server}/api/sessions/{derived}/vocabulary").json()["history"] == before
     assert len(httpx.get(f"{server}/api/sessions").json()) == sessions
+
+
+def test_the_timeline_shows_the_labels_frame_for_frame(server, derived, tmp_path):
+    """The timeline's bars, read back from the page, give every frame the colour of its
+    primitive and behaviour in the labels table; the space bar pauses, PageDown seeks."""
+    import base64
+
+    import httpx
+    from PIL import Image
+
+    from app.viewer.state import UNASSIGNED_COLOUR
+    from app.viewer.timeline_panel import GAP, ROW, STRIPE, WIDTH, frame_colours
+    from core.vocab.vocabulary import load_vocabulary
+
+    npz = tmp_path / "v.npz"
+    npz.write_bytes(httpx.get(f"{server}/api/sessions/{derived}/vocabulary/download/arrays"
+                              ).content)
+    vocab = load_vocabulary(npz)
+    prim, beh = frame_colours(vocab)  # the colours of vocab.frame_table(), the labels CSV
+    with playwright.sync_playwright() as p:
+        browser = p.chromium.launch(executable_path=CHROMIUM, args=ARGS)
+        page = browser.new_page(viewport={"width": 1400, "height": 900})
+        page.goto(viewer_of(server, derived))
+        where = page.get_by_text(re.compile(r"^frame \d+ of \d+"))
+        where.first.wait_for(timeout=60_000)
+        page.keyboard.press("Space")  # pause, so the playhead stays put
+        page.wait_for_timeout(800)
+        page.keyboard.press("PageDown")  # the next segment's first frame
+        second = int(vocab.bounds[1][0])
+        page.get_by_text(re.compile(rf"^frame {second} of")).first.wait_for(timeout=10_000)
+        page.wait_for_timeout(500)
+        src = page.evaluate("""async ([w, h]) => {
+            const img = [...document.querySelectorAll("img")].find(
+                i => i.naturalWidth === w && i.naturalHeight === h);
+            const blob = await (await fetch(img.src)).blob();
+            const buf = new Uint8Array(await blob.arrayBuffer());
+            let s = ""; for (const b of buf) s += String.fromCharCode(b);
+            return btoa(s);
+        }""", [WIDTH, 2 * ROW + GAP])
+        browser.close()
+    img = np.asarray(Image.open(io.BytesIO(base64.b64decode(src))).convert("RGB"))
+    frames = ((np.arange(WIDTH) + 0.5) * vocab.n_frames / WIDTH).astype(int)
+    head = int((second + 0.5) * WIDTH / vocab.n_frames)
+    seg = vocab.frame_table()[frames, 1]
+    keep = np.abs(np.arange(WIDTH) - head) > 1  # the playhead's columns
+    keep_p = keep.copy()
+    keep_p[1:] &= seg[1:] == seg[:-1]  # and the boundary ticks on the primitive bar
+    for row, colours, keep_row in ((ROW // 2, prim, keep_p), (ROW + GAP + ROW // 2, beh, keep)):
+        want, got = colours[frames], img[row]
+        grey = np.all(want == UNASSIGNED_COLOUR, axis=1)
+        np.testing.assert_array_equal(got[keep_row & ~grey], want[keep_row & ~grey])
+        # Unassigned frames are striped grey.
+        assert np.isin(got[keep_row & grey], [UNASSIGNED_COLOUR, STRIPE]).all()
+    assert np.all(img[:, head] == 0)  # the playhead sits on the frame PageDown went to

@@ -1,0 +1,145 @@
+"""The timeline: the whole motion as two bars, primitives above behaviours, with the playhead,
+a frame slider to seek and scrub, transport controls and keyboard shortcuts.
+
+Unassigned frames are striped grey; thin dark ticks mark segment boundaries. The bars are
+drawn here as an RGBA image (sent as PNG, so the colours arrive exactly) because viser
+has no timeline widget; the slider under them carries the boundaries as marks.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+
+from app.viewer.state import UNASSIGNED_COLOUR, ClientState, label_colours
+from core.vocab.vocabulary import Vocabulary
+
+__all__ = ["frame_colours", "frame_segments", "timeline_image", "populate_timeline_tab",
+           "update_timeline", "TRANSPORT", "SPEEDS", "WIDTH"]
+
+WIDTH = 640
+"""Width of the bars in pixels."""
+ROW = 16
+"""Height of one bar in pixels."""
+GAP = 4
+STRIPE = (205, 205, 205)
+"""The lighter stripe of unassigned frames (the darker one is UNASSIGNED_COLOUR)."""
+TRANSPORT = ("|◀", "◀", "play/pause", "▶", "▶|")
+"""Previous segment, one frame back, play or pause, one frame on, next segment."""
+SPEEDS = ("0.25x", "0.5x", "1x", "2x", "4x")
+
+
+def frame_segments(vocab: Vocabulary) -> npt.NDArray[np.int64]:
+    """(T,) int64 the segment each frame lies in, -1 outside every segment."""
+    return vocab.frame_table()[:, 1]
+
+
+def frame_colours(vocab: Vocabulary) -> tuple[npt.NDArray[np.uint8], npt.NDArray[np.uint8]]:
+    """(T, 3) uint8 colour of each frame's primitive and (T, 3) of its behaviour, in the
+    colours of the embedding (grey: unassigned, or outside every segment). The labels are
+    those of the labels CSV (``Vocabulary.frame_table``)."""
+    table = vocab.frame_table()
+    return (label_colours(table[:, 2], vocab.n_primitives),
+            label_colours(table[:, 3], vocab.n_behaviors))
+
+
+def timeline_image(vocab: Vocabulary, frame: int | None, width: int = WIDTH
+                   ) -> npt.NDArray[np.uint8]:
+    """(2 ROW + GAP, width, 4) uint8 RGBA: the primitive bar over the behaviour bar, each
+    column the colour of the frame at its centre, the playhead at ``frame`` (None: none)."""
+    prim, beh = frame_colours(vocab)
+    t = vocab.n_frames
+    cols = np.minimum(((np.arange(width) + 0.5) * t / width).astype(np.int64), t - 1)
+    img = np.zeros((2 * ROW + GAP, width, 4), dtype=np.uint8)
+    img[..., 3] = 255
+    for top, colours in ((0, prim), (ROW + GAP, beh)):
+        row = colours[cols].copy()
+        grey = np.all(row == UNASSIGNED_COLOUR, axis=1) & ((np.arange(width) // 3) % 2 == 1)
+        row[grey] = STRIPE  # stripes: unassigned reads as "nothing here", not as a colour
+        img[top:top + ROW, :, :3] = row[None]
+    img[ROW:ROW + GAP, :, :3] = 255
+    seg = frame_segments(vocab)[cols]
+    edge = np.flatnonzero(np.diff(seg) != 0) + 1
+    img[:ROW, edge, :3] = 40  # segment boundaries, on the primitive bar
+    if frame is not None:
+        x = int(np.clip((frame + 0.5) * width / t, 0, width - 1))
+        img[:, max(x - 1, 0):x + 2, :3] = 255
+        img[:, x, :3] = 0
+    return img
+
+
+def populate_timeline_tab(state: ClientState,
+                          act: Callable[[str, ClientState, dict[str, Any]], None]) -> None:
+    """The timeline folder and its shortcuts; every control only queues an action."""
+    gui = state.client.gui
+    g = state.gui
+    g["tl_act"] = act
+    with gui.add_folder("Timeline") as folder:
+        g["tl_folder"] = folder
+        g["tl_image"] = gui.add_image(np.zeros((2 * ROW + GAP, WIDTH, 4), np.uint8),
+                                      label="primitives / behaviours", format="png")
+        _frame_slider(state, 1, (), 0, inside=True)
+        g["transport"] = gui.add_button_group("Play", options=list(TRANSPORT))
+        g["speed"] = gui.add_dropdown("Speed", options=list(SPEEDS), initial_value="1x")
+        g["loop"] = gui.add_checkbox("Loop the segment", initial_value=True)
+        g["tl_info"] = gui.add_markdown("")
+    g["transport"].on_click(lambda _: act("transport", state, {"key": g["transport"].value}))
+    g["speed"].on_update(lambda _: act("speed", state, {"value": g["speed"].value}))
+    g["loop"].on_update(lambda _: act("loop", state, {"value": bool(g["loop"].value)}))
+    for label, key, hotkey in (("Play / pause", "play/pause", "space"),
+                               ("One frame back", "◀", "arrowleft"),
+                               ("One frame on", "▶", "arrowright"),
+                               ("Previous segment", "|◀", "pageup"),
+                               ("Next segment", "▶|", "pagedown")):
+        cmd = gui.add_command(label, hotkey=hotkey)
+        cmd.on_trigger(lambda _e, key=key: act("transport", state, {"key": key}))
+
+
+def _frame_slider(state: ClientState, n_frames: int, marks: tuple[float, ...],
+                  value: int, inside: bool = False) -> None:
+    """(Re)make the frame slider: viser cannot change a slider's marks in place. ``inside``:
+    called within the folder's ``with`` block already."""
+    g = state.gui
+    old = g.get("timeline")
+
+    def make():
+        return state.client.gui.add_slider(
+            "Frame", min=0, max=max(1, n_frames - 1), step=1, initial_value=value,
+            marks=marks or None, order=None if old is None else old.order)
+
+    if inside:
+        new = make()
+    else:
+        with g["tl_folder"]:
+            new = make()
+    if old is not None:
+        old.remove()
+    g["timeline"] = new
+    act = g["tl_act"]
+    # Updates the server makes itself (the playhead moving) come without a client.
+    new.on_update(lambda e: e.client is not None and act(
+        "seek_global", state, {"frame": int(new.value)}))
+
+
+def update_timeline(state: ClientState, vocab: Vocabulary, frame: int,
+                    marks: bool = False) -> None:
+    """Draw the bars with the playhead at ``frame`` and move the slider there; with
+    ``marks``, also (re)build the slider's range and boundary marks (a new vocabulary)."""
+    g = state.gui
+    if "tl_image" not in g:
+        return
+    if marks:
+        starts = np.asarray(vocab.bounds, dtype=np.int64)[1:, 0]
+        # Marks cost a DOM node each; past ~150 the slider is a bar of ticks anyway.
+        _frame_slider(state, vocab.n_frames,
+                      tuple(float(x) for x in starts[:: max(1, len(starts) // 150)]), frame)
+    g["tl_image"].image = timeline_image(vocab, frame)
+    g["timeline"].value = int(frame)
+    seg = int(frame_segments(vocab)[min(frame, vocab.n_frames - 1)])
+    where = f"segment {seg}" if seg >= 0 else "between segments"
+    g["tl_info"].content = (f"frame {frame} of {vocab.n_frames} "
+                            f"({frame / vocab.fps:.2f} s of {vocab.n_frames / vocab.fps:.1f} s), "
+                            f"{where}")
