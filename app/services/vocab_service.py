@@ -8,10 +8,14 @@ from pathlib import Path
 from typing import Any
 
 from app.services.store import SessionStore
-from core.errors import CoreError
-from core.vocab.vocabulary import Vocabulary, load_vocabulary
+from core.errors import CoreError, EditError
+from core.motion import Motion
+from core.vocab.vocabulary import SEGMENT_EDITS, Vocabulary, load_vocabulary
 
-__all__ = ["VocabularyService", "NoVocabulary", "vocabulary_public"]
+__all__ = ["VocabularyService", "NoVocabulary", "vocabulary_public", "EDITS", "SEGMENT_EDITS"]
+
+EDITS = ("merge", "split", "rename", "rename_behavior", "undo", "redo")
+"""The edits of labels and names (:meth:`VocabularyService.edit`)."""
 
 Listener = Callable[[str, Vocabulary], None]
 
@@ -22,11 +26,15 @@ class NoVocabulary(CoreError):
 
 def vocabulary_public(v: Vocabulary) -> dict[str, Any]:
     """The JSON the API returns: primitives, unassigned segments, behaviours, transitions,
-    segment table."""
+    segment table, history (each entry with ``behavior_counts``, [before, after] when the
+    edit changed the number of behaviours, and ``resegmented``)."""
     doc = v.to_dict()
-    return {k: doc[k] for k in ("primitives", "unassigned", "behaviors", "transitions",
-                                "segments",
-                                "channels", "fps", "frames", "history", "redo", "meta_levels")}
+    out = {k: doc[k] for k in ("primitives", "unassigned", "behaviors", "transitions",
+                               "segments",
+                               "channels", "fps", "frames", "history", "redo", "meta_levels")}
+    # The shortest segment an edit of the segmentation may leave, in frames.
+    out["min_segment_frames"] = v.min_segment_frames
+    return out
 
 
 class VocabularyService:
@@ -39,6 +47,9 @@ class VocabularyService:
         self._cache: dict[str, tuple[float, Vocabulary]] = {}
         self._guard = threading.Lock()
         self._listeners: list[Listener] = []
+        # The motion of each session, read once for edits that derive again (~0.6 s to
+        # parse 86_01), keyed by the file's path, size and mtime so a new upload is re-read.
+        self._motions: dict[str, tuple[tuple[str, int, int], Motion]] = {}
 
     def subscribe(self, listener: Listener) -> None:
         self._listeners.append(listener)
@@ -66,7 +77,31 @@ class VocabularyService:
             return vocab
 
     def edit(self, sid: str, op: str, **kwargs: Any) -> Vocabulary:
-        """Apply ``merge``, ``split``, ``rename``, ``rename_behavior``, ``undo`` or ``redo``."""
+        """Apply ``merge``, ``split``, ``rename``, ``rename_behavior``, ``undo`` or ``redo``.
+
+        Undoing or redoing an edit of the segmentation derives the vocabulary again (from
+        the session's motion, as :meth:`resegment` does).
+        """
+        if op not in EDITS:
+            raise EditError(f"no edit {op!r}; edits are {list(EDITS)}, and the edits of "
+                            f"the segmentation {list(SEGMENT_EDITS)} go through resegment.")
+        return self._apply(sid, op, kwargs)
+
+    def resegment(self, sid: str, op: str, **kwargs: Any) -> Vocabulary:
+        """Edit the segmentation and derive the vocabulary again from the new bounds.
+
+        ``op`` is ``move_boundary`` (``segment``, ``frame``: the boundary between segment
+        and segment + 1 moves to frame), ``split_segment`` (``segment``, ``frame``),
+        ``join_segments`` (``segment``, with the next) or ``resegment`` (``bounds``, (S, 2)
+        [start, end) frames). Runs under the session's lock like :meth:`edit` (about 1 s
+        for CMU 86_01, and the motion's parse once) and saves atomically; ``undo`` through
+        :meth:`edit` restores the vocabulary before it exactly.
+        """
+        if op not in SEGMENT_EDITS:
+            raise EditError(f"no segmentation edit {op!r}; they are {list(SEGMENT_EDITS)}.")
+        return self._apply(sid, op, kwargs)
+
+    def _apply(self, sid: str, op: str, kwargs: dict[str, Any]) -> Vocabulary:
         if self.store.get(sid).state == "deriving":
             from app.services.jobs import JobConflict
 
@@ -75,11 +110,31 @@ class VocabularyService:
         # start from the same vocabulary and the second save drop the first edit.
         with self._lock(sid):
             current = self.get(sid)
+            if current.needs_motion(op):
+                kwargs = {**kwargs, "motion": self.motion(sid)}
             new = getattr(current, op)(**kwargs)
             new.save(self.path(sid))
             self._cache[sid] = (self.path(sid).stat().st_mtime, new)
         self.notify(sid, new)
         return new
+
+    def motion(self, sid: str) -> Motion:
+        """The session's motion (cached while its file is unchanged)."""
+        s = self.store.get(sid)
+        if s.motion is None:
+            raise EditError(f"session {sid} has no motion file, so its segmentation cannot "
+                            "be edited.")
+        path = self.store.input_path(sid, s.motion)
+        st = path.stat()
+        key = (str(path), st.st_size, st.st_mtime_ns)
+        with self._guard:
+            hit = self._motions.get(sid)
+        if hit is not None and hit[0] == key:
+            return hit[1]
+        motion = self.store.load_motion(sid)
+        with self._guard:
+            self._motions[sid] = (key, motion)
+        return motion
 
     def notify(self, sid: str, vocab: Vocabulary | None = None) -> None:
         if vocab is None:
@@ -96,3 +151,4 @@ class VocabularyService:
     def forget(self, sid: str) -> None:
         with self._guard:
             self._cache.pop(sid, None)
+            self._motions.pop(sid, None)

@@ -268,7 +268,9 @@ def derive_behaviors(primitives: npt.ArrayLike, embedding: npt.ArrayLike, bounds
     for s, (a, e) in enumerate(b):
         frames[a:e] = beh[s]
     if refine_s > 0 and beh.max() > 0:
+        outside = frames < 0  # frames between given segments (bounds edited by hand)
         frames = refine_boundaries(frames, feats, fps, refine_s)
+        frames[outside] = -1
     levels: list[npt.NDArray[np.int64]] = []
     cur = beh
     for _ in range(max_levels):

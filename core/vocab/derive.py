@@ -3,10 +3,11 @@
 from __future__ import annotations
 
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from typing import Any
 
 import numpy as np
+import numpy.typing as npt
 from scipy.sparse.csgraph import connected_components
 
 from core._validation import Interval, Options
@@ -23,11 +24,11 @@ from core.vocab.distance import boundary_shifts, distance_points, segment_distan
 from core.vocab.features import extent_weights, repair_nans, up_axis, vocabulary_features
 from core.vocab.normalize import time_normalise
 from core.vocab.primitives import cluster_primitives, renumber, unassign_rare
-from core.vocab.segment import Segmenter
-from core.vocab.vocabulary import Vocabulary
+from core.vocab.segment import Segmentation, Segmenter, check_bounds, min_segment_frames
+from core.vocab.vocabulary import Vocabulary, default_names
 from core.vocab.windows import WindowBehaviors
 
-__all__ = ["VocabularyLearner", "Progress"]
+__all__ = ["VocabularyLearner", "Progress", "learner_from_params"]
 
 Progress = Callable[[float, str], None]
 """Called with the fraction done (0..1) and what is happening."""
@@ -133,13 +134,16 @@ def window_behaviors(features: np.ndarray, bounds: np.ndarray, fps: float, *, wi
     # Frames keep their own (finer) boundaries; a behaviour that is the majority of no
     # segment gives its frames to the segment's behaviour, so both tables name the same set.
     ids = {int(a): int(b) for a, b in zip(seg, seg_r, strict=True)}
-    of_segment = np.repeat(seg_r, bounds[:, 1] - bounds[:, 0])
+    of_segment = np.full(len(frames), -1, dtype=np.int64)  # -1 in gaps between segments
+    for s, (a, b) in enumerate(bounds):
+        of_segment[a:b] = seg_r[s]
     mapped = np.array([ids.get(int(f), -1) for f in range(int(frames.max()) + 1)])[frames]
-    frames = np.where(mapped >= 0, mapped, of_segment)
+    frames = np.where((mapped >= 0) & (of_segment >= 0), mapped, of_segment)
     if refine_s > 0 and frames.max() > 0:
         # A window straddling a hand-over describes neither side: move each boundary to
         # the frame that best splits its neighbourhood (as the meta level does).
         frames = refine_boundaries(frames, features, fps, refine_s)
+        frames = np.where(of_segment >= 0, frames, -1)  # gaps stay outside every behaviour
     mid = np.minimum((bounds[:, 0] + bounds[:, 1]) // 2 // wb.step_, len(wb.descriptors_) - 1)
     d = wb.descriptors_[mid] - wb.descriptors_[mid].mean(axis=0)
     u, sv, _ = np.linalg.svd(d, full_matrices=False)
@@ -151,7 +155,8 @@ def window_behaviors(features: np.ndarray, bounds: np.ndarray, fps: float, *, wi
 class VocabularyLearner:
     """Performance-derived behaviour vocabulary, in five steps.
 
-    1. segmentation (KCS, or the z-function for motions without a skeleton);
+    1. segmentation (KCS, or the z-function for motions without a skeleton), unless ``fit``
+       is given the segment bounds (edited by hand, :meth:`Vocabulary.resegment`);
     2. time normalisation of every segment to ``n_samples`` frames;
     3. spatio-temporal Isomap of the segments (k = ``n_neighbors``, ``c_ctn``, ``c_offset``)
        and sweep-and-prune into primitives (gap ``gap`` median neighbour distances, or an
@@ -207,7 +212,7 @@ class VocabularyLearner:
 
     Attributes:
         vocabulary_: the :class:`Vocabulary`.
-        segmentation_: the segmentation.
+        segmentation_: the segmentation (method ``"given"`` when ``fit`` was given bounds).
         st_isomap_: the primitive-level :class:`~core.manifold.StIsomap`.
         timings_: seconds per step.
     """
@@ -286,9 +291,21 @@ class VocabularyLearner:
         _check_params(self)
         return self
 
-    def fit(self, motion: Motion, y: object = None, *, progress: Progress | None = None,
-            source: dict[str, Any] | None = None) -> VocabularyLearner:
-        """Derive the vocabulary of ``motion``."""
+    def fit(self, motion: Motion, y: object = None, *, bounds: npt.ArrayLike | None = None,
+            progress: Progress | None = None, source: dict[str, Any] | None = None
+            ) -> VocabularyLearner:
+        """Derive the vocabulary of ``motion``.
+
+        Args:
+            motion: the performance, (T, D) channels.
+            y: ignored.
+            bounds: (S, 2) int [start, end) frames of the segments to use instead of
+                segmenting (step 1 skipped): sorted, not overlapping, within the motion, each
+                at least ``min_len_s`` long; ``max_len_s`` does not apply (a segment joined
+                by hand may be long). Gaps belong to no segment.
+            progress: called with the fraction done and what is happening.
+            source: where the motion came from, kept in the vocabulary.
+        """
         self.check_params()
         report = progress or (lambda f, m: None)
         timings: dict[str, float] = {}
@@ -305,13 +322,23 @@ class VocabularyLearner:
 
         report(0.05, "segmenting")
         t = time.perf_counter()
-        seg = Segmenter(method=self.method, min_len_s=self.min_len_s,
-                        max_len_s=self.max_len_s, smooth_s=self.smooth_s).fit(motion)
-        bounds = seg.segmentation_.bounds
-        if len(bounds) < MIN_SEGMENTS:
-            raise DataError(f"the motion ({motion.duration:.1f} s) splits into only "
-                            f"{len(bounds)} segments; a vocabulary needs at least "
-                            f"{MIN_SEGMENTS}. Give a longer performance.")
+        if bounds is None:
+            segmentation = Segmenter(method=self.method, min_len_s=self.min_len_s,
+                                     max_len_s=self.max_len_s,
+                                     smooth_s=self.smooth_s).fit(motion).segmentation_
+            bounds = segmentation.bounds
+            if len(bounds) < MIN_SEGMENTS:
+                raise DataError(f"the motion ({motion.duration:.1f} s) splits into only "
+                                f"{len(bounds)} segments; a vocabulary needs at least "
+                                f"{MIN_SEGMENTS}. Give a longer performance.")
+        else:
+            segmentation = Segmentation(check_bounds(
+                bounds, motion.n_frames, min_len=min_segment_frames(self.min_len_s,
+                                                                    motion.fps)), "given")
+            bounds = segmentation.bounds
+            if len(bounds) < MIN_SEGMENTS:
+                raise DataError(f"{len(bounds)} segments given; a vocabulary needs at least "
+                                f"{MIN_SEGMENTS}: split some, or join fewer.")
         timings["segmentation"] = time.perf_counter() - t
 
         report(0.3, f"normalising {len(bounds)} segments")
@@ -364,15 +391,25 @@ class VocabularyLearner:
         self.vocabulary_ = Vocabulary(
             fps=motion.fps, n_frames=motion.n_frames, channels=feats.channels, bounds=bounds,
             exemplars=exemplars, embedding=st.embedding_, features=feats.values,
-            primitive_labels=prim, primitive_names=tuple(f"primitive {p}" for p in range(n_p)),
+            primitive_labels=prim, primitive_names=default_names("primitive", n_p),
             behavior_labels=res.segment_labels, frame_behaviors=res.frame_labels,
             behavior_embedding=res.embedding,
-            behavior_names=tuple(f"behavior {b}" for b in range(n_b)), levels=res.levels,
+            behavior_names=default_names("behaviour", n_b), levels=res.levels,
             params=params, source=dict(source or {}, frames=motion.n_frames, fps=motion.fps),
             skeleton=motion.skeleton, root_position=_root_position(motion, up))
-        self.segmentation_ = seg.segmentation_
+        self.segmentation_ = segmentation
         self.st_isomap_ = st
         timings["total"] = time.perf_counter() - t0
         self.timings_ = timings
         report(1.0, "done")
         return self
+
+
+def learner_from_params(params: Mapping[str, Any], *, n_jobs: int = 1) -> VocabularyLearner:
+    """A learner with the parameters a vocabulary was derived with (its ``params``), so it
+    can be derived again the same way (from edited segment bounds, or to undo that)."""
+    kw = {k: params[k] for k in VocabularyLearner._constraints if k in params}
+    # A vocabulary saved before channels were weighted found its behaviours unweighted.
+    kw.setdefault("extent_weight", 0.0)
+    kw["n_jobs"] = n_jobs
+    return VocabularyLearner(**kw)

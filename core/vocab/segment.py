@@ -16,12 +16,13 @@ import numpy.typing as npt
 from scipy.ndimage import gaussian_filter1d
 
 from core._validation import Interval, Options, check_params
-from core.errors import DataError
+from core.errors import DataError, EditError
 from core.motion import Motion
 from core.vocab.features import find_limbs, limb_centroids, vocabulary_features
 
 __all__ = ["Segmentation", "Segmenter", "zfunction", "kcs_boundaries", "zfunction_boundaries",
-           "angle_groups"]
+           "angle_groups", "min_segment_frames", "check_bounds", "move_boundary",
+           "split_segment", "join_segments"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -31,7 +32,8 @@ class Segmentation:
     bounds: npt.NDArray[np.int64]
     """(S, 2) int64 [start, stop) frame of each segment, in order, covering every frame."""
     method: str
-    """``"kcs"``, ``"angles"`` or ``"zfunction"``."""
+    """``"kcs"``, ``"angles"``, ``"zfunction"``, or ``"given"`` (bounds given to
+    :meth:`~core.vocab.derive.VocabularyLearner.fit`, e.g. edited by hand)."""
 
     def __post_init__(self) -> None:
         b = np.asarray(self.bounds, dtype=np.int64).reshape(-1, 2)
@@ -288,3 +290,124 @@ def _split_long(cuts: list[int], n: int, max_len: int) -> list[int]:
         parts = int(np.ceil((b - a) / max_len))
         out.extend(a + (b - a) * k // parts for k in range(1, parts))
     return out
+
+
+# -- segment bounds given or edited by hand -------------------------------------------------
+def min_segment_frames(min_len_s: float, fps: float) -> int:
+    """The fewest frames a segment may have: ``min_len_s`` [s] at ``fps`` [Hz], at least 1."""
+    return max(1, int(round(min_len_s * fps)))
+
+
+def _span(b: npt.NDArray[np.int64], s: int) -> str:
+    return f"segment {s} [{int(b[s, 0])}, {int(b[s, 1])})"
+
+
+def check_bounds(bounds: npt.ArrayLike, n_frames: int, *, min_len: int
+                 ) -> npt.NDArray[np.int64]:
+    """(S, 2) int64 copy of segment bounds after checking they can be a segmentation.
+
+    Rows are [start, end) frames, sorted by start, not overlapping (gaps are allowed: their
+    frames belong to no segment), within [0, ``n_frames``], each at least ``min_len``
+    frames long.
+
+    Raises:
+        DataError: naming the first segment that breaks a rule and how to fix it.
+    """
+    b = np.asarray(bounds)
+    if b.ndim != 2 or b.shape[1] != 2 or len(b) == 0:
+        raise DataError("segment bounds must be an (S, 2) array of [start, end) frames, "
+                        f"one row per segment; got shape {b.shape}.")
+    if b.dtype.kind not in "iu":
+        raise DataError("segment bounds must be whole frame numbers (an integer array); got "
+                        f"dtype {b.dtype}.")
+    b = b.astype(np.int64)
+    for s in np.flatnonzero(b[:, 1] <= b[:, 0])[:1]:
+        raise DataError(f"{_span(b, s)} ends before it starts; each row is [start, end) with "
+                        "end after start.")
+    for s in np.flatnonzero((b[:, 0] < 0) | (b[:, 1] > n_frames))[:1]:
+        raise DataError(f"{_span(b, s)} lies outside the motion, whose frames are 0 to "
+                        f"{n_frames - 1} (an end may be at most {n_frames}).")
+    for s in np.flatnonzero(b[1:, 0] < b[:-1, 0])[:1]:
+        raise DataError(f"segment bounds are not sorted: {_span(b, s + 1)} starts before "
+                        f"{_span(b, s)}; sort the rows by start frame.")
+    for s in np.flatnonzero(b[1:, 0] < b[:-1, 1])[:1]:
+        raise DataError(f"{_span(b, s)} and {_span(b, s + 1)} overlap; segment {s + 1} must "
+                        f"start at frame {int(b[s, 1])} or later.")
+    for s in np.flatnonzero(b[:, 1] - b[:, 0] < min_len)[:1]:
+        raise DataError(f"{_span(b, s)} has {int(b[s, 1] - b[s, 0])} frames; each segment "
+                        f"needs at least {min_len} (the learner's min_len_s): join it to a "
+                        "neighbour or lengthen it.")
+    return b
+
+
+def _whole(value: object, what: str) -> int:
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
+        raise EditError(f"{what} must be a whole number; got {value!r}.")
+    return int(value)
+
+
+def _pair(bounds: npt.ArrayLike, segment: object) -> tuple[npt.NDArray[np.int64], int]:
+    """Bounds (copied) and ``segment``, checked to have a next segment."""
+    b = np.array(bounds, dtype=np.int64).reshape(-1, 2)
+    i = _whole(segment, "the segment")
+    if not 0 <= i < len(b) - 1:
+        raise EditError(f"no segment {i} followed by another; segments 0 to {len(b) - 2} "
+                        f"have a next one (there are {len(b)} segments).")
+    return b, i
+
+
+def _frame_between(frame: object, lo: int, hi: int, what: str) -> int:
+    f = _whole(frame, "the frame")
+    if not lo <= f <= hi:
+        raise EditError(f"frame {f} would leave {what} too short; choose a frame from {lo} "
+                        f"to {hi}.")
+    return f
+
+
+def move_boundary(bounds: npt.ArrayLike, segment: int, frame: int, *, min_len: int
+                  ) -> npt.NDArray[np.int64]:
+    """(S, 2) bounds with the boundary between ``segment`` and ``segment + 1`` moved to
+    ``frame``: the first now ends and the second starts there, both kept at least
+    ``min_len`` frames long."""
+    b, i = _pair(bounds, segment)
+    if b[i, 1] != b[i + 1, 0]:
+        raise EditError(f"{_span(b, i)} and {_span(b, i + 1)} do not meet (frames "
+                        f"{int(b[i, 1])} to {int(b[i + 1, 0]) - 1} lie between them), so "
+                        "they share no boundary to move; give the edited bounds whole "
+                        "instead.")
+    lo, hi = int(b[i, 0]) + min_len, int(b[i + 1, 1]) - min_len
+    if lo > hi:
+        raise EditError(f"segments {i} and {i + 1} have {int(b[i + 1, 1] - b[i, 0])} frames "
+                        f"together, too few for two of at least {min_len}; join them "
+                        "instead.")
+    f = _frame_between(frame, lo, hi, f"segment {i} or {i + 1} (at least {min_len} frames "
+                       "each)")
+    if f == b[i, 1]:
+        raise EditError(f"the boundary between segments {i} and {i + 1} is already at frame "
+                        f"{f}.")
+    b[i, 1] = b[i + 1, 0] = f
+    return b
+
+
+def split_segment(bounds: npt.ArrayLike, segment: int, frame: int, *, min_len: int
+                  ) -> npt.NDArray[np.int64]:
+    """(S + 1, 2) bounds with ``segment`` cut in two at ``frame`` (the second part starts
+    there); both parts at least ``min_len`` frames long."""
+    b = np.array(bounds, dtype=np.int64).reshape(-1, 2)
+    i = _whole(segment, "the segment")
+    if not 0 <= i < len(b):
+        raise EditError(f"no segment {i}; segments are 0 to {len(b) - 1}.")
+    a, e = int(b[i, 0]), int(b[i, 1])
+    if e - a < 2 * min_len:
+        raise EditError(f"{_span(b, i)} has {e - a} frames, too few to split into two of at "
+                        f"least {min_len}.")
+    f = _frame_between(frame, a + min_len, e - min_len, f"a part of segment {i} (at least "
+                       f"{min_len} frames each)")
+    return np.concatenate([b[:i], [[a, f], [f, e]], b[i + 1:]]).astype(np.int64)
+
+
+def join_segments(bounds: npt.ArrayLike, segment: int) -> npt.NDArray[np.int64]:
+    """(S - 1, 2) bounds with ``segment`` and ``segment + 1`` made one (frames between
+    them, if any, join it too)."""
+    b, i = _pair(bounds, segment)
+    return np.concatenate([b[:i], [[b[i, 0], b[i + 1, 1]]], b[i + 2:]]).astype(np.int64)

@@ -1,6 +1,8 @@
 """The behaviour vocabulary: primitives, behaviours, transitions, segment table, and edits.
 
 A :class:`Vocabulary` is immutable; every edit returns a new one whose history can undo it.
+Edits relabel primitives (merge, split), rename, or change the segmentation (move a boundary,
+split or join segments), which derives the vocabulary again from the edited bounds.
 Saved as JSON (schema ``p2v.vocabulary`` version 1) with the arrays in a sidecar ``.npz``.
 The sidecar also holds the JSON document and both carry one revision id, so a save torn
 by a crash between the two renames still reads back whole (the sidecar is written first and
@@ -10,13 +12,15 @@ wins when the revisions differ), and the ``.npz`` alone is a complete vocabulary
 from __future__ import annotations
 
 import io
+import itertools
 import json
 import os
+import re
 import uuid
-from collections.abc import Mapping, Sequence
+from collections.abc import Iterator, Mapping, Sequence
 from dataclasses import dataclass, field, replace
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import numpy.typing as npt
@@ -26,18 +30,93 @@ from core.errors import EditError, FormatError
 from core.io._text import atomic_write_bytes, atomic_write_text
 from core.io.npz import read_arrays, skeleton_arrays, skeleton_from_arrays
 from core.skeleton import Skeleton
+from core.vocab import segment as _segments
 from core.vocab.behaviors import derive_behaviors, primitive_sequence
 from core.vocab.features import extent_weights
 from core.vocab.primitives import transition_matrix
+from core.vocab.segment import min_segment_frames
 from core.vocab.windows import WindowClassifier
 
+if TYPE_CHECKING:
+    from core.motion import Motion
+
 __all__ = ["Vocabulary", "Primitive", "Behavior", "Edit", "SCHEMA", "SCHEMA_VERSION",
-           "load_vocabulary"]
+           "SEGMENT_EDITS", "load_vocabulary", "default_names", "is_default_name"]
 
 SCHEMA = "p2v.vocabulary"
 SCHEMA_VERSION = 1
 DOCUMENT = "document"
 """The sidecar's member holding the JSON document, (N,) uint8 UTF-8."""
+SEGMENT_EDITS = ("move_boundary", "split_segment", "join_segments", "resegment")
+"""The edits that change the segmentation and derive the vocabulary again (need the motion)."""
+
+# Default names are stable labels, "primitive A", "primitive B", ..., "behaviour A", ...: given
+# once (at derivation, or to the primitive a split makes) and kept through every merge, split
+# and undo, as an annotation tool keeps a track's label. Ids are positions that renumber from
+# 0 after a merge, so a name holding a number soon disagrees with the id shown beside it
+# ("P2 primitive 3"); a letter cannot be read as an id, is short to say ("C is the kick"), and
+# is never handed out twice in one vocabulary's history, so "primitive D" always means the
+# movement that was first called that, not another that took its place.
+_DEFAULT_NAME = re.compile(r"(primitive|behaviour|behavior) (?:([A-Z]{1,4})|[0-9]{1,9})")
+
+
+def _letters(i: int) -> str:
+    """0 -> "A", 25 -> "Z", 26 -> "AA", ... (spreadsheet columns)."""
+    out = ""
+    i += 1
+    while i > 0:
+        i, r = divmod(i - 1, 26)
+        out = chr(ord("A") + r) + out
+    return out
+
+
+def _default_index(name: str, kind: str) -> int | None:
+    """The position of default name ``"<kind> <letters>"`` in the sequence, else None."""
+    m = _DEFAULT_NAME.fullmatch(name) if isinstance(name, str) else None
+    if m is None or m.group(1) != kind or m.group(2) is None:
+        return None
+    i = 0
+    for ch in m.group(2):
+        i = 26 * i + ord(ch) - ord("A") + 1
+    return i - 1
+
+
+def default_names(kind: str, n: int, start: int = 0) -> tuple[str, ...]:
+    """``n`` default names of ``kind`` (``"primitive"`` or ``"behaviour"``) from the
+    ``start``-th: ``default_names("primitive", 3)`` is primitive A, B and C."""
+    return tuple(f"{kind} {_letters(i)}" for i in range(start, start + n))
+
+
+def is_default_name(name: str) -> bool:
+    """Whether ``name`` is one p2v gave (``"primitive C"``; also an older vocabulary's
+    ``"primitive 2"`` or ``"behavior 1"``), not one a person chose."""
+    return isinstance(name, str) and _DEFAULT_NAME.fullmatch(name) is not None
+
+
+def _carry_names(old: npt.NDArray[np.int64], new: npt.NDArray[np.int64],
+                 old_names: Sequence[str], n_new: int, fresh: Iterator[str]
+                 ) -> tuple[str, ...]:
+    """Names of ``n_new`` new labels: each takes the name of the old label it shares most
+    items with (one to one, largest overlaps first), the rest the ``fresh`` names in turn.
+
+    Args:
+        old: (N,) int old label per item (segment or frame), -1 for none.
+        new: (N,) int new label of the same items, -1 for none.
+    """
+    out: list[str | None] = [None] * n_new
+    if old_names and n_new:
+        ok = (old >= 0) & (new >= 0)
+        overlap = np.zeros((n_new, len(old_names)), dtype=np.int64)
+        np.add.at(overlap, (new[ok], old[ok]), 1)
+        taken: set[int] = set()
+        for flat in np.argsort(-overlap, axis=None, kind="stable"):
+            i, j = divmod(int(flat), len(old_names))
+            if overlap[i, j] == 0:
+                break
+            if out[i] is None and j not in taken:
+                out[i] = old_names[j]
+                taken.add(j)
+    return tuple(x if x is not None else next(fresh) for x in out)
 
 
 @dataclass(frozen=True)
@@ -67,6 +146,21 @@ class Edit:
     primitive_labels: tuple[int, ...]
     primitive_names: tuple[str, ...]
     behavior_names: tuple[str, ...]
+    behaviors: tuple[int, int] | None = None
+    """(before, after) number of behaviours when the edit changed it, else None."""
+    bounds: tuple[tuple[int, int], ...] | None = None
+    """(S, 2) [start, end) frames of the segments the edit replaced when it changed the
+    segmentation (undo derives the vocabulary again from them); None when it kept them."""
+
+    @property
+    def resegmented(self) -> bool:
+        return self.bounds is not None
+
+    def public(self) -> dict[str, Any]:
+        """The history entry the JSON document shows."""
+        return {"description": self.description,
+                "behavior_counts": None if self.behaviors is None else list(self.behaviors),
+                "resegmented": self.resegmented}
 
 
 def _ro(a: npt.ArrayLike, dtype: Any) -> np.ndarray:
@@ -201,9 +295,61 @@ class Vocabulary:
                 for s, (a, b) in enumerate(self.bounds)]
 
     # -- edits -----------------------------------------------------------------------------
-    def _snapshot(self, description: str) -> Edit:
+    @property
+    def behavior_change(self) -> tuple[int, int] | None:
+        """(before, after) number of behaviours when the last edit changed it, else None;
+        after an undo the undone edit's change is ``redo_stack[-1].behaviors``."""
+        return self.history[-1].behaviors if self.history else None
+
+    @property
+    def min_segment_frames(self) -> int:
+        """The fewest frames an edited segment may have (the derivation's ``min_len_s``)."""
+        return min_segment_frames(float(self.params.get("min_len_s", 0.2)), self.fps)
+
+    def needs_motion(self, op: str) -> bool:
+        """Whether edit ``op`` (a method name) derives the vocabulary again and so needs the
+        source motion: the segment edits, and ``undo``/``redo`` of one."""
+        if op == "undo":
+            return bool(self.history) and self.history[-1].bounds is not None
+        if op == "redo":
+            return bool(self.redo_stack) and self.redo_stack[-1].bounds is not None
+        return op in SEGMENT_EDITS
+
+    def _snapshot(self, description: str, *, behaviors: tuple[int, int] | None = None,
+                  bounds: bool = False) -> Edit:
         return Edit(description, tuple(int(x) for x in self.primitive_labels),
-                    self.primitive_names, self.behavior_names)
+                    self.primitive_names, self.behavior_names, behaviors=behaviors,
+                    bounds=tuple((int(a), int(b)) for a, b in self.bounds) if bounds else None)
+
+    def _names_seen(self, kind: str) -> list[str]:
+        """Every name of ``kind`` this vocabulary has, had, or can get back by redo."""
+        states = (*self.history, *self.redo_stack)
+        if kind == "primitive":
+            return [*self.primitive_names, *(n for e in states for n in e.primitive_names)]
+        return [*self.behavior_names, *(n for e in states for n in e.behavior_names)]
+
+    def _fresh(self, kind: str) -> Iterator[str]:
+        """Default names of ``kind`` never used in this vocabulary's history, in order."""
+        seen = [_default_index(n, kind) for n in self._names_seen(kind)]
+        start = max((i for i in seen if i is not None), default=-1) + 1
+        return (f"{kind} {_letters(i)}" for i in itertools.count(start))
+
+    def _record(self, new: Vocabulary, description: str, *, bounds: bool = False
+                ) -> Vocabulary:
+        """``new`` with this vocabulary's history plus the edit that made it; a change of the
+        number of behaviours (or, re-segmenting, of primitives) is said in its description
+        and kept in :attr:`Edit.behaviors`."""
+        change = (self.n_behaviors, new.n_behaviors) if \
+            new.n_behaviors != self.n_behaviors else None
+        said = []
+        if bounds and new.n_primitives != self.n_primitives:
+            said.append(f"primitives {self.n_primitives} -> {new.n_primitives}")
+        if change is not None:
+            said.append(f"behaviours {change[0]} -> {change[1]}")
+        if said:
+            description += f" ({', '.join(said)})"
+        entry = self._snapshot(description, behaviors=change, bounds=bounds)
+        return replace(new, history=self.history + (entry,), redo_stack=())
 
     def _check_primitive(self, pid: Any, *, unassigned: bool = False) -> int:
         low = -1 if unassigned else 0
@@ -222,35 +368,28 @@ class Vocabulary:
         if p.get("behaviors", "meta") == "windows":
             # Behaviours come from the motion's windows, not from the primitives: an edit of
             # primitives leaves them as they are.
-            history = self.history + (self._snapshot(description),) if record else \
-                self.history
-            return replace(self, primitive_labels=labels, primitive_names=tuple(names),
-                           history=history, redo_stack=() if record else self.redo_stack)
-        res = derive_behaviors(labels, self.embedding, self.bounds, self.features, self.fps,
-                               c_ctn=p["c_ctn"], c_atn=p["c_atn"], c_offset=p["c_offset"],
-                               n_components=p["n_components"], min_run_s=p["min_run_s"],
-                               refine_s=p["refine_s"])
-        # Keep the names of behaviours that survive (most segments shared).
-        old = self.behavior_labels
-        names_b = []
-        used: set[int] = set()
-        for b in range(int(res.segment_labels.max()) + 1):
-            overlap = np.bincount(old[res.segment_labels == b], minlength=self.n_behaviors)
-            best = int(np.argmax(overlap))
-            if overlap[best] > 0 and best not in used:
-                used.add(best)
-                names_b.append(self.behavior_names[best])
-            else:
-                names_b.append(f"behavior {b}")
-        history = self.history + (self._snapshot(description),) if record else self.history
-        return replace(self, primitive_labels=labels, primitive_names=tuple(names),
-                       behavior_labels=res.segment_labels, frame_behaviors=res.frame_labels,
-                       behavior_embedding=res.embedding, behavior_names=tuple(names_b),
-                       levels=res.levels, history=history,
-                       redo_stack=() if record else self.redo_stack)
+            new = replace(self, primitive_labels=labels, primitive_names=tuple(names))
+        else:
+            res = derive_behaviors(labels, self.embedding, self.bounds, self.features,
+                                   self.fps, c_ctn=p["c_ctn"], c_atn=p["c_atn"],
+                                   c_offset=p["c_offset"], n_components=p["n_components"],
+                                   min_run_s=p["min_run_s"], refine_s=p["refine_s"])
+            # Behaviours that survive (most segments shared) keep their names.
+            names_b = _carry_names(self.behavior_labels, res.segment_labels,
+                                   self.behavior_names, int(res.segment_labels.max()) + 1,
+                                   self._fresh("behaviour"))
+            new = replace(self, primitive_labels=labels, primitive_names=tuple(names),
+                          behavior_labels=res.segment_labels, frame_behaviors=res.frame_labels,
+                          behavior_embedding=res.embedding, behavior_names=names_b,
+                          levels=res.levels)
+        return self._record(new, description) if record else new
 
     def merge(self, primitives: Sequence[int]) -> Vocabulary:
-        """Merge primitives into the one with the smallest id (ids renumbered from 0)."""
+        """Merge primitives into the one with the smallest id (ids renumbered from 0).
+
+        The merged primitive keeps the first one's name, or, when any of them was named by
+        hand, those names joined with " + " (default names are dropped: "step + kick").
+        """
         ids = sorted({self._check_primitive(p) for p in primitives})
         if len(ids) < 2:
             raise EditError("merge needs at least two different primitives; got "
@@ -262,11 +401,15 @@ class Vocabulary:
         remap[-1] = -1
         lab = np.array([remap[int(x)] for x in lab], dtype=np.int64)
         names = [self.primitive_names[p] for p in keep]
-        return self._relabel(lab, names, f"merge primitives {ids}")
+        merged = [self.primitive_names[p] for p in ids]
+        given = list(dict.fromkeys(n for n in merged if not is_default_name(n)))
+        names[remap[ids[0]]] = " + ".join(given) if given else merged[0]
+        return self._relabel(lab, names, "merge " + " + ".join(f"P{p}" for p in ids))
 
     def split(self, primitive: int, segments: Sequence[int] | None = None,
               *, seed: int = 0) -> Vocabulary:
-        """Split a primitive: the given segments become a new primitive (the last id).
+        """Split a primitive: the given segments become a new primitive (the last id), named
+        with the next default name never used in this vocabulary.
 
         Without ``segments``, split in two by 2-means on the segments' embedding.
         ``primitive`` -1 takes the given unassigned segments (all of them may be taken)
@@ -296,10 +439,13 @@ class Vocabulary:
                 raise EditError(f"a split needs some but not all of primitive {pid}'s "
                                 f"{len(members)} segments; got {len(chosen)}.")
         lab = self.primitive_labels.copy()
-        lab[chosen] = self.n_primitives
-        names = list(self.primitive_names) + [f"primitive {self.n_primitives}"]
-        what = "the unassigned segments" if pid < 0 else f"primitive {pid}"
-        return self._relabel(lab, names, f"split {what} ({len(chosen)} segments)")
+        new_id = self.n_primitives
+        lab[chosen] = new_id
+        name = next(self._fresh("primitive"))
+        what = f"{len(chosen)} unassigned segments" if pid < 0 else \
+            f"P{pid}: {len(chosen)} segments"
+        return self._relabel(lab, [*self.primitive_names, name],
+                             f"split {what} -> P{new_id} '{name}'")
 
     def rename(self, primitive: int, name: str) -> Vocabulary:
         """Give a primitive a new name."""
@@ -315,7 +461,8 @@ class Vocabulary:
 
     def rename_behavior(self, behavior: int, name: str) -> Vocabulary:
         """Give a behaviour a new name."""
-        if not isinstance(behavior, (int, np.integer)) or not 0 <= behavior < self.n_behaviors:
+        if isinstance(behavior, bool) or not isinstance(behavior, (int, np.integer)) or \
+                not 0 <= behavior < self.n_behaviors:
             raise EditError(f"no behaviour {behavior!r}; behaviours are 0 to "
                             f"{self.n_behaviors - 1}.")
         name = str(name).strip()
@@ -327,29 +474,114 @@ class Vocabulary:
                        history=self.history + (self._snapshot(f"rename behaviour {behavior}"),),
                        redo_stack=())
 
-    def _restore(self, edit: Edit) -> Vocabulary:
-        v = self._relabel(edit.primitive_labels, edit.primitive_names, edit.description,
+    # -- edits of the segmentation -----------------------------------------------------------
+    def move_boundary(self, segment: int, frame: int, *, motion: Motion) -> Vocabulary:
+        """Move the boundary between segments ``segment`` and ``segment + 1`` to ``frame``
+        and derive the vocabulary again (:meth:`resegment`)."""
+        b = _segments.move_boundary(self.bounds, segment, frame, min_len=self.min_segment_frames)
+        old = int(self.bounds[segment, 1])  # segment was checked above
+        return self.resegment(b, motion=motion, description=(
+            f"move the boundary between segments {segment} and {int(segment) + 1} from "
+            f"frame {old} to {frame}"))
+
+    def split_segment(self, segment: int, frame: int, *, motion: Motion) -> Vocabulary:
+        """Cut segment ``segment`` in two at ``frame`` and derive the vocabulary again."""
+        b = _segments.split_segment(self.bounds, segment, frame,
+                                    min_len=self.min_segment_frames)
+        return self.resegment(b, motion=motion,
+                              description=f"split segment {segment} at frame {frame}")
+
+    def join_segments(self, segment: int, *, motion: Motion) -> Vocabulary:
+        """Make segments ``segment`` and ``segment + 1`` one and derive the vocabulary
+        again."""
+        b = _segments.join_segments(self.bounds, segment)
+        return self.resegment(b, motion=motion,
+                              description=f"join segments {segment} and {int(segment) + 1}")
+
+    def resegment(self, bounds: npt.ArrayLike, *, motion: Motion,
+                  description: str | None = None) -> Vocabulary:
+        """The vocabulary derived again from ``motion`` (its source) with the same
+        parameters, from these (S, 2) [start, end) segment bounds instead of a segmentation.
+
+        Everything is derived again (exemplars, embedding, primitives, behaviours); a new
+        primitive or behaviour keeps the name of the old one it shares most frames with
+        (one to one), the others get default names never used before.
+
+        Undo: the history entry keeps the replaced bounds (:attr:`Edit.bounds`) with the
+        labels and names, and :meth:`undo` derives again from them. Derivation is
+        deterministic (the same bounds and parameters give the same arrays, bit for bit),
+        so this restores the earlier vocabulary exactly while the file stays small and
+        whole on its own (no snapshot files to keep beside it); the price is one
+        derivation per undo or redo (about 1 s on CMU 86_01's 4579 frames).
+        """
+        if np.shape(bounds) == self.bounds.shape and np.array_equal(bounds, self.bounds):
+            raise EditError("these are the vocabulary's segment bounds already; nothing to "
+                            "derive again.")
+        fresh = self._rederive(bounds, motion, "re-segmenting")
+        prim = _carry_names(self.frame_table()[:, 2], fresh.frame_table()[:, 2],
+                            self.primitive_names, fresh.n_primitives, self._fresh("primitive"))
+        beh = _carry_names(self.frame_behaviors, fresh.frame_behaviors, self.behavior_names,
+                           fresh.n_behaviors, self._fresh("behaviour"))
+        fresh = replace(fresh, primitive_names=prim, behavior_names=beh)
+        if description is None:
+            description = f"re-segment ({self.n_segments} -> {fresh.n_segments} segments)"
+        return self._record(fresh, description, bounds=True)
+
+    def _rederive(self, bounds: npt.ArrayLike, motion: Motion | None, what: str
+                  ) -> Vocabulary:
+        """A vocabulary (no history) derived from ``motion`` with this one's parameters
+        and the given segment bounds."""
+        from core.vocab.derive import learner_from_params  # derive imports this module
+
+        file = self.source.get("file", "its source motion")
+        if motion is None:
+            raise EditError(f"{what} derives the vocabulary again and needs the motion it "
+                            f"was derived from ({file}); pass motion=...")
+        if motion.n_frames != self.n_frames or not np.isclose(motion.fps, self.fps):
+            raise EditError(f"this motion has {motion.n_frames} frames at {motion.fps:g} Hz; "
+                            f"the vocabulary was derived from {self.n_frames} frames at "
+                            f"{self.fps:g} Hz ({file}). Give that motion.")
+        fresh = learner_from_params(self.params).fit(
+            motion, bounds=bounds, source=dict(self.source)).vocabulary_
+        if fresh.channels != self.channels or not np.allclose(fresh.features, self.features,
+                                                               rtol=0, atol=1e-6):
+            raise EditError("this motion's channels differ from those the vocabulary was "
+                            f"derived from; give the motion of {file}.")
+        return fresh
+
+    def _restore(self, edit: Edit, motion: Motion | None) -> Vocabulary:
+        base = self
+        if edit.bounds is not None:
+            base = self._rederive(np.array(edit.bounds, dtype=np.int64).reshape(-1, 2),
+                                  motion, f"undoing or redoing '{edit.description}'")
+        v = base._relabel(edit.primitive_labels, edit.primitive_names, edit.description,
                           record=False)
         names = edit.behavior_names if len(edit.behavior_names) == v.n_behaviors else \
             v.behavior_names
         return replace(v, behavior_names=tuple(names))
 
-    def undo(self) -> Vocabulary:
-        """The vocabulary before the last edit."""
+    def undo(self, *, motion: Motion | None = None) -> Vocabulary:
+        """The vocabulary before the last edit; undoing an edit of the segmentation derives
+        the vocabulary again from the earlier bounds, from ``motion``
+        (:meth:`needs_motion`)."""
         if not self.history:
             raise EditError("nothing to undo.")
         last = self.history[-1]
-        restored = self._restore(last)
+        restored = self._restore(last, motion)
+        entry = self._snapshot(last.description, behaviors=last.behaviors,
+                               bounds=last.bounds is not None)
         return replace(restored, history=self.history[:-1],
-                       redo_stack=self.redo_stack + (self._snapshot(last.description),))
+                       redo_stack=self.redo_stack + (entry,))
 
-    def redo(self) -> Vocabulary:
-        """Apply again the last undone edit."""
+    def redo(self, *, motion: Motion | None = None) -> Vocabulary:
+        """Apply again the last undone edit (``motion`` as for :meth:`undo`)."""
         if not self.redo_stack:
             raise EditError("nothing to redo.")
         nxt = self.redo_stack[-1]
-        restored = self._restore(nxt)
-        return replace(restored, history=self.history + (self._snapshot(nxt.description),),
+        restored = self._restore(nxt, motion)
+        entry = self._snapshot(nxt.description, behaviors=nxt.behaviors,
+                               bounds=nxt.bounds is not None)
+        return replace(restored, history=self.history + (entry,),
                        redo_stack=self.redo_stack[:-1])
 
     # -- files -----------------------------------------------------------------------------
@@ -367,8 +599,8 @@ class Vocabulary:
             "transitions": np.round(self.transitions, 6).tolist(),
             "segments": self.segment_table(),
             "meta_levels": [lv.tolist() for lv in self.levels],
-            "history": [{"description": e.description} for e in self.history],
-            "redo": [{"description": e.description} for e in self.redo_stack],
+            "history": [e.public() for e in self.history],
+            "redo": [e.public() for e in self.redo_stack],
         }
 
     def save(self, path: str | os.PathLike[str]) -> Path:
@@ -395,16 +627,17 @@ class Vocabulary:
         for kind, stack in (("history", self.history), ("redo", self.redo_stack)):
             for i, e in enumerate(stack):
                 arrays[f"{kind}_{i}_labels"] = np.asarray(e.primitive_labels, dtype=np.int64)
+                if e.bounds is not None:
+                    arrays[f"{kind}_{i}_bounds"] = np.asarray(e.bounds, dtype=np.int64
+                                                              ).reshape(-1, 2)
         doc = self.to_dict()
         doc["arrays"] = side.name
         doc["revision"] = uuid.uuid4().hex
         doc["root_position"] = None if self.root_position is None else list(self.root_position)
-        doc["history"] = [{"description": e.description, "primitive_names":
-                           list(e.primitive_names), "behavior_names": list(e.behavior_names)}
-                          for e in self.history]
-        doc["redo"] = [{"description": e.description, "primitive_names":
-                        list(e.primitive_names), "behavior_names": list(e.behavior_names)}
-                       for e in self.redo_stack]
+        doc["history"] = [{**e.public(), "primitive_names": list(e.primitive_names),
+                           "behavior_names": list(e.behavior_names)} for e in self.history]
+        doc["redo"] = [{**e.public(), "primitive_names": list(e.primitive_names),
+                        "behavior_names": list(e.behavior_names)} for e in self.redo_stack]
         text = json.dumps(doc, indent=1) + "\n"
         arrays[DOCUMENT] = np.frombuffer(text.encode("utf-8"), dtype=np.uint8)
         atomic_write_bytes(side, _npz_bytes(arrays))
@@ -471,7 +704,9 @@ def load_vocabulary(path: str | os.PathLike[str]) -> Vocabulary:
 
         def edits(kind: str) -> tuple[Edit, ...]:
             return tuple(Edit(e["description"], tuple(arr[f"{kind}_{i}_labels"].tolist()),
-                              tuple(e["primitive_names"]), tuple(e["behavior_names"]))
+                              tuple(e["primitive_names"]), tuple(e["behavior_names"]),
+                              behaviors=_counts(e.get("behavior_counts")),
+                              bounds=_edit_bounds(arr.get(f"{kind}_{i}_bounds")))
                          for i, e in enumerate(doc.get(kind, [])))
 
         return Vocabulary(
@@ -491,3 +726,23 @@ def load_vocabulary(path: str | os.PathLike[str]) -> Vocabulary:
         raise FormatError(e.message, path=p) from None
     except (KeyError, ValueError, TypeError, OSError) as e:
         raise FormatError(f"inconsistent vocabulary ({type(e).__name__}: {e})", path=p) from None
+
+
+def _counts(value: Any) -> tuple[int, int] | None:
+    """A history entry's ``behavior_counts``: null or two whole numbers."""
+    if value is None:
+        return None
+    if not isinstance(value, list) or len(value) != 2 or \
+            not all(isinstance(x, int) and not isinstance(x, bool) for x in value):
+        raise ValueError(f"behavior_counts must be null or two whole numbers; got {value!r}")
+    return int(value[0]), int(value[1])
+
+
+def _edit_bounds(value: npt.NDArray[Any] | None) -> tuple[tuple[int, int], ...] | None:
+    """A history entry's replaced segment bounds, (S, 2) integers, or None."""
+    if value is None:
+        return None
+    if value.ndim != 2 or value.shape[1] != 2 or value.dtype.kind not in "iu":
+        raise ValueError(f"an edit's segment bounds must be (S, 2) integers; got shape "
+                         f"{value.shape}, dtype {value.dtype}")
+    return tuple((int(a), int(b)) for a, b in value)

@@ -93,6 +93,26 @@ def test_86_01_keeps_its_behaviours_under_a_capture_like_error(motion_01, labels
     assert accuracy_86_01(noisy, labels_path, max_shift_s=0.0, share=0.85) < 0.9
 
 
+def test_86_01_derives_again_from_its_own_and_from_edited_bounds(motion_01):
+    """Given the bounds KCS found, fit skips segmentation and gives the same vocabulary bit
+    for bit (so undoing an edit of the segmentation, which derives again from the earlier
+    bounds, restores it exactly); a moved boundary re-derives and undoes exactly."""
+    learner = VocabularyLearner().fit(motion_01)
+    vocab = learner.vocabulary_
+    again = VocabularyLearner().fit(motion_01, bounds=vocab.bounds)
+    assert again.segmentation_.method == "given" and again.timings_["segmentation"] < 0.01
+    assert again.vocabulary_.to_dict() == vocab.to_dict()
+    for k in ("exemplars", "embedding", "features", "frame_behaviors", "behavior_embedding"):
+        np.testing.assert_array_equal(getattr(again.vocabulary_, k), getattr(vocab, k))
+    f = int(vocab.bounds[10, 1]) + 6
+    moved = vocab.move_boundary(10, f, motion=motion_01)
+    assert moved.bounds[10, 1] == f and moved.n_segments == vocab.n_segments
+    assert moved.primitive_names == vocab.primitive_names  # all survive a 0.05 s move
+    back = moved.undo(motion=motion_01)
+    assert back.to_dict() == dict(vocab.to_dict(), redo=moved.to_dict()["history"][-1:])
+    np.testing.assert_array_equal(back.embedding, vocab.embedding)
+
+
 def test_a_negative_boundary_shift_is_refused(motion_01):
     with pytest.raises(ParameterError, match="max_shift_s"):
         VocabularyLearner(max_shift_s=-0.1).fit(motion_01)
@@ -109,7 +129,7 @@ def test_save_and_load_round_trip(synthetic, tmp_path):
     np.testing.assert_allclose(back.exemplars, vocab.exemplars)
     assert back.to_dict() == vocab.to_dict()
     assert [e.description for e in back.history] == ["rename primitive 0"]
-    assert back.undo().primitive_names[0] == "primitive 0"
+    assert back.undo().primitive_names[0] == "primitive A"
 
 
 def consistent(vocab):
@@ -141,7 +161,7 @@ def test_merge_split_undo_redo_keep_the_table_consistent(synthetic):
     np.testing.assert_array_equal(back.primitive_labels, vocab.primitive_labels)
     again = back.redo()
     np.testing.assert_array_equal(again.primitive_labels, merged.primitive_labels)
-    assert [e.description for e in again.history] == ["merge primitives [0, 2]"]
+    assert [e.description for e in again.history] == ["merge P0 + P2"]
 
 
 def test_edit_errors_say_what_is_there(synthetic):
