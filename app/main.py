@@ -26,6 +26,9 @@ __all__ = ["create_app", "STATIC", "status_of"]
 
 STATIC = Path(__file__).resolve().parents[1] / "static"
 VERSION = "0.1.0"
+SWAGGER_UI = "/static/vendor/swagger-ui"
+"""Where /docs loads Swagger UI from: shipped in static/, as FastAPI's default CDN is out of
+reach on a machine without internet and /docs would be blank."""
 
 
 def status_of(error: CoreError) -> int:
@@ -59,10 +62,10 @@ def create_app(settings: Settings | None = None, *, viewer=None) -> FastAPI:
         yield
         runner.stop()
 
-    # With a token the API's description is behind it too (routes added below).
+    # With a token the API's description is behind it too (routes added below). /docs is
+    # always ours, to load Swagger UI from this server.
     open_docs = not settings.token
-    app = FastAPI(title="p2v", version=VERSION, lifespan=lifespan,
-                  docs_url="/docs" if open_docs else None,
+    app = FastAPI(title="p2v", version=VERSION, lifespan=lifespan, docs_url=None,
                   redoc_url="/redoc" if open_docs else None,
                   openapi_url="/openapi.json" if open_docs else None,
                   description="Performance to vocabulary: sessions, derivation jobs and "
@@ -107,13 +110,18 @@ def create_app(settings: Settings | None = None, *, viewer=None) -> FastAPI:
         def openapi() -> JSONResponse:
             return JSONResponse(app.openapi())
 
-        @app.get("/docs", include_in_schema=False, dependencies=guard)
-        def docs(request: Request):
-            from fastapi.openapi.docs import get_swagger_ui_html
+    @app.get("/docs", include_in_schema=False, dependencies=[] if open_docs else guard)
+    def docs(request: Request):
+        from fastapi.openapi.docs import get_swagger_ui_html
 
-            token = request.query_params.get("token", "")
-            return get_swagger_ui_html(openapi_url=f"/openapi.json?token={quote(token)}",
-                                       title="p2v API")
+        token = request.query_params.get("token", "")
+        return get_swagger_ui_html(
+            openapi_url=f"/openapi.json?token={quote(token)}" if token else "/openapi.json",
+            title="p2v API", swagger_js_url=f"{SWAGGER_UI}/swagger-ui-bundle.js",
+            swagger_css_url=f"{SWAGGER_UI}/swagger-ui.css",
+            swagger_favicon_url=f"{SWAGGER_UI}/favicon-32x32.png",
+            # No badge from the online validator: nothing on the page leaves this server.
+            swagger_ui_parameters={"validatorUrl": None})
 
     # Outermost: a request for another host or a cross-site change is refused before
     # anything else reads it.

@@ -7,7 +7,7 @@ from typing import Any, Literal
 from pydantic import BaseModel, ConfigDict, Field
 
 __all__ = ["SessionPublic", "JobPublic", "DeriveRequest", "MergeRequest", "SplitRequest",
-           "RenameRequest", "JobCreated", "Health"]
+           "RenameRequest", "JobCreated", "Health", "SynthesizedPublic"]
 
 
 class Health(BaseModel):
@@ -21,13 +21,51 @@ class SessionPublic(BaseModel):
     id: str
     name: str
     created: float
+    """When the session was made [s since the epoch]."""
     inputs: list[str]
     state: str
     error: str | None = None
+    hint: str | None = None
+    """After a failed derivation: what a derivation needs (how long a performance must be)."""
     viewer_url: str | None = None
     has_vocabulary: bool = False
+    has_motion: bool = False
+    """The session has a motion to derive from (uploaded, or captured)."""
+    has_capture: bool = False
+    """A capture record (volumes, skeleton curves, fitted models) for the viewer."""
     kind: str = "motion"
+    frames: int | None = None
+    """Frames of the motion; None before a capture."""
+    fps: float | None = None
+    """Frame rate of the motion [frames/s]."""
+    duration: float | None = None
+    """Length of the motion [s]."""
+    primitives: int | None = None
+    """Primitives of the vocabulary; None before derivation."""
+    behaviors: int | None = None
+    synthesized: int = 0
+    """Motions synthesised so far (``GET .../synthesized`` lists them)."""
+    downloads: dict[str, str] = {}
+    """Links to what can be downloaded now: ``vocabulary`` (one ``.npz`` the CLI reads),
+    ``vocabulary_json``, ``labels`` (CSV) and ``motion`` (BVH)."""
     jobs: list[dict[str, Any]] = []
+
+
+class SynthesizedPublic(BaseModel):
+    """A saved synthesis; what it is comes from its note (None for older saves)."""
+
+    name: str
+    download: str
+    created: float
+    """[s since the epoch]"""
+    size: int
+    """[bytes]"""
+    primitive: int | None = None
+    behavior: int | None = None
+    label: str | None = None
+    """The primitive's or behaviour's name when it was synthesised."""
+    frames: int | None = None
+    fps: float | None = None
 
 
 class JobPublic(BaseModel):

@@ -1,4 +1,5 @@
-// p2v sessions page: upload, capture, derive, follow progress, open the viewer, download.
+// p2v sessions page: upload, capture, derive, follow progress, open the viewer, synthesise,
+// download (the vocabulary, its labels, the motion and the synthesised motions).
 "use strict";
 
 const token = new URLSearchParams(location.search).get("token") ||
@@ -27,44 +28,151 @@ function el(tag, attrs = {}, ...children) {
   return e;
 }
 
+const openLists = new Set();  // sessions whose list of synthesised motions is open
+let shown = "";  // the sessions as last drawn: unchanged, the table is left alone
+
+function fmt(x, digits) { return String(Number(x.toFixed(digits))); }
+
+function link(url, text, kind) {
+  return el("a", { class: "button secondary small", href: withToken(url), download: "",
+                   "data-download": kind }, text);
+}
+
+function describeMotion(s) {
+  const cell = el("td", { class: "motion" });
+  cell.append(el("div", { class: "inputs" }, s.inputs.join(", ")));
+  if (s.frames != null) {
+    cell.append(el("div", { class: "facts", "data-field": "motion" },
+      `${fmt(s.duration, 1)} s · ${s.frames} frames · ${fmt(s.fps, 2)} fps`));
+  } else if (s.kind === "capture") {
+    cell.append(el("div", { class: "facts" }, "multi-camera session, not captured yet"));
+  }
+  return cell;
+}
+
+function describeVocabulary(s) {
+  if (s.primitives == null) return el("td", { class: "facts" }, "—");
+  return el("td", { class: "facts", "data-field": "vocabulary" },
+    `${s.primitives} primitive${s.primitives === 1 ? "" : "s"} · ` +
+    `${s.behaviors} behaviour${s.behaviors === 1 ? "" : "s"}`);
+}
+
 function row(s) {
   const job = s.jobs.length ? s.jobs[s.jobs.length - 1] : null;
-  const bar = el("progress", { max: "1", value: String(job ? job.progress : 0),
-                               "data-session": s.id });
-  const msg = el("span", { class: "message" }, job && job.state === "running" ? job.message : "");
-  const actions = el("td", { class: "actions" });
-  const busy = s.state === "deriving" || s.state === "capturing";
+  const busy = s.state === "deriving" || s.state === "capturing" ||
+    (job !== null && (job.state === "queued" || job.state === "running"));
+  const stateCell = el("td", { class: "state-cell" },
+    el("span", { class: `state ${s.state}`, "data-state": s.state }, s.state));
+  if (busy) {  // a progress bar only while something runs
+    stateCell.append(el("div", { class: "progress" },
+      el("progress", { max: "1", value: String(job ? job.progress : 0), "data-session": s.id }),
+      " ", el("span", { class: "message" }, job ? job.message || "" : "")));
+  }
+  if (s.error) stateCell.append(el("div", { class: "error", "data-field": "error" }, s.error));
+  if (s.hint) stateCell.append(el("div", { class: "hint", "data-field": "hint" }, s.hint));
+
+  const actions = el("div", { class: "buttons" });
   if (s.kind === "capture") {
     // A multi-camera session: markerless capture first, derivation follows by itself.
     const capture = el("button", { type: "button", "data-action": "capture",
-                                   onclick: () => startJob(s.id, "capture") }, "Capture");
+                                   onclick: () => startJob(s.id, "capture") },
+                       s.has_motion ? "Capture again" : "Capture");
     capture.disabled = busy;
     actions.append(capture);
   }
-  if (s.kind !== "capture" || s.state === "derived" || s.state === "captured") {
+  if (s.has_motion) {  // uploaded or captured: derive again, also after a failure
     const derive = el("button", { type: "button", "data-action": "derive",
                                   onclick: () => startJob(s.id, "derive") }, "Derive");
     derive.disabled = busy;
     actions.append(derive);
   }
-  if (s.has_vocabulary) {
+  if (s.has_vocabulary || s.has_capture) {
     actions.append(el("a", { class: "button", href: withToken(s.viewer_url), target: "_blank",
                              "data-action": "viewer" }, "Open viewer"));
-    actions.append(el("a", { class: "button secondary", "data-action": "download",
-      href: withToken(`/api/sessions/${s.id}/vocabulary/download`) }, "Download"));
   }
   actions.append(el("button", { type: "button", class: "secondary",
                                 onclick: () => remove(s.id) }, "Delete"));
-  const state = el("span", { class: `state ${s.state}`, "data-state": s.state }, s.state);
-  const stateCell = el("td", {}, state);
-  if (s.error) stateCell.append(el("div", { class: "error" }, s.error));
+
+  const d = s.downloads || {};
+  const files = el("div", { class: "buttons" });
+  if (d.vocabulary) {
+    // The .npz is the whole vocabulary: the one file p2v synthesize/predict/classify read.
+    const voc = link(d.vocabulary, "Vocabulary", "vocabulary");
+    voc.setAttribute("data-action", "download");
+    voc.title = "the whole vocabulary in one .npz: p2v synthesize, predict and classify read it";
+    files.append(voc, link(d.vocabulary_json, "JSON", "vocabulary_json"),
+                 link(d.labels, "Labels CSV", "labels"));
+  }
+  if (d.motion) {
+    files.append(link(d.motion, s.kind === "capture" ? "Captured BVH" : "Motion BVH", "motion"));
+  }
+  if (s.has_vocabulary || s.synthesized > 0) files.append(synthesized(s));
   if (job && busy) follow(job.id);
-  return el("tr", { "data-session": s.id }, el("td", {}, s.name),
-            el("td", {}, s.inputs.join(", ")), stateCell, el("td", {}, bar, " ", msg), actions);
+  return el("tr", { "data-session": s.id },
+            el("td", {}, el("div", { class: "name" }, s.name),
+               el("div", { class: "facts" }, new Date(s.created * 1000).toLocaleString())),
+            describeMotion(s), describeVocabulary(s), stateCell,
+            el("td", { class: "actions" }, actions), el("td", { class: "downloads" }, files));
+}
+
+function synthesized(s) {
+  const list = el("ul", { class: "synthesized" });
+  const form = el("form", { class: "synthesize" });
+  const details = el("details", { "data-list": "synthesized" },
+                     el("summary", {}, `Synthesised (${s.synthesized})`), form, list);
+  details.addEventListener("toggle", () => {
+    if (!details.open) { openLists.delete(s.id); return; }
+    openLists.add(s.id);
+    fillSynthesized(s, form, list);
+  });
+  if (openLists.has(s.id)) details.open = true;  // kept open across redraws
+  return details;
+}
+
+async function fillSynthesized(s, form, list) {
+  try {
+    const [items, vocab] = await Promise.all([
+      api(`/api/sessions/${s.id}/synthesized`),
+      s.has_vocabulary ? api(`/api/sessions/${s.id}/vocabulary`) : null]);
+    list.replaceChildren(...items.map((it) => el("li", {},
+      el("a", { href: withToken(it.download), download: "", "data-download": "synthesized" },
+         it.label != null ? `${it.primitive != null ? "P" + it.primitive : "B" + it.behavior} ` +
+                            `${it.label}` : it.name),
+      el("span", { class: "facts" }, it.frames != null ? ` ${it.frames} frames` : ""))));
+    if (!items.length) list.append(el("li", { class: "facts" }, "none yet"));
+    if (vocab) {
+      const choice = el("select", { name: "what", "aria-label": "what to synthesise" });
+      for (const p of vocab.primitives) {
+        choice.append(el("option", { value: `primitive:${p.id}` }, `P${p.id} ${p.name}`));
+      }
+      for (const b of vocab.behaviors) {
+        choice.append(el("option", { value: `behavior:${b.id}` }, `B${b.id} ${b.name}`));
+      }
+      const go = el("button", { type: "submit", class: "small", "data-action": "synthesize" },
+                    "Synthesize");
+      form.replaceChildren(choice, go);
+      form.onsubmit = async (ev) => {
+        ev.preventDefault();
+        const [kind, id] = choice.value.split(":");
+        go.disabled = true;
+        try {
+          await api(`/api/sessions/${s.id}/synthesize`, {
+            method: "POST", headers: { "Content-Type": "application/json" },
+            body: JSON.stringify({ [kind]: Number(id) }) });
+          await refresh();
+        } catch (e) { alert(e.message); go.disabled = false; }
+      };
+    }
+  } catch (e) {
+    list.replaceChildren(el("li", { class: "error" }, e.message));
+  }
 }
 
 async function refresh() {
   const sessions = await api("/api/sessions");
+  const text = JSON.stringify(sessions);
+  if (text === shown) return;  // redrawing would close menus and reset choices
+  shown = text;
   const body = document.querySelector("#sessions tbody");
   body.replaceChildren(...sessions.map(row));
   document.getElementById("empty").hidden = sessions.length > 0;

@@ -19,18 +19,24 @@ from typing import Any
 import numpy as np
 
 from core.errors import CoreError
-from core.io import MOTION_SUFFIXES, load_motion
+from core.io import MOTION_SUFFIXES, load_motion, save_motion
 from core.io._text import atomic_write_text
 from core.motion import Motion
 
 __all__ = ["SessionStore", "SessionNotFound", "UploadRejected", "Session", "STAGING", "MAX_NAME",
-           "session_name"]
+           "session_name", "CAPTURE_RECORD", "SYNTHESIZED"]
 
 STAGING = ".staging"
 """Folder under the sessions folder where uploads wait until they are validated."""
 ACCEPTED = (".amc", ".asf", ".bvh", ".csv", ".npz", ".zip")
 MAX_ZIP_MEMBERS = 200_000
 VOCAB_FILE = "vocabulary.json"
+CAPTURE_RECORD = "capture_out/capture.npz"
+"""What a capture job records (voxels, skeleton curves, models per frame) for the viewer."""
+EXPORTS = "exports"
+"""Folder of a session's motion converted for download (its inputs never change)."""
+SYNTHESIZED = "synthesized"
+"""Folder of the motions synthesised from a session's vocabulary."""
 UNPACKED_PER_UPLOAD = 8
 """A ``.zip`` or ``.npz`` upload may unpack to this many times ``--max-upload``."""
 MAX_UNPACKED = UNPACKED_PER_UPLOAD * 128 * 2**20
@@ -75,19 +81,23 @@ class Session:
     error: str | None = None
     kind: str = "motion"
     """motion (motion files) or capture (a multi-camera session folder in ``capture/``)"""
+    info: dict[str, Any] | None = None
+    """What :meth:`SessionStore.motion_info` read of ``motion`` (frames, rate, skeleton),
+    kept so a listing does not read every motion again."""
 
     def to_dict(self) -> dict[str, Any]:
         return {"id": self.id, "name": self.name, "created": self.created,
                 "inputs": list(self.inputs), "state": self.state, "jobs": list(self.jobs),
                 "motion": self.motion, "asf": self.asf, "error": self.error,
-                "kind": self.kind}
+                "kind": self.kind, "info": self.info}
 
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> Session:
         return cls(id=d["id"], name=d["name"], created=float(d["created"]),
                    inputs=list(d.get("inputs", [])), state=d.get("state", "created"),
                    jobs=list(d.get("jobs", [])), motion=d.get("motion"), asf=d.get("asf"),
-                   error=d.get("error"), kind=d.get("kind", "motion"))
+                   error=d.get("error"), kind=d.get("kind", "motion"),
+                   info=d.get("info") if isinstance(d.get("info"), dict) else None)
 
 
 MAX_NAME = 200
@@ -107,6 +117,20 @@ def session_name(name: str | None) -> str:
     return clean
 
 
+def _stamp(path: Path) -> list[int]:
+    """Size and modification time [ns] of ``path``: what tells a rewritten file (a list, as
+    it reads back from JSON)."""
+    st = path.stat()
+    return [st.st_size, st.st_mtime_ns]
+
+
+def _motion_info(name: str, path: Path, motion: Motion) -> dict[str, Any]:
+    """What a session shows of its motion ``name`` read from ``path``."""
+    return {"motion": name, "stamp": _stamp(path), "frames": int(motion.n_frames),
+            "fps": float(motion.fps), "duration": round(float(motion.duration), 3),
+            "skeleton": motion.skeleton is not None}
+
+
 def _short(text: str, n: int = 40) -> str:
     """``text`` quoted for a message, cut to ``n`` characters (ids come from clients)."""
     return repr(text if len(text) <= n else text[:n] + "...")
@@ -123,6 +147,7 @@ class SessionStore:
         self._versions: dict[str, int] = {}
         self._written: dict[str, int] = {}
         self._sessions: dict[str, Session] = {}
+        self._unreadable: set[tuple[str, str, tuple[int, ...]]] = set()
         self._load_all()
 
     # -- persistence -----------------------------------------------------------------------
@@ -180,12 +205,82 @@ class SessionStore:
     def input_path(self, sid: str, name: str) -> Path:
         return self.folder(sid) / "inputs" / name
 
+    def capture_record_path(self, sid: str) -> Path:
+        return self.folder(sid) / CAPTURE_RECORD
+
     def load_motion(self, sid: str) -> Motion:
         s = self.get(sid)
         if s.motion is None:
             raise UploadRejected("this session has no motion file")
         asf = self.input_path(sid, s.asf) if s.asf else None
         return load_motion(self.input_path(sid, s.motion), asf=asf)
+
+    def motion_info(self, sid: str) -> dict[str, Any] | None:
+        """``frames``, ``fps``, ``duration`` [s] and ``skeleton`` (bool) of the session's
+        motion; None before a capture has made one, or when it cannot be read.
+
+        Read once per motion file and kept in ``session.json``: a capture writes its motion
+        after the session was made (and again when run again), so the record names the file
+        and its size and time, and a changed file is read again.
+        """
+        s = self.get(sid)
+        if s.motion is None:
+            return None
+        path = self.input_path(sid, s.motion)
+        try:
+            stamp = _stamp(path)
+        except OSError:
+            return None
+        if s.info is not None and s.info.get("motion") == s.motion and \
+                s.info.get("stamp") == stamp:
+            return s.info
+        if (sid, s.motion, tuple(stamp)) in self._unreadable:
+            return None  # a listing every few seconds must not read a bad file every time
+        try:
+            info = _motion_info(s.motion, path, self.load_motion(sid))
+        except (CoreError, OSError):
+            self._unreadable.add((sid, s.motion, tuple(stamp)))
+            return None
+        self.update(sid, info=info)
+        return info
+
+    def motion_bvh(self, sid: str) -> Path:
+        """The session's motion as a BVH file: the uploaded or captured ``.bvh`` itself, or
+        the motion written as BVH (metres) under ``exports/`` once, on the first request.
+
+        Raises:
+            UploadRejected: 409 before a capture, while one runs, or for a motion without
+                a skeleton.
+        """
+        s = self.get(sid)
+        if s.state == "capturing":
+            raise UploadRejected("a capture of this session is running and rewrites its "
+                                 "motion; download it when the capture is done.", 409)
+        if s.motion is None:
+            raise UploadRejected("this multi-camera session has no motion yet: capture it "
+                                 f"first (POST /api/sessions/{sid}/capture).", 409)
+        src = self.input_path(sid, s.motion)
+        if src.suffix.lower() == ".bvh":
+            return src
+        out = self.folder(sid) / EXPORTS / f"{Path(s.motion).stem}.bvh"
+        if out.is_file() and out.stat().st_mtime_ns >= src.stat().st_mtime_ns:
+            return out
+        motion = self.load_motion(sid)
+        if motion.skeleton is None:
+            raise UploadRejected(f"the motion {s.motion} has no skeleton, so it cannot be "
+                                 "written as BVH (a BVH file is a skeleton and its joint "
+                                 "angles); upload it as .bvh or .amc with its .asf to have "
+                                 "one.", 409)
+        out.parent.mkdir(exist_ok=True)
+        # Written under a hidden name and renamed: two first requests at once, or one cut
+        # off, never leave a half-written file to serve.
+        part = out.with_name(f".{secrets.token_hex(4)}.bvh")
+        try:
+            save_motion(motion, part)
+            os.replace(part, out)
+        finally:
+            part.unlink(missing_ok=True)
+        return out
 
     # -- changes ---------------------------------------------------------------------------
     def update(self, sid: str, **changes: Any) -> Session:
@@ -232,10 +327,10 @@ class SessionStore:
             files = list(files)
             if any(f.lower().endswith(".zip") for f in files):
                 return self._create_capture(staged, files, name, sid, max_unpacked)
-            motion, asf = self._validate(staged, files, max_unpacked)
+            motion, asf, info = self._validate(staged, files, max_unpacked)
             sid = sid or secrets.token_hex(6)
             s = Session(id=sid, name=session_name(name) or Path(motion).stem,
-                        created=time.time(), inputs=files, motion=motion, asf=asf)
+                        created=time.time(), inputs=files, motion=motion, asf=asf, info=info)
             final = self.folder(sid)
             (staged / "session.json").write_text(json.dumps(s.to_dict(), indent=1) + "\n")
             inputs = staged / "inputs"
@@ -305,7 +400,9 @@ class SessionStore:
         return s
 
     def _validate(self, staged: Path, files: list[str], max_unpacked: int = MAX_UNPACKED
-                  ) -> tuple[str, str | None]:
+                  ) -> tuple[str, str | None, dict[str, Any]]:
+        """The session's motion, its skeleton file, and :func:`_motion_info` of the motion
+        (read here anyway, so a listing never reads it again)."""
         if not files:
             raise UploadRejected("no files uploaded; send one or more motion files in the "
                                  "'files' field (.bvh, .amc with its .asf, .csv, .npz).")
@@ -324,15 +421,18 @@ class SessionStore:
             raise UploadRejected("an .amc file needs exactly one .asf skeleton uploaded with "
                                  f"it; got {len(asfs)}.")
         asf = asfs[0] if asfs else None
+        info: dict[str, Any] = {}
         for f in motions:
             if f.lower().endswith(".npz"):
                 _check_npz(staged / f, f, max_unpacked)
             try:
-                load_motion(staged / f, asf=(staged / asf) if asf else None)
+                m = load_motion(staged / f, asf=(staged / asf) if asf else None)
             except CoreError as e:
                 msg = str(e).replace(str(staged) + os.sep, "")
                 raise UploadRejected(msg) from None
-        return motions[0], asf
+            if f == motions[0]:
+                info = _motion_info(f, staged / f, m)
+        return motions[0], asf, info
 
     def delete(self, sid: str) -> None:
         with self._lock:

@@ -2,20 +2,29 @@
 
 from __future__ import annotations
 
+import json
+import os
 import secrets
 import threading
+import time
+from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from app.services.store import SYNTHESIZED, SessionNotFound
 from app.services.vocab_service import VocabularyService
 from core.errors import DataError
 from core.io import save_motion
+from core.io._text import atomic_write_text
 from core.vocab.export import to_motion
 from core.vocab.forward import ForwardModels, Synthesis
 from core.vocab.vocabulary import Vocabulary
 
-__all__ = ["SynthesisService"]
+__all__ = ["SynthesisService", "MOTION_FORMATS"]
+
+MOTION_FORMATS = (".bvh", ".csv")
+"""What a saved synthesis is written as: BVH, or CSV for a vocabulary without a skeleton."""
 
 
 class SynthesisService:
@@ -60,18 +69,85 @@ class SynthesisService:
         return v, models.synthesize_behavior(behavior, start, frames, seed=seed,
                                              mode="likely" if seed is None else "sample")
 
-    def save(self, sid: str, v: Vocabulary, synth: Synthesis) -> tuple[str, dict[str, Any]]:
-        """Write the synthesis as BVH in the session's ``synthesized/`` folder."""
+    def save(self, sid: str, v: Vocabulary, synth: Synthesis, *, primitive: int | None = None,
+             behavior: int | None = None, seed: int | None = None
+             ) -> tuple[str, dict[str, Any]]:
+        """Write the synthesis in the session's ``synthesized/`` folder, as BVH (CSV for a
+        vocabulary without a skeleton), with a ``.json`` beside it saying what it is.
+
+        Returns:
+            The file's name and the API's answer (channels, fps, values per frame, the
+            primitive of each frame, whether the end region was reached).
+        """
         motion = to_motion(synth.values, v)
-        folder = self.vocab.store.folder(sid) / "synthesized"
+        folder = self.folder(sid)
         folder.mkdir(exist_ok=True)
-        name = f"{secrets.token_hex(4)}.bvh"
-        if motion.skeleton is not None:
-            save_motion(motion, folder / name)
-        else:
-            name = name.replace(".bvh", ".csv")
-            save_motion(motion, folder / name)
+        what = f"P{primitive}" if primitive is not None else f"B{behavior}"
+        suffix = ".bvh" if motion.skeleton is not None else ".csv"
+        name = f"{what}-{secrets.token_hex(4)}{suffix}"
+        # The motion under a hidden name first: a listing never offers a half-written file.
+        part = folder / f".{name}"
+        try:
+            save_motion(motion, part)
+            os.replace(part, folder / name)
+        finally:
+            part.unlink(missing_ok=True)
+        label = v.primitive_names[primitive] if primitive is not None else \
+            v.behavior_names[behavior]  # type: ignore[index]
+        meta = {"name": name, "primitive": primitive, "behavior": behavior, "label": label,
+                "seed": seed, "frames": int(len(synth.values)), "fps": float(v.fps),
+                "reached_end": bool(synth.reached_end), "created": time.time()}
+        atomic_write_text(folder / f"{name}.json", json.dumps(meta) + "\n")
         body = {"channels": list(v.channels), "fps": v.fps,
                 "values": np.round(synth.values, 6).tolist(),
                 "primitives": synth.primitives.tolist(), "reached_end": synth.reached_end}
         return name, body
+
+    def folder(self, sid: str) -> Path:
+        return self.vocab.store.folder(sid) / SYNTHESIZED
+
+    def count(self, sid: str) -> int:
+        """How many syntheses :meth:`saved` lists, without reading their notes."""
+        folder = self.folder(sid)
+        return sum(1 for p in folder.iterdir() if not p.name.startswith(".")
+                   and p.suffix.lower() in MOTION_FORMATS) if folder.is_dir() else 0
+
+    def saved(self, sid: str) -> list[dict[str, Any]]:
+        """The saved syntheses of a session, newest first: ``name``, ``created`` [s since
+        the epoch], ``size`` [bytes], and, when its ``.json`` says (saves since it is
+        written), ``primitive`` or ``behavior``, ``label``, ``frames``, ``fps``."""
+        self.vocab.store.get(sid)
+        out = []
+        folder = self.folder(sid)
+        for path in folder.iterdir() if folder.is_dir() else ():
+            if path.name.startswith(".") or path.suffix.lower() not in MOTION_FORMATS:
+                continue
+            try:
+                st = path.stat()
+            except OSError:
+                continue  # deleted meanwhile
+            item: dict[str, Any] = {"name": path.name, "created": st.st_mtime,
+                                    "size": st.st_size, "primitive": None, "behavior": None,
+                                    "label": None, "frames": None, "fps": None}
+            try:
+                meta = json.loads((folder / f"{path.name}.json").read_text(encoding="utf-8"))
+                item.update({k: meta[k] for k in ("primitive", "behavior", "label", "frames",
+                                                  "fps", "created") if k in meta})
+            except (OSError, ValueError, TypeError):
+                pass  # an older save, or a damaged note: the file itself is still offered
+            out.append(item)
+        return sorted(out, key=lambda i: -float(i["created"] or 0))
+
+    def path(self, sid: str, name: str) -> Path:
+        """The file of the saved synthesis ``name``.
+
+        Raises:
+            SessionNotFound: 404 for a name that is not one of :meth:`saved`'s.
+        """
+        self.vocab.store.get(sid)
+        path = self.folder(sid) / name
+        if "/" in name or "\\" in name or name.startswith(".") or \
+                Path(name).suffix.lower() not in MOTION_FORMATS or not path.is_file():
+            raise SessionNotFound(f"no synthesized motion {name[:80]!r} in session {sid}; "
+                                  f"GET /api/sessions/{sid}/synthesized lists them.")
+        return path

@@ -1,7 +1,8 @@
-"""Sessions: upload, list, show, delete, capture, derive, open in the viewer."""
+"""Sessions: upload, list, show, delete, capture, derive, open in the viewer, the motion."""
 
 from __future__ import annotations
 
+import functools
 import shutil
 from pathlib import PurePath
 from typing import Annotated, Any
@@ -9,14 +10,16 @@ from typing import Annotated, Any
 import anyio
 import anyio.to_thread
 from fastapi import APIRouter, File, Form, Request, UploadFile
-from fastapi.responses import RedirectResponse, Response
+from fastapi.responses import FileResponse, RedirectResponse, Response
 
 from app.api.deps import CurrentSessionDep, JobsDep, SettingsDep, StoreDep
 from app.api.limits import too_large
+from app.api.routes.downloads import download_name, send_file
 from app.config import Settings
 from app.schemas import CaptureRequest, DeriveRequest, JobCreated, SessionPublic
 from app.services.store import UNPACKED_PER_UPLOAD, Session, SessionStore, UploadRejected
 from app.services.tasks import learner_kwargs
+from core.errors import CoreError
 
 __all__ = ["router", "VALIDATIONS"]
 
@@ -29,17 +32,56 @@ reading an upload takes up to 32 bytes of memory per byte (see ``Settings.max_up
 _validations = anyio.CapacityLimiter(VALIDATIONS)
 
 
+@functools.cache
+def derive_needs() -> str:
+    """What a derivation needs of a motion, from the learner's own limits."""
+    from core.vocab.derive import MIN_SEGMENTS, VocabularyLearner
+
+    learner = VocabularyLearner()
+    return (f"A vocabulary needs at least {MIN_SEGMENTS} segments (movements of "
+            f"{learner.min_len_s:g} to {learner.max_len_s:g} s each): a performance of no "
+            f"less than {MIN_SEGMENTS * learner.min_len_s:g} s, and in practice several "
+            "seconds in which each movement is performed more than once.")
+
+
 def public(request: Request, s: Session) -> SessionPublic:
-    store = request.app.state.store
+    """What the API shows of a session: its record, what its motion and vocabulary are,
+    and links to what can be downloaded now."""
+    store: SessionStore = request.app.state.store
     base = str(request.base_url).rstrip("/")
     # The job manager is the live record; the stored list can trail it by a write.
     manager = getattr(request.app.state, "jobs", None)
     jobs = (sorted(manager.jobs_of(s.id), key=lambda j: j.get("created") or 0)
             if manager is not None else s.jobs)
+    api = f"/api/sessions/{s.id}"
+    info = store.motion_info(s.id) or {}
+    has_vocabulary = store.vocabulary_path(s.id).is_file()
+    downloads: dict[str, str] = {}
+    if info.get("skeleton"):
+        downloads["motion"] = f"{api}/motion/download"
+    primitives = behaviors = None
+    if has_vocabulary:
+        downloads.update(vocabulary=f"{api}/vocabulary/download/arrays",
+                         vocabulary_json=f"{api}/vocabulary/download",
+                         labels=f"{api}/vocabulary/download/labels")
+        try:
+            v = request.app.state.vocab.get(s.id)  # cached per file version
+            primitives, behaviors = v.n_primitives, v.n_behaviors
+        except CoreError:
+            pass  # a damaged vocabulary: its own routes say what is wrong
+    last = jobs[-1] if jobs else None
+    hint = derive_needs() if s.state == "failed" and last is not None and \
+        last.get("kind") == "derive" else None
     return SessionPublic(id=s.id, name=s.name, created=s.created, inputs=s.inputs,
-                         state=s.state, error=s.error,
-                         viewer_url=f"{base}/api/sessions/{s.id}/viewer",
-                         has_vocabulary=store.vocabulary_path(s.id).is_file(), kind=s.kind,
+                         state=s.state, error=s.error, hint=hint,
+                         viewer_url=f"{base}{api}/viewer",
+                         has_vocabulary=has_vocabulary, has_motion=s.motion is not None,
+                         has_capture=store.capture_record_path(s.id).is_file(), kind=s.kind,
+                         frames=info.get("frames"), fps=info.get("fps"),
+                         duration=info.get("duration"), primitives=primitives,
+                         behaviors=behaviors,
+                         synthesized=request.app.state.synthesis.count(s.id),
+                         downloads=downloads,
                          jobs=[{k: j.get(k) for k in ("id", "kind", "state", "progress",
                                                       "message", "error")} for j in jobs])
 
@@ -98,11 +140,15 @@ def _stage_and_create(store: SessionStore, settings: Settings, files: list[Uploa
 
 @router.get("", response_model=list[SessionPublic])
 def list_sessions(request: Request, store: StoreDep) -> list[SessionPublic]:
+    """Every session, oldest first, as ``GET /api/sessions/{id}`` shows it."""
     return [public(request, s) for s in store.list()]
 
 
 @router.get("/{session_id}", response_model=SessionPublic)
-async def get_session(request: Request, session: CurrentSessionDep) -> SessionPublic:
+def get_session(request: Request, session: CurrentSessionDep) -> SessionPublic:
+    """One session: its state and jobs, its motion (frames, rate, duration), its vocabulary
+    (primitives, behaviours) and ``downloads``. Not async: the first look at a captured
+    motion reads it."""
     return public(request, session)
 
 
@@ -166,3 +212,13 @@ def open_viewer(request: Request, session: CurrentSessionDep) -> RedirectRespons
     return RedirectResponse(viewer.url_for(request.url.hostname or "127.0.0.1"),
                             status_code=307)
 
+
+
+@router.get("/{session_id}/motion/download", response_class=FileResponse)
+def download_motion(session: CurrentSessionDep, store: StoreDep) -> Response:
+    """The session's motion as BVH, ``NAME.bvh``: the captured motion of a capture session,
+    the uploaded ``.bvh`` as it was sent, or another upload (``.amc``, a ``.npz`` with a
+    skeleton) written as BVH in metres. 409 before a capture, while one runs, and for a
+    motion without a skeleton (a CSV of joint angles)."""
+    return send_file(store.motion_bvh(session.id), download_name(session.name, ".bvh"),
+                     "application/octet-stream")

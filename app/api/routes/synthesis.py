@@ -1,15 +1,16 @@
-"""Synthesis from a session's vocabulary."""
+"""Synthesis from a session's vocabulary, and the motions synthesised so far."""
 
 from __future__ import annotations
 
 from typing import Any
 
 from fastapi import APIRouter, Request
-from fastapi.responses import FileResponse
+from fastapi.responses import FileResponse, Response
 from pydantic import BaseModel, ConfigDict, Field
 
 from app.api.deps import CurrentSessionDep
-from app.services.store import SessionNotFound
+from app.api.routes.downloads import download_name, send_file
+from app.schemas import SynthesizedPublic
 
 router = APIRouter(prefix="/api/sessions/{session_id}", tags=["synthesis"])
 
@@ -25,21 +26,35 @@ class SynthesizeRequest(BaseModel):
     seed: int | None = Field(default=None, ge=0, lt=2**63)
 
 
+def _link(session_id: str, name: str) -> str:
+    return f"/api/sessions/{session_id}/synthesized/{name}"
+
+
 @router.post("/synthesize")
 def synthesize(body: SynthesizeRequest, request: Request,
                session: CurrentSessionDep) -> dict[str, Any]:
-    """A synthesised motion (values over the vocabulary's channels) and its BVH download."""
+    """A synthesised motion (values over the vocabulary's channels), saved in the session:
+    ``name`` and ``download`` (BVH; CSV for a vocabulary without a skeleton)."""
     service = request.app.state.synthesis
     v, synth = service.synthesize(session.id, **body.model_dump())
-    name, doc = service.save(session.id, v, synth)
-    doc["download"] = f"/api/sessions/{session.id}/synthesized/{name}"
+    name, doc = service.save(session.id, v, synth, primitive=body.primitive,
+                             behavior=body.behavior, seed=body.seed)
+    doc["name"] = name
+    doc["download"] = _link(session.id, name)
     return doc
 
 
+@router.get("/synthesized", response_model=list[SynthesizedPublic])
+def list_synthesized(request: Request, session: CurrentSessionDep) -> list[SynthesizedPublic]:
+    """The motions synthesised from this session's vocabulary, newest first, each with what
+    it is (primitive or behaviour, and its name then) and its download."""
+    return [SynthesizedPublic(**item, download=_link(session.id, item["name"]))
+            for item in request.app.state.synthesis.saved(session.id)]
+
+
 @router.get("/synthesized/{name}", response_class=FileResponse)
-def download(name: str, request: Request, session: CurrentSessionDep) -> FileResponse:
-    folder = request.app.state.store.folder(session.id) / "synthesized"
-    path = folder / name
-    if "/" in name or name.startswith(".") or not path.is_file():
-        raise SessionNotFound(f"no synthesized motion {name!r} in session {session.id}.")
-    return FileResponse(path, filename=f"{session.name}-{name}")
+def download(name: str, request: Request, session: CurrentSessionDep) -> Response:
+    """A synthesised motion, as ``NAME-<file>`` (BVH, or CSV without a skeleton)."""
+    path = request.app.state.synthesis.path(session.id, name)
+    media = "text/csv" if path.suffix.lower() == ".csv" else "application/octet-stream"
+    return send_file(path, download_name(session.name, f"-{path.name}"), media)

@@ -2,12 +2,14 @@
 
 from __future__ import annotations
 
+import json
 from typing import Any
 
 from fastapi import APIRouter
-from fastapi.responses import FileResponse
+from fastapi.responses import FileResponse, Response
 
 from app.api.deps import CurrentSessionDep, VocabDep
+from app.api.routes.downloads import download_name, send_file, send_text
 from app.schemas import MergeRequest, RenameRequest, SplitRequest
 from app.services.vocab_service import vocabulary_public
 
@@ -56,17 +58,35 @@ def redo(session: CurrentSessionDep, vocab: VocabDep) -> dict[str, Any]:
 
 
 @router.get("/download", response_class=FileResponse)
-def download(session: CurrentSessionDep, vocab: VocabDep) -> FileResponse:
-    """The vocabulary JSON (``?arrays`` is at ``/download/arrays``)."""
+def download(session: CurrentSessionDep, vocab: VocabDep) -> Response:
+    """The vocabulary's JSON document, ``NAME-vocabulary.json``. It names its arrays file
+    ``NAME-vocabulary.npz`` (``/download/arrays``): the two saved side by side load, and
+    that ``.npz`` alone holds the whole vocabulary."""
     vocab.get(session.id)
-    return FileResponse(vocab.path(session.id), media_type="application/json",
-                        filename=f"{session.name}-vocabulary.json")
+    doc = json.loads(vocab.path(session.id).read_text(encoding="utf-8"))
+    doc["arrays"] = download_name(session.name, "-vocabulary.npz")
+    return send_text(json.dumps(doc, indent=1) + "\n",
+                     download_name(session.name, "-vocabulary.json"), "application/json")
 
 
 @router.get("/download/arrays", response_class=FileResponse)
-def download_arrays(session: CurrentSessionDep, vocab: VocabDep) -> FileResponse:
-    """The vocabulary's arrays (``.npz`` sidecar of the JSON)."""
+def download_arrays(session: CurrentSessionDep, vocab: VocabDep) -> Response:
+    """The whole vocabulary as one file, ``NAME-vocabulary.npz``: its arrays and its JSON
+    document. ``p2v synthesize``/``predict``/``classify`` and
+    ``core.vocab.vocabulary.load_vocabulary`` read it alone."""
     vocab.get(session.id)
-    return FileResponse(vocab.path(session.id).with_suffix(".npz"),
-                        media_type="application/octet-stream",
-                        filename=f"{session.name}-vocabulary.npz")
+    return send_file(vocab.path(session.id).with_suffix(".npz"),
+                     download_name(session.name, "-vocabulary.npz"),
+                     "application/octet-stream")
+
+
+@router.get("/download/labels", response_class=FileResponse)
+def download_labels(session: CurrentSessionDep, vocab: VocabDep) -> Response:
+    """``NAME-labels.csv``: ``frame,segment,primitive,behavior`` for every frame of the
+    motion (segment -1 outside segments, primitive -1 for a segment no primitive holds),
+    as ``p2v derive --labels-out`` writes."""
+    table = vocab.get(session.id).frame_table()  # (T, 4) int64
+    lines = ["frame,segment,primitive,behavior"]
+    lines += [",".join(str(int(x)) for x in row) for row in table]
+    return send_text("\n".join(lines) + "\n", download_name(session.name, "-labels.csv"),
+                     "text/csv")
