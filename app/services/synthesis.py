@@ -108,9 +108,11 @@ class SynthesisService:
 
     def count(self, sid: str) -> int:
         """How many syntheses :meth:`saved` lists, without reading their notes."""
-        folder = self.folder(sid)
-        return sum(1 for p in folder.iterdir() if not p.name.startswith(".")
-                   and p.suffix.lower() in MOTION_FORMATS) if folder.is_dir() else 0
+        try:
+            return sum(1 for p in self.folder(sid).iterdir() if not p.name.startswith(".")
+                       and p.suffix.lower() in MOTION_FORMATS)
+        except OSError:  # none yet, or the session was just deleted
+            return 0
 
     def saved(self, sid: str) -> list[dict[str, Any]]:
         """The saved syntheses of a session, newest first: ``name``, ``created`` [s since
@@ -119,7 +121,11 @@ class SynthesisService:
         self.vocab.store.get(sid)
         out = []
         folder = self.folder(sid)
-        for path in folder.iterdir() if folder.is_dir() else ():
+        try:
+            paths = list(folder.iterdir())
+        except OSError:  # none yet
+            paths = []
+        for path in paths:
             if path.name.startswith(".") or path.suffix.lower() not in MOTION_FORMATS:
                 continue
             try:

@@ -17,7 +17,13 @@ from app.api.limits import too_large
 from app.api.routes.downloads import download_name, send_file
 from app.config import Settings
 from app.schemas import CaptureRequest, DeriveRequest, JobCreated, SessionPublic
-from app.services.store import UNPACKED_PER_UPLOAD, Session, SessionStore, UploadRejected
+from app.services.store import (
+    UNPACKED_PER_UPLOAD,
+    Session,
+    SessionNotFound,
+    SessionStore,
+    UploadRejected,
+)
 from app.services.tasks import learner_kwargs
 from core.errors import CoreError
 
@@ -141,7 +147,13 @@ def _stage_and_create(store: SessionStore, settings: Settings, files: list[Uploa
 @router.get("", response_model=list[SessionPublic])
 def list_sessions(request: Request, store: StoreDep) -> list[SessionPublic]:
     """Every session, oldest first, as ``GET /api/sessions/{id}`` shows it."""
-    return [public(request, s) for s in store.list()]
+    out = []
+    for s in store.list():
+        try:
+            out.append(public(request, s))
+        except SessionNotFound:
+            continue  # deleted while the list was made
+    return out
 
 
 @router.get("/{session_id}", response_model=SessionPublic)
