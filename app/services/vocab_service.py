@@ -67,14 +67,18 @@ class VocabularyService:
         if not path.is_file():
             raise NoVocabulary(f"session {sid} has no vocabulary yet; POST "
                                f"/api/sessions/{sid}/derive first.")
-        with self._lock(sid):
-            mtime = path.stat().st_mtime
+        # Not under the session's edit lock: a read must not wait for an edit that derives
+        # the vocabulary again (seconds); it gets the saved one. Saves are atomic, so a read
+        # racing a save loads the old or the new file whole.
+        mtime = path.stat().st_mtime
+        with self._guard:
             hit = self._cache.get(sid)
-            if hit is not None and hit[0] == mtime:
-                return hit[1]
-            vocab = load_vocabulary(path)
+        if hit is not None and hit[0] == mtime:
+            return hit[1]
+        vocab = load_vocabulary(path)
+        with self._guard:
             self._cache[sid] = (mtime, vocab)
-            return vocab
+        return vocab
 
     def edit(self, sid: str, op: str, **kwargs: Any) -> Vocabulary:
         """Apply ``merge``, ``split``, ``rename``, ``rename_behavior``, ``undo`` or ``redo``.
@@ -114,7 +118,9 @@ class VocabularyService:
                 kwargs = {**kwargs, "motion": self.motion(sid)}
             new = getattr(current, op)(**kwargs)
             new.save(self.path(sid))
-            self._cache[sid] = (self.path(sid).stat().st_mtime, new)
+            mtime = self.path(sid).stat().st_mtime
+            with self._guard:
+                self._cache[sid] = (mtime, new)
         self.notify(sid, new)
         return new
 

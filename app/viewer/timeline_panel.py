@@ -18,7 +18,7 @@ from app.viewer.state import UNASSIGNED_COLOUR, ClientState, label_colours
 from core.vocab.vocabulary import Vocabulary
 
 __all__ = ["frame_colours", "frame_segments", "timeline_image", "populate_timeline_tab",
-           "update_timeline", "TRANSPORT", "SPEEDS", "WIDTH"]
+           "update_timeline", "segment_edit_at", "TRANSPORT", "SPEEDS", "WIDTH"]
 
 WIDTH = 640
 """Width of the bars in pixels."""
@@ -86,9 +86,17 @@ def populate_timeline_tab(state: ClientState,
         g["speed"] = gui.add_dropdown("Speed", options=list(SPEEDS), initial_value="1x")
         g["loop"] = gui.add_checkbox("Loop the segment", initial_value=True)
         g["tl_info"] = gui.add_markdown("")
+        # Segmentation edits at the playhead; each derives the vocabulary again (about a
+        # second for a minute of motion) and Undo takes it back.
+        g["tl_move"] = gui.add_button("Move the nearest boundary to the playhead")
+        g["tl_split"] = gui.add_button("Split the segment at the playhead")
+        g["tl_join"] = gui.add_button("Join the segment with the next")
     g["transport"].on_click(lambda _: act("transport", state, {"key": g["transport"].value}))
     g["speed"].on_update(lambda _: act("speed", state, {"value": g["speed"].value}))
     g["loop"].on_update(lambda _: act("loop", state, {"value": bool(g["loop"].value)}))
+    for key, op in (("tl_move", "move_boundary"), ("tl_split", "split_segment"),
+                    ("tl_join", "join_segments")):
+        g[key].on_click(lambda _e, op=op: act("segment_edit", state, {"op": op}))
     for label, key, hotkey in (("Play / pause", "play/pause", "space"),
                                ("One frame back", "◀", "arrowleft"),
                                ("One frame on", "▶", "arrowright"),
@@ -143,3 +151,17 @@ def update_timeline(state: ClientState, vocab: Vocabulary, frame: int,
     g["tl_info"].content = (f"frame {frame} of {vocab.n_frames} "
                             f"({frame / vocab.fps:.2f} s of {vocab.n_frames / vocab.fps:.1f} s), "
                             f"{where}")
+
+
+def segment_edit_at(vocab: Vocabulary, op: str, frame: int) -> dict[str, int]:
+    """The arguments of segmentation edit ``op`` at the playhead ``frame``: the boundary
+    nearest it (``move_boundary``), the segment holding it (``split_segment``,
+    ``join_segments``)."""
+    bounds = np.asarray(vocab.bounds, dtype=np.int64)
+    if op == "move_boundary":
+        # Boundary i lies between segments i and i + 1, at the start of i + 1.
+        i = int(np.argmin(np.abs(bounds[1:, 0] - frame))) if len(bounds) > 1 else 0
+        return {"segment": i, "frame": int(frame)}
+    s = int(np.clip(np.searchsorted(bounds[:, 0], frame, side="right") - 1, 0,
+                    len(bounds) - 1))
+    return {"segment": s, "frame": int(frame)} if op == "split_segment" else {"segment": s}

@@ -19,6 +19,7 @@ from app.viewer.clusters_panel import (
     session_of,
     update_sessions,
 )
+from app.viewer.curves_panel import draw_curves, draw_tracking, populate_curves_tab
 from app.viewer.embedding_panel import draw_embedding, draw_transition_graph
 from app.viewer.humanoid_panel import (
     HumanoidFigure,
@@ -36,7 +37,12 @@ from app.viewer.synthesis_panel import (
     populate_synthesis_tab,
     synthesised_figure,
 )
-from app.viewer.timeline_panel import SPEEDS, populate_timeline_tab, update_timeline
+from app.viewer.timeline_panel import (
+    SPEEDS,
+    populate_timeline_tab,
+    segment_edit_at,
+    update_timeline,
+)
 from core.errors import CoreError
 from core.vocab.export import to_motion
 
@@ -91,6 +97,7 @@ class Viewer:
         self._clients: dict[int, ClientState] = {}
         self._preferred: str | None = None
         self._motions: dict[str, tuple[np.ndarray, np.ndarray]] = {}
+        self._loaded_motions: dict[str, Any] = {}
         self._qpos: dict[str, np.ndarray | None] = {}
         self._geometry: HumanoidGeometry | None = None
         self._records: dict[str, object] = {}
@@ -182,6 +189,7 @@ class Viewer:
                               position=(0.0, 0.0, 0.0))
         populate_clusters_tab(state, sessions, self._act)
         populate_timeline_tab(state, self._act)
+        populate_curves_tab(state, self._act)
         populate_synthesis_tab(state, self._act)
         populate_humanoid_tab(state, self._act)
         self._submit(lambda: self.redraw(state))
@@ -211,6 +219,19 @@ class Viewer:
                 (np.zeros((motion.n_frames, 0, 3)), np.zeros((0, 2), dtype=np.int64))
             self._motions[sid] = hit
         return hit
+
+    def _loaded(self, sid: str):
+        """The session's motion (kept: the curves redraw after every edit)."""
+        if sid not in self._loaded_motions:
+            self._loaded_motions[sid] = self.store.load_motion(sid)
+        return self._loaded_motions[sid]
+
+    def _draw_curves(self, state: ClientState, vocab) -> None:
+        try:
+            motion = self._loaded(state.session)
+        except CoreError:
+            return
+        draw_curves(state, vocab, motion)
 
     def geometry(self) -> HumanoidGeometry:
         """The humanoid's meshes, built on first use (a tenth of a second)."""
@@ -273,6 +294,7 @@ class Viewer:
         fill_synthesis_choices(state, vocab)
         self._describe_selection(state, vocab)
         update_timeline(state, vocab, self._global_frame(state, vocab), marks=True)
+        self._draw_curves(state, vocab)
         self._draw_capture(state)
 
     def _autoplay(self, state: ClientState) -> None:
@@ -340,6 +362,21 @@ class Viewer:
                 else 1.0
         elif action == "loop":
             state.loop = bool(args["value"])
+        elif action == "segment_edit":
+            vocab = self.vocab.get(state.session)
+            frame = self._global_frame(state, vocab)
+            kw = segment_edit_at(vocab, args["op"], frame)
+            state.gui["tl_info"].content = "deriving the vocabulary again…"
+            try:
+                self.vocab.resegment(state.session, args["op"], **kw)  # listeners redraw
+            except CoreError as e:
+                state.gui["tl_info"].content = f"**Not done:** {text(e)}"
+                return
+            with state.lock:  # play on from the same frame, in the new segmentation
+                state.playing = None
+            self._goto(state, frame)
+        elif action == "curves":
+            self._draw_curves(state, self.vocab.get(state.session))
         elif action == "clear":
             with state.lock:
                 state.selected.clear()
@@ -439,6 +476,7 @@ class Viewer:
         if state.gui["preview"].value != "physics":
             state.gui["tracking"].content = ""
             state.gui["track_error"] = None
+            draw_tracking(state, None, fps)
             return qpos
         from core.sim import track
 
@@ -446,6 +484,7 @@ class Viewer:
         res = track(self.geometry().model, qpos, fps, support=support)
         err = np.sqrt(np.mean((res.qpos[:, 7:] - qpos[:, 7:]) ** 2, axis=1))  # (F,) rad
         state.gui["track_error"] = err
+        draw_tracking(state, err, fps)
         fall = "" if support else (
             f", fell after {res.fall_time:.2f} s" if res.fall_time is not None
             else ", stayed up")

@@ -346,3 +346,39 @@ def test_the_timeline_shows_the_labels_frame_for_frame(server, derived, tmp_path
         # Unassigned frames are striped grey.
         assert np.isin(got[keep_row & grey], [UNASSIGNED_COLOUR, STRIPE]).all()
     assert np.all(img[:, head] == 0)  # the playhead sits on the frame PageDown went to
+
+
+def test_a_boundary_moved_in_the_viewer_rederives_and_undoes(server, derived):
+    """Seek to a frame with the timeline's frame box, move the nearest boundary there: the
+    stored segmentation changes and the vocabulary is derived again; Undo restores it."""
+    import httpx
+
+    url = f"{server}/api/sessions/{derived}/vocabulary"
+    before = httpx.get(url, timeout=30).json()["segments"]
+    start = before[2]["start"]
+    target = start + max(2, (before[2]["end"] - start) // 3)  # inside segment 2
+    with playwright.sync_playwright() as p:
+        browser = p.chromium.launch(executable_path=CHROMIUM, args=ARGS)
+        page = browser.new_page(viewport={"width": 1400, "height": 900})
+        page.goto(viewer_of(server, derived))
+        page.get_by_text(re.compile(r"^frame \d+ of \d+")).first.wait_for(timeout=60_000)
+        page.keyboard.press("Space")  # pause
+        box = page.locator("input.mantine-NumberInput-input").first  # the Frame slider's
+        box.click()
+        box.fill(str(target))
+        box.press("Enter")
+        page.get_by_text(re.compile(rf"^frame {target} of")).first.wait_for(timeout=10_000)
+        page.get_by_role("button", name="Move the nearest boundary to the playhead").click()
+        deadline = time.monotonic() + 60
+        while httpx.get(url, timeout=30).json()["segments"][2]["start"] != target:
+            assert time.monotonic() < deadline, "the boundary did not move"
+            time.sleep(0.3)
+        moved = httpx.get(url, timeout=30).json()
+        assert moved["history"][-1]["resegmented"] is True
+        assert moved["segments"][1]["end"] == target and len(moved["segments"]) == len(before)
+        page.get_by_role("button", name="Undo").click()
+        deadline = time.monotonic() + 60
+        while httpx.get(url, timeout=30).json()["segments"] != before:
+            assert time.monotonic() < deadline, "undo did not restore the segmentation"
+            time.sleep(0.3)
+        browser.close()
