@@ -7,6 +7,7 @@ from typing import Any, Literal
 from pydantic import BaseModel, ConfigDict, Field
 
 __all__ = ["SessionPublic", "JobPublic", "DeriveRequest", "MergeRequest", "SplitRequest",
+           "SegmentEditRequest",
            "RenameRequest", "JobCreated", "Health", "SynthesizedPublic"]
 
 
@@ -125,6 +126,15 @@ class SplitRequest(BaseModel):
     model_config = ConfigDict(extra="forbid")
     primitive: int
     segments: list[int] | None = None
+
+
+class SegmentEditRequest(BaseModel):
+    """A segmentation edit: ``segment`` (for ``move``, the boundary between it and the next)
+    and ``frame`` (for ``move`` and ``split``; a frame of the session's motion)."""
+
+    model_config = ConfigDict(extra="forbid")
+    segment: int = Field(ge=0)
+    frame: int | None = Field(default=None, ge=0)
 
 
 class RenameRequest(BaseModel):

@@ -1,4 +1,5 @@
-"""A session's vocabulary: read, edit (merge, split, rename, undo, redo), download."""
+"""A session's vocabulary: read, edit (merge, split, rename, undo, redo, the segmentation),
+download."""
 
 from __future__ import annotations
 
@@ -10,7 +11,7 @@ from fastapi.responses import FileResponse, Response
 
 from app.api.deps import CurrentSessionDep, VocabDep
 from app.api.routes.downloads import download_name, send_file, send_text
-from app.schemas import MergeRequest, RenameRequest, SplitRequest
+from app.schemas import MergeRequest, RenameRequest, SegmentEditRequest, SplitRequest
 from app.services.vocab_service import vocabulary_public
 
 router = APIRouter(prefix="/api/sessions/{session_id}/vocabulary", tags=["vocabulary"])
@@ -45,6 +46,27 @@ def rename(body: RenameRequest, session: CurrentSessionDep, vocab: VocabDep) -> 
                                             name=body.name))
     return vocabulary_public(vocab.edit(session.id, "rename_behavior", behavior=body.behavior,
                                         name=body.name))
+
+
+SEGMENT_OPS = {"move": "move_boundary", "split": "split_segment", "join": "join_segments"}
+
+
+@router.post("/segments/{op}")
+def edit_segments(op: str, body: SegmentEditRequest, session: CurrentSessionDep,
+                  vocab: VocabDep) -> dict[str, Any]:
+    """Edit the segmentation and derive the vocabulary again (about a second a minute of
+    motion; undo restores the vocabulary before): ``move`` the boundary between
+    ``segment`` and the next to ``frame``, ``split`` ``segment`` at ``frame``, ``join``
+    ``segment`` with the next."""
+    from core.errors import EditError
+
+    if op not in SEGMENT_OPS:
+        raise EditError(f"no segment edit {op[:20]!r}; use one of {sorted(SEGMENT_OPS)}.")
+    if op != "join" and body.frame is None:
+        raise EditError(f"'{op}' needs a 'frame'.")
+    args = {"segment": body.segment} if op == "join" else \
+        {"segment": body.segment, "frame": body.frame}
+    return vocabulary_public(vocab.resegment(session.id, SEGMENT_OPS[op], **args))
 
 
 @router.post("/undo")

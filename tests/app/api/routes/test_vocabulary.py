@@ -114,3 +114,29 @@ def test_a_bvh_with_knees_near_gimbal_lock_derives_and_synthesises(client):
     assert r.status_code == 200, r.text
     text = client.get(r.json()["download"]).text
     assert text.startswith("HIERARCHY") and "JOINT LeftKnee" in text
+
+
+def test_segment_edits_rederive_and_undo(derived):
+    c, sid, _ = derived
+    url = f"/api/sessions/{sid}/vocabulary"
+    before = c.get(url).json()
+    a, b = before["segments"][3]["start"], before["segments"][3]["end"]
+    mid = (a + b) // 2
+    split = c.post(f"{url}/segments/split", json={"segment": 3, "frame": mid})
+    if split.status_code == 422:  # segment 3 too short to cut in two here
+        assert "frame" in split.json()["detail"]
+    else:
+        assert split.status_code == 200
+        segs = split.json()["segments"]
+        assert len(segs) == len(before["segments"]) + 1 and segs[3]["end"] == mid
+        assert split.json()["history"][-1]["resegmented"] is True
+        assert c.post(f"{url}/undo").json()["segments"] == before["segments"]
+    joined = c.post(f"{url}/segments/join", json={"segment": 3})
+    assert joined.status_code == 200
+    assert joined.json()["segments"][3] == {**joined.json()["segments"][3], "start": a}
+    assert len(joined.json()["segments"]) == len(before["segments"]) - 1
+    assert c.post(f"{url}/undo").json()["segments"] == before["segments"]
+    r = c.post(f"{url}/segments/move", json={"segment": 3})
+    assert r.status_code == 422 and "needs a 'frame'" in r.json()["detail"]
+    r = c.post(f"{url}/segments/twist", json={"segment": 3})
+    assert r.status_code == 422 and "no segment edit" in r.json()["detail"]
