@@ -24,7 +24,9 @@ def populate_clusters_tab(state: ClientState, sessions: list[tuple[str, str]],
                                     initial_value=_option(sessions, state.session) or options[0])
     g["color"] = gui.add_dropdown("Colour by", options=["primitive", "behaviour"],
                                   initial_value="primitive")
+    g["flat"] = gui.add_checkbox("Flat embedding (2D)", initial_value=False)
     g["status"] = gui.add_markdown("Loading…")
+    g["legend"] = gui.add_markdown("")
     g["selection"] = gui.add_markdown("Click a point to play its segment.")
     g["name"] = gui.add_text("New name", initial_value="")
     g["rename"] = gui.add_button("Rename ticked primitive")
@@ -40,6 +42,7 @@ def populate_clusters_tab(state: ClientState, sessions: list[tuple[str, str]],
     g["session"].on_update(lambda _: act("select_session", state,
                                          {"value": g["session"].value}))
     g["color"].on_update(lambda _: act("color", state, {"value": g["color"].value}))
+    g["flat"].on_update(lambda _: act("redraw", state, {}))
     g["rename"].on_click(lambda _: act("rename", state, {"name": g["name"].value}))
     g["merge"].on_click(lambda _: act("merge", state, {}))
     g["split_sel"].on_click(lambda _: act("split_selected", state, {}))

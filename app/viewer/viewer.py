@@ -20,7 +20,7 @@ from app.viewer.clusters_panel import (
     update_sessions,
 )
 from app.viewer.curves_panel import draw_curves, draw_tracking, populate_curves_tab
-from app.viewer.embedding_panel import draw_embedding, draw_transition_graph
+from app.viewer.embedding_panel import draw_embedding, draw_transition_graph, legend
 from app.viewer.humanoid_panel import (
     HumanoidFigure,
     HumanoidGeometry,
@@ -288,7 +288,10 @@ class Viewer:
         with state.lock:
             state.version += 1
             state.selected &= set(range(vocab.n_segments))
-        draw_embedding(state, vocab, lambda s: self._act("pick", state, {"segment": s}))
+        draw_embedding(state, vocab,
+                       lambda s, add: self._act("pick", state, {"segment": s, "add": add}),
+                       flat=bool(state.gui["flat"].value))
+        state.gui["legend"].content = legend(vocab, state.color_by)
         draw_transition_graph(state, vocab)
         fill_primitives(state, vocab, self._act)
         fill_synthesis_choices(state, vocab)
@@ -342,13 +345,18 @@ class Viewer:
             return
         if state.session is None:
             return
-        if action == "color":
+        if action == "redraw":
+            self.redraw(state)
+        elif action == "color":
             state.color_by = "primitive" if args["value"] == "primitive" else "behaviour"
             self.redraw(state)
         elif action == "pick":
             s = int(args["segment"])
             with state.lock:
-                state.selected ^= {s}
+                if args.get("add") or state.selected == {s}:
+                    state.selected ^= {s}  # with a modifier: add or remove; again: clear
+                else:
+                    state.selected = {s}
                 state.playing = s if s in state.selected else None
                 state.frame, state.clock = 0, 0.0
             self._start_playback(state)

@@ -1,5 +1,6 @@
 import socket
 
+import numpy as np
 from fastapi.testclient import TestClient
 
 from app.config import Settings
@@ -102,3 +103,34 @@ def test_capture_panel_draws_a_recorded_frame(tiny_session, tmp_path):
         assert state.gui["cap_status"].content.startswith(f"Frame {int(record.frames[2])}:")
     finally:
         server.stop()
+
+
+def test_points_shrink_with_their_number_and_the_flat_view_faces_the_camera():
+    from app.viewer.embedding_panel import point_radius
+
+    assert point_radius(50) == 0.035 and point_radius(10) == 0.035
+    assert point_radius(200) == 0.0175 and point_radius(5000) == 0.012
+    from core.vocab.derive import VocabularyLearner
+    from tests.utils.synthetic import repeated_behaviours
+
+    vocab = VocabularyLearner(method="zfunction").fit(repeated_behaviours(blocks=False)[0]
+                                                      ).vocabulary_
+    flat = embedding_positions(vocab, flat=True)
+    assert np.allclose(flat[:, 1], EMBEDDING_CENTRE[1])
+    assert np.allclose(flat[:, [0, 2]], embedding_positions(vocab)[:, [0, 2]])
+
+
+def test_the_legend_shows_each_colour_with_its_name_as_text():
+    from app.viewer.embedding_panel import legend
+    from core.vocab.derive import VocabularyLearner
+    from tests.utils.synthetic import repeated_behaviours
+
+    vocab = VocabularyLearner(method="zfunction").fit(repeated_behaviours(blocks=False)[0]
+                                                      ).vocabulary_.rename(0, "<b>x</b>")
+    rows = legend(vocab, "primitive").split("  \n")
+    assert len(rows) == vocab.n_primitives + (1 if len(vocab.unassigned) else 0)
+    for i, row in enumerate(rows[:vocab.n_primitives]):
+        r, g, b = palette(vocab.n_primitives)[i]
+        assert row.startswith(f'<span style="color: rgb({r}, {g}, {b})">■</span> P{i} ')
+    assert "&lt;b&gt;x&lt;/b&gt;" in rows[0] and "<b>" not in rows[0]
+    assert legend(vocab, "behaviour").split("  \n")[0].startswith('<span style="color: rgb(')
