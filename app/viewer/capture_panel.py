@@ -38,8 +38,9 @@ def populate_capture_tab(state: ClientState, record: CaptureRecord,
                                                 max=max(1, record.n_frames - 1), step=1,
                                                 initial_value=0)
         state.gui["cap_status"] = gui.add_markdown("")
-    state.gui["cap_frame"].on_update(
-        lambda _: act("capture_seek", state, {"frame": state.gui["cap_frame"].value}))
+    # Only a person's moves seek: the player moves the slider itself, without a client.
+    state.gui["cap_frame"].on_update(lambda e: e.client is not None and act(
+        "capture_seek", state, {"frame": state.gui["cap_frame"].value}))
 
 
 def _placement(record: CaptureRecord) -> npt.NDArray[np.float64]:

@@ -17,10 +17,13 @@ import numpy.typing as npt
 
 from app.viewer.state import ClientState
 
-__all__ = ["HumanoidGeometry", "HumanoidFigure", "populate_humanoid_tab", "SKIN"]
+__all__ = ["HumanoidGeometry", "HumanoidFigure", "populate_humanoid_tab", "SKIN",
+           "SYNTH_COLOUR"]
 
 SKIN = (214, 170, 140)
 """Colour of the humanoid's geoms."""
+SYNTH_COLOUR = (150, 185, 230)
+"""The synthesised humanoid's colour, apart from the exemplar's SKIN."""
 
 
 @dataclass(frozen=True, eq=False)
@@ -120,6 +123,11 @@ class HumanoidFigure:
             handle = self.frames[b]
             handle.position = pos[k]
             handle.wxyz = quat[k]
+
+    def label(self, text: str) -> None:
+        """Say what the figure is, in a label over where it stands (plain text)."""
+        self.scene.add_label(f"{self.name}/label", text=text,
+                             position=tuple(self.offset + np.array([0.0, 0.0, 2.05])))
 
     def remove(self) -> None:
         self.scene.remove_by_name(self.name)

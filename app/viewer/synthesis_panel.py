@@ -25,9 +25,11 @@ def populate_synthesis_tab(state: ClientState,
     with gui.add_folder("Synthesis"):
         state.gui["synth_choice"] = gui.add_dropdown("Skill", options=["(derive first)"])
         state.gui["synth_go"] = gui.add_button("Synthesize (from the selected segment)")
+        state.gui["synth_clear"] = gui.add_button("Clear the synthesis")
         state.gui["synth_info"] = gui.add_markdown("")
     state.gui["synth_go"].on_click(
         lambda _: act("synthesize", state, {"choice": state.gui["synth_choice"].value}))
+    state.gui["synth_clear"].on_click(lambda _: act("clear_synthesis", state, {}))
 
 
 def fill_synthesis_choices(state: ClientState, vocab: Vocabulary) -> None:

@@ -22,6 +22,8 @@ from app.viewer.clusters_panel import (
 from app.viewer.curves_panel import draw_curves, draw_tracking, populate_curves_tab
 from app.viewer.embedding_panel import draw_embedding, draw_transition_graph, legend
 from app.viewer.humanoid_panel import (
+    SKIN,
+    SYNTH_COLOUR,
     HumanoidFigure,
     HumanoidGeometry,
     motion_qpos,
@@ -171,10 +173,13 @@ class Viewer:
 
     # -- clients ---------------------------------------------------------------------------
     def _derived_sessions(self) -> list[tuple[str, str]]:
+        """Sessions there is something to show of: a vocabulary, or a capture alone (its
+        derivation failed or has not run)."""
         if self.store is None:
             return []
         return [(s.id, s.name) for s in self.store.list()
-                if self.store.vocabulary_path(s.id).is_file()]
+                if self.store.vocabulary_path(s.id).is_file()
+                or (self.store.folder(s.id) / CAPTURE_RECORD).is_file()]
 
     def _on_connect(self, client) -> None:
         sessions = self._derived_sessions()
@@ -270,6 +275,12 @@ class Viewer:
             return
         if "cap_info" not in state.gui:
             populate_capture_tab(state, record, self._act)
+        if state.gui.get("framed") != state.session:
+            # Frame what there is: the capture alone, or it beside the embedding.
+            state.gui["framed"] = state.session
+            alone = not self.store.vocabulary_path(state.session).is_file()
+            state.client.camera.position = (4.0, -5.0, 2.4) if alone else (1.4, -8.6, 3.2)
+            state.client.camera.look_at = (4.0, 0.0, 0.9) if alone else (1.4, 0.0, 0.9)
         state.gui["cap_record"] = record
         state.gui["cap_t"] = 0
         state.gui["cap_frame"].max = max(1, record.n_frames - 1)
@@ -284,6 +295,12 @@ class Viewer:
             vocab = self.vocab.get(state.session)
         except CoreError as e:
             state.gui["status"].content = text(e)
+            if self._record(state.session) is not None:
+                state.gui["status"].content = (
+                    "No vocabulary yet (derive it on the sessions page); the capture is "
+                    "shown: voxels grey, skeleton curve orange, model blue, Da Vinci "
+                    "posture beside them.")
+            self._draw_capture(state)
             return
         with state.lock:
             state.version += 1
@@ -421,6 +438,11 @@ class Viewer:
             self._edit(state, action)
         elif action == "synthesize":
             self._synthesize(state, args["choice"])
+        elif action == "clear_synthesis":
+            state.gui["synth_frames"] = None
+            self._hide_humanoid(state, "synth")
+            state.client.scene.remove_by_name("/synth")
+            state.gui["synth_info"].content = ""
         elif action == "capture_seek":
             record = state.gui.get("cap_record")
             if record is not None:
@@ -443,6 +465,7 @@ class Viewer:
             state.gui["synth_info"].content = f"**Not done:** {text(e)}"
             return
         if self._humanoid_on(state):
+            state.gui["synth_info"].content = "retargeting to the humanoid…"
             try:
                 q = motion_qpos(self.geometry().model, to_motion(synth.values, vocab))
             except CoreError:
@@ -455,7 +478,8 @@ class Viewer:
                 state.client.scene.remove_by_name("/synth")
                 q = self._preview(state, segment_qpos(q, 0, len(q)), vocab.fps)
                 state.gui["synth_frame"] = 0
-                self._show_humanoid(state, "synth", q, FIGURE_OFFSET + SYNTH_SHIFT, vocab.fps)
+                self._show_humanoid(state, "synth", q, FIGURE_OFFSET + SYNTH_SHIFT, vocab.fps,
+                                    label=f"synthesis: {choice}")
                 state.gui["synth_info"].content = (
                     f"Synthesised {text(choice)} on the humanoid: {len(q)} frames, end region "
                     f"{'reached' if synth.reached_end else 'not reached'}"
@@ -503,11 +527,15 @@ class Viewer:
         return np.asarray(res.qpos)
 
     def _show_humanoid(self, state: ClientState, key: str, qpos: np.ndarray,
-                       offset: np.ndarray, fps: float, first: int = 0) -> None:
+                       offset: np.ndarray, fps: float, first: int = 0,
+                       label: str = "") -> None:
         fig = state.gui.get(key + "_fig")
         if fig is None:
-            fig = HumanoidFigure(state.client.scene, self.geometry(), f"/{key}", offset)
+            fig = HumanoidFigure(state.client.scene, self.geometry(), f"/{key}", offset,
+                                 colour=SYNTH_COLOUR if key == "synth" else SKIN)
             state.gui[key + "_fig"] = fig
+        if label:
+            fig.label(label)
         state.gui[key + "_q"] = qpos
         state.gui[key + "_step"] = max(1, int(round(fps / FPS)))  # real time at FPS ticks
         state.gui[key + "_fps"] = fps
@@ -526,14 +554,20 @@ class Viewer:
             return
         vocab = self.vocab.get(state.session)
         a, b = (int(x) for x in vocab.bounds[state.playing])
+        if self._humanoid_on(state) and state.session not in self._qpos:
+            state.gui["fps_info"].content = "retargeting the motion to the humanoid…"
         qpos = self._session_qpos(state.session) if self._humanoid_on(state) else None
         update_timeline(state, vocab, a + state.frame)
         if qpos is not None:
             state.client.scene.remove_by_name("/figure")
             state.gui["figure_frames"] = None
             q = self._preview(state, segment_qpos(qpos, a, b), vocab.fps)
+            p = int(vocab.primitive_labels[state.playing])
             self._show_humanoid(state, "humanoid", q, FIGURE_OFFSET, vocab.fps,
-                                first=min(state.frame, len(q) - 1))
+                                first=min(state.frame, len(q) - 1),
+                                label=f"exemplar: segment {state.playing}, " + (
+                                    f"P{p} {vocab.primitive_names[p]}" if p >= 0
+                                    else "unassigned"))
             return
         self._hide_humanoid(state, "humanoid")
         positions, bone_index = self._motion(state.session)
@@ -659,6 +693,7 @@ class Viewer:
             return
         t = st.gui["cap_t"] = (st.gui.get("cap_t", 0) + 1) % record.n_frames
         draw_capture_frame(st, record, t)
+        st.gui["cap_frame"].value = t  # the slider in step with the frame shown
 
     def _play_loop(self) -> None:
         period = 1.0 / FPS

@@ -189,6 +189,18 @@ def test_a_capture_whose_derive_fails_keeps_derive_viewer_and_bvh(server, tiny_s
         assert bvh.name == "tiny capture.bvh"
         motion = load_motion(bvh)
         assert motion.n_frames == 4 and motion.skeleton is not None
+
+        # The viewer opens the capture-only session and shows what the capture made.
+        with page.expect_popup() as popup:
+            viewer.click()
+        view = popup.value
+        view.get_by_text(re.compile("No vocabulary yet")).first.wait_for(timeout=60_000)
+        view.get_by_text(re.compile(r"^4 frames captured")).first.wait_for(timeout=30_000)
+        view.get_by_text(re.compile(r"^Frame \d+: ")).first.wait_for(timeout=30_000)
+        canvas = view.locator("canvas").first
+        first = canvas.screenshot()
+        view.wait_for_timeout(1500)
+        assert canvas.screenshot() != first, "the captured volumes do not play"
         browser.close()
 
 
