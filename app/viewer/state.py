@@ -15,10 +15,12 @@ __all__ = ["ClientState", "palette", "EMBEDDING_SIZE", "EMBEDDING_CENTRE", "FIGU
 
 EMBEDDING_SIZE = 1.6
 """Edge of the cube the embedding is scaled into, in viewer metres."""
-EMBEDDING_CENTRE = np.array([-0.7, 0.0, 1.0])
+EMBEDDING_CENTRE = np.array([-1.1, 0.0, 1.0])
+"""Left of the humanoid by more than a walking segment's stride (about 1.5 m), so the
+figure never walks over the points."""
 FIGURE_OFFSET = np.array([0.9, 0.0, 0.0])
 """Where the stick figure stands, beside the embedding (metres)."""
-GRAPH_OFFSET = np.array([-2.5, 0.0, 1.0])
+GRAPH_OFFSET = np.array([-2.9, 0.0, 1.0])
 """Centre of the transition graph."""
 
 

@@ -188,8 +188,8 @@ class Viewer:
                 (sessions[-1][0] if sessions else None)
             state = ClientState(client=client, session=sid)
             self._clients[client.client_id] = state
-        client.camera.position = (0.3, -5.2, 2.3)
-        client.camera.look_at = (0.3, 0.0, 0.9)
+        client.camera.position = (-0.3, -5.8, 2.4)
+        client.camera.look_at = (-0.3, 0.0, 0.9)
         client.scene.add_grid("/grid", width=8.0, height=4.0, cell_size=0.5,
                               position=(0.0, 0.0, 0.0))
         populate_clusters_tab(state, sessions, self._act)
@@ -279,8 +279,8 @@ class Viewer:
             # Frame what there is: the capture alone, or it beside the embedding.
             state.gui["framed"] = state.session
             alone = not self.store.vocabulary_path(state.session).is_file()
-            state.client.camera.position = (4.0, -5.0, 2.4) if alone else (1.4, -8.6, 3.2)
-            state.client.camera.look_at = (4.0, 0.0, 0.9) if alone else (1.4, 0.0, 0.9)
+            state.client.camera.position = (4.0, -5.0, 2.4) if alone else (1.2, -9.0, 3.3)
+            state.client.camera.look_at = (4.0, 0.0, 0.9) if alone else (1.2, 0.0, 0.9)
         state.gui["cap_record"] = record
         state.gui["cap_t"] = 0
         state.gui["cap_frame"].max = max(1, record.n_frames - 1)
