@@ -302,7 +302,7 @@ def test_the_timeline_shows_the_labels_frame_for_frame(server, derived, tmp_path
     import httpx
     from PIL import Image
 
-    from app.viewer.state import UNASSIGNED_COLOUR
+    from app.viewer.state import UNASSIGNED_COLOUR, label_colours
     from app.viewer.timeline_panel import GAP, ROW, STRIPE, WIDTH, frame_colours
     from core.vocab.vocabulary import load_vocabulary
 
@@ -310,7 +310,13 @@ def test_the_timeline_shows_the_labels_frame_for_frame(server, derived, tmp_path
     npz.write_bytes(httpx.get(f"{server}/api/sessions/{derived}/vocabulary/download/arrays"
                               ).content)
     vocab = load_vocabulary(npz)
-    prim, beh = frame_colours(vocab)  # the colours of vocab.frame_table(), the labels CSV
+    csv = httpx.get(f"{server}/api/sessions/{derived}/vocabulary/download/labels").text
+    table = np.array([[int(x) for x in line.split(",")] for line in csv.split()[1:]])
+    assert table.shape == (vocab.n_frames, 4)
+    # The colours the embedding gives each frame's primitive and behaviour, by the CSV.
+    prim = label_colours(table[:, 2], vocab.n_primitives)
+    beh = label_colours(table[:, 3], vocab.n_behaviors)
+    np.testing.assert_array_equal(np.stack(frame_colours(vocab)), np.stack([prim, beh]))
     with playwright.sync_playwright() as p:
         browser = p.chromium.launch(executable_path=CHROMIUM, args=ARGS)
         page = browser.new_page(viewport={"width": 1400, "height": 900})
@@ -335,7 +341,7 @@ def test_the_timeline_shows_the_labels_frame_for_frame(server, derived, tmp_path
     img = np.asarray(Image.open(io.BytesIO(base64.b64decode(src))).convert("RGB"))
     frames = ((np.arange(WIDTH) + 0.5) * vocab.n_frames / WIDTH).astype(int)
     head = int((second + 0.5) * WIDTH / vocab.n_frames)
-    seg = vocab.frame_table()[frames, 1]
+    seg = table[frames, 1]
     keep = np.abs(np.arange(WIDTH) - head) > 1  # the playhead's columns
     keep_p = keep.copy()
     keep_p[1:] &= seg[1:] == seg[:-1]  # and the boundary ticks on the primitive bar
