@@ -5,14 +5,16 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+import zipfile
 from collections.abc import Callable, Sequence
 from pathlib import Path
 
+from app.progress import Progress
 from core.errors import CoreError
 from core.io import UNITS, bvh_units, load_motion, save_motion
 from core.motion import Motion
 
-__all__ = ["main", "build_parser"]
+__all__ = ["main", "build_parser", "is_vocabulary"]
 
 
 def add_motion_options(p: argparse.ArgumentParser) -> None:
@@ -69,24 +71,6 @@ def cmd_convert(args: argparse.Namespace) -> int:
     return 0
 
 
-class ProgressBar:
-    """A one-line progress bar on stderr when it is a terminal; silent otherwise."""
-
-    def __init__(self, enabled: bool | None = None) -> None:
-        self.enabled = sys.stderr.isatty() if enabled is None else enabled
-
-    def __call__(self, fraction: float, message: str) -> None:
-        if not self.enabled:
-            return
-        width = 30
-        done = int(round(width * max(0.0, min(1.0, fraction))))
-        sys.stderr.write(f"\r[{'#' * done}{'.' * (width - done)}] {fraction * 100:3.0f}% "
-                         f"{message[:40]:<40}")
-        if fraction >= 1.0:
-            sys.stderr.write("\n")
-        sys.stderr.flush()
-
-
 def cmd_derive(args: argparse.Namespace) -> int:
     import time
 
@@ -103,7 +87,8 @@ def cmd_derive(args: argparse.Namespace) -> int:
         threshold=args.threshold, min_run_s=args.min_run, refine_s=args.refine,
         behaviors=args.behaviors, share=args.share, extent_weight=args.extent_weight,
         channels=channels, n_jobs=args.jobs)
-    learner.fit(motion, progress=ProgressBar(), source={"file": Path(args.motion).name})
+    with Progress("derive") as bar:
+        learner.fit(motion, progress=bar, source={"file": Path(args.motion).name})
     vocab = learner.vocabulary_
     vocab.save(args.output)
     if args.labels_out:
@@ -151,11 +136,39 @@ def cmd_serve(args: argparse.Namespace) -> int:
     return serve(settings, demo=args.command == "demo")
 
 
-def _forward_models(path: str):
+def is_vocabulary(path: str) -> bool:
+    """Whether ``path`` names a vocabulary rather than a motion: a ``.json``, or an ``.npz``
+    holding the vocabulary's JSON document (the member "document" that
+    :meth:`~core.vocab.vocabulary.Vocabulary.save` writes into the arrays beside the JSON,
+    which makes that ``.npz`` a vocabulary by itself). Any other ``.npz`` is a motion; a
+    file that is no zip at all is left to the motion reader to report."""
+    suffix = Path(path).suffix.lower()
+    if suffix == ".json":
+        return True
+    if suffix != ".npz":
+        return False
+    from core.vocab.vocabulary import DOCUMENT
+
+    try:
+        with zipfile.ZipFile(path) as zf:
+            names = set(zf.namelist())
+    except (OSError, zipfile.BadZipFile):
+        return False
+    return f"{DOCUMENT}.npy" in names or DOCUMENT in names
+
+
+def _forward_models(path: str, progress: Callable[[float, str], None] | None = None):
+    from core.errors import DataError
     from core.vocab.forward import ForwardModels
     from core.vocab.vocabulary import load_vocabulary
 
+    report = progress or (lambda f, m: None)
+    if not is_vocabulary(path):
+        raise DataError(f"{path} is not a vocabulary: give the VOCAB.json that derive wrote, "
+                        "or the VOCAB.npz beside it (it holds the whole vocabulary).")
+    report(0.0, f"reading {Path(path).name}")
     vocab = load_vocabulary(path)
+    report(0.1, f"fitting forward models of {vocab.n_primitives} primitives")
     return vocab, ForwardModels().fit(vocab)
 
 
@@ -207,7 +220,7 @@ def _synthesis(args: argparse.Namespace, path: str, limit: int | None
 
 def cmd_synthesize(args: argparse.Namespace) -> int:
     motion, what, reached = _synthesis(args, args.vocab, args.frames)
-    save_motion(motion, args.output, units=args.out_units or "m")
+    save_motion(motion, args.output, units=args.out_units or "m", radians=args.out_radians)
     _out(f"wrote {args.output}: {what}, {motion.n_frames} frames "
          f"({motion.duration:.2f} s), end region " + ("reached" if reached else "not reached"))
     return 0
@@ -223,25 +236,34 @@ def _size(text: str) -> tuple[int, int]:
 
 
 def cmd_render(args: argparse.Namespace) -> int:
+    size = _size(args.size)
+    with Progress("render") as bar:
+        return _render(args, size, bar)
+
+
+def _render(args: argparse.Namespace, size: tuple[int, int],
+            bar: Callable[[float, str], None]) -> int:
     import numpy as np
 
     from core.errors import DataError
     from core.sim import load_humanoid, render_gif, render_mp4, retarget, track
 
-    size = _size(args.size)
-    is_vocab = args.input.lower().endswith(".json")
-    if is_vocab:
+    if is_vocabulary(args.input):
         if args.primitive is None and args.behavior is None:
             raise DataError(f"{args.input} is a vocabulary: give --primitive ID or --behavior ID "
                             "to say which skill to render.")
         args.start = None
+        bar(0.0, "synthesising the skill")
         motion, what, _ = _synthesis(args, args.input, None)
     else:
         if args.primitive is not None or args.behavior is not None:
-            raise DataError("--primitive and --behavior go with a VOCAB.json, not a motion file.")
+            raise DataError("--primitive and --behavior go with a vocabulary (VOCAB.json or "
+                            "VOCAB.npz), not a motion file.")
+        bar(0.0, f"reading {Path(args.input).name}")
         motion, what = read_motion(args, args.input), args.input
     a, b = _frame_range(args.frames, motion.n_frames)
     motion = motion.frames(a, b)
+    bar(0.2, "loading the humanoid")
     model = load_humanoid(args.model) if args.model else load_humanoid()
     mapping = {}
     for item in args.map or ():
@@ -250,10 +272,12 @@ def cmd_render(args: argparse.Namespace) -> int:
             raise DataError(f"--map takes SOURCE_JOINT=HUMANOID_BODY (e.g. Hips=root); got "
                             f"{item!r}")
         mapping[src] = body
+    bar(0.25, f"retargeting {motion.n_frames} frames")
     ref = retarget(model, motion, mapping=mapping or None)
     qpos = np.asarray(ref.qpos)
     note = "kinematic"
     if args.physics:
+        bar(0.35, "tracking under physics")
         res = track(model, qpos, motion.fps, support=not args.no_support)
         qpos = np.asarray(res.qpos)
         note = f"physics, joint RMS {res.rms_total:.3f} rad, " + (
@@ -263,18 +287,26 @@ def cmd_render(args: argparse.Namespace) -> int:
     step = max(1, int(round(motion.fps / args.video_fps)))
     fps = motion.fps / step
     render = render_gif if args.output.lower().endswith(".gif") else render_mp4
+    bar(0.5, f"rendering {len(qpos[::step])} frames at {size[0]}x{size[1]}")
     out = render(model, qpos[::step], fps, args.output, size=size, camera=args.camera)
+    bar(1.0, f"wrote {Path(out).name}")
     _out(f"wrote {out}: {what}, {len(qpos[::step])} frames at {fps:g} fps, {size[0]}x{size[1]}"
          f" ({note})")
     return 0
 
 
 def cmd_predict(args: argparse.Namespace) -> int:
+    with Progress("predict") as bar:
+        return _predict(args, bar)
+
+
+def _predict(args: argparse.Namespace, bar: Callable[[float, str], None]) -> int:
     import numpy as np
 
     from core.errors import DataError
 
-    vocab, models = _forward_models(args.vocab)
+    vocab, models = _forward_models(args.vocab, bar)
+    bar(0.5, f"reading {Path(args.motion).name}")
     obs = _observed(args, vocab, args.motion)
     f, k = args.frame, args.horizon
     if not 1 <= f < obs.n_frames - k:
@@ -287,6 +319,7 @@ def cmd_predict(args: argparse.Namespace) -> int:
         # The vocabulary's own motion: its models would remember what follows frame f.
         # Predict with models built without the segment holding it, as for new motion.
         p = int(vocab.primitive_labels[s])
+        bar(0.6, f"refitting the forward models without segment {s}")
         models = type(models)(**models.get_params()).fit(
             vocab, [x for x in range(vocab.n_segments) if x != s])
         alone = p >= 0 and int(np.sum(vocab.primitive_labels == p)) == 1
@@ -295,7 +328,9 @@ def cmd_predict(args: argparse.Namespace) -> int:
                 f"which holds frame {f}"
                 + (f"; P{p} has no other instance, so its figure is in-sample)" if alone
                    else ")"))
+    bar(0.9, f"predicting {k} frames from frame {f}")
     pred = models.predict(obs.values[f], k, previous=obs.values[max(0, f - models.history):f])
+    bar(1.0, "done")
     truth = obs.values[f + 1:f + 1 + k]
     cv = obs.values[f] + np.arange(1, k + 1)[:, None] * (obs.values[f] - obs.values[f - 1])
     err = np.sqrt(np.mean(np.sum((pred - truth) ** 2, axis=2), axis=1))
@@ -341,17 +376,25 @@ def _frame_range(text: str | None, n: int) -> tuple[int, int]:
 
 
 def cmd_make_session(args: argparse.Namespace) -> int:
+    import time
+
     from core.capture.synth import make_session
 
+    t0 = time.perf_counter()
     motion = read_motion(args, args.motion)
     frames = _frame_range(args.frames, motion.n_frames)
-    out = make_session(motion, args.output, cameras=args.cameras, size=_size(args.size),
-                       frames=frames, progress=ProgressBar(), light=args.light,
-                       scale=args.scale, thickness=args.thickness, remove=tuple(args.remove),
-                       holding=args.holding, masks=args.masks, noise=args.noise,
-                       jpeg=args.jpeg, drift=args.drift, seed=args.seed)
+    with Progress("make-session") as bar:
+        out = make_session(motion, args.output, cameras=args.cameras, size=_size(args.size),
+                           frames=frames, progress=bar, light=args.light,
+                           scale=args.scale, thickness=args.thickness,
+                           remove=tuple(args.remove), holding=args.holding, masks=args.masks,
+                           noise=args.noise, jpeg=args.jpeg, drift=args.drift, seed=args.seed,
+                           antialias=args.antialias, jobs=args.jobs)
+    images = args.cameras * (frames[1] - frames[0])
+    elapsed = time.perf_counter() - t0
     _out(f"wrote {out}: {args.cameras} cameras, frames {frames[0]}:{frames[1]}"
-         + ("" if args.masks else ", no masks (silhouettes from frames and plates)"))
+         + ("" if args.masks else ", no masks (silhouettes from frames and plates)")
+         + f"; {images} images in {elapsed:.1f} s ({elapsed / images:.3f} s each)")
     return 0
 
 
@@ -376,15 +419,15 @@ def cmd_carve(args: argparse.Namespace) -> int:
             "[" + ", ".join(f"{x:.4g}" for x in row) + "]" for row in bounds) + "]")
     carver = Carver(session.cameras, bounds, resolution=args.resolution,
                     tolerance=args.tolerance)
-    bar = ProgressBar()
     volumes, empty = [], []
-    for k, f in enumerate(range(a, b)):
-        try:
-            volumes.append(carver.carve(session.masks(f)))
-        except EmptyVolumeError:
-            volumes.append(None)
-            empty.append(f)
-        bar((k + 1) / (b - a), f"frame {f}")
+    with Progress("carve") as bar:
+        for k, f in enumerate(range(a, b)):
+            try:
+                volumes.append(carver.carve(session.masks(f)))
+            except EmptyVolumeError:
+                volumes.append(None)
+                empty.append(f)
+            bar((k + 1) / (b - a), f"frame {f}")
     save_volumes(volumes, list(range(a, b)), args.output)
     sizes = [len(v.points) for v in volumes if v is not None]
     _out(f"wrote {args.output}: {b - a} frames at {args.resolution}^3, voxel "
@@ -400,10 +443,11 @@ def cmd_capture(args: argparse.Namespace) -> int:
 
     session = open_session(args.session)
     a, b = _frame_range(args.frames, session.n_frames)
-    result = capture(session, frames=range(a, b), resolution=args.resolution, jobs=args.jobs,
-                     progress=ProgressBar(), keep_intermediate=bool(args.keep_intermediate),
-                     track=args.track,
-                     **({} if args.smooth is None else {"smooth_s": args.smooth}))
+    with Progress("capture") as bar:
+        result = capture(session, frames=range(a, b), resolution=args.resolution,
+                         jobs=args.jobs, progress=bar,
+                         keep_intermediate=bool(args.keep_intermediate), track=args.track,
+                         **({} if args.smooth is None else {"smooth_s": args.smooth}))
     save_motion(result.motion, args.output, units=args.out_units or "m")
     model = result.model
     chains = sorted(set(model.chains))
@@ -457,6 +501,10 @@ def cmd_convert_session(args: argparse.Namespace) -> int:
     return 0
 
 
+VOCAB_HELP = "vocabulary: the VOCAB.json derive wrote, or the VOCAB.npz beside it alone"
+"""Help of the commands' vocabulary argument (see :func:`is_vocabulary`)."""
+
+
 def _server_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--host", default="127.0.0.1", help="address to bind (default 127.0.0.1; "
                    "any other needs --token)")
@@ -473,7 +521,8 @@ def _server_options(p: argparse.ArgumentParser) -> None:
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="p2v", description="From a human performance to "
                                      "a robot skill vocabulary.")
-    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND",
+                                help="what to do (p2v COMMAND -h: its options)")
 
     p = sub.add_parser("info", help="frames, rate, duration, channels and joints of a motion")
     p.add_argument("file", help="motion file: .amc .bvh .csv .npz")
@@ -535,26 +584,30 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=cmd_derive)
 
     p = sub.add_parser("synthesize", help="motion from a primitive's or behaviour's flow field")
-    p.add_argument("vocab", metavar="VOCAB.json")
+    p.add_argument("vocab", metavar="VOCAB", help=VOCAB_HELP)
     which = p.add_mutually_exclusive_group(required=True)
-    which.add_argument("--primitive", type=int, metavar="ID")
-    which.add_argument("--behavior", type=int, metavar="ID")
+    which.add_argument("--primitive", type=int, metavar="ID",
+                       help="synthesise this primitive (its id in the vocabulary)")
+    which.add_argument("--behavior", type=int, metavar="ID",
+                       help="synthesise this behaviour: its primitives in turn")
     p.add_argument("--from", dest="start", metavar="MOTION:FRAME",
                    help="start from this frame of a motion (default: the mean start posture)")
     p.add_argument("--frames", type=int, help="frame limit")
     p.add_argument("--seed", type=int, help="sample behaviour transitions with this seed")
     p.add_argument("-o", "--output", required=True, metavar="OUT.bvh", help=".bvh .csv .npz")
     p.add_argument("--out-units", choices=tuple(UNITS), help="length unit of a .bvh output")
-    p.add_argument("--out-radians", action="store_true", help=argparse.SUPPRESS)
+    p.add_argument("--out-radians", action="store_true", help="write CSV angles in radians")
     add_motion_options(p)
     p.set_defaults(func=cmd_synthesize)
 
     p = sub.add_parser("render", help="a motion or a skill on the MuJoCo humanoid, as MP4 or GIF")
-    p.add_argument("input", metavar="MOTION|VOCAB.json", help="motion file, or a vocabulary "
-                   "with --primitive/--behavior")
+    p.add_argument("input", metavar="MOTION|VOCAB", help="motion file, or a vocabulary "
+                   "(VOCAB.json, or its VOCAB.npz alone) with --primitive/--behavior")
     which = p.add_mutually_exclusive_group()
-    which.add_argument("--primitive", type=int, metavar="ID")
-    which.add_argument("--behavior", type=int, metavar="ID")
+    which.add_argument("--primitive", type=int, metavar="ID",
+                       help="with a vocabulary: render this primitive")
+    which.add_argument("--behavior", type=int, metavar="ID",
+                       help="with a vocabulary: render this behaviour")
     p.add_argument("-o", "--output", required=True, metavar="OUT.mp4", help=".mp4 or .gif")
     p.add_argument("--physics", action="store_true", help="PD tracking under physics")
     p.add_argument("--no-support", action="store_true",
@@ -572,7 +625,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=cmd_render)
 
     p = sub.add_parser("predict", help="each primitive's prediction error from a frame")
-    p.add_argument("vocab", metavar="VOCAB.json")
+    p.add_argument("vocab", metavar="VOCAB", help=VOCAB_HELP)
     p.add_argument("motion", help="motion file")
     p.add_argument("--frame", type=int, required=True,
                    help="predict from this frame, with the frames before it as recent motion")
@@ -581,18 +634,22 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=cmd_predict)
 
     p = sub.add_parser("classify", help="label each frame with the primitive that models it")
-    p.add_argument("vocab", metavar="VOCAB.json")
+    p.add_argument("vocab", metavar="VOCAB", help=VOCAB_HELP)
     p.add_argument("motion", help="motion file")
-    p.add_argument("--method", choices=("window", "kalman"), default="window")
-    p.add_argument("-o", "--output", required=True, metavar="LABELS.csv")
+    p.add_argument("--method", choices=("window", "kalman"), default="window",
+                   help="window: prediction errors over a sliding window (default); kalman: "
+                        "each primitive's Kalman filter, frame by frame")
+    p.add_argument("-o", "--output", required=True, metavar="LABELS.csv",
+                   help="per-frame table frame,primitive,behavior")
     add_motion_options(p)
     p.set_defaults(func=cmd_classify)
 
     p = sub.add_parser("make-session", help="render a synthetic multi-camera session "
                        "(MuJoCo CMU humanoid) with ground truth")
     p.add_argument("motion", help="CMU .amc motion")
-    p.add_argument("-o", "--output", required=True, metavar="DIR")
-    p.add_argument("--cameras", type=int, default=8)
+    p.add_argument("-o", "--output", required=True, metavar="DIR",
+                   help="session folder to write (new or empty)")
+    p.add_argument("--cameras", type=int, default=8, help="cameras on the ring (default 8)")
     p.add_argument("--size", default="640x480", help="WIDTHxHEIGHT")
     p.add_argument("--frames", metavar="a:b", help="frame range of the motion")
     p.add_argument("--light", choices=("fixed", "tracking", "shadowless"), default="fixed",
@@ -615,14 +672,21 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--drift", type=float, default=0.0,
                    help="slow global light change: gain 1 +- drift over the session")
     p.add_argument("--seed", type=int, default=0, help="seed of the sensor noise")
+    p.add_argument("--no-antialias", dest="antialias", action="store_false",
+                   help="render frames and plates without multisampling: jagged edges, in "
+                        "about half the time; the masks are the same")
+    p.add_argument("--jobs", type=int, default=-1,
+                   help="processes rendering cameras at once (default -1: one per core)")
     add_motion_options(p)
     p.set_defaults(func=cmd_make_session)
 
     p = sub.add_parser("carve", help="voxel carving (visual hull) of a session's frames")
     p.add_argument("session", help="session folder, or a Middlebury folder")
-    p.add_argument("-o", "--output", required=True, metavar="VOLUMES.npz")
-    p.add_argument("--frames", metavar="a:b")
-    p.add_argument("--resolution", type=int, default=128)
+    p.add_argument("-o", "--output", required=True, metavar="VOLUMES.npz",
+                   help="the carved volumes, one per frame")
+    p.add_argument("--frames", metavar="a:b", help="frame range of the session (default all)")
+    p.add_argument("--resolution", type=int, default=128,
+                   help="voxels along the longest side (default 128)")
     p.add_argument("--tolerance", type=int, default=0,
                    help="cameras that may reject a voxel without carving it")
     p.add_argument("--bounds", type=float, nargs=6,
@@ -637,7 +701,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("-o", "--output", required=True, metavar="MOTION.bvh",
                    help=".bvh (or .csv .npz), session world frame")
     p.add_argument("--resolution", type=int, default=128, help="voxels along the longest side")
-    p.add_argument("--frames", metavar="a:b")
+    p.add_argument("--frames", metavar="a:b", help="frame range of the session (default all)")
     p.add_argument("--jobs", type=int, default=1, help="processes for the per-frame stages")
     p.add_argument("--smooth", type=float, metavar="SECONDS",
                    help="low-pass the joint positions over time with a Gaussian this wide "
@@ -653,7 +717,8 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("convert-session", help="write a Middlebury folder as a session folder")
     p.add_argument("source", help="Middlebury folder (*_par.txt and images)")
-    p.add_argument("-o", "--output", required=True, metavar="DIR")
+    p.add_argument("-o", "--output", required=True, metavar="DIR",
+                   help="session folder to write (new or empty)")
     p.set_defaults(func=cmd_convert_session)
 
     p = sub.add_parser("serve", help="the web application: sessions page, API and 3D viewer")

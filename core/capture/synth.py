@@ -16,6 +16,7 @@ import os
 from collections.abc import Callable
 from dataclasses import dataclass, fields
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import numpy.typing as npt
@@ -103,6 +104,9 @@ class SessionOptions:
     """Global light drift: the frames' gain is ``1 + drift sin(2 pi t / T)`` (0 to 0.5)."""
     seed: int = 0
     """Seed of the sensor noise."""
+    antialias: bool = True
+    """Multisample the frames and plates (the model's 4 samples a pixel); False renders
+    them aliased (jagged edges) in about half the time. The masks do not change."""
 
     def __post_init__(self) -> None:
         remove = (self.remove,) if isinstance(self.remove, str) else tuple(self.remove)
@@ -275,6 +279,307 @@ def _sensor(image: npt.NDArray[np.uint8], gain: float, noise: float,
     return np.clip(np.rint(out), 0, 255).astype(np.uint8)
 
 
+_CUBE = np.array([[i >> 2 & 1, i >> 1 & 1, i & 1] for i in range(8)], dtype=np.float64)
+"""(8, 3) corners of the unit cube."""
+
+WINDOW_MARGIN = 4
+"""Pixels added around a rendered window: antialiasing and the shadow map's filtering reach
+about one pixel past the geometry they come from."""
+
+
+def _geom_corners(model, data, geoms: npt.NDArray[np.int64]) -> npt.NDArray[np.float64]:
+    """(G * 8, 3) corners of each geom's world-aligned bounding box [m]: a capsule's or a
+    cylinder's from its axis and radius, any other geom's from its bounding sphere."""
+    pos = data.geom_xpos[geoms]  # (G, 3)
+    ext = np.repeat(model.geom_rbound[geoms][:, None], 3, axis=1)  # (G, 3) half extents
+    size = model.geom_size[geoms]
+    long = np.isin(model.geom_type[geoms], (3, 5))  # mjGEOM_CAPSULE, mjGEOM_CYLINDER
+    if long.any():
+        axis = data.geom_xmat[geoms[long]].reshape(-1, 3, 3)[:, :, 2]  # (L, 3) local z
+        ext[long] = np.abs(axis) * size[long, 1:2] + size[long, 0:1]
+    lo = pos - ext
+    return (lo[:, None, :] + 2 * ext[:, None, :] * _CUBE[None]).reshape(-1, 3)
+
+
+def _window(camera: Camera, points: npt.NDArray[np.float64]
+            ) -> tuple[int, int, int, int] | None:
+    """The pixel window ``(x0, y0, x1, y1)`` (x1, y1 exclusive) that holds the images of
+    ``points`` (N, 3) [m] with :data:`WINDOW_MARGIN`, clipped to the image (empty when they
+    all fall outside it); None when a point lies behind the camera (render it all)."""
+    w, h = camera.size
+    if not len(points):
+        return (0, 0, 0, 0)
+    cam = points @ camera.R_cam_world.T + camera.translation  # (N, 3)
+    if cam[:, 2].min() < 0.05:
+        return None
+    uv = cam[:, :2] / cam[:, 2:3] * np.diag(camera.matrix)[:2] + camera.matrix[:2, 2]
+    x0, y0 = np.floor(uv.min(axis=0)).astype(int) - WINDOW_MARGIN
+    x1, y1 = np.ceil(uv.max(axis=0)).astype(int) + WINDOW_MARGIN
+    x0, x1 = int(np.clip(x0, 0, w)), int(np.clip(x1, 0, w))
+    y0, y1 = int(np.clip(y0, 0, h)), int(np.clip(y1, 0, h))
+    return (x0, y0, x1, y1) if x0 < x1 and y0 < y1 else (0, 0, 0, 0)
+
+
+def _changed_points(corners: npt.NDArray[np.float64], shadow_light: tuple[float, ...] | None
+                    ) -> npt.NDArray[np.float64] | None:
+    """(N, 3) points [m] whose images bound every pixel the subject changes on a plate lit
+    by a light that does not move: its boxes' ``corners``, their mirror images in the
+    reflecting floor (z = 0) and, from ``shadow_light``, their shadows on it (the shadow of
+    a box from a point light is the hull of its corners' shadows). None when a corner is
+    not below the light (its shadow has no bound)."""
+    mirrored = corners * np.array([1.0, 1.0, -1.0])
+    if shadow_light is None:
+        return np.concatenate([corners, mirrored])
+    light = np.asarray(shadow_light, dtype=np.float64)
+    drop = light[2] - corners[:, 2]  # (N,)
+    if drop.min() <= 1e-6:
+        return None
+    shadows = light + (corners - light) * (light[2] / drop)[:, None]  # on z = 0
+    return np.concatenate([corners, mirrored, shadows])
+
+
+class _Renderer:
+    """An offscreen MuJoCo renderer kept for all of a session's images (its GL context,
+    render context and scenes are made once: making them takes about half a second). It
+    renders a model camera's whole view or a window of it (an off-centre frustum with the
+    same pixels), in colour or as the subject's mask (segmentation: flat colours, no
+    lights, shadows, reflections or antialiasing)."""
+
+    def __init__(self, model) -> None:
+        mujoco = _mujoco()
+        self._mujoco = mujoco
+        self._model = model
+        self.width = int(model.vis.global_.offwidth)
+        self.height = int(model.vis.global_.offheight)
+        self._gl = mujoco.GLContext(self.width, self.height)
+        self._gl.make_current()
+        self._con = mujoco.MjrContext(model, mujoco.mjtFontScale.mjFONTSCALE_150)
+        mujoco.mjr_setBuffer(mujoco.mjtFramebuffer.mjFB_OFFSCREEN, self._con)
+        maxgeom = 2 * model.ngeom + 100
+        self._scene = mujoco.MjvScene(model, maxgeom=maxgeom)
+        self._seg = mujoco.MjvScene(model, maxgeom=maxgeom)
+        self._seg.flags[mujoco.mjtRndFlag.mjRND_SEGMENT] = 1
+        self._seg.flags[mujoco.mjtRndFlag.mjRND_IDCOLOR] = 1
+        self._option = mujoco.MjvOption()
+        self._camera = mujoco.MjvCamera()
+        self._camera.type = mujoco.mjtCamera.mjCAMERA_FIXED
+
+    def use(self, camera: str) -> None:
+        """Render from the model camera named ``camera`` from now on."""
+        mujoco = self._mujoco
+        self._camera.fixedcamid = mujoco.mj_name2id(self._model, mujoco.mjtObj.mjOBJ_CAMERA,
+                                                    camera)
+        if self._camera.fixedcamid < 0:
+            raise CaptureError(f"camera {camera!r} is not in the model.")
+
+    def _draw(self, scene, data, size: tuple[int, int],
+              window: tuple[int, int, int, int] | None,
+              hide: frozenset[int] = frozenset()) -> npt.NDArray[np.uint8]:
+        """(h, w, 3) uint8 pixels (top row first) of ``window`` (x0, y0, x1, y1) of the
+        camera's ``size`` (W, H) image, or of all of it when None; in segmentation, the
+        model geoms ``hide`` are left out."""
+        mujoco = self._mujoco
+        self._gl.make_current()
+        mujoco.mjv_updateScene(self._model, data, self._option, None, self._camera,
+                               mujoco.mjtCatBit.mjCAT_ALL, scene)
+        if hide:
+            geom_type = int(mujoco.mjtObj.mjOBJ_GEOM)
+            for i in range(scene.ngeom):
+                g = scene.geoms[i]
+                if g.objtype == geom_type and g.objid in hide:
+                    g.segid = -1  # segmentation draws only geoms with a segid
+        w, h = size
+        x0, y0, x1, y1 = window if window is not None else (0, 0, w, h)
+        if window is not None and (x0, y0, x1, y1) != (0, 0, w, h):
+            # The same projection, cut down to the window: a pixel of the window is the
+            # pixel of the whole image it covers.
+            for cam in scene.camera:
+                top, bottom, centre = cam.frustum_top, cam.frustum_bottom, cam.frustum_center
+                pixel = (top - bottom) / h
+                left = centre - 0.5 * w * pixel
+                cam.frustum_top = top - y0 * pixel
+                cam.frustum_bottom = top - y1 * pixel
+                cam.frustum_center = left + 0.5 * (x0 + x1) * pixel
+                cam.frustum_width = 0.5 * (x1 - x0) * pixel  # MuJoCo's half width
+        rect = mujoco.MjrRect(0, 0, x1 - x0, y1 - y0)
+        mujoco.mjr_render(rect, scene, self._con)
+        out = np.empty((y1 - y0, x1 - x0, 3), dtype=np.uint8)
+        mujoco.mjr_readPixels(out, None, rect, self._con)
+        return out[::-1]
+
+    def colour(self, data, size: tuple[int, int],
+               window: tuple[int, int, int, int] | None = None) -> npt.NDArray[np.uint8]:
+        """(h, w, 3) uint8 RGB of the view or of ``window`` of it."""
+        return self._draw(self._scene, data, size, window)
+
+    def mask(self, data, size: tuple[int, int], geoms: npt.NDArray[np.int64],
+             window: tuple[int, int, int, int] | None = None,
+             hide: frozenset[int] = frozenset()) -> npt.NDArray[np.bool_]:
+        """(h, w) bool: the pixels of the view (or of ``window``) where one of ``geoms``
+        (model geom ids) is the nearest surface; ``hide``: other geoms that cannot be in
+        front of them, left out to save their drawing."""
+        rgb = self._draw(self._seg, data, size, window, hide)
+        scene = self._seg
+        if scene.ngeom < 255:  # segid + 1 fits the red channel; the others are 0
+            seg = rgb[:, :, 0]
+        else:
+            ids = rgb.astype(np.int32)
+            seg = ids[:, :, 0] | ids[:, :, 1] << 8 | ids[:, :, 2] << 16  # segid + 1; 0: none
+        lut = np.zeros(scene.ngeom + 2, dtype=bool)
+        wanted = set(int(g) for g in geoms)
+        geom_type = int(self._mujoco.mjtObj.mjOBJ_GEOM)
+        for i in range(scene.ngeom):
+            g = scene.geoms[i]
+            if g.segid >= 0 and g.objtype == geom_type and g.objid in wanted:
+                lut[g.segid + 1] = True
+        return lut.take(seg, mode="clip")
+
+    def close(self) -> None:
+        self._gl.make_current()
+        self._con.free()
+        self._gl.free()
+
+
+@dataclass(frozen=True)
+class _CameraJob:
+    """What one camera renders of a session (see :func:`_render_camera`)."""
+
+    camera: Camera
+    qpos: npt.NDArray[np.float64]
+    """(T, nq) humanoid joint positions of the frames."""
+    plate_qpos: npt.NDArray[np.float64]
+    """(nq,) joint positions of the background plate (the humanoid below the floor)."""
+    geoms: npt.NDArray[np.int64]
+    """(G,) model ids of the subject's geoms."""
+    folder: Path
+    """The session folder being written."""
+    options: SessionOptions
+    seed: np.random.SeedSequence
+    """Seed of this camera's sensor noise."""
+
+
+def _render_camera(renderer: _Renderer, model, job: _CameraJob,
+                   report: Callable[[int], None] | None = None) -> None:
+    """Render one camera's plate, frames and masks into ``job.folder`` with ``renderer``
+    (made for ``model``); ``report(t)`` after frame ``t``.
+
+    A light that does not move ('fixed', 'shadowless') leaves the plate unchanged except
+    where the subject, its shadow and its mirror image in the floor are: only that window
+    is rendered and set into the plate (the same pixels as a whole render, within a grey
+    level where a window's projection rounds differently). 'tracking' relights the whole
+    floor, so those frames render whole. The masks are segmentation renders of the view.
+    """
+    import cv2
+
+    mujoco = _mujoco()
+    opt, cam = job.options, job.camera
+    size = cam.size
+    data = mujoco.MjData(model)
+    rng = np.random.default_rng(job.seed)
+    suffix = ".png" if opt.jpeg is None else ".jpg"
+    params = [] if opt.jpeg is None else [int(cv2.IMWRITE_JPEG_QUALITY), int(opt.jpeg)]
+    shadow_light = FIXED_LIGHT_POS if opt.light == "fixed" else None
+    renderer.use(cam.name)
+    floor = frozenset(int(g) for g in np.flatnonzero(model.geom_bodyid == 0)
+                      if model.geom_type[g] == int(mujoco.mjtGeom.mjGEOM_PLANE)
+                      and abs(model.geom_pos[g][2]) < 1e-9 and model.geom_quat[g][0] == 1.0)
+    above = bool(cam.centre[2] > 0.0)
+    data.qpos[:] = job.plate_qpos
+    mujoco.mj_forward(model, data)
+    clean = renderer.colour(data, size)  # (H, W, 3) the plate without sensor noise
+    plate = _sensor(clean, 1.0, opt.noise, rng)
+    cv2.imwrite(str(job.folder / f"{cam.name}_background.png"), plate[:, :, ::-1])
+    n = len(job.qpos)
+    for t in range(n):
+        data.qpos[:] = job.qpos[t]
+        mujoco.mj_forward(model, data)
+        corners = _geom_corners(model, data, job.geoms)
+        window = None
+        if opt.light != "tracking":
+            points = _changed_points(corners, shadow_light)
+            window = None if points is None else _window(cam, points)
+        if window is None:
+            frame = renderer.colour(data, size)
+        else:
+            frame = clean.copy()
+            x0, y0, x1, y1 = window
+            if x1 > x0:
+                frame[y0:y1, x0:x1] = renderer.colour(data, size, window)
+        gain = 1.0 + opt.drift * np.sin(2 * np.pi * t / n)
+        img = _sensor(frame, gain, opt.noise, rng)
+        cv2.imwrite(str(job.folder / cam.name / f"{t + 1:06d}{suffix}"), img[:, :, ::-1],
+                    params)
+        if opt.masks:
+            mask = np.zeros((size[1], size[0]), dtype=np.uint8)
+            # The whole view (a window's projection rounds differently at a few edge
+            # pixels); the floor (z = 0) hides only what is below it: left out when nothing
+            # is, it costs nothing to draw.
+            hide = floor if above and corners[:, 2].min() >= 0.0 else frozenset()
+            sub = _window(cam, corners)
+            if sub is None or sub[2] > sub[0]:  # else the subject is out of view
+                mask[renderer.mask(data, size, job.geoms, hide=hide)] = 255
+            cv2.imwrite(str(job.folder / f"{cam.name}_masks" / f"{t + 1:06d}.png"), mask)
+        if report is not None:
+            report(t)
+
+
+_WORKER: dict[str, Any] = {}
+"""A render worker's model, progress queue and renderer (see :func:`_worker_init`)."""
+
+
+def _worker_init(model, queue) -> None:
+    _WORKER.update(model=model, queue=queue, renderer=None)
+
+
+def _worker_render(job: _CameraJob) -> None:
+    if _WORKER["renderer"] is None:  # one renderer per worker, for every camera it renders
+        _WORKER["renderer"] = _Renderer(_WORKER["model"])
+    queue = _WORKER["queue"]
+    _render_camera(_WORKER["renderer"], _WORKER["model"], job, lambda t: queue.put(1))
+
+
+def _render_cameras(model, jobs: list[_CameraJob], processes: int,
+                    done: Callable[[int], None]) -> None:
+    """Run every job, in ``processes`` worker processes (a camera at a time each, one
+    renderer each) or in this one (one renderer); ``done(k)`` after each k images."""
+    if processes <= 1 or len(jobs) <= 1:
+        renderer = _Renderer(model)
+        try:
+            for job in jobs:
+                _render_camera(renderer, model, job, lambda t: done(1))
+        finally:
+            renderer.close()
+        return
+    import multiprocessing
+    import queue as queues
+    from concurrent.futures import ProcessPoolExecutor
+
+    # spawn: a forked child would inherit this process's GL state.
+    ctx = multiprocessing.get_context("spawn")
+    progress = ctx.Queue()
+    with ProcessPoolExecutor(processes, mp_context=ctx, initializer=_worker_init,
+                             initargs=(model, progress)) as pool:
+        futures = [pool.submit(_worker_render, job) for job in jobs]
+        pending = set(futures)
+        while pending:
+            try:
+                done(progress.get(timeout=0.2))
+            except queues.Empty:
+                pass
+            for f in [f for f in pending if f.done()]:
+                pending.discard(f)
+                error = f.exception()
+                if error is not None:
+                    for other in pending:
+                        other.cancel()
+                    raise error
+        while True:
+            try:
+                done(progress.get_nowait())
+            except queues.Empty:
+                break
+
+
 def make_session(motion: Motion, out: str | os.PathLike[str], *, cameras: int = 8,
                  size: tuple[int, int] = (640, 480), frames: tuple[int, int] | None = None,
                  progress: Callable[[float, str], None] | None = None,
@@ -283,26 +588,36 @@ def make_session(motion: Motion, out: str | os.PathLike[str], *, cameras: int = 
                  fovy_deg: float = 45.0, light: str = "fixed", scale: float = 1.0,
                  thickness: float = 1.0, remove: tuple[str, ...] | list[str] = (),
                  holding: str | None = None, masks: bool = True, noise: float = 0.0,
-                 jpeg: int | None = None, drift: float = 0.0, seed: int = 0) -> Path:
+                 jpeg: int | None = None, drift: float = 0.0, seed: int = 0,
+                 antialias: bool = True, jobs: int = 1) -> Path:
     """Render a synthetic session of ``motion`` into the folder ``out`` (made new).
 
     ``radius``, ``height``, ``target`` and ``fovy_deg`` place the camera ring (see
     :func:`ring_cameras`); widen it for motions that travel beyond the default views. The
     other keywords are the fields of :class:`SessionOptions`: the subject (``scale``,
-    ``thickness``, ``remove``, ``holding``) and the nuisances (``light``, ``noise``,
-    ``jpeg``, ``drift``), recorded in ``session.toml`` (``notes`` and a ``[synthetic]``
-    table). ``ground_truth.npz`` lists only the bodies the subject has; with ``holding``
-    it adds ``stick_ends`` (T, 2, 3) [m], the held stick's two ends (not a joint).
+    ``thickness``, ``remove``, ``holding``), the nuisances (``light``, ``noise``,
+    ``jpeg``, ``drift``) and ``antialias``, recorded in ``session.toml`` (``notes`` and a
+    ``[synthetic]`` table). ``ground_truth.npz`` lists only the bodies the subject has;
+    with ``holding`` it adds ``stick_ends`` (T, 2, 3) [m], the held stick's two ends (not
+    a joint).
+
+    ``jobs`` processes render cameras at once (-1: one per core), each with one renderer
+    for all its images; with a light that does not move, a frame renders only the window
+    the subject changes (see :func:`_render_camera`). Each camera draws its sensor noise
+    from its own stream of ``seed``, so the files do not depend on ``jobs``.
+    ``progress(fraction, message)`` says what is being done.
 
     Raises:
         CaptureError: ``out`` is not empty, ``frames`` are outside the motion, or an option
             is invalid (the message says which and what it takes).
     """
-    import cv2
-
     opt = SessionOptions(light=light, scale=scale, thickness=thickness, remove=remove,
                          holding=holding, masks=masks, noise=noise, jpeg=jpeg, drift=drift,
-                         seed=seed)
+                         seed=seed, antialias=antialias)
+    if not isinstance(jobs, int) or not (jobs >= 1 or jobs == -1):
+        raise CaptureError(f"jobs must be a positive number of processes or -1 (one per "
+                           f"core); got {jobs!r}.")
+    report = progress or (lambda f, m: None)
     mujoco = _mujoco()
     out = Path(out)
     if out.exists() and any(out.iterdir()):
@@ -311,38 +626,21 @@ def make_session(motion: Motion, out: str | os.PathLike[str], *, cameras: int = 
     if not 0 <= a < b <= motion.n_frames:
         raise CaptureError(f"frames {a}:{b} are outside the motion (0:{motion.n_frames}).")
     motion = motion.frames(a, b)
+    n = motion.n_frames
+    report(0.0, f"building the humanoid and {cameras} cameras")
     cams = ring_cameras(cameras, size, radius=radius, height=height, target=target,
                         fovy_deg=fovy_deg)
     model = load_humanoid(cams, options=opt)
+    model.vis.global_.offwidth = max(int(model.vis.global_.offwidth), int(size[0]))
+    model.vis.global_.offheight = max(int(model.vis.global_.offheight), int(size[1]))
+    if not opt.antialias:
+        model.vis.quality.offsamples = 0
+    report(0.0, f"retargeting {n} frames")
     # Grounded without the stick, so a stick held low does not lift the subject.
     qpos = humanoid_qpos(load_humanoid(options=opt, stick=False), motion, root_scale=opt.scale)
     data = mujoco.MjData(model)
-    rng = np.random.default_rng(opt.seed)
-    suffix = ".png" if opt.jpeg is None else ".jpg"
-    params = [] if opt.jpeg is None else [int(cv2.IMWRITE_JPEG_QUALITY), int(opt.jpeg)]
-    out.mkdir(parents=True, exist_ok=True)
-    tmp = out / ".partial"
-    tmp.mkdir()
-    renderer = mujoco.Renderer(model, size[1], size[0])
-    seg = None
-    if opt.masks:
-        seg = mujoco.Renderer(model, size[1], size[0])
-        seg.enable_segmentation_rendering()
     body_geoms = np.flatnonzero(model.geom_bodyid > 0)
     stick = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, "stick")
-    # The background plate: the humanoid moved far below the floor (its own sensor noise,
-    # but no drift: the plate is the reference the drift is measured against).
-    data.qpos[:] = qpos[0]
-    data.qpos[2] = -100.0
-    mujoco.mj_forward(model, data)
-    for c in cams:
-        renderer.update_scene(data, camera=c.name)
-        plate = _sensor(renderer.render(), 1.0, opt.noise, rng)
-        cv2.imwrite(str(tmp / f"{c.name}_background.png"), plate[:, :, ::-1])
-        (tmp / c.name).mkdir()
-        if opt.masks:
-            (tmp / f"{c.name}_masks").mkdir()
-    n = motion.n_frames
     joints = np.empty((n, model.nbody - 1, 3))  # (T, B, 3) [m]
     stick_ends = np.empty((n, 2, 3))  # (T, 2, 3) [m]
     lo, hi = np.full(3, np.inf), np.full(3, -np.inf)
@@ -357,23 +655,32 @@ def make_session(motion: Motion, out: str | os.PathLike[str], *, cameras: int = 
         pad = model.geom_rbound[body_geoms][:, None]
         lo = np.minimum(lo, (reach - pad).min(axis=0))
         hi = np.maximum(hi, (reach + pad).max(axis=0))
-        gain = 1.0 + opt.drift * np.sin(2 * np.pi * t / n)
-        for c in cams:
-            renderer.update_scene(data, camera=c.name)
-            img = _sensor(renderer.render(), gain, opt.noise, rng)
-            cv2.imwrite(str(tmp / c.name / f"{t + 1:06d}{suffix}"), img[:, :, ::-1], params)
-            if seg is not None:
-                seg.update_scene(data, camera=c.name)
-                ids = seg.render()
-                mask = (ids[:, :, 1] == int(mujoco.mjtObj.mjOBJ_GEOM)) & \
-                    np.isin(ids[:, :, 0], body_geoms)
-                cv2.imwrite(str(tmp / f"{c.name}_masks" / f"{t + 1:06d}.png"),
-                            mask.astype(np.uint8) * 255)
-        if progress is not None:
-            progress((t + 1) / n, f"frame {t + 1} of {n}")
-    renderer.close()
-    if seg is not None:
-        seg.close()
+    out.mkdir(parents=True, exist_ok=True)
+    tmp = out / ".partial"
+    tmp.mkdir()
+    for c in cams:
+        (tmp / c.name).mkdir()
+        if opt.masks:
+            (tmp / f"{c.name}_masks").mkdir()
+    # The background plate: the humanoid moved far below the floor (its own sensor noise,
+    # but no drift: the plate is the reference the drift is measured against).
+    plate_qpos = qpos[0].copy()
+    plate_qpos[2] = -100.0
+    seeds = np.random.SeedSequence(opt.seed).spawn(len(cams))
+    work = [_CameraJob(c, qpos, plate_qpos, body_geoms, tmp, opt, s)
+            for c, s in zip(cams, seeds, strict=True)]
+    processes = min(len(cams), (os.cpu_count() or 1) if jobs == -1 else jobs)
+    total, count = n * len(cams), [0]
+    what = f"{len(cams)} cameras x {n} frames" + (f" in {processes} processes"
+                                                  if processes > 1 else "")
+
+    def done(k: int) -> None:
+        count[0] += k
+        report(count[0] / total, f"rendering {what}: {count[0]} of {total} images")
+
+    report(0.0, f"rendering {what}")
+    _render_cameras(model, work, processes, done)
+    report(1.0, "writing calibration and ground truth")
     write_calibration(cams, tmp / "calibration.toml")
     extra = {"stick_ends": stick_ends} if stick >= 0 else {}
     np.savez_compressed(tmp / "ground_truth.npz", joint_positions=joints,

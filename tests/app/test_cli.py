@@ -133,3 +133,173 @@ def test_derive_flags_default_to_the_learners_defaults():
     differ = {flag: (getattr(args, flag), defaults[param])
               for flag, param in DERIVE_OPTIONS.items() if getattr(args, flag) != defaults[param]}
     assert differ == {}
+
+
+def test_every_option_has_help():
+    """``p2v COMMAND -h`` explains every option and argument of every command."""
+    import argparse
+
+    from app.cli import build_parser
+
+    missing = []
+
+    def walk(parser: argparse.ArgumentParser, name: str) -> None:
+        for action in parser._actions:
+            if isinstance(action, argparse._HelpAction):
+                continue
+            if not action.help or action.help == argparse.SUPPRESS:
+                missing.append(f"{name} {'/'.join(action.option_strings) or action.dest}")
+            if isinstance(action, argparse._SubParsersAction):
+                for sub, p in action.choices.items():
+                    walk(p, f"{name} {sub}")
+
+    walk(build_parser(), "p2v")
+    assert missing == []
+
+
+class _Terminal:
+    """A stream that says it is a terminal and keeps what is written."""
+
+    def __init__(self) -> None:
+        self.text = ""
+
+    def isatty(self) -> bool:
+        return True
+
+    def write(self, s: str) -> int:
+        self.text += s
+        return len(s)
+
+    def flush(self) -> None:
+        pass
+
+
+def test_progress_redraws_one_line_on_a_terminal():
+    from app.progress import Progress
+
+    now = [100.0]
+    term = _Terminal()
+    with Progress("derive", stream=term, clock=lambda: now[0]) as bar:
+        bar(0.0, "segmenting")
+        now[0] += 0.05
+        bar(0.1, "too soon: not drawn")
+        now[0] += 10.0
+        bar(0.5, "embedding")
+        now[0] += 10.0
+        bar(1.0, "done")
+    lines = term.text.split("\r")[1:]
+    assert len(lines) == 3 and term.text.startswith("\r") and term.text.endswith("\n")
+    assert "\n" not in "".join(lines)[:-1]  # one line, redrawn in place
+    assert lines[0].startswith("derive [....................]   0% segmenting")
+    assert "[##########..........]  50% embedding" in lines[1]
+    assert lines[1].rstrip().endswith("0:10 elapsed, 0:10 left")
+    assert lines[2].startswith("derive [####################] 100% done")
+    assert lines[2].rstrip().endswith("0:20 elapsed")
+    assert len(lines[1]) == len(lines[2].rstrip("\n"))  # padded over the longer line
+
+
+def test_progress_is_silent_when_not_a_terminal():
+    import io
+
+    from app.progress import Progress
+
+    piped = io.StringIO()
+    with Progress("capture", stream=piped) as bar:
+        bar(0.5, "frame 1 of 2")
+        bar(1.0, "done")
+    assert piped.getvalue() == ""
+
+
+def _make_session_cmd(amc_01, out) -> list[str]:
+    return [sys.executable, "-m", "app", "make-session", str(amc_01), "-o", str(out),
+            "--cameras", "2", "--size", "64x48", "--frames", "0:2", "--jobs", "1"]
+
+
+def test_make_session_piped_prints_no_bar(amc_01, tmp_path):
+    """Piped (a log, CI), a long command's stderr holds no progress bar."""
+    import os
+
+    proc = subprocess.run(_make_session_cmd(amc_01, tmp_path / "s"), capture_output=True,
+                          text=True, env={**os.environ, "MUJOCO_GL": "egl"})
+    assert proc.returncode == 0, proc.stderr
+    assert "\r" not in proc.stderr and "%" not in proc.stderr
+    assert proc.stdout.startswith(f"wrote {tmp_path / 's'}: 2 cameras, frames 0:2")
+
+
+def test_make_session_on_a_terminal_shows_what_it_does(amc_01, tmp_path):
+    import os
+    import pty
+    import select
+
+    master, slave = pty.openpty()
+    proc = subprocess.Popen(_make_session_cmd(amc_01, tmp_path / "s"), stdout=subprocess.PIPE,
+                            stderr=slave, env={**os.environ, "MUJOCO_GL": "egl"})
+    os.close(slave)
+    seen = b""
+    while True:
+        ready, _, _ = select.select([master], [], [], 0.2)
+        if ready:
+            try:
+                chunk = os.read(master, 4096)
+            except OSError:  # the child closed the terminal
+                chunk = b""
+            if not chunk:
+                break
+            seen += chunk
+        elif proc.poll() is not None:
+            break
+    os.close(master)
+    assert proc.wait(timeout=60) == 0
+    text = seen.decode()
+    assert "\rmake-session [" in text and "100%" in text and "elapsed" in text
+    assert "building the humanoid" in text or "rendering" in text
+
+
+def test_is_vocabulary_by_suffix_and_by_the_document_member(tmp_path):
+    import numpy as np
+
+    from app.cli import is_vocabulary
+    from core.io import save_motion
+    from core.motion import Motion
+
+    np.savez(tmp_path / "v.npz", document=np.frombuffer(b"{}", dtype=np.uint8),
+             features=np.zeros((2, 2)))
+    save_motion(Motion(np.zeros((3, 1)), ["a.rx"], 30.0), tmp_path / "m.npz")
+    (tmp_path / "broken.npz").write_text("not a zip")
+    assert is_vocabulary(str(tmp_path / "v.npz"))
+    assert is_vocabulary(str(tmp_path / "V.JSON"))  # by its suffix: load_vocabulary checks
+    assert not is_vocabulary(str(tmp_path / "m.npz"))
+    assert not is_vocabulary(str(tmp_path / "broken.npz"))  # the motion reader says why
+    assert not is_vocabulary(str(tmp_path / "walk.bvh"))
+
+
+def test_a_vocabulary_npz_alone_works_wherever_a_vocabulary_goes(tmp_path, capsys):
+    """The sidecar .npz holds the whole vocabulary: synthesize, predict, classify and
+    render take it alone; a motion given as the vocabulary is refused in one line."""
+    import shutil
+
+    from core.io import save_motion
+    from tests.utils.synthetic import repeated_behaviours
+
+    motion, _ = repeated_behaviours(blocks=False)
+    src = tmp_path / "m.csv"
+    save_motion(motion, src)
+    assert main(["derive", str(src), "--fps", "60", "-o", str(tmp_path / "v.json")]) == 0
+    alone = tmp_path / "alone"
+    alone.mkdir()
+    shutil.copy(tmp_path / "v.npz", alone / "v.npz")
+    vocab = str(alone / "v.npz")
+    capsys.readouterr()
+    assert main(["synthesize", vocab, "--primitive", "0", "-o", str(tmp_path / "p.csv")]) == 0
+    assert "end region reached" in capsys.readouterr().out
+    assert main(["predict", vocab, str(src), "--fps", "60", "--frame", "30"]) == 0
+    assert "constant velocity" in capsys.readouterr().out
+    assert main(["classify", vocab, str(src), "--fps", "60", "-o",
+                 str(tmp_path / "l.csv")]) == 0
+    assert main(["render", vocab, "-o", str(tmp_path / "x.mp4")]) == 2
+    assert "is a vocabulary: give --primitive ID or --behavior ID" in capsys.readouterr().err
+    motion_npz = tmp_path / "m.npz"
+    save_motion(motion, motion_npz)
+    assert main(["classify", str(motion_npz), str(src), "-o", str(tmp_path / "l.csv")]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "m.npz is not a vocabulary" in err

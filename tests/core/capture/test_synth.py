@@ -157,16 +157,124 @@ def test_make_session_flags_parse_and_a_bad_body_exits_2(tmp_path, amc_01, capsy
     args = build_parser().parse_args([
         "make-session", str(amc_01), "-o", str(tmp_path / "s"), "--light", "tracking",
         "--scale", "0.9", "--thickness", "1.5", "--remove", "lradius", "--remove", "ltibia",
-        "--holding", "rhand", "--no-masks", "--noise", "3", "--jpeg", "70", "--drift", "0.2"])
+        "--holding", "rhand", "--no-masks", "--noise", "3", "--jpeg", "70", "--drift", "0.2",
+        "--no-antialias", "--jobs", "2"])
     assert (args.light, args.scale, args.thickness, args.remove, args.holding, args.masks,
-            args.noise, args.jpeg, args.drift) == \
-        ("tracking", 0.9, 1.5, ["lradius", "ltibia"], "rhand", False, 3.0, 70, 0.2)
+            args.noise, args.jpeg, args.drift, args.antialias, args.jobs) == \
+        ("tracking", 0.9, 1.5, ["lradius", "ltibia"], "rhand", False, 3.0, 70, 0.2, False, 2)
     defaults = build_parser().parse_args(["make-session", str(amc_01), "-o", "x"])
-    assert (defaults.light, defaults.masks, defaults.remove, defaults.jpeg) == \
-        ("fixed", True, [], None)
+    assert (defaults.light, defaults.masks, defaults.remove, defaults.jpeg,
+            defaults.antialias, defaults.jobs) == ("fixed", True, [], None, True, -1)
     code = main(["make-session", str(amc_01), "-o", str(tmp_path / "s"), "--cameras", "2",
                  "--size", "64x48", "--frames", "0:1", "--remove", "lforearm"])
     err = capsys.readouterr().err
     assert code == 2 and err.count("\n") == 1
     assert err.startswith("p2v make-session: error: bodies ['lforearm'] are not bodies of "
                           "the humanoid. Available: ['root', ")
+
+
+def test_a_window_of_the_view_renders_the_same_pixels(motion_01):
+    """Only the window the subject, its shadow and its reflection fall in is rendered into
+    the plate: outside it the whole view equals the plate, inside within rounding; the
+    masks are the segmentation of the whole view, as MuJoCo's own renderer gives it."""
+    from core.capture.synth import (
+        FIXED_LIGHT_POS,
+        SessionOptions,
+        _changed_points,
+        _geom_corners,
+        _Renderer,
+        _window,
+        humanoid_qpos,
+        load_humanoid,
+        ring_cameras,
+    )
+
+    opt = SessionOptions()
+    cams = ring_cameras(3, (160, 120))
+    model = load_humanoid(cams, options=opt)
+    qpos = humanoid_qpos(load_humanoid(options=opt, stick=False), motion_01.frames(600, 700))
+    data = mujoco.MjData(model)
+    geoms = np.flatnonzero(model.geom_bodyid > 0)
+    ours = _Renderer(model)
+    theirs = mujoco.Renderer(model, 120, 160)
+    theirs.enable_segmentation_rendering()
+    try:
+        plates = []
+        data.qpos[:] = qpos[0]
+        data.qpos[2] = -100.0
+        mujoco.mj_forward(model, data)
+        for c in cams:
+            ours.use(c.name)
+            plates.append(ours.colour(data, c.size))
+        differ = total = hidden = 0
+        for t in (0, 50, 99):
+            data.qpos[:] = qpos[t]
+            mujoco.mj_forward(model, data)
+            corners = _geom_corners(model, data, geoms)
+            for c, plate in zip(cams, plates, strict=True):
+                ours.use(c.name)
+                whole = ours.colour(data, c.size)
+                x0, y0, x1, y1 = _window(c, _changed_points(corners, FIXED_LIGHT_POS))
+                assert 0 < (x1 - x0) * (y1 - y0) < 160 * 120
+                outside = np.ones((120, 160), bool)
+                outside[y0:y1, x0:x1] = False
+                np.testing.assert_array_equal(whole[outside], plate[outside])
+                d = np.abs(ours.colour(data, c.size, (x0, y0, x1, y1)).astype(int)
+                           - whole[y0:y1, x0:x1])
+                differ += int((d.max(axis=2) > 0).sum())
+                total += d.shape[0] * d.shape[1]
+                theirs.update_scene(data, camera=c.name)
+                ids = theirs.render()
+                mask = (ids[:, :, 1] == int(mujoco.mjtObj.mjOBJ_GEOM)) & np.isin(ids[:, :, 0],
+                                                                                 geoms)
+                np.testing.assert_array_equal(ours.mask(data, c.size, geoms), mask)
+                if corners[:, 2].min() >= 0:  # nothing below the floor: it hides nothing
+                    hidden += 1
+                    np.testing.assert_array_equal(ours.mask(data, c.size, geoms,
+                                                            hide=frozenset({0})), mask)
+        assert differ / total < 0.005 and hidden > 0
+    finally:
+        ours.close()
+        theirs.close()
+
+
+def test_processes_antialiasing_and_progress(tmp_path, motion_01):
+    """One process or two write the same files (each camera has its own noise stream);
+    antialias=False changes the frames' edges, not the masks; progress says what is being
+    done, up to 1."""
+    import cv2
+
+    from core.capture.synth import make_session
+
+    common = {"cameras": 2, "size": (64, 48), "frames": (600, 602), "noise": 2.0}
+    calls = []
+    one = make_session(motion_01, tmp_path / "one", **common, jobs=1,
+                       progress=lambda f, m: calls.append((f, m)))
+    two = make_session(motion_01, tmp_path / "two", **common, jobs=2)
+    files = sorted(p.relative_to(one) for p in one.rglob("*") if p.is_file())
+    assert files == sorted(p.relative_to(two) for p in two.rglob("*") if p.is_file())
+    for f in files:
+        if f.suffix == ".png":
+            np.testing.assert_array_equal(cv2.imread(str(one / f)), cv2.imread(str(two / f)))
+    fractions = [f for f, _ in calls]
+    assert fractions == sorted(fractions) and fractions[-1] == 1.0
+    said = " | ".join(m for _, m in calls)
+    assert "building the humanoid and 2 cameras" in said and "retargeting 2 frames" in said
+    assert "rendering 2 cameras x 2 frames: 4 of 4 images" in said
+    rough = make_session(motion_01, tmp_path / "rough", **common, antialias=False)
+    for cam in ("cam1", "cam2"):
+        for i in (1, 2):
+            name = f"{i:06d}.png"
+            np.testing.assert_array_equal(cv2.imread(str(one / f"{cam}_masks" / name)),
+                                          cv2.imread(str(rough / f"{cam}_masks" / name)))
+    assert "antialias = false" in (rough / "session.toml").read_text()
+
+
+def test_jobs_must_be_a_number_of_processes(tmp_path, motion_01):
+    from core.capture.errors import CaptureError
+    from core.capture.synth import make_session
+
+    with pytest.raises(CaptureError, match=r"jobs must be a positive number of processes or "
+                                           r"-1 \(one per core\); got 0"):
+        make_session(motion_01, tmp_path / "x", cameras=2, size=(64, 48), frames=(0, 1),
+                     jobs=0)
