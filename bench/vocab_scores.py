@@ -115,6 +115,9 @@ CANDIDATES = {
     "share 0.85": {"share": 0.85},
     "unweighted, share 0.85": {"extent_weight": 0.0, "share": 0.85},
     "runs of 1 s": {"min_run_s": 1.0},
+    "no entries": {"entry_s": 0.0},
+    "entries from 0.5 s": {"entry_s": 0.5},
+    "entries from 2 s": {"entry_s": 2.0},
     "published meta level": {"behaviors": "meta", "min_run_s": 1.0, "extent_weight": 0.0},
 }
 """Settings the defaults were chosen from (the first is the chosen one)."""
@@ -263,6 +266,13 @@ def suite_main(jobs: int) -> None:
     print("\nLeave-one-group-out: each group scored with the candidate best on the others")
     print(table(["group", *CANDIDATES, "chosen without it", "held-out acc"],
                 [[g, *[scores[c][g] for c in CANDIDATES], logo[g][0], logo[g][1]]
+                 for g in groups]))
+    f1 = {c: {g: mean([r for r in per[c] if r["group"] == g], "boundary_f1") for g in groups}
+          for c in CANDIDATES}
+    logo_f1 = leave_one_group_out(f1)
+    print("\nLeave-one-group-out on behaviour boundary F1 (where the entry movements count)")
+    print(table(["group", *CANDIDATES, "chosen without it", "held-out F1"],
+                [[g, *[f1[c][g] for c in CANDIDATES], logo_f1[g][0], logo_f1[g][1]]
                  for g in groups]))
     print("\nPer trial (defaults): truth k, p2v behaviours, accuracy, peers' accuracy")
     print(table(["trial", "k", "p2v k", "segments", "primitives", "p2v acc",

@@ -23,7 +23,7 @@ from core.manifold import StIsomap
 from core.vocab.primitives import renumber
 
 __all__ = ["BehaviorResult", "derive_behaviors", "meta_level", "rare_transitions",
-           "absorb_short_runs", "join_short_runs", "MIN_RECURRENCE",
+           "absorb_short_runs", "join_short_runs", "MIN_RECURRENCE", "ENTRY_S",
            "refine_boundaries", "primitive_sequence"]
 
 _RADIUS = 0.5
@@ -34,6 +34,15 @@ MIN_RECURRENCE = 3
 _TYPICAL = 0.95
 """Share of a behaviour's own frames that count as typical of it: a boundary moves back
 to where frames stop being that likely under the behaviour it ends."""
+ENTRY_S = 1.0
+"""A stretch at a behaviour boundary that neither behaviour's frames resemble and that lasts
+at least this long [s] is the movement into the next behaviour (sitting down to look around,
+standing up to clap) and belongs to it; chosen by leave-one-group-out on the development
+suite (0.5 to 3 s tried; 0 turns it off)."""
+_FENCE = 1.5
+"""Tukey's fence: a frame lies outside a behaviour when its negative log-likelihood under the
+behaviour's median and spread exceeds the upper quartile of the behaviour's own frames by
+this many interquartile ranges."""
 _JITTER = 0.01
 """Share of a segment's own (normalised) embedding added to its one-hot point, so that
 neighbours within a label are ranked by similarity."""
@@ -153,7 +162,7 @@ def _neg_loglik(z: npt.NDArray[np.float64], mean: npt.NDArray[np.float64],
 
 
 def refine_boundaries(frame_labels: npt.ArrayLike, features: npt.ArrayLike, fps: float,
-                      window_s: float) -> npt.NDArray[np.int64]:
+                      window_s: float, entry_s: float = ENTRY_S) -> npt.NDArray[np.int64]:
     """Move each behaviour boundary to the best frame within ``window_s`` of it.
 
     Segment edges are only as fine as the segmentation; each boundary between behaviours X
@@ -161,6 +170,12 @@ def refine_boundaries(frame_labels: npt.ArrayLike, features: npt.ArrayLike, fps:
     frames likelier under Y (a diagonal Gaussian per behaviour over standardised,
     quarter-second smoothed features), then back to where the frames stop being typical of
     X: a behaviour ends when the performer leaves it, not halfway into the next one.
+
+    A movement into the next behaviour can last longer than the window and resemble
+    neither side (sitting down before looking around, standing up before clapping
+    standing): the split gives it to the side it is less unlike, usually X. When the frames
+    around a boundary that lie outside both behaviours (:func:`_entries`) span at least
+    ``entry_s`` seconds, the boundary moves back to where they begin; 0 turns this off.
     """
     fl = np.asarray(frame_labels, dtype=np.int64)
     f = np.asarray(features, dtype=np.float64)
@@ -191,6 +206,48 @@ def refine_boundaries(frame_labels: npt.ArrayLike, features: npt.ArrayLike, fps:
             c -= 1
         out[a:c] = x
         out[c:b] = y
+    if entry_s > 0 and len(cuts):
+        out = _entries(out, z, entry_s * fps)
+    return out
+
+
+def _robust_model(z: npt.NDArray[np.float64]) -> tuple[npt.NDArray[np.float64],
+                                                      npt.NDArray[np.float64], float]:
+    """Median and spread (scaled median absolute deviation, floored as in
+    :func:`refine_boundaries`) of a behaviour's frames ``z`` (n, D), and the Tukey fence of
+    their negative log-likelihoods. Robust, so that the frames of a transition the coarse
+    labels gave the behaviour (a tenth of a short one's) do not widen it."""
+    med = np.median(z, axis=0)
+    sd = np.maximum(1.4826 * np.median(np.abs(z - med), axis=0), 0.1)
+    q1, q3 = np.quantile(_neg_loglik(z, med, sd), [0.25, 0.75])
+    return med, sd, float(q3 + _FENCE * (q3 - q1))
+
+
+def _entries(labels: npt.NDArray[np.int64], z: npt.NDArray[np.float64], min_frames: float
+             ) -> npt.NDArray[np.int64]:
+    """``labels`` with each boundary X -> Y moved back to the start of the frames around it
+    that lie outside both X and Y (beyond each one's fence), when those frames span at least
+    ``min_frames``: a movement of its own at the hand-over is the entry into Y. Shorter
+    stretches are hand-overs and keep the boundary where the likelihoods put it."""
+    ids = np.unique(labels[labels >= 0])
+    models = {int(b): _robust_model(z[labels == b]) for b in ids}
+    cuts = np.flatnonzero((labels[1:] != labels[:-1]) & (labels[1:] >= 0)
+                          & (labels[:-1] >= 0)) + 1
+    out = labels.copy()
+    for k, e in enumerate(cuts):
+        x, y = int(labels[e - 1]), int(labels[e])
+        lo = (cuts[k - 1] + e) // 2 if k > 0 else 0
+        hi = (e + cuts[k + 1]) // 2 if k + 1 < len(cuts) else len(labels)
+        mx, sx, fx = models[x]
+        my, sy, fy = models[y]
+        # Going back from the boundary: frames of X outside X; going on: frames of Y
+        # outside Y. Each stretch ends at the first frame inside (or at a gap).
+        back = (labels[lo:e] == x) & (_neg_loglik(z[lo:e], mx, sx) > fx)
+        on = (labels[e:hi] == y) & (_neg_loglik(z[e:hi], my, sy) > fy)
+        s = e - (int(np.argmin(back[::-1])) if not back.all() else len(back))
+        u = e + (int(np.argmin(on)) if not on.all() else len(on))
+        if s < e and u - s >= min_frames:
+            out[s:e] = y
     return out
 
 
@@ -245,7 +302,7 @@ def _recurring(labels: npt.NDArray[np.int64], embedding: npt.NDArray[np.float64]
 def derive_behaviors(primitives: npt.ArrayLike, embedding: npt.ArrayLike, bounds: npt.ArrayLike,
                      features: npt.ArrayLike, fps: float, *, c_ctn: float, c_atn: float,
                      c_offset: float, n_components: int, min_run_s: float, refine_s: float,
-                     max_levels: int = 5) -> BehaviorResult:
+                     max_levels: int = 5, entry_s: float = ENTRY_S) -> BehaviorResult:
     """Behaviours, refined frame labels and the higher meta levels.
 
     Args:
@@ -254,6 +311,7 @@ def derive_behaviors(primitives: npt.ArrayLike, embedding: npt.ArrayLike, bounds
         bounds: (S, 2) [start, stop) frames.
         features: (T, D) the vocabulary's channels per frame (for boundary refinement).
         fps: frame rate in [Hz].
+        entry_s: see :func:`refine_boundaries`.
     """
     prim = np.asarray(primitives, dtype=np.int64)
     emb = np.asarray(embedding, dtype=np.float64)
@@ -269,7 +327,7 @@ def derive_behaviors(primitives: npt.ArrayLike, embedding: npt.ArrayLike, bounds
         frames[a:e] = beh[s]
     if refine_s > 0 and beh.max() > 0:
         outside = frames < 0  # frames between given segments (bounds edited by hand)
-        frames = refine_boundaries(frames, feats, fps, refine_s)
+        frames = refine_boundaries(frames, feats, fps, refine_s, entry_s)
         frames[outside] = -1
     levels: list[npt.NDArray[np.int64]] = []
     cur = beh

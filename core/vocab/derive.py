@@ -15,6 +15,7 @@ from core._validation import check_params as _check_params
 from core.errors import DataError
 from core.motion import Motion
 from core.vocab.behaviors import (
+    ENTRY_S,
     MIN_RECURRENCE,
     BehaviorResult,
     derive_behaviors,
@@ -103,8 +104,8 @@ def recurring_groups(labels: np.ndarray, durations: np.ndarray, *, n_labels: int
 def window_behaviors(features: np.ndarray, bounds: np.ndarray, fps: float, *, width_s: float,
                      parsimony: float, k_max: int, min_run_s: float, n_components: int,
                      primitives: np.ndarray | None = None, share: float = 1.0,
-                     refine_s: float = 0.0, weights: np.ndarray | None = None
-                     ) -> BehaviorResult:
+                     refine_s: float = 0.0, weights: np.ndarray | None = None,
+                     entry_s: float = ENTRY_S) -> BehaviorResult:
     """Behaviours of :class:`~core.vocab.windows.WindowBehaviors` as a
     :class:`~core.vocab.behaviors.BehaviorResult`.
 
@@ -142,7 +143,7 @@ def window_behaviors(features: np.ndarray, bounds: np.ndarray, fps: float, *, wi
     if refine_s > 0 and frames.max() > 0:
         # A window straddling a hand-over describes neither side: move each boundary to
         # the frame that best splits its neighbourhood (as the meta level does).
-        frames = refine_boundaries(frames, features, fps, refine_s)
+        frames = refine_boundaries(frames, features, fps, refine_s, entry_s)
         frames = np.where(of_segment >= 0, frames, -1)  # gaps stay outside every behaviour
     mid = np.minimum((bounds[:, 0] + bounds[:, 1]) // 2 // wb.step_, len(wb.descriptors_) - 1)
     d = wb.descriptors_[mid] - wb.descriptors_[mid].mean(axis=0)
@@ -186,6 +187,9 @@ class VocabularyLearner:
         n_components: embedding dimension at both levels.
         min_run_s: shortest behaviour run in [s].
         refine_s: how far a behaviour boundary may move to the best frame, in [s].
+        entry_s: frames at a behaviour boundary that resemble neither behaviour for at least
+            this long [s] are the movement into the next one (sitting down, standing up)
+            and join it (:func:`~core.vocab.behaviors.refine_boundaries`); 0 turns it off.
         min_len_s, max_len_s: segment length limits in [s].
         smooth_s: KCS smooths the limb centroids over this many seconds (a Gaussian's
             width) before it looks for the ends of swings; 1/60 is nearly none.
@@ -231,6 +235,7 @@ class VocabularyLearner:
         "n_components": [Interval("int", 1, None)],
         "min_run_s": [Interval("real", 0, None)],
         "refine_s": [Interval("real", 0, None)],
+        "entry_s": [Interval("real", 0, None)],
         "min_len_s": [Interval("real", 0, None, open_low=True)],
         "max_len_s": [Interval("real", 0, None, open_low=True)],
         "smooth_s": [Interval("real", 0, None)],
@@ -250,7 +255,8 @@ class VocabularyLearner:
                  c_ctn: float = 10.0, c_atn: float = 50.0, c_offset: float = 1.0,
                  ctn_support: int = 2, gap: float = 0.5, threshold: float | None = None,
                  n_components: int = 6,
-                 min_run_s: float = 2.0, refine_s: float = 0.5, min_len_s: float = 0.2,
+                 min_run_s: float = 2.0, refine_s: float = 0.5, entry_s: float = ENTRY_S,
+                 min_len_s: float = 0.2,
                  max_len_s: float = 1.5, smooth_s: float = 1 / 15,
                  max_shift_s: float = 0.1, channels: Sequence[str] | None = None,
                  behaviors: str = "windows", window_s: float = 1.0, parsimony: float = 1.0,
@@ -269,6 +275,7 @@ class VocabularyLearner:
         self.n_components = n_components
         self.min_run_s = min_run_s
         self.refine_s = refine_s
+        self.entry_s = entry_s
         self.min_len_s = min_len_s
         self.max_len_s = max_len_s
         self.smooth_s = smooth_s
@@ -377,14 +384,14 @@ class VocabularyLearner:
                                    parsimony=self.parsimony, k_max=self.max_behaviors,
                                    min_run_s=self.min_run_s, n_components=self.n_components,
                                    primitives=clusters, share=self.share,
-                                   refine_s=self.refine_s,
+                                   refine_s=self.refine_s, entry_s=self.entry_s,
                                    weights=extent_weights(motion.skeleton, feats.channels,
                                                           self.extent_weight))
         else:
             res = derive_behaviors(prim, st.embedding_, bounds, feats.values, motion.fps,
                                    c_ctn=self.c_ctn, c_atn=self.c_atn, c_offset=self.c_offset,
                                    n_components=self.n_components, min_run_s=self.min_run_s,
-                                   refine_s=self.refine_s)
+                                   refine_s=self.refine_s, entry_s=self.entry_s)
         timings["behaviors"] = time.perf_counter() - t
         n_p = max(int(prim.max()) + 1, 0)
         n_b = int(res.segment_labels.max()) + 1
@@ -411,5 +418,7 @@ def learner_from_params(params: Mapping[str, Any], *, n_jobs: int = 1) -> Vocabu
     kw = {k: params[k] for k in VocabularyLearner._constraints if k in params}
     # A vocabulary saved before channels were weighted found its behaviours unweighted.
     kw.setdefault("extent_weight", 0.0)
+    # One saved before entry movements joined the next behaviour kept the split's boundary.
+    kw.setdefault("entry_s", 0.0)
     kw["n_jobs"] = n_jobs
     return VocabularyLearner(**kw)

@@ -60,6 +60,31 @@ def test_86_01_behaviours_match_the_human_labels(motion_01, labels_path):
     assert vocab.frame_table().shape == (4579, 4)
 
 
+def test_86_09_entry_movements_join_the_behaviour_they_lead_into(motion_09, labels_path):
+    """86_09 walks, sits down and looks around, claps seated, stands up and claps standing.
+    The labels put sitting down in looking around and standing up in clapping standing; a
+    window over either resembles neither side and the split gave it to the behaviour
+    before (boundaries 1250 and 2918 for 1020 and 2830: F1 0.5). Frames that resemble
+    neither behaviour for ``entry_s`` (1 s) or more are the entry into the next one."""
+    labels = load_labels(labels_path, "86_09")
+    vocab = VocabularyLearner().fit(motion_09).vocabulary_
+    scores = score_trial(vocab.frame_behaviors, labels, 120)
+    assert scores["accuracy"] >= 0.9
+    assert scores["boundary_f1"] >= 0.8
+    split = VocabularyLearner(entry_s=0.0).fit(motion_09).vocabulary_
+    assert score_trial(split.frame_behaviors, labels, 120)["boundary_f1"] <= 0.5
+
+
+def test_a_vocabulary_saved_before_entries_derives_again_without_them():
+    from core.vocab.derive import learner_from_params
+
+    assert VocabularyLearner().entry_s == 1.0
+    assert learner_from_params({"refine_s": 0.5}).entry_s == 0.0
+    assert learner_from_params({"entry_s": 1.0}).entry_s == 1.0
+    with pytest.raises(ParameterError, match="entry_s"):
+        VocabularyLearner(entry_s=-1.0).check_params()
+
+
 def accuracy_86_01(motion, labels_path, **params):
     """Behaviour accuracy of a 30 fps copy of 86_01, scored on the labels' 120 fps frames."""
     with warnings.catch_warnings():
