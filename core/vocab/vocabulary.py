@@ -373,7 +373,9 @@ class Vocabulary:
             res = derive_behaviors(labels, self.embedding, self.bounds, self.features,
                                    self.fps, c_ctn=p["c_ctn"], c_atn=p["c_atn"],
                                    c_offset=p["c_offset"], n_components=p["n_components"],
-                                   min_run_s=p["min_run_s"], refine_s=p["refine_s"])
+                                   min_run_s=p["min_run_s"], refine_s=p["refine_s"],
+                                   # Vocabularies from before entry_s refined without it.
+                                   entry_s=p.get("entry_s", 0.0))
             # Behaviours that survive (most segments shared) keep their names.
             names_b = _carry_names(self.behavior_labels, res.segment_labels,
                                    self.behavior_names, int(res.segment_labels.max()) + 1,
