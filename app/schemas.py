@@ -104,6 +104,7 @@ class DeriveRequest(BaseModel):
     behaviors: Literal["windows", "meta"] | None = None
     share: float | None = Field(default=None, ge=0, le=1)
     extent_weight: float | None = Field(default=None, ge=0)
+    entry: float | None = Field(default=None, ge=0)
 
 
 class CaptureRequest(BaseModel):

@@ -18,7 +18,7 @@ DERIVE_OPTIONS = {
     "threshold": "threshold",
     "min_run": "min_run_s", "refine": "refine_s", "channels": "channels",
     "behaviors": "behaviors", "share": "share",
-    "extent_weight": "extent_weight",
+    "extent_weight": "extent_weight", "entry": "entry_s",
 }
 
 
