@@ -86,7 +86,7 @@ def cmd_derive(args: argparse.Namespace) -> int:
         max_shift_s=args.max_shift, gap=args.gap,
         threshold=args.threshold, min_run_s=args.min_run, refine_s=args.refine,
         behaviors=args.behaviors, share=args.share, extent_weight=args.extent_weight,
-        channels=channels, n_jobs=args.jobs)
+        entry_s=args.entry, channels=channels, n_jobs=args.jobs)
     with Progress("derive") as bar:
         learner.fit(motion, progress=bar, source={"file": Path(args.motion).name})
     vocab = learner.vocabulary_
@@ -163,7 +163,7 @@ def _forward_models(path: str, progress: Callable[[float, str], None] | None = N
     from core.vocab.vocabulary import load_vocabulary
 
     report = progress or (lambda f, m: None)
-    if not is_vocabulary(path):
+    if Path(path).is_file() and not is_vocabulary(path):  # a missing one: load_vocabulary
         raise DataError(f"{path} is not a vocabulary: give the VOCAB.json that derive wrote, "
                         "or the VOCAB.npz beside it (it holds the whole vocabulary).")
     report(0.0, f"reading {Path(path).name}")
@@ -577,6 +577,9 @@ def build_parser() -> argparse.ArgumentParser:
     g.add_argument("--extent-weight", type=float, default=0.5,
                    help="windows: a channel counts in proportion to the body beyond its "
                    "joint up to this share of the median joint's; 0 counts all alike")
+    g.add_argument("--entry", type=float, default=1.0,
+                   help="a behaviour starts where frames resembling neither neighbour begin, "
+                   "when they last at least this long [s] (sitting down, standing up); 0: off")
     g.add_argument("--channels", help="comma-separated channel names or patterns "
                    "(default: every joint angle plus root.pitch,root.roll)")
     g.add_argument("--jobs", type=int, default=1, help="processes (-1: one per core)")
@@ -676,7 +679,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help="render frames and plates without multisampling: jagged edges, in "
                         "about half the time; the masks are the same")
     p.add_argument("--jobs", type=int, default=-1,
-                   help="processes rendering cameras at once (default -1: one per core)")
+                   help="processes rendering cameras at once (default -1: one per core, "
+                        "given 150 images or more each)")
     add_motion_options(p)
     p.set_defaults(func=cmd_make_session)
 

@@ -1,17 +1,20 @@
 """Time per rendered image of ``make_session``: this checkout against an earlier revision's
 renderer, in the same run, and check that they write the same session.
 
-Each run renders a small session (``--frames`` frames of CMU 86_01 from ``--cameras``
-cameras at ``--size``) in its own process: the baseline's ``core`` (``--baseline``, default
-the revision before the renderer was reworked, unpacked with ``git archive``), then this
-checkout in one process and with one process per core. Runs alternate so that a change in
-the machine's load falls on every path alike. Prints the median over ``--runs`` of the wall
-and CPU time (this process and its workers, GL threads included) per image (a frame and its
-mask), the speed-ups, and how the two sessions differ: masks must be identical, frames may
-differ by rounding where only a window of the view is rendered.
+Each run renders two sessions of CMU 86_01 (``--frames`` frames and three times as many,
+from ``--cameras`` cameras at ``--size``) in their own processes: with the baseline's
+``core`` (``--baseline``, default the revision before the renderer was reworked, unpacked
+with ``git archive``), then with this checkout in one process, in one process per core, and
+in one process per core with ``antialias=False``. Runs alternate so that a change in the
+machine's load falls on every path alike. Prints medians over ``--runs`` of the wall and CPU
+time (this process and its workers, GL threads included) per image (a frame and its mask):
+for the longer session, start-up included, and per further image (the difference between
+the two sessions over the images it adds: what a long session costs an image). Then how the
+sessions differ from the baseline's: masks must be identical, frames may differ by rounding
+where only a window of the view is rendered (and at every edge without antialiasing).
 
-Run: MUJOCO_GL=egl python bench/make_session.py [--runs 3] [--frames 10] [--cameras 6]
-     [--size 640x480] [--light fixed] [--baseline 37013c8]   (about 1-2 minutes)
+Run: MUJOCO_GL=egl python bench/make_session.py [--runs 3] [--frames 4] [--cameras 4]
+     [--size 640x480] [--light fixed] [--baseline 37013c8]   (about 2-3 minutes)
 """
 
 from __future__ import annotations
@@ -55,13 +58,13 @@ print(json.dumps({"wall": wall, "cpu": cpu}))
 """
 
 
-def run(code_root: Path, out: Path, args: argparse.Namespace, jobs: str,
+def run(code_root: Path, out: Path, args: argparse.Namespace, frames: int, jobs: str,
         antialias: str) -> dict:
     w, h = args.size.lower().split("x")
     r = subprocess.run([sys.executable, "-c", TIMER, str(TRIALS["86_01"]), str(ASF), str(out),
-                        str(args.start), str(args.start + args.frames), str(args.cameras), w, h,
-                        args.light, jobs, antialias], cwd=code_root, capture_output=True, text=True,
-                       env={**os.environ, "PYTHONPATH": str(code_root)})
+                        str(args.start), str(args.start + frames), str(args.cameras), w, h,
+                        args.light, jobs, antialias], cwd=code_root, capture_output=True,
+                       text=True, env={**os.environ, "PYTHONPATH": str(code_root)})
     if r.returncode != 0:
         raise SystemExit(f"{code_root.name}: {r.stderr.strip()[-2000:]}")
     return json.loads(r.stdout.strip().splitlines()[-1])
@@ -91,19 +94,21 @@ def compare(old: Path, new: Path) -> dict:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--runs", type=int, default=3)
-    ap.add_argument("--frames", type=int, default=10)
+    ap.add_argument("--frames", type=int, default=4,
+                    help="frames of the shorter session (the longer has three times as many)")
     ap.add_argument("--start", type=int, default=600, help="first frame of 86_01")
-    ap.add_argument("--cameras", type=int, default=6)
+    ap.add_argument("--cameras", type=int, default=4)
     ap.add_argument("--size", default="640x480")
     ap.add_argument("--light", default="fixed", choices=("fixed", "tracking", "shadowless"))
     ap.add_argument("--baseline", default="37013c8", help="revision to compare with")
     args = ap.parse_args()
-    images = args.frames * args.cameras
+    lengths = (args.frames, 3 * args.frames)
+    images = [n * args.cameras for n in lengths]
     cores = str(min(os.cpu_count() or 1, args.cameras))
     paths = [("baseline", "1", "", "1"), ("this checkout", "1", "1", "1"),
-             ("this checkout", cores, "-1", "1"),
-             ("this checkout, antialias=False", cores, "-1", "0")]
-    times: dict[int, list[dict]] = {i: [] for i in range(len(paths))}
+             ("this checkout", cores, cores, "1"),
+             ("this checkout, antialias=False", cores, cores, "0")]
+    times: dict[tuple[int, int], list[dict]] = {}
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
         old = tmp / "baseline"
@@ -113,23 +118,37 @@ def main() -> None:
         with tarfile.open(fileobj=io.BytesIO(archive)) as tf:
             tf.extractall(old, filter="data")
         for r in range(args.runs):
-            for i, (_, _, jobs, antialias) in enumerate(paths):
-                out = tmp / f"s{i}_{r}"
-                times[i].append(run(old if i == 0 else ROOT, out, args, jobs, antialias))
-        last = args.runs - 1
+            for k, n in enumerate(lengths):
+                for i, (_, _, jobs, antialias) in enumerate(paths):
+                    out = tmp / f"s{i}_{k}_{r}"
+                    times.setdefault((i, k), []).append(
+                        run(old if i == 0 else ROOT, out, args, n, jobs, antialias))
+        last = f"1_{args.runs - 1}"
         diffs = [compare(tmp / f"s0_{last}", tmp / f"s{i}_{last}") for i in (1, 2, 3)]
-    base = {k: statistics.median(t[k] for t in times[0]) for k in ("wall", "cpu")}
+
+    def med(i: int, k: int, key: str) -> float:
+        return statistics.median(t[key] for t in times[(i, k)])
+
+    def per_image(i: int, key: str) -> tuple[float, float]:
+        whole = med(i, 1, key) / images[1]
+        further = (med(i, 1, key) - med(i, 0, key)) / (images[1] - images[0])
+        return whole, further
+
+    base = {key: per_image(0, key) for key in ("wall", "cpu")}
     rows = []
     for i, (name, procs, _, _) in enumerate(paths):
-        wall = statistics.median(t["wall"] for t in times[i])
-        cpu = statistics.median(t["cpu"] for t in times[i])
-        rows.append([name, procs, wall / images, cpu / images,
-                     f"{base['wall'] / wall:.2f}x", f"{base['cpu'] / cpu:.2f}x"])
-    print(f"make_session: {args.frames} frames of 86_01 x {args.cameras} cameras = {images} "
-          f"images at {args.size}, light {args.light}; median of {args.runs} runs; baseline = "
-          f"core at {args.baseline}, same machine, same run")
-    print(table(["renderer", "processes", "wall per image [s]", "CPU per image [s]",
-                 "speed-up (wall)", "speed-up (CPU)"], rows))
+        (wall, wall_more), (cpu, cpu_more) = per_image(i, "wall"), per_image(i, "cpu")
+        rows.append([name, procs, wall, wall_more, cpu, cpu_more,
+                     f"{base['wall'][0] / wall:.2f}x", f"{base['wall'][1] / wall_more:.2f}x",
+                     f"{base['cpu'][1] / cpu_more:.2f}x"])
+    print(f"make_session: 86_01 frames {args.start}+{lengths[0]} and +{lengths[1]} x "
+          f"{args.cameras} cameras = {images[0]} and {images[1]} images at {args.size}, light "
+          f"{args.light}; median of {args.runs} runs; baseline = core at {args.baseline}, same "
+          "machine, same run. 'per image': the longer session's time over its images, "
+          "start-up included; 'further': per image it adds to the shorter one")
+    print(table(["renderer", "processes", "wall/image [s]", "wall/further [s]",
+                 "CPU/image [s]", "CPU/further [s]", "speed-up wall", "wall further",
+                 "CPU further"], rows))
     print("\nthe same session as the baseline's?")
     for (name, procs, _, _), diff in zip(paths[1:], diffs, strict=True):
         print(f"  {name}, {procs} process(es): mask pixels that differ: {diff['mask_px']}; "

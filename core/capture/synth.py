@@ -12,6 +12,7 @@ fixed light, sensor noise, JPEG, a slow light drift), or leaves the masks out.
 
 from __future__ import annotations
 
+import copy
 import os
 from collections.abc import Callable
 from dataclasses import dataclass, fields
@@ -354,7 +355,13 @@ class _Renderer:
         self._gl = mujoco.GLContext(self.width, self.height)
         self._gl.make_current()
         self._con = mujoco.MjrContext(model, mujoco.mjtFontScale.mjFONTSCALE_150)
-        mujoco.mjr_setBuffer(mujoco.mjtFramebuffer.mjFB_OFFSCREEN, self._con)
+        self._flat_con = self._con
+        if model.vis.quality.offsamples:
+            # Segmentation draws without multisampling anyway; its own single-sample
+            # buffer saves resolving four samples a pixel to read it.
+            flat = copy.copy(model)
+            flat.vis.quality.offsamples = 0
+            self._flat_con = mujoco.MjrContext(flat, mujoco.mjtFontScale.mjFONTSCALE_150)
         maxgeom = 2 * model.ngeom + 100
         self._scene = mujoco.MjvScene(model, maxgeom=maxgeom)
         self._seg = mujoco.MjvScene(model, maxgeom=maxgeom)
@@ -401,10 +408,12 @@ class _Renderer:
                 cam.frustum_bottom = top - y1 * pixel
                 cam.frustum_center = left + 0.5 * (x0 + x1) * pixel
                 cam.frustum_width = 0.5 * (x1 - x0) * pixel  # MuJoCo's half width
+        con = self._flat_con if scene is self._seg else self._con
+        mujoco.mjr_setBuffer(mujoco.mjtFramebuffer.mjFB_OFFSCREEN, con)
         rect = mujoco.MjrRect(0, 0, x1 - x0, y1 - y0)
-        mujoco.mjr_render(rect, scene, self._con)
+        mujoco.mjr_render(rect, scene, con)
         out = np.empty((y1 - y0, x1 - x0, 3), dtype=np.uint8)
-        mujoco.mjr_readPixels(out, None, rect, self._con)
+        mujoco.mjr_readPixels(out, None, rect, con)
         return out[::-1]
 
     def colour(self, data, size: tuple[int, int],
@@ -436,6 +445,8 @@ class _Renderer:
 
     def close(self) -> None:
         self._gl.make_current()
+        if self._flat_con is not self._con:
+            self._flat_con.free()
         self._con.free()
         self._gl.free()
 
@@ -523,12 +534,32 @@ def _render_camera(renderer: _Renderer, model, job: _CameraJob,
             report(t)
 
 
+IMAGES_PER_PROCESS = 150
+"""With ``jobs=-1``, a render process for each this many images, up to one per core: a
+process costs about 2 s to start (Python, MuJoCo, the model, a GL context), a few percent
+of 150 images' rendering."""
+
+
+def _session_model(cameras: list[Camera], options: SessionOptions):
+    """The model a session renders: the subject of ``options`` and a model camera for each
+    of ``cameras``, its offscreen buffer as large as their images."""
+    model = load_humanoid(cameras, options=options)
+    model.vis.global_.offwidth = max(int(model.vis.global_.offwidth),
+                                     *(int(c.size[0]) for c in cameras))
+    model.vis.global_.offheight = max(int(model.vis.global_.offheight),
+                                      *(int(c.size[1]) for c in cameras))
+    if not options.antialias:
+        model.vis.quality.offsamples = 0
+    return model
+
+
 _WORKER: dict[str, Any] = {}
 """A render worker's model, progress queue and renderer (see :func:`_worker_init`)."""
 
 
-def _worker_init(model, queue) -> None:
-    _WORKER.update(model=model, queue=queue, renderer=None)
+def _worker_init(cameras: list[Camera], options: SessionOptions, queue) -> None:
+    # The model is built again here (a fifth of a second) rather than sent (12 MB).
+    _WORKER.update(model=_session_model(cameras, options), queue=queue, renderer=None)
 
 
 def _worker_render(job: _CameraJob) -> None:
@@ -538,10 +569,11 @@ def _worker_render(job: _CameraJob) -> None:
     _render_camera(_WORKER["renderer"], _WORKER["model"], job, lambda t: queue.put(1))
 
 
-def _render_cameras(model, jobs: list[_CameraJob], processes: int,
-                    done: Callable[[int], None]) -> None:
+def _render_cameras(model, cameras: list[Camera], options: SessionOptions,
+                    jobs: list[_CameraJob], processes: int, done: Callable[[int], None]) -> None:
     """Run every job, in ``processes`` worker processes (a camera at a time each, one
-    renderer each) or in this one (one renderer); ``done(k)`` after each k images."""
+    renderer each, ``model`` made again from ``cameras`` and ``options``) or in this one
+    (one renderer); ``done(k)`` after each k images."""
     if processes <= 1 or len(jobs) <= 1:
         renderer = _Renderer(model)
         try:
@@ -553,12 +585,13 @@ def _render_cameras(model, jobs: list[_CameraJob], processes: int,
     import multiprocessing
     import queue as queues
     from concurrent.futures import ProcessPoolExecutor
+    from concurrent.futures.process import BrokenProcessPool
 
     # spawn: a forked child would inherit this process's GL state.
     ctx = multiprocessing.get_context("spawn")
     progress = ctx.Queue()
     with ProcessPoolExecutor(processes, mp_context=ctx, initializer=_worker_init,
-                             initargs=(model, progress)) as pool:
+                             initargs=(cameras, options, progress)) as pool:
         futures = [pool.submit(_worker_render, job) for job in jobs]
         pending = set(futures)
         while pending:
@@ -572,6 +605,13 @@ def _render_cameras(model, jobs: list[_CameraJob], processes: int,
                 if error is not None:
                     for other in pending:
                         other.cancel()
+                    if isinstance(error, BrokenProcessPool):
+                        raise CaptureError(
+                            "a render process ended before its camera was done (out of memory? "
+                            "or started from a script whose top-level code is not under "
+                            "`if __name__ == '__main__':`, which a new process runs again); "
+                            "guard the script, or render in this process with jobs=1."
+                        ) from error
                     raise error
         while True:
             try:
@@ -601,11 +641,12 @@ def make_session(motion: Motion, out: str | os.PathLike[str], *, cameras: int = 
     with ``holding`` it adds ``stick_ends`` (T, 2, 3) [m], the held stick's two ends (not
     a joint).
 
-    ``jobs`` processes render cameras at once (-1: one per core), each with one renderer
-    for all its images; with a light that does not move, a frame renders only the window
-    the subject changes (see :func:`_render_camera`). Each camera draws its sensor noise
-    from its own stream of ``seed``, so the files do not depend on ``jobs``.
-    ``progress(fraction, message)`` says what is being done.
+    ``jobs`` processes render cameras at once (-1: one per core, but no more than one for
+    each :data:`IMAGES_PER_PROCESS` images), each with one renderer for all its images;
+    with a light that does not move, a frame renders only the window the subject changes
+    (see :func:`_render_camera`). Each camera draws its sensor noise from its own stream
+    of ``seed``, so the files do not depend on ``jobs``. ``progress(fraction, message)``
+    says what is being done.
 
     Raises:
         CaptureError: ``out`` is not empty, ``frames`` are outside the motion, or an option
@@ -630,11 +671,7 @@ def make_session(motion: Motion, out: str | os.PathLike[str], *, cameras: int = 
     report(0.0, f"building the humanoid and {cameras} cameras")
     cams = ring_cameras(cameras, size, radius=radius, height=height, target=target,
                         fovy_deg=fovy_deg)
-    model = load_humanoid(cams, options=opt)
-    model.vis.global_.offwidth = max(int(model.vis.global_.offwidth), int(size[0]))
-    model.vis.global_.offheight = max(int(model.vis.global_.offheight), int(size[1]))
-    if not opt.antialias:
-        model.vis.quality.offsamples = 0
+    model = _session_model(cams, opt)
     report(0.0, f"retargeting {n} frames")
     # Grounded without the stick, so a stick held low does not lift the subject.
     qpos = humanoid_qpos(load_humanoid(options=opt, stick=False), motion, root_scale=opt.scale)
@@ -669,8 +706,12 @@ def make_session(motion: Motion, out: str | os.PathLike[str], *, cameras: int = 
     seeds = np.random.SeedSequence(opt.seed).spawn(len(cams))
     work = [_CameraJob(c, qpos, plate_qpos, body_geoms, tmp, opt, s)
             for c, s in zip(cams, seeds, strict=True)]
-    processes = min(len(cams), (os.cpu_count() or 1) if jobs == -1 else jobs)
     total, count = n * len(cams), [0]
+    if jobs == -1:
+        cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else \
+            (os.cpu_count() or 1)
+        jobs = min(cores, max(1, total // IMAGES_PER_PROCESS))
+    processes = min(len(cams), jobs)
     what = f"{len(cams)} cameras x {n} frames" + (f" in {processes} processes"
                                                   if processes > 1 else "")
 
@@ -679,7 +720,7 @@ def make_session(motion: Motion, out: str | os.PathLike[str], *, cameras: int = 
         report(count[0] / total, f"rendering {what}: {count[0]} of {total} images")
 
     report(0.0, f"rendering {what}")
-    _render_cameras(model, work, processes, done)
+    _render_cameras(model, cams, opt, work, processes, done)
     report(1.0, "writing calibration and ground truth")
     write_calibration(cams, tmp / "calibration.toml")
     extra = {"stick_ends": stick_ends} if stick >= 0 else {}

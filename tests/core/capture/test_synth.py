@@ -175,8 +175,9 @@ def test_make_session_flags_parse_and_a_bad_body_exits_2(tmp_path, amc_01, capsy
 
 def test_a_window_of_the_view_renders_the_same_pixels(motion_01):
     """Only the window the subject, its shadow and its reflection fall in is rendered into
-    the plate: outside it the whole view equals the plate, inside within rounding; the
-    masks are the segmentation of the whole view, as MuJoCo's own renderer gives it."""
+    the plate: outside it the whole view equals the plate, inside within rounding; a whole
+    view and the masks (segmentation of the whole view) are what MuJoCo's own renderer
+    gives."""
     from core.capture.synth import (
         FIXED_LIGHT_POS,
         SessionOptions,
@@ -206,6 +207,10 @@ def test_a_window_of_the_view_renders_the_same_pixels(motion_01):
         for c in cams:
             ours.use(c.name)
             plates.append(ours.colour(data, c.size))
+            theirs.disable_segmentation_rendering()
+            theirs.update_scene(data, camera=c.name)
+            np.testing.assert_array_equal(plates[-1], theirs.render())  # the same renderer
+            theirs.enable_segmentation_rendering()
         differ = total = hidden = 0
         for t in (0, 50, 99):
             data.qpos[:] = qpos[t]
