@@ -66,3 +66,18 @@ def table(headers: list[str], rows: list[list[object]]) -> str:
     lines = ["  ".join(c.rjust(w) for c, w in zip(row, widths, strict=True)) for row in cells]
     lines.insert(1, "  ".join("-" * w for w in widths))
     return "\n".join(lines)
+
+
+def unpack_revision(rev: str, dest: Path, paths: tuple[str, ...] = ("core",)) -> Path:
+    """``paths`` of revision ``rev`` of this repository unpacked under ``dest`` (made), to run
+    a baseline's code in its own process in the same run: ``cwd=dest``."""
+    import io
+    import subprocess
+    import tarfile
+
+    dest.mkdir(parents=True, exist_ok=True)
+    archive = subprocess.run(["git", "archive", rev, *paths], cwd=ROOT, capture_output=True,
+                             check=True).stdout
+    with tarfile.open(fileobj=io.BytesIO(archive)) as tf:
+        tf.extractall(dest, filter="data")
+    return dest

@@ -20,13 +20,11 @@ Run: MUJOCO_GL=egl python bench/make_session.py [--runs 3] [--frames 4] [--camer
 from __future__ import annotations
 
 import argparse
-import io
 import json
 import os
 import statistics
 import subprocess
 import sys
-import tarfile
 import tempfile
 import time
 from pathlib import Path
@@ -36,7 +34,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 os.environ.setdefault("MUJOCO_GL", "egl")
 
-from bench._common import ASF, ROOT, TRIALS, table  # noqa: E402
+from bench._common import ASF, ROOT, TRIALS, table, unpack_revision  # noqa: E402
 
 TIMER = """
 import json, os, resource, sys, time, warnings
@@ -111,12 +109,7 @@ def main() -> None:
     times: dict[tuple[int, int], list[dict]] = {}
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
-        old = tmp / "baseline"
-        old.mkdir()
-        archive = subprocess.run(["git", "archive", args.baseline, "core"], cwd=ROOT,
-                                 capture_output=True, check=True).stdout
-        with tarfile.open(fileobj=io.BytesIO(archive)) as tf:
-            tf.extractall(old, filter="data")
+        old = unpack_revision(args.baseline, tmp / "baseline")
         for r in range(args.runs):
             for k, n in enumerate(lengths):
                 for i, (_, _, jobs, antialias) in enumerate(paths):

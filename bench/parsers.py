@@ -15,7 +15,6 @@ import argparse
 import json
 import subprocess
 import sys
-import tarfile
 import tempfile
 import time
 from pathlib import Path
@@ -24,7 +23,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from bench._common import ROOT, table  # noqa: E402
+from bench._common import ROOT, table, unpack_revision  # noqa: E402
 from tests.core.io.test_amc import chain_asf  # noqa: E402
 from tests.core.io.test_bvh import chain_bvh, wide_bvh  # noqa: E402
 
@@ -36,7 +35,8 @@ TIMER = """
 import json, statistics, sys, time, warnings
 warnings.simplefilter("ignore")
 from core.io import load_motion
-kind, path, asf, runs, cap = sys.argv[1], sys.argv[2], sys.argv[3] or None, int(sys.argv[4]), float(sys.argv[5])
+kind, path, asf = sys.argv[1], sys.argv[2], sys.argv[3] or None
+runs, cap = int(sys.argv[4]), float(sys.argv[5])
 times = []
 for _ in range(runs):
     t = time.perf_counter()
@@ -91,12 +91,7 @@ def main() -> None:
     args = ap.parse_args()
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
-        old = tmp / "baseline"
-        old.mkdir()
-        archive = subprocess.run(["git", "archive", args.baseline, "core"], cwd=ROOT,
-                                 capture_output=True, check=True).stdout
-        with tarfile.open(fileobj=__import__("io").BytesIO(archive)) as tf:
-            tf.extractall(old, filter="data")
+        old = unpack_revision(args.baseline, tmp / "baseline")
         rows, fits = [], {}
         slow: set[str] = set()
         for kind, n, path, asf in write_inputs(tmp):
