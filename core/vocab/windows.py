@@ -17,7 +17,8 @@ primitive sequence, :mod:`core.vocab.behaviors`, still there as ``behaviors="met
 which needs each hand-over between primitives to recur three times: on the development
 suite (``bench/suite``, ``python bench/vocab_scores.py --suite``) it reaches 0.72 / 0.78
 mean behaviour accuracy on the recombined CMU groups and 0.61 on four-minute performances,
-this 0.91 / 0.92 and 0.92 (suite mean 0.94; CMU 86_01 / 86_09 0.99 / 0.95).
+this 0.995 / 0.95 and 0.95 (suite mean 0.96; CMU 86_01 / 86_09 0.99 / 1.00, with the
+entry refinement of :func:`core.vocab.behaviors.refine_boundaries`).
 
 References:
     P. J. Rousseeuw, "Silhouettes: a graphical aid to the interpretation and validation of
