@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import io
+import zipfile
 from pathlib import Path
 
 import pytest
@@ -14,6 +16,16 @@ ROOT = Path(__file__).resolve().parents[2]
 BASE = "http://127.0.0.1:8000"
 """Where test clients send requests: a host the server answers to (the Host check)."""
 DEMO = ROOT / "sessions" / "demo"
+
+
+def zip_folder(folder: Path) -> bytes:
+    """A ``.zip`` of every file under ``folder``, named relative to it (a capture upload)."""
+    buf = io.BytesIO()
+    with zipfile.ZipFile(buf, "w") as z:
+        for p in sorted(folder.rglob("*")):
+            if p.is_file():
+                z.write(p, p.relative_to(folder))
+    return buf.getvalue()
 
 
 def upload_files(*names: str) -> list[tuple[str, tuple[str, bytes]]]:

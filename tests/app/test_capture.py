@@ -2,12 +2,10 @@
 
 from __future__ import annotations
 
-import io
-import zipfile
-
 import numpy as np
 
 from app.cli import main
+from tests.app.conftest import zip_folder
 
 
 def test_capture_command_writes_motion_and_record(tiny_session, tmp_path, capsys):
@@ -38,12 +36,8 @@ def test_capture_command_writes_motion_and_record(tiny_session, tmp_path, capsys
 
 
 def test_capture_job_then_derive(client, settings, tiny_session):
-    buf = io.BytesIO()
-    with zipfile.ZipFile(buf, "w") as z:
-        for p in tiny_session.rglob("*"):
-            if p.is_file():
-                z.write(p, p.relative_to(tiny_session))
-    s = client.post("/api/sessions", files=[("files", ("tiny.zip", buf.getvalue()))]).json()
+    s = client.post("/api/sessions", files=[("files", ("tiny.zip", zip_folder(tiny_session)))]
+                    ).json()
     assert s["kind"] == "capture"
     job = client.post(f"/api/sessions/{s['id']}/capture", json={"jobs": 2}).json()["job_id"]
     done = client.app.state.jobs.wait(job)

@@ -3,9 +3,7 @@ the labels CSV, the motion as BVH, the synthesised motions."""
 
 from __future__ import annotations
 
-import io
 import json
-import zipfile
 from pathlib import Path
 
 import numpy as np
@@ -14,7 +12,7 @@ from fastapi.testclient import TestClient
 
 from app.api.routes.downloads import download_name
 from app.main import create_app
-from tests.app.conftest import BASE, DEMO, upload_files
+from tests.app.conftest import BASE, DEMO, upload_files, zip_folder
 
 DATA = Path(__file__).resolve().parents[3] / "data"
 
@@ -173,12 +171,8 @@ def test_a_capture_whose_derive_fails_offers_derive_viewer_and_bvh(client, tiny_
                                                                    tmp_path):
     from core.io import load_motion
 
-    buf = io.BytesIO()
-    with zipfile.ZipFile(buf, "w") as z:
-        for p in tiny_session.rglob("*"):
-            if p.is_file():
-                z.write(p, p.relative_to(tiny_session))
-    s = client.post("/api/sessions", files=[("files", ("tiny.zip", buf.getvalue()))]).json()
+    s = client.post("/api/sessions", files=[("files", ("tiny.zip", zip_folder(tiny_session)))]
+                    ).json()
     sid = s["id"]
     assert not s["has_motion"] and s["frames"] is None and s["downloads"] == {}
     r = client.get(f"/api/sessions/{sid}/motion/download")
