@@ -113,13 +113,12 @@ def cmd_derive(args: argparse.Namespace) -> int:
 
 
 def write_labels(table, path: str) -> None:
-    """LABELS.csv: ``frame,segment,primitive,behavior``, one row per input frame."""
+    """LABELS.csv of a frame table (:func:`core.vocab.vocabulary.labels_csv`), atomically."""
     from core.io._text import atomic_write_text
+    from core.vocab.vocabulary import labels_csv
 
     Path(path).parent.mkdir(parents=True, exist_ok=True)
-    lines = ["frame,segment,primitive,behavior"]
-    lines += [",".join(str(int(v)) for v in row) for row in table]
-    atomic_write_text(path, "\n".join(lines) + "\n")
+    atomic_write_text(path, labels_csv(table))
 
 
 def cmd_serve(args: argparse.Namespace) -> int:

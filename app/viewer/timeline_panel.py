@@ -17,7 +17,8 @@ import numpy.typing as npt
 from app.viewer.state import UNASSIGNED_COLOUR, ClientState, label_colours
 from core.vocab.vocabulary import Vocabulary
 
-__all__ = ["frame_colours", "frame_segments", "timeline_image", "populate_timeline_tab",
+__all__ = ["frame_colours", "frame_segments", "timeline_image", "timeline_bars",
+           "with_playhead", "populate_timeline_tab",
            "update_timeline", "segment_edit_at", "TRANSPORT", "SPEEDS", "WIDTH"]
 
 WIDTH = 640
@@ -46,10 +47,10 @@ def frame_colours(vocab: Vocabulary) -> tuple[npt.NDArray[np.uint8], npt.NDArray
             label_colours(table[:, 3], vocab.n_behaviors))
 
 
-def timeline_image(vocab: Vocabulary, frame: int | None, width: int = WIDTH
-                   ) -> npt.NDArray[np.uint8]:
+def timeline_bars(vocab: Vocabulary, width: int = WIDTH) -> npt.NDArray[np.uint8]:
     """(2 ROW + GAP, width, 4) uint8 RGBA: the primitive bar over the behaviour bar, each
-    column the colour of the frame at its centre, the playhead at ``frame`` (None: none)."""
+    column the colour of the frame at its centre, without the playhead (they change only
+    with the vocabulary; the playhead moves 8 times a second)."""
     prim, beh = frame_colours(vocab)
     t = vocab.n_frames
     cols = np.minimum(((np.arange(width) + 0.5) * t / width).astype(np.int64), t - 1)
@@ -64,11 +65,25 @@ def timeline_image(vocab: Vocabulary, frame: int | None, width: int = WIDTH
     seg = frame_segments(vocab)[cols]
     edge = np.flatnonzero(np.diff(seg) != 0) + 1
     img[:ROW, edge, :3] = 40  # segment boundaries, on the primitive bar
+    return img
+
+
+def with_playhead(bars: npt.NDArray[np.uint8], frame: int | None, n_frames: int
+                  ) -> npt.NDArray[np.uint8]:
+    """A copy of ``bars`` with the playhead at ``frame`` of ``n_frames`` (None: none)."""
+    img = bars.copy()
     if frame is not None:
-        x = int(np.clip((frame + 0.5) * width / t, 0, width - 1))
+        width = img.shape[1]
+        x = int(np.clip((frame + 0.5) * width / n_frames, 0, width - 1))
         img[:, max(x - 1, 0):x + 2, :3] = 255
         img[:, x, :3] = 0
     return img
+
+
+def timeline_image(vocab: Vocabulary, frame: int | None, width: int = WIDTH
+                   ) -> npt.NDArray[np.uint8]:
+    """The bars (:func:`timeline_bars`) with the playhead at ``frame`` (None: none)."""
+    return with_playhead(timeline_bars(vocab, width), frame, vocab.n_frames)
 
 
 def populate_timeline_tab(state: ClientState,
@@ -144,9 +159,12 @@ def update_timeline(state: ClientState, vocab: Vocabulary, frame: int,
         # Marks cost a DOM node each; past ~150 the slider is a bar of ticks anyway.
         _frame_slider(state, vocab.n_frames,
                       tuple(float(x) for x in starts[:: max(1, len(starts) // 150)]), frame)
-    g["tl_image"].image = timeline_image(vocab, frame)
+    cached = g.get("tl_bars")
+    if cached is None or cached[0] is not vocab:  # a new vocabulary: new bars
+        cached = g["tl_bars"] = (vocab, timeline_bars(vocab), frame_segments(vocab))
+    g["tl_image"].image = with_playhead(cached[1], frame, vocab.n_frames)
     g["timeline"].value = int(frame)
-    seg = int(frame_segments(vocab)[min(frame, vocab.n_frames - 1)])
+    seg = int(cached[2][min(frame, vocab.n_frames - 1)])
     where = f"segment {seg}" if seg >= 0 else "between segments"
     g["tl_info"].content = (f"frame {frame} of {vocab.n_frames} "
                             f"({frame / vocab.fps:.2f} s of {vocab.n_frames / vocab.fps:.1f} s), "

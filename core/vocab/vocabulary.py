@@ -288,6 +288,10 @@ class Vocabulary:
         prim = np.where(seg >= 0, self.primitive_labels[np.maximum(seg, 0)], -1)
         return np.stack([np.arange(self.n_frames), seg, prim, self.frame_behaviors], axis=1)
 
+    def labels_csv(self) -> str:
+        """The labels CSV of :meth:`frame_table` (:func:`labels_csv`)."""
+        return labels_csv(self.frame_table())
+
     def segment_table(self) -> list[dict[str, int]]:
         return [{"id": s, "start": int(a), "end": int(b),
                  "primitive": int(self.primitive_labels[s]),
@@ -654,6 +658,14 @@ def _npz_bytes(arrays: Mapping[str, npt.NDArray[Any]]) -> bytes:
     buf = io.BytesIO()
     np.savez(buf, **arrays)
     return buf.getvalue()
+
+
+def labels_csv(table: npt.ArrayLike) -> str:
+    """The labels CSV (``p2v derive --labels-out``, the page's download) of a (T, 4) frame
+    table: the header ``frame,segment,primitive,behavior`` and a row per frame."""
+    lines = ["frame,segment,primitive,behavior"]
+    lines += [",".join(str(int(v)) for v in row) for row in np.asarray(table)]
+    return "\n".join(lines) + "\n"
 
 
 def load_vocabulary(path: str | os.PathLike[str]) -> Vocabulary:

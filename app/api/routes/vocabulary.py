@@ -107,8 +107,5 @@ def download_labels(session: CurrentSessionDep, vocab: VocabDep) -> Response:
     """``NAME-labels.csv``: ``frame,segment,primitive,behavior`` for every frame of the
     motion (segment -1 outside segments, primitive -1 for a segment no primitive holds),
     as ``p2v derive --labels-out`` writes."""
-    table = vocab.get(session.id).frame_table()  # (T, 4) int64
-    lines = ["frame,segment,primitive,behavior"]
-    lines += [",".join(str(int(x)) for x in row) for row in table]
-    return send_text("\n".join(lines) + "\n", download_name(session.name, "-labels.csv"),
-                     "text/csv")
+    return send_text(vocab.get(session.id).labels_csv(),
+                     download_name(session.name, "-labels.csv"), "text/csv")
