@@ -125,11 +125,12 @@ class VocabularyService:
         return new
 
     def motion(self, sid: str) -> Motion:
-        """The session's motion (cached while its file is unchanged)."""
+        """The session's motion (cached while its file is unchanged); the viewer and the
+        segmentation edits share it, so a motion is parsed once."""
         s = self.store.get(sid)
         if s.motion is None:
-            raise EditError(f"session {sid} has no motion file, so its segmentation cannot "
-                            "be edited.")
+            raise EditError(f"session {sid} has no motion file yet (a capture session gets "
+                            "one when its capture has run).")
         path = self.store.input_path(sid, s.motion)
         st = path.stat()
         key = (str(path), st.st_size, st.st_mtime_ns)

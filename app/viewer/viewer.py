@@ -99,7 +99,6 @@ class Viewer:
         self._clients: dict[int, ClientState] = {}
         self._preferred: str | None = None
         self._motions: dict[str, tuple[np.ndarray, np.ndarray]] = {}
-        self._loaded_motions: dict[str, Any] = {}
         self._qpos: dict[str, np.ndarray | None] = {}
         self._geometry: HumanoidGeometry | None = None
         self._records: dict[str, object] = {}
@@ -219,21 +218,15 @@ class Viewer:
     def _motion(self, sid: str) -> tuple[np.ndarray, np.ndarray]:
         hit = self._motions.get(sid)
         if hit is None:
-            motion = self.store.load_motion(sid)
+            motion = self.vocab.motion(sid)
             hit = (motion.positions(), bones(motion)) if motion.skeleton is not None else \
                 (np.zeros((motion.n_frames, 0, 3)), np.zeros((0, 2), dtype=np.int64))
             self._motions[sid] = hit
         return hit
 
-    def _loaded(self, sid: str):
-        """The session's motion (kept: the curves redraw after every edit)."""
-        if sid not in self._loaded_motions:
-            self._loaded_motions[sid] = self.store.load_motion(sid)
-        return self._loaded_motions[sid]
-
     def _draw_curves(self, state: ClientState, vocab) -> None:
         try:
-            motion = self._loaded(state.session)
+            motion = self.vocab.motion(state.session)
         except CoreError:
             return
         draw_curves(state, vocab, motion)
@@ -250,7 +243,7 @@ class Viewer:
         """(T, nq) the session's motion on the humanoid, or None if it cannot be mapped."""
         if sid not in self._qpos:
             try:
-                self._qpos[sid] = motion_qpos(self.geometry().model, self.store.load_motion(sid))
+                self._qpos[sid] = motion_qpos(self.geometry().model, self.vocab.motion(sid))
             except CoreError:
                 self._qpos[sid] = None
         return self._qpos[sid]

@@ -41,7 +41,7 @@ if TYPE_CHECKING:
     from core.motion import Motion
 
 __all__ = ["Vocabulary", "Primitive", "Behavior", "Edit", "SCHEMA", "SCHEMA_VERSION",
-           "SEGMENT_EDITS", "load_vocabulary", "default_names", "is_default_name"]
+           "SEGMENT_EDITS", "load_vocabulary", "labels_csv", "default_names", "is_default_name"]
 
 SCHEMA = "p2v.vocabulary"
 SCHEMA_VERSION = 1
