@@ -446,6 +446,7 @@ def cmd_capture(args: argparse.Namespace) -> int:
         result = capture(session, frames=range(a, b), resolution=args.resolution,
                          jobs=args.jobs, progress=bar,
                          keep_intermediate=bool(args.keep_intermediate), track=args.track,
+                         refine=not args.no_refine,
                          **({} if args.smooth is None else {"smooth_s": args.smooth}))
     save_motion(result.motion, args.output, units=args.out_units or "m")
     model = result.model
@@ -712,6 +713,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--track", action="store_true",
                    help="follow a chain a frame lacks from the frames around it into that "
                         "frame's skeleton curve before interpolating it")
+    p.add_argument("--no-refine", action="store_true",
+                   help="interpolate the chains of a frame whose reading failed from the "
+                        "frames around it, instead of fitting the model to its volume")
     p.add_argument("--keep-intermediate", action="store_true",
                    help="also write OUT.capture.npz: voxels, curves and model per frame")
     p.add_argument("--units", dest="out_units", choices=tuple(UNITS),

@@ -390,6 +390,7 @@ def score_trial(session_dir: str | os.PathLike[str], cameras: Sequence[int] | No
             "bad_reasons": dict(sorted(reasons.items(), key=lambda kv: -kv[1])),
             "truth_limb_m": limbs, "frames": len(res.frames), "wall_s": wall,
             "s_per_frame": wall / len(res.frames),
+            "fitted_frames": int(res.fitted.sum()) if res.fitted is not None else 0,
             "matches": {sk.names[joints[r]]: [names[keep_b[c]], float(err[:, k].mean() * 1000)]
                         for k, (r, c) in enumerate(zip(rows, cols, strict=True))}}
 
@@ -413,10 +414,11 @@ def _cells(score: dict[str, Any] | None, lengths: bool = False) -> list[object]:
 
 
 def run(chosen: Sequence[Trial], cameras: Sequence[int], frames: int = N_FRAMES, jobs: int = 2,
-        render_only: bool = False, log: Callable[[str], None] = print, cached: bool = False
-        ) -> dict[str, dict[str, Any]]:
+        render_only: bool = False, log: Callable[[str], None] = print, cached: bool = False,
+        compare: bool = False) -> dict[str, dict[str, Any]]:
     """Render (once) and score ``chosen``; returns per trial its info and scores by camera
-    count (``"8"``, ``"4"``). ``cached``: score only the trials already rendered."""
+    count (``"8"``, ``"4"``). ``cached``: score only the trials already rendered.
+    ``compare``: also capture without the refinement of hard frames (``"8 off"``...)."""
     out: dict[str, dict[str, Any]] = {}
     for trial in chosen:
         missing = missing_options(trial.subject)
@@ -440,6 +442,9 @@ def run(chosen: Sequence[Trial], cameras: Sequence[int], frames: int = N_FRAMES,
                     f"MPJPE {s['mpjpe_mm']:.1f} mm, {s['joints']} joints, {_chains(s)}, "
                     f"{s['bad_frames']} bad, {s['s_per_frame']:.2f} s/frame"
                     if "error" not in s else f"failed: {s['error']}"))
+                if compare:
+                    entry[f"{n} off"] = score_trial(folder, cams, jobs=jobs, refine=False,
+                                                    removed=trial.subject.get("remove", ()))
         out[trial.name] = entry
     return out
 
@@ -506,6 +511,24 @@ def report(chosen: Sequence[Trial], results: dict[str, dict[str, Any]],
                      "they have; chains as chain:joints[/length])")
         lines.append(table(["group", "subject", "motion"] + heads
                            + ["truth limbs (amputees, stick)"], rows))
+    cmp = [[t.name, c, round(off["mpjpe_mm"], 1), round(on["mpjpe_mm"], 1),
+            round(on["mpjpe_mm"] - off["mpjpe_mm"], 1), on.get("fitted_frames", 0),
+            round(off["s_per_frame"], 3), round(on["s_per_frame"], 3),
+            round(on["s_per_frame"] / off["s_per_frame"], 2)]
+           for t in chosen for c in cams
+           if "mpjpe_mm" in (on := results.get(t.name, {}).get(c, {}))
+           and "mpjpe_mm" in (off := results.get(t.name, {}).get(f"{c} off", {}))]
+    if cmp:
+        lines.append("\nThe hard frames fitted to their volumes (default) against their chains "
+                     "interpolated (--no-refine), same run")
+        lines.append(table(["trial", "cameras", "interpolated [mm]", "fitted [mm]",
+                            "difference [mm]", "frames fitted", "s/frame interpolated",
+                            "s/frame fitted", "time ratio"], cmp))
+        d = np.array([r[4] for r in cmp])
+        ratio = np.array([r[8] for r in cmp])
+        lines.append(f"difference: median {np.median(d):+.1f} mm, better in {int((d < 0).sum())}"
+                     f" of {len(d)}, worse by more than 1 mm in {int((d > 1).sum())}; time "
+                     f"ratio median {np.median(ratio):.2f}, max {ratio.max():.2f}")
     return "\n".join(lines)
 
 
@@ -521,13 +544,16 @@ def main(argv: Sequence[str] | None = None) -> None:
     ap.add_argument("--render-only", action="store_true", help="render the sessions, no score")
     ap.add_argument("--cached", action="store_true", help="score only trials already rendered")
     ap.add_argument("--json", help="write the results here")
+    ap.add_argument("--compare", action="store_true", help="also capture every trial without "
+                    "the refinement of hard frames (--no-refine) and tabulate both")
     args = ap.parse_args(argv)
     groups = [g.strip() for g in args.groups.split(",")] if args.groups else None
     chosen = select(groups, args.quick)
     cameras = [int(c) for c in args.cameras.split(",") if c.strip()]
     t = time.perf_counter()
     results = run(chosen, cameras, args.frames, args.jobs, args.render_only,
-                  log=lambda m: print(m, flush=True), cached=args.cached)
+                  log=lambda m: print(m, flush=True), cached=args.cached,
+                  compare=args.compare)
     print(f"\n{len(chosen)} trials in {time.perf_counter() - t:.0f} s; sessions in {CACHE}\n")
     if not args.render_only:
         print(report(chosen, results, cameras))

@@ -7,12 +7,15 @@ The stages, after Chu, Jenkins and Mataric (CVPR 2003):
    kinematic model (:class:`~core.capture.kinematic.FrameKinematics`);
 2. alignment of the frames' chains (:func:`~core.capture.align.align_frames`);
 3. the common kinematic model (:class:`~core.capture.model.CommonModeller`);
-4. reapplication to every frame as joint angles (:func:`~core.capture.reapply.reapply`).
+4. the hard frames' poses fitted to their volumes (:class:`~core.capture.refine.VolumeRefiner`);
+5. reapplication to every frame as joint angles (:func:`~core.capture.reapply.reapply`).
 
 A frame without a volume, seen whole by too few cameras, with much of its volume on the
 capture volume's edge, or with a chain missing, cut by that edge or of implausible length,
-is listed in ``CaptureResult.bad_frames`` with the reason in ``status``; the chains it lacks
-are interpolated from the frames around it (held before the first and after the last).
+is listed in ``CaptureResult.bad_frames`` with the reason in ``status``. The chains it
+lacks are first interpolated from the frames around it (held before the first and after
+the last); then, when it has a volume, the whole common model is fitted to that volume,
+tracked from the frame before (``CaptureResult.fitted``; status "fitted to the volume").
 
 Where the paper's steps are fragile on carved hulls, engineering variants serve the same
 purpose (each module's docstring says what and why): a torso + five chains template found
@@ -49,6 +52,7 @@ from core.capture.kinematic import FrameKinematics, FrameModel
 from core.capture.model import CommonModel, CommonModeller
 from core.capture.nss import NonlinearSphericalShells, SkeletonCurve
 from core.capture.reapply import SMOOTH_S, reapply
+from core.capture.refine import Cloud, VolumeRefiner, cloud_of
 from core.capture.session import CaptureSession
 from core.motion import Motion
 
@@ -77,6 +81,8 @@ class FrameOutcome:
     upright: FrameModel | None = None
     """The frame read as standing (legs from the lowest leaf) where ``model`` read the legs
     from the tree's shape; None when only one reading was made."""
+    cloud: Cloud | None = None
+    """The volume's surface and occupancy for the refinement (:mod:`~core.capture.refine`)."""
 
 
 @dataclass(frozen=True, eq=False)
@@ -101,6 +107,9 @@ class CaptureResult:
     frame_models: list[FrameModel | None] | None = None
     dropped: tuple[str, ...] = ()
     """Why cameras were left out (their silhouettes implausible), one line per camera."""
+    fitted: npt.NDArray[np.bool_] | None = None
+    """(T,) rows whose reading failed and whose common model was fitted to their volume
+    (:mod:`~core.capture.refine`) rather than interpolated; None: not refined."""
     legs_agreement: float = float("nan")
     """Share of frames whose legs the two readings (tree shape, lowest leaf) found alike;
     at or above :data:`AGREE` the session was read standing (NaN: one reading)."""
@@ -166,10 +175,14 @@ def frame_outcome(volume: Volume | None, bounds: npt.ArrayLike | None,
         models.append(model)
     seconds["kinematic"] = time.perf_counter() - t
     model = models[0]
+    t = time.perf_counter()
+    cloud = cloud_of(volume)
+    seconds["cloud"] = time.perf_counter() - t
     return FrameOutcome(model, "ok" if model.complete else model.note,
                         volume if "volumes" in keep else None,
                         curve if "curves" in keep else None, seconds,
-                        (curve.nodes, curve.edges), models[1] if len(models) > 1 else None)
+                        (curve.nodes, curve.edges), models[1] if len(models) > 1 else None,
+                        cloud)
 
 
 def _same_legs(a: FrameModel | None, b: FrameModel | None) -> bool | None:
@@ -213,6 +226,11 @@ def _legs_reading(outcomes: list[FrameOutcome]) -> tuple[list[FrameOutcome], flo
             ("ok" if m.complete else m.note)
         out.append(replace(o, model=m, status=status))
     return out, share
+
+
+SNAP = 0.05
+"""A found joint moves to the frame's own joint within this fraction of its chain
+(:meth:`~core.capture.model.CommonModel.positions`)."""
 
 
 _STATE: dict[str, Any] = {}
@@ -317,7 +335,8 @@ def capture(session: CaptureSession, frames: Iterable[int] | None = None, resolu
             check_cameras: bool = True, track: bool = False,
             nss: NonlinearSphericalShells | None = None,
             kinematics: FrameKinematics | None = None,
-            modeller: CommonModeller | None = None) -> CaptureResult:
+            modeller: CommonModeller | None = None, refine: bool = True,
+            refiner: VolumeRefiner | None = None) -> CaptureResult:
     """Capture a session's frames: carving, skeleton curves, a common model, its motion.
 
     Args:
@@ -348,7 +367,12 @@ def capture(session: CaptureSession, frames: Iterable[int] | None = None, resolu
             interpolated. Off by default: on the capture suite (8 cameras) it lowers the
             toe touch's MPJPE from 125.5 to 121.2 mm and the tuck jump's from 78.4 to
             77.9, but raises the spin's from 69.5 to 73.1 and 86_01's from 44.0 to 44.9.
-        nss, kinematics, modeller: the stages' estimators, defaults when None.
+        refine: a frame whose reading failed somewhere (a chain missing, cut or of
+            implausible length) has the common model fitted to its volume, tracked from
+            the frames before it (:class:`~core.capture.refine.VolumeRefiner`; status
+            "fitted ..."), instead of its chains interpolated from the frames around it
+            (False).
+        nss, kinematics, modeller, refiner: the stages' estimators, defaults when None.
 
     Returns:
         The capture; raises :class:`CaptureError` when no frame gives a torso.
@@ -409,25 +433,40 @@ def capture(session: CaptureSession, frames: Iterable[int] | None = None, resolu
     t = time.perf_counter()
     model = (modeller or CommonModeller()).fit(aligned)
     t_model = time.perf_counter() - t
-    t = time.perf_counter()
-    motion, positions = reapply(model, aligned, session.fps, smooth_s=smooth_s)
-    t_reapply = time.perf_counter() - t
     used = [aligned.index(c) for c in model.chain_names()]
+    # A frame whose chains the model uses were all read is not hard, whatever else its
+    # reading missed (the arm an amputee does not have).
+    hard = np.array([o.model is None or not aligned.valid[i, used].all()
+                     for i, o in enumerate(outcomes)])
+    refined = None
+    t = time.perf_counter()
+    if refine and hard.any():
+        refined = (refiner or VolumeRefiner()).refine(
+            model.parents, model.positions(aligned, SNAP), [o.cloud for o in outcomes], hard,
+            fps=session.fps, jobs=jobs)
+    t_refine = time.perf_counter() - t
+    t = time.perf_counter()
+    motion, positions = reapply(model, aligned, session.fps, snap=SNAP, smooth_s=smooth_s,
+                                positions=None if refined is None else refined.positions)
+    t_reapply = time.perf_counter() - t
+    fitted = np.zeros(len(outcomes), dtype=bool) if refined is None else refined.source >= 0
     status = []
     for i, o in enumerate(outcomes):
-        if o.status != "ok" and o.model is None:
+        if o.status != "ok" and o.model is None and not fitted[i]:
             status.append(o.status)
             continue
         off = [aligned.names[c] for c in used if not aligned.valid[i, c]]
         followed = [aligned.names[c] for c in used
                     if aligned.tracked is not None and aligned.tracked[i, c]]
-        what = ([f"interpolated {', '.join(off)}"] if off else []) + \
+        what = ([f"{'fitted to the volume' if fitted[i] else 'interpolated'} "
+                 f"{', '.join(off) if off else 'all chains'}"] if off or fitted[i] else []) + \
             ([f"tracked {', '.join(followed)}"] if followed else [])
         if what:
             status.append("; ".join(what) + (f" ({o.status})" if o.status != "ok" else ""))
         else:
             status.append("ok")
-    timings = {"lut": t_lut, "align": t_align, "model": t_model, "reapply": t_reapply}
+    timings = {"lut": t_lut, "align": t_align, "model": t_model, "refine": t_refine,
+               "reapply": t_reapply}
     for stage in ("masks", "carve", "nss", "kinematic"):
         timings[stage] = float(sum(o.seconds.get(stage, 0.0) for o in outcomes))
     timings["wall"] = time.perf_counter() - t_wall
@@ -437,4 +476,4 @@ def capture(session: CaptureSession, frames: Iterable[int] | None = None, resolu
         volumes=[o.volume for o in outcomes] if "volumes" in keep else None,
         curves=[o.curve for o in outcomes] if "curves" in keep else None,
         frame_models=models if "models" in keep else None, dropped=dropped,
-        legs_agreement=agreement)
+        legs_agreement=agreement, fitted=fitted)

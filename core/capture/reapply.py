@@ -119,7 +119,8 @@ def torso_frames(model: CommonModel, positions: npt.NDArray[np.float64]
 
 
 def reapply(model: CommonModel, aligned: AlignedChains, fps: float, *, snap: float = 0.05,
-            smooth_s: float = SMOOTH_S) -> tuple[Motion, npt.NDArray[np.float64]]:
+            smooth_s: float = SMOOTH_S, positions: npt.ArrayLike | None = None
+            ) -> tuple[Motion, npt.NDArray[np.float64]]:
     """The common model fitted to every frame.
 
     Args:
@@ -135,7 +136,8 @@ def reapply(model: CommonModel, aligned: AlignedChains, fps: float, *, snap: flo
         model's joints) and the (T, J, 3) joint positions it was fitted to, world frame,
         metres.
     """
-    pos = model.positions(aligned, snap)  # (T, J, 3)
+    pos = model.positions(aligned, snap) if positions is None else \
+        np.array(positions, dtype=np.float64)  # (T, J, 3)
     if not np.all(np.isfinite(pos)):
         raise CaptureError("some joints have no valid frame to take their position from.")
     if smooth_s < 0:
