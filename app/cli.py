@@ -207,7 +207,13 @@ def _synthesis(args: argparse.Namespace, path: str, limit: int | None
 
             raise DataError(f"frame {f} is outside {path} (0 to {obs.n_frames - 1}).")
         start = obs.values[f]
-    if args.primitive is not None:
+    if getattr(args, "at", None) is not None:  # adverbs (app.cli_skills)
+        from app.cli_skills import adverb_synthesis
+
+        synth = adverb_synthesis(models, args.primitive, args.at, start, limit)
+        what = f"primitive {args.primitive} ({vocab.primitive_names[args.primitive]}) at " \
+            f"{args.at}"
+    elif args.primitive is not None:
         synth = models.synthesize(args.primitive, start, limit)
         what = f"primitive {args.primitive} ({vocab.primitive_names[args.primitive]})"
     else:
@@ -596,6 +602,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help="start from this frame of a motion (default: the mean start posture)")
     p.add_argument("--frames", type=int, help="frame limit")
     p.add_argument("--seed", type=int, help="sample behaviour transitions with this seed")
+    p.add_argument("--at", metavar="U1,U2", help="with --primitive: its adverbs, coordinates "
+                   "on its principal axes in standard deviations (e.g. 0.2,-0.5)")
     p.add_argument("-o", "--output", required=True, metavar="OUT.bvh", help=".bvh .csv .npz")
     p.add_argument("--out-units", choices=tuple(UNITS), help="length unit of a .bvh output")
     p.add_argument("--out-radians", action="store_true", help="write CSV angles in radians")
@@ -723,6 +731,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("-o", "--output", required=True, metavar="DIR",
                    help="session folder to write (new or empty)")
     p.set_defaults(func=cmd_convert_session)
+
+    from app.cli_skills import add_skill_commands  # perform, export
+
+    add_skill_commands(sub, add_motion_options)
 
     p = sub.add_parser("serve", help="the web application: sessions page, API and 3D viewer")
     _server_options(p)

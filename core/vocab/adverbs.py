@@ -32,7 +32,7 @@ from core.vocab.interpolate import PrimitiveInterpolator
 if TYPE_CHECKING:
     from core.vocab.forward import ForwardModels
 
-__all__ = ["AdverbSpace", "parse_coordinates", "ADVERB_LIMIT"]
+__all__ = ["AdverbSpace", "parse_coordinates", "synthesize_at", "ADVERB_LIMIT"]
 
 ADVERB_LIMIT = 10.0
 """Largest coordinate accepted, in standard deviations (beyond, the interpolation is a wild
@@ -158,3 +158,28 @@ class AdverbSpace:
         e[int(axis)] = 1.0
         lo, hi = self.trajectories(np.stack([-e, e]))
         return int(np.argmax(np.mean(np.abs(hi - lo), axis=0)))
+
+
+def synthesize_at(models: ForwardModels, primitive: int,
+                  coordinates: Sequence[float] | npt.ArrayLike,
+                  start: npt.ArrayLike | None = None, max_frames: int | None = None):
+    """The primitive performed at adverb ``coordinates`` by a flow field over trajectories
+    around them (:meth:`AdverbSpace.neighbourhood`), from ``start`` (d,) when given (a
+    transition as between the steps of a skill program, :func:`core.vocab.program.perform`)
+    or from the trajectory's own start.
+
+    Returns:
+        A :class:`~core.vocab.forward.Synthesis` (at most ``max_frames`` frames).
+    """
+    from core.vocab.forward import Synthesis
+    from core.vocab.program import Step, perform
+
+    space = AdverbSpace.from_models(models, primitive)
+    u = space.check(coordinates)
+    if max_frames is not None and not 1 <= int(max_frames) <= 1_000_000:
+        raise ParameterError(f"max_frames must be 1 to 1000000; got {max_frames}.")
+    name = models.vocabulary_.primitive_names[int(primitive)]
+    step = Step("primitive", int(primitive), name, tuple(float(x) for x in u), 1, 1)
+    perf = perform([step], models, start)
+    n = len(perf.values) if max_frames is None else int(max_frames)
+    return Synthesis(perf.values[:n], perf.primitives[:n], perf.reached_end)

@@ -338,6 +338,12 @@ class Step:
         """``P3 kick``: the id and the name, as the viewer shows them."""
         return f"{'P' if self.kind == 'primitive' else 'B'}{self.id} {self.name}"
 
+    @property
+    def text(self) -> str:
+        """``P3 kick(at=0.8,0) x2``: the step as it is performed."""
+        at = "" if self.at is None else "(at=" + ",".join(f"{u:g}" for u in self.at) + ")"
+        return self.label + at + (f" x{self.repeat}" if self.repeat > 1 else "")
+
 
 def _names(vocab: Vocabulary) -> str:
     items = [f"P{i} {n!r}" for i, n in enumerate(vocab.primitive_names)] + \
@@ -415,7 +421,7 @@ class Performance:
     reached_end: bool
     """Every primitive reached its end region before its frame limit."""
     labels: tuple[str, ...]
-    """Each step's ``P3 name`` / ``B1 name``."""
+    """Each step as performed: ``P3 name(at=0.5) x2``, ``B1 name``."""
 
 
 @dataclass(frozen=True, eq=False)
@@ -587,4 +593,4 @@ def perform(program: Program | str | Sequence[Step], models: ForwardModels,
     return Performance(np.array(values), np.array(prims, dtype=np.int64),
                        np.array(step_of, dtype=np.int64), np.array(moving, dtype=bool),
                        np.array(switches, dtype=np.int64), bool(done),
-                       tuple(st.label for st in steps))
+                       tuple(st.text for st in steps))

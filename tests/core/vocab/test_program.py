@@ -136,7 +136,7 @@ def test_a_program_runs_its_steps_in_order_to_the_end(cyclic):
     vocab, models = cyclic
     perf = perform("circle; P1 x2; eight", models)
     assert perf.reached_end
-    assert perf.labels == ("P0 circle", "P1 primitive B", "P2 eight")
+    assert perf.labels == ("P0 circle", "P1 primitive B x2", "P2 eight")
     runs = perf.primitives[np.r_[True, np.diff(perf.primitives) != 0]]
     assert list(runs) == [0, 1, 2]
     assert sorted(set(perf.steps.tolist())) == [0, 1, 2]
