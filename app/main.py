@@ -13,7 +13,7 @@ from fastapi.responses import FileResponse, JSONResponse
 from fastapi.staticfiles import StaticFiles
 
 from app.api.deps import require_token
-from app.api.routes import health, jobs, sessions, synthesis, vocabulary
+from app.api.routes import health, jobs, sessions, skills, synthesis, vocabulary
 from app.api.security import HostOriginGuard
 from app.config import Settings
 from app.services.jobs import JobConflict, JobNotFound, JobRunner
@@ -104,6 +104,7 @@ def create_app(settings: Settings | None = None, *, viewer=None) -> FastAPI:
     guard = [Depends(require_token)]
     for r in (health.router, sessions.router, jobs.router, vocabulary.router, synthesis.router):
         app.include_router(r, dependencies=guard)
+    app.include_router(skills.router, dependencies=guard)  # POST .../perform
 
     if not open_docs:
         @app.get("/openapi.json", include_in_schema=False, dependencies=guard)

@@ -12,6 +12,7 @@ from urllib.parse import quote
 import numpy as np
 
 from app.viewer import guard
+from app.viewer.adverb_panel import fill_adverb_choices, populate_adverb_tab, run_adverbs
 from app.viewer.capture_panel import draw_capture_frame, populate_capture_tab
 from app.viewer.clusters_panel import (
     fill_primitives,
@@ -32,6 +33,7 @@ from app.viewer.humanoid_panel import (
 )
 from app.viewer.markup import text
 from app.viewer.playback_panel import bones, draw_figure, figure_frames
+from app.viewer.program_panel import populate_program_tab, run_program
 from app.viewer.state import FIGURE_OFFSET, ClientState, label_colours
 from app.viewer.synthesis_panel import (
     SYNTH_SHIFT,
@@ -50,6 +52,8 @@ from core.vocab.export import to_motion
 
 __all__ = ["Viewer", "ViewerError"]
 
+SKILL_ACTIONS = {"perform": run_program, "adverbs": run_adverbs}
+"""Actions of the skill panels: (viewer, state, args) -> None, run on the worker thread."""
 FPS = 40.0
 """Playback ticks per second (poses sent to each tab)."""
 CAPTURE_EVERY = 4
@@ -195,6 +199,8 @@ class Viewer:
         populate_timeline_tab(state, self._act)
         populate_curves_tab(state, self._act)
         populate_synthesis_tab(state, self._act)
+        populate_program_tab(state, self._act)
+        populate_adverb_tab(state, self._act)
         populate_humanoid_tab(state, self._act)
         self._submit(lambda: self.redraw(state))
         self._submit(lambda: self._autoplay(state))
@@ -305,6 +311,7 @@ class Viewer:
         draw_transition_graph(state, vocab)
         fill_primitives(state, vocab, self._act)
         fill_synthesis_choices(state, vocab)
+        fill_adverb_choices(state, vocab)
         self._describe_selection(state, vocab)
         update_timeline(state, vocab, self._global_frame(state, vocab), marks=True)
         self._draw_curves(state, vocab)
@@ -431,6 +438,8 @@ class Viewer:
             self._edit(state, action)
         elif action == "synthesize":
             self._synthesize(state, args["choice"])
+        elif action in SKILL_ACTIONS:  # app.viewer.program_panel, adverb_panel
+            SKILL_ACTIONS[action](self, state, args)
         elif action == "clear_synthesis":
             state.gui["synth_frames"] = None
             self._hide_humanoid(state, "synth")

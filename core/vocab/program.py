@@ -19,7 +19,8 @@ step N times. A behaviour performs its primitive sequence once per repetition.
 
 Steps are joined by the flow fields, not by blending: from where the previous step ended,
 the next primitive's field at phase 0 pulls the posture towards its samples' starts, at
-most :data:`APPROACH_SPEED` paces (median steps) of the slower primitive a frame (accelerating from the speed the previous
+most :data:`APPROACH_SPEED` paces (median steps) of the slower primitive a frame (and of
+the vocabulary's median pace) (accelerating from the speed the previous
 step ended with), until it is within :data:`JOIN_STEPS` paces of one of them or of
 the weighted mean of the nearest; from there
 the field is integrated as :meth:`~core.vocab.forward.ForwardModels.synthesize` does, from
@@ -49,9 +50,10 @@ __all__ = ["ProgramError", "ProgramSyntaxError", "UnreachableStep", "StepSpec", 
            "APPROACH_SPEED", "JOIN_STEPS", "MAX_REPEAT", "MAX_STEPS"]
 
 APPROACH_SPEED = 2.0
-"""Fastest transition, in paces of the slower of the two primitives (a primitive's pace: the
-median step of the mean of its sampled trajectories). 1.5 made transitions longer and the
-largest switch step 4.0 median steps on 80 programs over the demo vocabulary; 2.0, 3.5."""
+"""Fastest transition, in paces of the slower of the two primitives and of the vocabulary's
+median pace (a primitive's pace: the median step of the mean of its sampled trajectories).
+1.5 made transitions longer and the largest switch step 4.0 median steps on 80 programs
+over the demo vocabulary; 2.0, 3.5."""
 APPROACH_ACCEL = 0.25
 """How much faster a transition may get each frame, in paces."""
 JOIN_STEPS = 0.5
@@ -543,6 +545,9 @@ def perform(program: Program | str | Sequence[Step], models: ForwardModels,
                             f"shape {x.shape}.")
     done = True
     last_speed: float | None = None
+    # No transition faster than the vocabulary's typical pace allows: between two fast
+    # primitives in a program of slow ones, a transition at their pace stood out.
+    pace = float(np.median([_speed(m.flow) for m in models.models_]))
     for s, st in enumerate(steps):
         seq = [st.id] if st.kind == "primitive" else list(behaviors[st.id].primitives)
         for _ in range(st.repeat):
@@ -557,7 +562,7 @@ def perform(program: Program | str | Sequence[Step], models: ForwardModels,
                     moving.append(False)
                 else:
                     switches.append(len(values))
-                    top = APPROACH_SPEED * min(f.speed, last_speed or f.speed)
+                    top = APPROACH_SPEED * min(f.speed, last_speed or f.speed, pace)
                     speed = float(np.linalg.norm(values[-1] - values[-2])) \
                         if len(values) > 1 else 0.0
                     limit = max_transition or 3 * f.length

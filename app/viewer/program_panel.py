@@ -1,0 +1,89 @@
+"""Skill programs in the viewer: type one, run it, see it on the synthesis humanoid."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+
+from app.viewer.humanoid_panel import motion_qpos, segment_qpos
+from app.viewer.markup import text
+from app.viewer.state import FIGURE_OFFSET, ClientState
+from app.viewer.synthesis_panel import SYNTH_SHIFT, synthesised_figure
+from core.errors import CoreError
+from core.vocab.export import to_motion
+from core.vocab.vocabulary import Vocabulary
+
+__all__ = ["populate_program_tab", "run_program", "show_synthesis", "EXAMPLE"]
+
+EXAMPLE = "P0 x2; P1"
+"""The program the text box starts with."""
+
+
+def populate_program_tab(state: ClientState,
+                         act: Callable[[str, ClientState, dict[str, Any]], None]) -> None:
+    gui = state.client.gui
+    with gui.add_folder("Skill program"):
+        state.gui["prog_text"] = gui.add_text(
+            "Program", initial_value=EXAMPLE, multiline=True,
+            hint="Steps by name or id (P3, B1), ';' between them, 'x3' repeats, "
+                 "'(at=0.8,0)' a primitive's adverbs")
+        state.gui["prog_run"] = gui.add_button("Run the program")
+        state.gui["prog_info"] = gui.add_markdown("")
+    state.gui["prog_run"].on_click(
+        lambda _: act("perform", state, {"program": state.gui["prog_text"].value}))
+
+
+def show_synthesis(viewer: Any, state: ClientState, values: np.ndarray, vocab: Vocabulary,
+                   label: str, *, physics: bool = True) -> str:
+    """Play ``values`` (F, d) on the synthesis humanoid (or as the stick figure beside the
+    exemplar), as the Synthesize button does; what was shown, for the panel's note. Runs on
+    the viewer's worker thread. ``physics``: follow the preview's physics setting (off for
+    re-synthesis while a slider is dragged)."""
+    if viewer._humanoid_on(state):
+        try:
+            q = motion_qpos(viewer.geometry().model, to_motion(values, vocab))
+        except CoreError:
+            q = None
+        if q is not None:
+            state.gui["synth_frames"] = None
+            # A new figure each time, as the synthesis panel does (reused handles die).
+            viewer._hide_humanoid(state, "synth")
+            state.client.scene.remove_by_name("/synth")
+            q = segment_qpos(q, 0, len(q))
+            if physics:
+                q = viewer._preview(state, q, vocab.fps)
+            state.gui["synth_frame"] = 0
+            viewer._show_humanoid(state, "synth", q, FIGURE_OFFSET + SYNTH_SHIFT, vocab.fps,
+                                  label=label)
+            return "on the humanoid"
+    viewer._hide_humanoid(state, "synth")
+    fig = synthesised_figure(values, vocab)
+    if fig is None:
+        return "not shown: this vocabulary has no skeleton"
+    state.gui["synth_frames"], state.gui["synth_bones"] = fig
+    state.gui["synth_frame"] = 0
+    return "as the stick figure"
+
+
+def run_program(viewer: Any, state: ClientState, args: dict[str, Any]) -> None:
+    """The ``perform`` action (on the viewer's worker thread): perform and show."""
+    from app.services.skills import perform_program
+
+    info = state.gui["prog_info"]
+    if viewer.synthesis is None or state.session is None:
+        return
+    program = str(args.get("program", ""))
+    info.content = "performing…"
+    try:
+        v, perf = perform_program(viewer.synthesis, state.session, program)
+    except CoreError as e:
+        info.content = f"**Not done:** {text(e)}"
+        return
+    where = show_synthesis(viewer, state, perf.values, v, "program")
+    moving = int(perf.transition.sum())
+    info.content = (f"Performed {text('; '.join(perf.labels))} {where}: {len(perf.values)} "
+                    f"frames ({len(perf.values) / v.fps:.1f} s), {len(perf.switches)} "
+                    f"hand-overs ({moving} frames of transition), end regions "
+                    + ("reached" if perf.reached_end else "not all reached"))
