@@ -14,7 +14,7 @@ from app.progress import Progress
 from core.errors import DataError
 from core.io import UNITS, save_motion
 
-__all__ = ["add_skill_commands", "adverb_synthesis", "read_program"]
+__all__ = ["add_skill_commands", "adverb_synthesis", "read_program", "cmd_perform", "cmd_export"]
 
 VOCAB_HELP = "VOCAB.json (or its VOCAB.npz alone)"
 
@@ -114,6 +114,36 @@ def _physics(motion: Any, args: argparse.Namespace, bar: Any) -> str:
             f"{out}")
 
 
+def cmd_export(args: argparse.Namespace) -> int:
+    from app.cli import _forward_models
+    from core.vocab.skill_library import export_skills
+
+    with Progress("export") as bar:
+        vocab, models = _forward_models(args.vocab, bar)
+        robots = []
+        if args.robot:
+            from core.sim.joint_map import joint_map, parse_map, robot_model
+
+            given = parse_map(args.map or ())
+            for r in args.robot:
+                bar(0.4, f"loading {r}")
+                name, model = robot_model(r)
+                mine = {j: v for j, v in given.items() if j in
+                        {model.joint(i).name for i in range(model.njnt)}}
+                robots.append((name, model, joint_map(model, vocab.channels, mine,
+                                                      robot=name)))
+        bar(0.5, f"writing {vocab.n_primitives} skills")
+        manifest = export_skills(models, args.output, robots=robots, rate=args.rate)
+        bar(1.0, f"wrote {manifest}")
+    _out(f"wrote {args.output}: {vocab.n_primitives} skills "
+         f"({', '.join(vocab.primitive_names)}), {len(vocab.channels)} channels at "
+         f"{vocab.fps:g} Hz, manifest.json and runtime.py")
+    for name, model, jmap in robots:
+        _out(f"  qpos for {name}: {len(jmap.joints)} of {model.nq} qpos entries driven, "
+             f"at {args.rate:g} Hz, in {args.output}/qpos/{name}/")
+    return 0
+
+
 def add_skill_commands(sub: Any, motion_options: Any) -> None:
     """Add ``perform`` and ``export`` to the ``p2v`` subcommands."""
     p = sub.add_parser("perform", help="perform a skill program: primitives and behaviours "
@@ -138,3 +168,18 @@ def add_skill_commands(sub: Any, motion_options: Any) -> None:
     p.add_argument("--out-radians", action="store_true", help="write CSV angles in radians")
     motion_options(p)
     p.set_defaults(func=cmd_perform)
+
+    p = sub.add_parser("export", help="a skill library for a robot: flow fields, manifest, "
+                       "runtime.py (numpy and scipy only), qpos for MuJoCo models")
+    p.add_argument("vocab", metavar="VOCAB", help=VOCAB_HELP)
+    p.add_argument("-o", "--output", required=True, metavar="SKILLS/", help="folder to write")
+    p.add_argument("--robot", action="append", metavar="cmu|gymnasium|MJCF",
+                   help="also write each skill's default run as this model's qpos "
+                        "(repeatable; cmu: the CMU humanoid, gymnasium: Gymnasium's)")
+    p.add_argument("--map", action="append", metavar="JOINT=CHANNEL",
+                   help="drive a robot joint by a channel: JOINT=CHANNEL, JOINT=-CHANNEL or "
+                        "JOINT=SCALE*CHANNEL+OFFSET (radians; repeatable; overrides the "
+                        "built-in and by-name matches)")
+    p.add_argument("--rate", type=float, default=50.0, help="rate of the qpos files in Hz "
+                   "(default 50)")
+    p.set_defaults(func=cmd_export)

@@ -70,7 +70,7 @@ def program_run(text: str, models: ForwardModels) -> tuple[bool, float, float]:
             j += 1
         runs.append((i, j))
         i = j
-    handovers = [(a1 - 1, b0) for (_, a1), (b0, _) in zip(runs, runs[1:])]
+    handovers = [(a1 - 1, b0) for (_, a1), (b0, _) in zip(runs, runs[1:], strict=False)]
     return (perf.reached_end, *switch_ratios(perf.values, handovers))
 
 
@@ -85,7 +85,7 @@ def chained_run(seq: list[int], models: ForwardModels) -> tuple[bool, float, flo
         n += len(vals)
         x = syn.values[-1]
         done = done and syn.reached_end
-    handovers = [(a1 - 1, b0) for (_, a1), (b0, _) in zip(runs, runs[1:])]
+    handovers = [(a1 - 1, b0) for (_, a1), (b0, _) in zip(runs, runs[1:], strict=False)]
     return (done, *switch_ratios(np.concatenate(parts), handovers))
 
 

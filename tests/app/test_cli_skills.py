@@ -81,18 +81,56 @@ def test_synthesize_at_adverbs(cyclic_vocab, tmp_path, capsys):
     assert "numbers separated by commas" in capsys.readouterr().err
 
 
-def test_perform_with_physics(motion_01, tmp_path, capsys):
-    pytest.importorskip("mujoco")
+@pytest.fixture(scope="module")
+def cmu_vocab(motion_01, tmp_path_factory):
     from core.vocab.derive import VocabularyLearner
 
     vocab = VocabularyLearner().fit(motion_01.frames(0, 1500)).vocabulary_
-    path = tmp_path / "v.json"
+    path = tmp_path_factory.mktemp("cmu") / "v.json"
     vocab.save(path)
+    return path
+
+
+def test_perform_with_physics(cmu_vocab, tmp_path, capsys):
+    pytest.importorskip("mujoco")
     out = tmp_path / "p.bvh"
-    assert main(["perform", str(path), "P0", "-o", str(out), "--physics"]) == 0
+    assert main(["perform", str(cmu_vocab), "P0", "-o", str(out), "--physics"]) == 0
     said = capsys.readouterr().out
     assert "physics: joint RMS" in said and "root supported" in said
     with np.load(tmp_path / "p.physics.npz") as z:
         assert z["qpos"].shape == z["reference"].shape
         assert z["qpos"].shape[1] == 63  # the CMU humanoid: free root (7) and 56 hinges
         assert float(z["fps"]) == 120.0
+
+
+def test_export_writes_a_library_with_qpos_for_two_humanoids(cmu_vocab, tmp_path, capsys):
+    import json
+
+    pytest.importorskip("mujoco")
+    out = tmp_path / "SKILLS"
+    assert main(["export", str(cmu_vocab), "-o", str(out), "--robot", "cmu", "--robot",
+                 "gymnasium", "--rate", "30", "--map", "right_knee=-0.5*rtibia.rx"]) == 0
+    said = capsys.readouterr().out
+    assert "qpos for cmu: 56 of 63 qpos entries driven, at 30 Hz" in said
+    assert "qpos for gymnasium: 17 of 24 qpos entries driven, at 30 Hz" in said
+    doc = json.loads((out / "manifest.json").read_text())
+    gym = next(q for q in doc["qpos"] if q["robot"] == "gymnasium")
+    assert gym["map"]["right_knee"] == {"channel": "rtibia.rx", "scale": -0.5, "offset": 0.0}
+    rows = (out / gym["files"][0]["csv"]).read_text().splitlines()
+    assert rows[0].split(",")[:2] == ["time", "root.x"] and len(rows[0].split(",")) == 25
+    assert float(rows[2].split(",")[0]) == pytest.approx(1 / 30)  # rows[1] is t = 0
+    with np.load(out / gym["files"][0]["npz"], allow_pickle=False) as z:
+        assert z["qpos"].shape == (len(rows) - 1, 24)
+    assert (out / "runtime.py").is_file()
+
+
+def test_export_refuses_a_robot_the_channels_do_not_fit(cyclic_vocab, tmp_path, capsys):
+    _, vocab = cyclic_vocab
+    capsys.readouterr()
+    assert main(["export", str(vocab), "-o", str(tmp_path / "S"), "--robot", "gymnasium"]) == 2
+    assert "no joint of the model matches a channel by name" in capsys.readouterr().err
+    assert main(["export", str(vocab), "-o", str(tmp_path / "S"), "--robot", "nao"]) == 2
+    assert "a robot is one of ['cmu', 'gymnasium'] or an MJCF file (.xml); got 'nao'" in \
+        capsys.readouterr().err
+    assert main(["export", str(vocab), "-o", str(tmp_path / "S")]) == 0
+    assert "3 skills" in capsys.readouterr().out
