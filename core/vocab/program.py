@@ -39,7 +39,7 @@ import numpy.typing as npt
 from scipy.spatial import cKDTree
 
 from core._validation import check_is_fitted
-from core.errors import DataError
+from core.errors import DataError, ParameterError
 from core.vocab.adverbs import AdverbSpace
 from core.vocab.flow import FlowField
 from core.vocab.forward import ForwardModels
@@ -552,7 +552,10 @@ def perform(program: Program | str | Sequence[Step], models: ForwardModels,
         seq = [st.id] if st.kind == "primitive" else list(behaviors[st.id].primitives)
         for _ in range(st.repeat):
             for p in seq:
-                f = _field(models, p, st.at if st.kind == "primitive" else None)
+                try:
+                    f = _field(models, p, st.at if st.kind == "primitive" else None)
+                except ParameterError as e:  # adverbs the primitive does not have
+                    raise ProgramError(f"step {s + 1} ({st.label}, {st.where}): {e}") from None
                 if x is None:  # the program's first posture: the primitive's own start
                     x = f.start_tree.data.mean(axis=0) if st.at is not None else \
                         models.models_[p].start_posture.copy()

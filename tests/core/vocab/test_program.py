@@ -197,5 +197,8 @@ def test_adverbs_in_a_program_change_the_motion(cyclic):
     plain = perform("circle", models).values
     wide = perform("circle(at=1.5)", models).values
     assert np.abs(wide[: len(plain)] - plain[: len(wide)]).max() > 1e-3
+    with pytest.raises(ProgramError, match=r"^step 2 \(P0 circle, column 10\): primitive 0 has "
+                                           r"\d adverb axes; got 4 coordinates \(1,0,0,1\)"):
+        perform("eight x1;circle(at=1,0,0,1)", models)
     with pytest.raises(DataError, match="start posture has the vocabulary's 4 channels"):
         perform("circle", models, start=np.zeros(3))
