@@ -47,7 +47,8 @@ from core.vocab.vocabulary import Vocabulary
 
 __all__ = ["ProgramError", "ProgramSyntaxError", "UnreachableStep", "StepSpec", "Program",
            "Step", "Performance", "parse_program", "resolve_program", "perform",
-           "APPROACH_SPEED", "JOIN_STEPS", "MAX_REPEAT", "MAX_STEPS"]
+           "APPROACH_SPEED", "APPROACH_ACCEL", "JOIN_STEPS", "END_PHASE", "MAX_REPEAT",
+           "MAX_STEPS"]
 
 APPROACH_SPEED = 2.0
 """Fastest transition, in paces of the slower of the two primitives and of the vocabulary's
@@ -548,14 +549,19 @@ def perform(program: Program | str | Sequence[Step], models: ForwardModels,
     # No transition faster than the vocabulary's typical pace allows: between two fast
     # primitives in a program of slow ones, a transition at their pace stood out.
     pace = float(np.median([_speed(m.flow) for m in models.models_]))
+    fields: dict[tuple[int, tuple[float, ...] | None], _Field] = {}
     for s, st in enumerate(steps):
         seq = [st.id] if st.kind == "primitive" else list(behaviors[st.id].primitives)
         for _ in range(st.repeat):
             for p in seq:
-                try:
-                    f = _field(models, p, st.at if st.kind == "primitive" else None)
-                except ParameterError as e:  # adverbs the primitive does not have
-                    raise ProgramError(f"step {s + 1} ({st.label}, {st.where}): {e}") from None
+                at = st.at if st.kind == "primitive" else None
+                if (p, at) not in fields:
+                    try:
+                        fields[p, at] = _field(models, p, at)
+                    except ParameterError as e:  # adverbs the primitive does not have
+                        raise ProgramError(f"step {s + 1} ({st.label}, {st.where}): "
+                                           f"{e}") from None
+                f = fields[p, at]
                 if x is None:  # the program's first posture: the primitive's own start
                     x = f.start_tree.data.mean(axis=0) if st.at is not None else \
                         models.models_[p].start_posture.copy()
@@ -564,7 +570,16 @@ def perform(program: Program | str | Sequence[Step], models: ForwardModels,
                     step_of.append(s)
                     moving.append(False)
                 else:
-                    switches.append(len(values))
+                    origin = "the start posture" if not values else \
+                        f"where step {s} ended" if step_of[-1] != s else \
+                        "where its previous primitive or repetition ended"
+                    if not values:  # from a given start posture: it is the first frame
+                        values.append(x)
+                        prims.append(p)
+                        step_of.append(s)
+                        moving.append(True)
+                    else:
+                        switches.append(len(values))
                     top = APPROACH_SPEED * min(f.speed, last_speed or f.speed, pace)
                     speed = float(np.linalg.norm(values[-1] - values[-2])) \
                         if len(values) > 1 else 0.0
@@ -572,9 +587,6 @@ def perform(program: Program | str | Sequence[Step], models: ForwardModels,
                     part, joined = _approach(f, x, min(speed, top), top, limit)
                     if not joined:
                         left = float(f.start_tree.query(part[-1] if part else x)[0])
-                        origin = ("the start posture" if not s else f"where step {s} ended") \
-                            if not step_of or step_of[-1] != s else \
-                            "where its previous primitive or repetition ended"
                         raise UnreachableStep(
                             f"step {s + 1} ({st.label}, {st.where}): its start is "
                             f"unreachable from {origin}: after {limit} frames "

@@ -160,9 +160,12 @@ def test_a_transition_is_the_flow_pulling_towards_the_next_start(cyclic):
     vocab, models = cyclic
     # From halfway through B (channels 2 and 3 away from 0) to the start of the circle
     # (every channel 0): the posture glides over, nearer the circle's starts every frame.
-    perf = perform("circle", models, start=_halfway_through_b(vocab))
+    start = _halfway_through_b(vocab)
+    perf = perform("circle", models, start=start)
+    np.testing.assert_array_equal(perf.values[0], start)  # the first frame is the start
+    assert len(perf.switches) == 0  # from a start posture: no hand-over between primitives
     moving = np.flatnonzero(perf.transition)
-    assert len(moving) > 0
+    assert len(moving) > 1 and moving[0] == 0
     starts = models.models_[0].flow.postures[models.models_[0].flow.starts]
     gap = np.array([np.min(np.linalg.norm(starts - perf.values[i], axis=1)) for i in moving])
     assert np.all(np.diff(gap) < 0)
