@@ -15,6 +15,10 @@ from core.sim.humanoid import load_spec as load_spec
 from core.sim.ik import JointMatch as JointMatch
 from core.sim.ik import match_joints as match_joints
 from core.sim.ik import retarget_ik as retarget_ik
+from core.sim.joint_map import JointMap as JointMap
+from core.sim.joint_map import joint_map as joint_map
+from core.sim.joint_map import robot_model as robot_model
+from core.sim.joint_map import to_qpos as to_qpos
 from core.sim.physics import Tracking as Tracking
 from core.sim.physics import track as track
 from core.sim.render import render_frames as render_frames
@@ -32,4 +36,4 @@ __all__ = ["PositionError", "compare_poses", "compare_to_skeleton", "refit_skele
            "body_positions", "load_humanoid", "load_spec", "JointMatch", "match_joints",
            "retarget_ik", "Tracking", "track", "render_frames", "render_gif", "render_mp4",
            "render_strip", "tracking_camera", "Retargeted", "retarget_direct", "retarget",
-           "is_cmu_motion"]
+           "is_cmu_motion", "JointMap", "joint_map", "robot_model", "to_qpos"]
