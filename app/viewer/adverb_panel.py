@@ -27,7 +27,7 @@ def populate_adverb_tab(state: ClientState,
         state.gui["adv_choice"] = gui.add_dropdown("Primitive", options=["(derive first)"])
         sliders = [gui.add_slider(f"Axis {i + 1} (sd)", min=-SLIDER_RANGE, max=SLIDER_RANGE,
                                   step=0.05, initial_value=0.0) for i in range(MAX_AXES)]
-        state.gui["adv_reset"] = gui.add_button("Centre")
+        state.gui["adv_reset"] = gui.add_button("Centre (and synthesise)")
         state.gui["adv_info"] = gui.add_markdown("")
     state.gui["adv_sliders"] = sliders
 
@@ -47,7 +47,8 @@ def populate_adverb_tab(state: ClientState,
 
     for s in sliders:
         s.on_update(changed)
-    state.gui["adv_choice"].on_update(changed)
+    # Not on the dropdown's updates: filling its options (a new vocabulary) changes its
+    # value too, and would start a synthesis in every tab; a slider or Centre runs it.
     state.gui["adv_reset"].on_click(centre)
 
 

@@ -61,11 +61,9 @@ def test_the_adverb_sliders_queue_one_job_while_dragged(viewer_state):
 
     viewer, state, actions = viewer_state
     assert state.gui["adv_choice"].value.startswith("P0 ")
-    # Filling the choices queued a job (the dropdown changed); it runs, and the queue is free.
-    _settle(actions, 1)
-    assert actions == [("adverbs", {})]
-    run_adverbs(viewer, state, {})
-    actions.clear()
+    # Filling the choices (a new vocabulary) starts nothing.
+    _settle(actions, 1, timeout=0.3)
+    assert actions == []
     for v in (0.5, 1.0, 1.5):  # a drag: three updates before the worker runs
         state.gui["adv_sliders"][0].value = v
     _settle(actions, 1)
