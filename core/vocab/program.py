@@ -9,8 +9,9 @@ A step names a primitive or a behaviour of the vocabulary by
 - its **name**, as a person gave it in the viewer or p2v did (``primitive C``): one or more
   words, matched exactly and then ignoring case; quote a name (``"x2 walk"``) to have it
   read literally;
-- its **id**, spelt as the viewer and ``p2v derive`` show it: ``P3`` for primitive 3, ``B1``
-  for behaviour 1 (upper or lower case). An id always means the id, even where a primitive
+- its **id**, spelt as the viewer shows it: ``P3`` for primitive 3, ``B1`` for behaviour 1
+  (upper or lower case; ``p2v derive`` lists the numbers under "primitives" and
+  "behaviours"). An id always means the id, even where a primitive
   happens to be named "P3"; quote the name to mean the name.
 
 After the name, ``(at=U1,U2,...)`` sets a primitive's adverbs (coordinates on its principal
