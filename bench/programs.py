@@ -138,9 +138,13 @@ def main() -> None:
     base = [r for k in stats["chained"] for r in stats["chained"][k]]
     pr = np.array([r[1] for r in prog if np.isfinite(r[1]) and r[1] > 0])
     br = np.array([r[1] for r in base if np.isfinite(r[1]) and r[1] > 0])
+    inner = np.array([r[2] for r in prog if np.isfinite(r[2]) and r[2] > 0])
     print(f"\nprograms completed: {np.mean([r[0] for r in prog]):.3f}; largest switch step "
-          f"{pr.max():.2f} median steps (target <= 3); chained synthesis {br.max():.2f}; "
-          f"median ratio program/chained {np.median(pr) / np.median(br):.2f}")
+          f"{pr.max():.2f} median steps (target <= 3; {np.mean(pr <= 3):.3f} of the "
+          f"{len(pr)} programs that switch are within it, {np.mean(inner <= 3):.3f} without "
+          f"the next primitive's first step); chained synthesis {br.max():.2f} "
+          f"({np.mean(br <= 3):.3f} within 3); median ratio program/chained "
+          f"{np.median(pr) / np.median(br):.2f}")
     if unreachable:
         print(f"{len(unreachable)} unreachable, e.g. {unreachable[0]}")
 
