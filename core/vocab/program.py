@@ -60,7 +60,9 @@ APPROACH_ACCEL = 0.25
 """How much faster a transition may get each frame, in paces."""
 JOIN_STEPS = 0.5
 """A transition has joined the next primitive within this many of its paces of the start
-of its sampled trajectories (or of the weighted mean of the nearest starts)."""
+of its sampled trajectories (or of the weighted mean of the nearest starts). Approaching
+the primitive's mean start posture instead made transitions longer and the largest switch
+step of 200 programs over the demo vocabulary 5.3 median steps (3.5 with the nearest)."""
 END_PHASE = 0.9
 """Share of a primitive's time after which arriving in its end region ends it (the value
 :mod:`core.vocab.forward` uses, so a step ends where ``p2v synthesize`` would end it)."""
