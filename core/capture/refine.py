@@ -136,7 +136,7 @@ class VolumeRefiner:
         "huber": [Interval("real", 0, None, open_low=True)],
     }
 
-    def __init__(self, *, iterations: int = 10, inside: float = 1.0, length: float = 1.0,
+    def __init__(self, *, iterations: int = 6, inside: float = 1.0, length: float = 1.0,
                  temporal: float = 0.05, huber: float = 0.02) -> None:
         self.iterations = iterations
         self.inside = inside
@@ -233,7 +233,7 @@ class VolumeRefiner:
             cloud = clouds[t]
             assert cloud is not None  # internal: picked from have
             frame = _Frame(cloud)
-            d, _, _ = _segments(frame.surface, y[t][ends[:, 0]], y[t][ends[:, 1]])
+            d, _ = _segments(frame.surface, y[t][ends[:, 0]], y[t][ends[:, 1]])
             near = np.argmin(d, axis=1)
             start = np.array([np.median(d[near == b, b]) if np.sum(near == b) > 10
                               else 2 * size for b in range(len(ends))])
@@ -283,15 +283,15 @@ class VolumeRefiner:
         a, b = y[ends[:, 0]], y[ends[:, 1]]
         pts = frame.surface
         n_p = len(pts)
-        d, u, c = _segments(pts, a, b)  # (N, B) distances, (N, B) t, closest points
+        d, u = _segments(pts, a, b)  # (N, B) distances and parameters
         bone = np.argmin(d - radii, axis=1)
         rows = np.arange(n_p)
         e = d[rows, bone] - radii[bone]
+        t = u[rows, bone][:, None]
         w = np.where(np.abs(e) <= self.huber, 1.0,
                      np.sqrt(self.huber / np.maximum(np.abs(e), 1e-12))) / np.sqrt(n_p)
-        n = pts - c[rows, bone]
+        n = pts - (a[bone] + t * (b - a)[bone])
         n /= np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-12)
-        t = u[rows, bone][:, None]
         # Each row touches the two (distinct) nodes of one bone: plain assignment suffices.
         jd = np.zeros((n_p, n_k, 3))
         jd[rows, ends[bone, 0]] = -w[:, None] * (1 - t) * n
@@ -392,12 +392,14 @@ class _Frame:
 
 def _segments(p: npt.NDArray[np.float64], a: npt.NDArray[np.float64],
               b: npt.NDArray[np.float64]
-              ) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64],
-                         npt.NDArray[np.float64]]:
-    """Distances (N, B) of points (N, 3) to segments a-b (B, 3), the segments' parameters
-    (N, B) of the closest points and those points (N, B, 3)."""
+              ) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]]:
+    """Distances (N, B) of points (N, 3) to segments a-b (B, 3) and the segments'
+    parameters (N, B) of the closest points (by dot products, without the (N, B, 3)
+    differences)."""
     v = b - a  # (B, 3)
     vv = np.maximum(np.einsum("bi,bi->b", v, v), 1e-12)
-    t = np.clip(np.einsum("nbi,bi->nb", p[:, None] - a[None], v) / vv, 0.0, 1.0)
-    c = a[None] + t[..., None] * v[None]
-    return np.linalg.norm(p[:, None] - c, axis=2), t, c
+    pv = p @ v.T - np.einsum("bi,bi->b", a, v)  # (p - a) . v
+    t = np.clip(pv / vv, 0.0, 1.0)
+    pa2 = np.einsum("ni,ni->n", p, p)[:, None] - 2 * p @ a.T + np.einsum("bi,bi->b", a, a)
+    d2 = pa2 - 2 * t * pv + t * t * vv
+    return np.sqrt(np.maximum(d2, 0.0)), t
