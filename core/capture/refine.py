@@ -1,18 +1,23 @@
-"""The common model refined against every frame's volume: articulated fitting, tracked.
+"""The common model fitted to the volumes of the frames whose reading failed, tracked.
 
 The per-frame readings of the skeleton curve (:mod:`~core.capture.kinematic`) fail where a
 posture hides its limbs: arms against the torso, a body folded to the floor, a subject
-lying down. Their chains are then interpolated from frames far away. Once the common
-model is known (its tree and bone lengths), every frame can instead be *fitted*: the bones
-are capsules whose axes are moved until the capsules' surfaces explain the volume's
+lying down. Their chains would then be interpolated from frames far away. Once the common
+model is known (its tree and bone lengths), such a *hard* frame is instead *fitted*: the
+bones are capsules whose axes are moved until the capsules' surfaces explain the volume's
 surface voxels and their axes lie inside the volume, the bones keep their lengths and the
-joints stay near the previous frame's (temporal coherence). Nothing in the fit assumes a
-human: it fits whatever tree the common model found.
+joints move at a plausible speed from the previous frame's (temporal coherence). Nothing
+in the fit assumes a human: it fits whatever tree the common model found. Frames read
+well keep their reading: on straight limbs the fit cannot tell where along the limb a
+joint lies, the reading's density of joints can (fitting every frame took the 86_01
+reference from 42.5 to 53.3 mm MPJPE; fitting only the hard ones gives 40.7).
 
-Each frame is solved twice, from its own reading (the chains' positions, interpolated
+A hard frame is solved twice, from its own reading (the chains' positions, interpolated
 where the frame had none) and from the previous frame's fit, and keeps the solution of the
 lower energy (both minimise the same energy, the temporal term included): a good reading
-re-anchors the tracking, a failed one is outvoted by the track.
+re-anchors the tracking, a failed one is outvoted by the track. A pull towards the
+reading was tried and left out: at weights 0.005 and 0.02 it helped lying on the back by
+1 mm and crossed arms by 2-4 mm but cost arms at the sides 24-32 mm.
 
 The energy of joint positions ``X`` (J, 3), minimised by Levenberg-Marquardt with the
 surface voxels re-assigned to their nearest capsule at each step (as in ICP):
