@@ -12,6 +12,7 @@ from scipy.cluster.vq import kmeans2
 from scipy.optimize import linear_sum_assignment
 
 from core.errors import FormatError
+from core.vocab.classification import majority_filter
 
 IntArray = npt.NDArray[np.int64]
 
@@ -276,36 +277,6 @@ def coverage_scores(pred_frame_labels: npt.ArrayLike, trial: TrialLabels) -> tup
         scores.append(float(np.mean(covered[valid] / total[valid])) if valid.any()
                       else float("nan"))
     return scores[0], scores[1]
-
-
-def majority_filter(labels: npt.ArrayLike, width: int) -> IntArray:
-    """Sliding-window mode filter (window truncated at the ends).
-
-    Ties go to the frame's own label when it is among the modes, else to the
-    smallest tied label.
-
-    Args:
-        labels: (T,) int label per frame.
-        width: Odd window length in frames.
-
-    Returns:
-        (T,) int64 filtered labels.
-    """
-    if width < 1 or width % 2 == 0:
-        raise ValueError(f"width must be a positive odd integer, got {width}")
-    lab = np.asarray(labels, dtype=np.int64).ravel()
-    if lab.size == 0 or width == 1:
-        return lab.copy()
-    t = np.arange(lab.size)
-    lo, hi = np.maximum(t - width // 2, 0), np.minimum(t + width // 2 + 1, lab.size)
-    best_count = np.full(lab.size, -1.0)
-    best = lab.copy()
-    for value in np.unique(lab):  # O(T) memory per label, ascending so ties favour small ids
-        cum = np.concatenate([[0], np.cumsum(lab == value)])
-        count = (cum[hi] - cum[lo]) + 0.5 * (lab == value)  # +0.5: ties keep own label
-        better = count > best_count
-        best[better], best_count[better] = value, count[better]
-    return best
 
 
 def kmeans_baseline(values: npt.ArrayLike, n_clusters: int, fps: float, seed: int = 0,

@@ -250,3 +250,34 @@ def test_kalman_classification_of_a_capture_like_86_01(motion_01):
     models = ForwardModels().fit(vocab)
     truth = vocab.frame_table()[:, 2]
     assert np.mean(models.classify(vocab.features, method="kalman") == truth) >= 0.85
+
+
+def test_learned_state_ends_in_an_underscore(cyclic):
+    vocab, _ = cyclic
+    models = ForwardModels(correction_folds=2).fit(vocab)
+    params = set(models.get_params())
+    assert {k for k in vars(models) if not k.endswith("_")} == params
+    assert not hasattr(models, "correction_")  # learned on the first prediction only
+    models.predict(vocab.features[30], 3, previous=vocab.features[25:30])
+    assert hasattr(models, "correction_")
+    models.fit(vocab)  # a new fit forgets the old correction
+    assert not hasattr(models, "correction_")
+    assert len(models.flows_.flows) == len(models.models_) == vocab.n_primitives
+
+
+def test_the_split_modules_answer_as_the_estimator_does(cyclic):
+    from core.vocab.classification import window_errors
+    from core.vocab.prediction import predict_next
+    from core.vocab.synthesis import synthesize_primitive
+
+    vocab, models = cyclic
+    a, _ = vocab.bounds[0]
+    np.testing.assert_array_equal(
+        synthesize_primitive(models.models_[0], vocab.features[a], pull=models.pull).values,
+        models.synthesize(0, vocab.features[a]).values)
+    np.testing.assert_array_equal(
+        predict_next(models.models_, vocab.features[a], 4, history=3, pull=models.pull),
+        models.predict(vocab.features[a], 4))
+    np.testing.assert_array_equal(
+        window_errors(models.models_, models.projection_, vocab.features, models.window),
+        models.window_errors(vocab.features))

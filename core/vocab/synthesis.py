@@ -1,0 +1,239 @@
+"""Primitives as flow-field models, and motion synthesised by integrating them.
+
+Each primitive's exemplars are densely sampled by interpolation inside the group's
+ellipsoid (:mod:`core.vocab.interpolate`), resampled to the primitive's typical duration,
+and turned into a flow field (:mod:`core.vocab.flow`). Integrating the flow synthesises
+the primitive,
+
+.. math:: x_{t+1} = x_t + f(x_t, \\tau_t),
+
+until the posture arrives in the end region (the last postures of the sampled
+trajectories); a behaviour runs its primitives one after another.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import numpy.typing as npt
+from scipy.interpolate import CubicSpline
+from scipy.spatial import cKDTree
+
+from core.errors import DataError, ParameterError
+from core.vocab.flow import FlowField, Projection
+from core.vocab.interpolate import PrimitiveInterpolator
+from core.vocab.matching import InstanceMatcher, limb_channels
+from core.vocab.vocabulary import Vocabulary
+
+__all__ = ["PrimitiveModel", "Synthesis", "build_primitive_models", "synthesize_primitive",
+           "synthesize_behavior", "MAX_FRAMES", "END_PHASE"]
+
+MAX_FRAMES = 1_000_000
+"""Longest synthesis, in frames (hours at 120 fps; more is a typo, not a request)."""
+END_PHASE = 0.9
+"""Share of a primitive's time after which arriving in its end region ends a synthesis
+(earlier, a posture passing near the end region halfway would cut the movement short)."""
+
+
+@dataclass(frozen=True, eq=False)
+class PrimitiveModel:
+    """The forward model of one primitive."""
+
+    primitive: int
+    interpolator: PrimitiveInterpolator
+    flow: FlowField
+    start_posture: npt.NDArray[np.float64]
+    """(d,) mean first posture of the exemplars, radians."""
+    end_postures: npt.NDArray[np.float64]
+    """(R, d) last postures of the sampled trajectories: the end region, radians."""
+    end_radius: float
+    """Distance to the nearest end posture that counts as arrived, radians."""
+    length: int
+    """Frames of a typical instance at the motion's rate."""
+    end_tree: cKDTree
+    matcher: InstanceMatcher
+    """The primitive's recorded instances, matched limb by limb for prediction."""
+
+    def proposal(self, posture: npt.NDArray[np.float64], previous: npt.NDArray[np.float64],
+                 horizon: int) -> npt.NDArray[np.float64]:
+        """(horizon, d) displacements ahead of ``posture`` (d,) that the recorded frames
+        nearest in posture and velocity (``previous``: one frame earlier) went through,
+        limb by limb, radians."""
+        return self.matcher(posture, previous, horizon)
+
+
+@dataclass(frozen=True, eq=False)
+class Synthesis:
+    """A synthesised motion."""
+
+    values: npt.NDArray[np.float64]
+    """(F, d) postures over the vocabulary's channels, radians, one frame apart."""
+    primitives: npt.NDArray[np.int64]
+    """(F,) primitive driving each frame."""
+    reached_end: bool
+    """The last primitive reached its end region before the frame limit."""
+
+
+def _resample(traj: npt.NDArray[np.float64], length: int) -> npt.NDArray[np.float64]:
+    """(R, n, d) -> (R, length, d) along time."""
+    n = traj.shape[1]
+    if n == length:
+        return traj
+    out: npt.NDArray[np.float64] = CubicSpline(np.linspace(0, 1, n), traj, axis=1)(
+        np.linspace(0, 1, length))
+    return out
+
+
+def build_primitive_models(vocab: Vocabulary, use: npt.NDArray[np.int64],
+                           projection: Projection, rng: np.random.Generator, *,
+                           n_samples: int, n_neighbors: int, max_dims: int,
+                           match_velocity: float, match_neighbors: int
+                           ) -> list[PrimitiveModel]:
+    """One :class:`PrimitiveModel` per primitive of ``vocab``, from the segments ``use``.
+
+    Args:
+        vocab: the vocabulary.
+        use: (S',) int64 segments to build from, sorted; a primitive none of them holds is
+            built from all its segments, so every id stays usable.
+        projection: the posture projection of flow lookups.
+        rng: the sampling's generator (consumed primitive by primitive, in id order).
+        n_samples: trajectories drawn inside each primitive's ellipsoid.
+        n_neighbors: flow samples averaged per lookup.
+        max_dims: local dimensions of a primitive's interpolation.
+        match_velocity: how much a velocity difference counts against a posture
+            difference when matching recorded frames, in [s].
+        match_neighbors: recorded frames per limb a prediction follows.
+    """
+    durations = vocab.bounds[:, 1] - vocab.bounds[:, 0]
+    limbs = limb_channels(vocab.channels, vocab.skeleton)
+    segment_of_frame = vocab.frame_table()[:, 1]
+    allowed = np.isin(segment_of_frame, use)
+    models = []
+    for p in range(vocab.n_primitives):
+        members = use[vocab.primitive_labels[use] == p]
+        if not len(members):
+            members = np.flatnonzero(vocab.primitive_labels == p)  # keep every id usable
+        interp = PrimitiveInterpolator.fit(vocab.embedding[members],
+                                           vocab.exemplars[members], max_dims)
+        length = max(3, int(round(np.median(durations[members]))))
+        traj = _resample(interp.sample(n_samples, rng), length)  # (R, L, d)
+        flow = FlowField.from_trajectories(traj, projection, n_neighbors=n_neighbors)
+        ends = traj[:, -1]
+        spread = np.linalg.norm(vocab.exemplars[members, -1]
+                                - vocab.exemplars[members, -1].mean(axis=0), axis=1)
+        radius = float(max(np.median(spread), 0.05 * np.linalg.norm(
+            traj[:, -1].mean(axis=0) - traj[:, 0].mean(axis=0)), 1e-3))
+        cand = np.isin(segment_of_frame, members)
+        matcher = InstanceMatcher.build(vocab.features, cand, allowed | cand, limbs,
+                                        match_velocity * vocab.fps, match_neighbors)
+        models.append(PrimitiveModel(p, interp, flow, vocab.exemplars[members, 0].mean(0),
+                                     ends, radius, length, cKDTree(ends), matcher))
+    return models
+
+
+def run_primitive(m: PrimitiveModel, x: npt.NDArray[np.float64], phase: float,
+                  max_frames: int, pull: float
+                  ) -> tuple[list[npt.NDArray[np.float64]], bool]:
+    """Postures (each (d,), radians) from ``x`` at ``phase`` along ``m``'s flow, at most
+    ``max_frames`` of them, and whether the end region was reached."""
+    out = [x]
+    done = False
+    for _ in range(max_frames - 1):
+        nxt, dp = m.flow.step(x[None], np.array([phase]), pull)
+        x = nxt[0]
+        phase = min(1.0, phase + float(dp[0]))
+        out.append(x)
+        near_end = phase > END_PHASE and m.end_tree.query(x)[0] <= m.end_radius
+        if phase >= 1.0 - 0.5 / m.length or near_end:
+            done = True
+            break
+    return out, done
+
+
+def start_phase(m: PrimitiveModel, x: npt.NDArray[np.float64]) -> float:
+    """Phase to start from: 0 near the primitive's start *or end* postures, else the
+    nearest samples' phase. Near the end counts as a start: one instance ends where the
+    next begins (a walk's steps), so a posture there asks for the movement again, not for
+    its last frame."""
+    flow = m.flow
+    px = flow.projection(x[None])
+    pp = flow.projected_postures()
+    ends = np.r_[flow.starts, flow.starts + flow.lengths - 1]
+    d_edge = float(np.min(np.linalg.norm(pp[ends] - px, axis=1)))
+    d_any = float(flow._posture_tree().query(px)[0][0])
+    if d_edge <= 1.5 * d_any + 1e-9:
+        return 0.0
+    return float(flow.phase_of(x[None])[0])
+
+
+def _check_frames(name: str, frames: int | None) -> None:
+    if frames is not None and not 1 <= int(frames) <= MAX_FRAMES:
+        raise ParameterError(f"{name} must be 1 to {MAX_FRAMES}; got {frames}.")
+
+
+def synthesize_primitive(m: PrimitiveModel, start: npt.ArrayLike | None = None,
+                         max_frames: int | None = None, *, pull: float) -> Synthesis:
+    """Integrate ``x_{t+1} = x_t + f(x_t)`` from ``start`` (d,) (default: the mean start
+    posture) until the end region or ``max_frames`` (default three typical lengths)."""
+    _check_frames("max_frames", max_frames)
+    if start is None:
+        x, phase = m.start_posture.copy(), 0.0
+    else:
+        x = np.asarray(start, dtype=np.float64).copy()
+        phase = start_phase(m, x)
+    frames = max_frames or 3 * m.length
+    out, done = run_primitive(m, x, phase, frames, pull)
+    return Synthesis(np.array(out), np.full(len(out), m.primitive, dtype=np.int64), done)
+
+
+def synthesize_behavior(models: list[PrimitiveModel], vocab: Vocabulary, behavior: int,
+                        start: npt.ArrayLike | None = None, frames: int | None = None, *,
+                        pull: float, mode: str = "likely", seed: int | None = None
+                        ) -> Synthesis:
+    """Run a behaviour's primitives in sequence, switching when one reaches its end.
+
+    ``mode="likely"`` takes the most likely next primitive among the behaviour's own,
+    ``"sample"`` draws it from the transition probabilities (with ``seed``).
+    """
+    if not 0 <= int(behavior) < vocab.n_behaviors:
+        raise ParameterError(f"no behaviour {behavior}; behaviours are 0 to "
+                             f"{vocab.n_behaviors - 1}.")
+    if mode not in ("likely", "sample"):
+        raise ParameterError(f"mode must be 'likely' or 'sample'; got {mode!r}.")
+    seq = list(vocab.behaviors[int(behavior)].primitives)
+    if not seq:
+        raise DataError(f"behaviour {behavior} has no primitives.")
+    if seed is not None and not 0 <= int(seed) < 2**63:
+        raise ParameterError(f"seed must be a whole number from 0 to 2**63 - 1; got {seed}.")
+    _check_frames("frames", frames)
+    rng = np.random.default_rng(seed)
+    total = frames or 2 * sum(models[p].length for p in seq)
+    tr = vocab.transitions
+    p = seq[0]
+    x = models[p].start_posture.copy() if start is None else \
+        np.asarray(start, dtype=np.float64).copy()
+    values: list[npt.NDArray[np.float64]] = []
+    labels: list[int] = []
+    done = False
+    while len(values) < total:
+        m = models[p]
+        part, done = run_primitive(m, x, 0.0, min(3 * m.length, total - len(values) + 1),
+                                   pull)
+        part = part if not values else part[1:]
+        values.extend(part)
+        labels.extend([p] * len(part))
+        x = values[-1]
+        row = tr[p, seq].copy() if len(seq) > 1 else np.ones(1)
+        if row.sum() <= 0:
+            row = np.ones(len(seq))
+        if mode == "likely":
+            here = seq.index(p) if p in seq else -1
+            p = seq[(here + 1) % len(seq)] if tr[p, seq].sum() <= 0 else \
+                seq[int(np.argmax(row))]
+            if p == m.primitive and len(seq) > 1 and not done:
+                p = seq[(seq.index(p) + 1) % len(seq)]
+        else:
+            p = seq[int(rng.choice(len(seq), p=row / row.sum()))]
+    return Synthesis(np.array(values[:total]), np.array(labels[:total], dtype=np.int64),
+                     done)
