@@ -9,6 +9,7 @@ import zipfile
 from collections.abc import Callable, Sequence
 from pathlib import Path
 
+from app.parameters import add_options, from_args
 from app.progress import Progress
 from core.errors import CoreError
 from core.io import UNITS, bvh_units, load_motion, save_motion
@@ -74,28 +75,21 @@ def cmd_convert(args: argparse.Namespace) -> int:
 def cmd_derive(args: argparse.Namespace) -> int:
     import time
 
-    from core.vocab.derive import VocabularyLearner
+    from core.params import DeriveParams
+    from core.vocab.derive import derive
 
     t0 = time.perf_counter()
+    params = from_args(DeriveParams, args)
     motion = read_motion(args, args.motion)
-    channels = None if args.channels is None else [c.strip() for c in args.channels.split(",")
-                                                   if c.strip()]
-    learner = VocabularyLearner(
-        method=args.method, n_samples=args.n, n_neighbors=args.k, c_ctn=args.c_ctn,
-        c_atn=args.c_atn, c_offset=args.c_offset, ctn_support=args.ctn_support,
-        max_shift_s=args.max_shift, gap=args.gap,
-        threshold=args.threshold, min_run_s=args.min_run, refine_s=args.refine,
-        behaviors=args.behaviors, share=args.share, extent_weight=args.extent_weight,
-        entry_s=args.entry, channels=channels, n_jobs=args.jobs)
     with Progress("derive") as bar:
-        learner.fit(motion, progress=bar, source={"file": Path(args.motion).name})
-    vocab = learner.vocabulary_
+        result = derive(motion, params, progress=bar, source={"file": Path(args.motion).name})
+    vocab = result.vocabulary
     vocab.save(args.output)
     if args.labels_out:
         write_labels(vocab.frame_table(), args.labels_out)
     elapsed = time.perf_counter() - t0
     _out(f"{args.motion}: {motion.n_frames} frames, {vocab.n_segments} segments "
-         f"({learner.segmentation_.method})")
+         f"({result.segmentation.method})")
     _out(f"{vocab.n_primitives} primitives:")
     for p in vocab.primitives:
         _out(f"  {p.id:3d}  {p.name:<16} {len(p.segments):3d} segments")
@@ -114,7 +108,7 @@ def cmd_derive(args: argparse.Namespace) -> int:
 
 def write_labels(table, path: str) -> None:
     """LABELS.csv of a frame table (:func:`core.vocab.vocabulary.labels_csv`), atomically."""
-    from core.io._text import atomic_write_text
+    from core.io import atomic_write_text
     from core.vocab.vocabulary import labels_csv
 
     Path(path).parent.mkdir(parents=True, exist_ok=True)
@@ -173,52 +167,43 @@ def _forward_models(path: str, progress: Callable[[float, str], None] | None = N
 
 def _observed(args: argparse.Namespace, vocab, path: str):
     """A motion as the vocabulary sees it (its channels, radians)."""
-    from core.errors import DataError
-    from core.vocab.features import repair_nans, rotation_vector_joints, vocabulary_features
+    from core.vocab.usecases import observe
 
-    motion = repair_nans(read_motion(args, path))
-    feats = vocabulary_features(motion, vocab.params.get("channels"),
-                                rotation_vectors=rotation_vector_joints(vocab.channels))
-    missing = [c for c in vocab.channels if c not in feats.channels]
-    if missing:
-        raise DataError(f"{path} lacks the vocabulary's channels {missing[:5]}; classify "
-                        "motions of the same skeleton.")
-    return feats.select(vocab.channels)
+    return observe(vocab, read_motion(args, path), name=path)
 
 
-def _synthesis(args: argparse.Namespace, path: str, limit: int | None
+def _synthesis(args: argparse.Namespace, path: str, params
                ) -> tuple[Motion, str, bool]:
     """The motion of ``--primitive``/``--behavior`` of a vocabulary, what it is, and
     whether it reached its end region."""
+    from core.errors import DataError
     from core.vocab.export import to_motion
+    from core.vocab.usecases import synthesize
 
     vocab, models = _forward_models(path)
     start = None
     if args.start:
         path, _, frame = args.start.rpartition(":")
         if not path or not frame.lstrip("-").isdigit():
-            from core.errors import DataError
-
             raise DataError(f"--from takes MOTION:FRAME (e.g. walk.bvh:120); got {args.start!r}")
         obs = _observed(args, vocab, path)
         f = int(frame)
         if not -obs.n_frames <= f < obs.n_frames:
-            from core.errors import DataError
-
             raise DataError(f"frame {f} is outside {path} (0 to {obs.n_frames - 1}).")
         start = obs.values[f]
+    synth = synthesize(models, primitive=args.primitive, behavior=args.behavior, start=start,
+                       params=params)
     if args.primitive is not None:
-        synth = models.synthesize(args.primitive, start, limit)
         what = f"primitive {args.primitive} ({vocab.primitive_names[args.primitive]})"
     else:
-        synth = models.synthesize_behavior(args.behavior, start, limit, seed=args.seed,
-                                           mode="sample" if args.seed is not None else "likely")
         what = f"behaviour {args.behavior} ({vocab.behavior_names[args.behavior]})"
     return to_motion(synth.values, vocab), what, bool(synth.reached_end)
 
 
 def cmd_synthesize(args: argparse.Namespace) -> int:
-    motion, what, reached = _synthesis(args, args.vocab, args.frames)
+    from core.params import SynthesisParams
+
+    motion, what, reached = _synthesis(args, args.vocab, from_args(SynthesisParams, args))
     save_motion(motion, args.output, units=args.out_units or "m", radians=args.out_radians)
     _out(f"wrote {args.output}: {what}, {motion.n_frames} frames "
          f"({motion.duration:.2f} s), end region " + ("reached" if reached else "not reached"))
@@ -251,9 +236,11 @@ def _render(args: argparse.Namespace, size: tuple[int, int],
         if args.primitive is None and args.behavior is None:
             raise DataError(f"{args.input} is a vocabulary: give --primitive ID or --behavior ID "
                             "to say which skill to render.")
+        from core.params import SynthesisParams
+
         args.start = None
         bar(0.0, "synthesising the skill")
-        motion, what, _ = _synthesis(args, args.input, None)
+        motion, what, _ = _synthesis(args, args.input, SynthesisParams(seed=args.seed))
     else:
         if args.primitive is not None or args.behavior is not None:
             raise DataError("--primitive and --behavior go with a vocabulary (VOCAB.json or "
@@ -302,59 +289,46 @@ def cmd_predict(args: argparse.Namespace) -> int:
 def _predict(args: argparse.Namespace, bar: Callable[[float, str], None]) -> int:
     import numpy as np
 
-    from core.errors import DataError
+    from core.params import PredictParams
+    from core.vocab.usecases import predict_report
 
+    params = from_args(PredictParams, args)
     vocab, models = _forward_models(args.vocab, bar)
     bar(0.5, f"reading {Path(args.motion).name}")
     obs = _observed(args, vocab, args.motion)
-    f, k = args.frame, args.horizon
-    if not 1 <= f < obs.n_frames - k:
-        raise DataError(f"--frame must leave {k} frames after it and one before: 1 to "
-                        f"{obs.n_frames - k - 1}; got {f}.")
-    note = ""
-    s = int(vocab.frame_table()[f, 1]) if f < vocab.n_frames else -1
-    if s >= 0 and obs.values.shape == vocab.features.shape \
-            and np.allclose(obs.values, vocab.features):
-        # The vocabulary's own motion: its models would remember what follows frame f.
-        # Predict with models built without the segment holding it, as for new motion.
-        p = int(vocab.primitive_labels[s])
-        bar(0.6, f"refitting the forward models without segment {s}")
-        models = type(models)(**models.get_params()).fit(
-            vocab, [x for x in range(vocab.n_segments) if x != s])
-        alone = p >= 0 and int(np.sum(vocab.primitive_labels == p)) == 1
-        which = f"P{p}" if p >= 0 else "unassigned"
-        note = (f" (the vocabulary's own motion: models built without segment {s}, {which}, "
-                f"which holds frame {f}"
-                + (f"; P{p} has no other instance, so its figure is in-sample)" if alone
-                   else ")"))
-    bar(0.9, f"predicting {k} frames from frame {f}")
-    pred = models.predict(obs.values[f], k, previous=obs.values[max(0, f - models.history):f])
+    f, k = args.frame, params.horizon
+    bar(0.6, f"predicting {k} frames from frame {f}")
+    rep = predict_report(models, obs.values, f, params)
     bar(1.0, "done")
-    truth = obs.values[f + 1:f + 1 + k]
-    cv = obs.values[f] + np.arange(1, k + 1)[:, None] * (obs.values[f] - obs.values[f - 1])
-    err = np.sqrt(np.mean(np.sum((pred - truth) ** 2, axis=2), axis=1))
+    note = ""
+    if rep.held_out is not None:
+        p = rep.held_out_primitive
+        which = f"P{p}" if p is not None and p >= 0 else "unassigned"
+        note = (f" (the vocabulary's own motion: models built without segment "
+                f"{rep.held_out}, {which}, which holds frame {f}"
+                + (f"; P{p} has no other instance, so its figure is in-sample)"
+                   if rep.in_sample else ")"))
     _out(f"{k}-frame prediction from frame {f} of {args.motion}{note} (RMS over frames, "
          "radians):")
-    for p in np.argsort(err):
-        _out(f"  P{p:<3d} {vocab.primitive_names[p]:<20} {err[p]:.4f}")
-    _out(f"  constant velocity          {np.sqrt(np.mean(np.sum((cv - truth) ** 2, axis=1))):.4f}")
+    for p in np.argsort(rep.errors):
+        _out(f"  P{p:<3d} {vocab.primitive_names[p]:<20} {rep.errors[p]:.4f}")
+    _out(f"  constant velocity          {rep.constant_velocity:.4f}")
     return 0
 
 
 def cmd_classify(args: argparse.Namespace) -> int:
-    from core.io._text import atomic_write_text
+    from core.io import atomic_write_text
+    from core.params import ClassifyParams
+    from core.vocab.usecases import classify
 
+    params = from_args(ClassifyParams, args)
     vocab, models = _forward_models(args.vocab)
     obs = _observed(args, vocab, args.motion)
-    prims = models.classify(obs.values, method=args.method)
-    behs = models.classify_behaviors(obs.values, obs.fps, prims)
+    result = classify(models, obs.values, obs.fps, params)
     Path(args.output).parent.mkdir(parents=True, exist_ok=True)
-    lines = ["frame,primitive,behavior"] + [f"{t},{int(p)},{int(b)}"
-                                            for t, (p, b) in enumerate(zip(prims, behs,
-                                                                          strict=True))]
-    atomic_write_text(args.output, "\n".join(lines) + "\n")
-    runs = 1 + int((prims[1:] != prims[:-1]).sum())
-    _out(f"wrote {args.output}: {obs.n_frames} frames in {runs} intervals ({args.method})")
+    atomic_write_text(args.output, result.csv())
+    _out(f"wrote {args.output}: {obs.n_frames} frames in {result.runs} intervals "
+         f"({params.method})")
     return 0
 
 
@@ -400,53 +374,40 @@ def cmd_make_session(args: argparse.Namespace) -> int:
 def cmd_carve(args: argparse.Namespace) -> int:
     import numpy as np
 
-    from core.capture.carve import Carver
-    from core.capture.errors import EmptyVolumeError
-    from core.capture.pipeline import session_bounds
     from core.capture.session import open_session
     from core.capture.volumes import save_volumes
+    from core.capturing import carve
+    from core.params import CarveParams
 
+    params = from_args(CarveParams, args)
     session = open_session(args.session)
     a, b = _frame_range(args.frames, session.n_frames)
-    if args.bounds:
-        bounds = np.array(args.bounds, dtype=float).reshape(2, 3)
-    elif session.bounds is not None:
-        bounds = session.bounds
-    else:
-        bounds = session_bounds(session, range(a, b))
-        _out("capture volume from the hull: [" + ", ".join(
-            "[" + ", ".join(f"{x:.4g}" for x in row) + "]" for row in bounds) + "]")
-    carver = Carver(session.cameras, bounds, resolution=args.resolution,
-                    tolerance=args.tolerance)
-    volumes, empty = [], []
     with Progress("carve") as bar:
-        for k, f in enumerate(range(a, b)):
-            try:
-                volumes.append(carver.carve(session.masks(f)))
-            except EmptyVolumeError:
-                volumes.append(None)
-                empty.append(f)
-            bar((k + 1) / (b - a), f"frame {f}")
-    save_volumes(volumes, list(range(a, b)), args.output)
-    sizes = [len(v.points) for v in volumes if v is not None]
-    _out(f"wrote {args.output}: {b - a} frames at {args.resolution}^3, voxel "
-         f"{carver.fine.voxel_size * 1000:.1f} mm, {int(np.median(sizes)) if sizes else 0} "
+        res = carve(session, params, frames=range(a, b), bounds=args.bounds, progress=bar)
+    if res.bounds_from_hull:
+        _out("capture volume from the hull: [" + ", ".join(
+            "[" + ", ".join(f"{x:.4g}" for x in row) + "]" for row in res.bounds) + "]")
+    save_volumes(list(res.volumes), list(res.frames), args.output)
+    sizes = [len(v.points) for v in res.volumes if v is not None]
+    empty = list(res.empty)
+    _out(f"wrote {args.output}: {b - a} frames at {params.resolution}^3, voxel "
+         f"{res.voxel_size * 1000:.1f} mm, {int(np.median(sizes)) if sizes else 0} "
          "voxels per frame (median)" + (f"; empty frames: {empty}" if empty else ""))
     return 0
 
 
 def cmd_capture(args: argparse.Namespace) -> int:
-    from core.capture.pipeline import capture
     from core.capture.record import record_capture, save_record
     from core.capture.session import open_session
+    from core.capturing import capture
+    from core.params import CaptureParams
 
+    params = from_args(CaptureParams, args)
     session = open_session(args.session)
     a, b = _frame_range(args.frames, session.n_frames)
     with Progress("capture") as bar:
-        result = capture(session, frames=range(a, b), resolution=args.resolution,
-                         jobs=args.jobs, progress=bar,
-                         keep_intermediate=bool(args.keep_intermediate), track=args.track,
-                         **({} if args.smooth is None else {"smooth_s": args.smooth}))
+        result = capture(session, params, frames=range(a, b), progress=bar,
+                         keep_intermediate=bool(args.keep_intermediate))
     save_motion(result.motion, args.output, units=args.out_units or "m")
     model = result.model
     chains = sorted(set(model.chains))
@@ -518,6 +479,15 @@ def _server_options(p: argparse.ArgumentParser) -> None:
 
 
 def build_parser() -> argparse.ArgumentParser:
+    from core.params import (
+        CaptureParams,
+        CarveParams,
+        ClassifyParams,
+        DeriveParams,
+        PredictParams,
+        SynthesisParams,
+    )
+
     parser = argparse.ArgumentParser(prog="p2v", description="From a human performance to "
                                      "a robot skill vocabulary.")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND",
@@ -545,43 +515,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--labels-out", metavar="LABELS.csv",
                    help="per-frame table frame,segment,primitive,behavior")
     g = p.add_argument_group("derivation parameters (defaults work across inputs)")
-    g.add_argument("--method", default="auto", choices=("auto", "kcs", "angles", "zfunction"),
-                   help="segmentation (auto: KCS with a skeleton, else KCS on groups of "
-                   "channels that move together: angles)")
-    g.add_argument("--n", type=int, default=50, help="frames per normalised segment")
-    g.add_argument("--k", type=int, default=5, help="ST-Isomap neighbours")
-    g.add_argument("--c-ctn", type=float, default=10.0, help="common temporal neighbour factor")
-    g.add_argument("--c-atn", type=float, default=50.0,
-                   help="adjacent temporal neighbour factor at the behaviour level")
-    g.add_argument("--c-offset", type=float, default=1.0,
-                   help="offset of non-spatial temporal neighbours (median neighbour distances)")
-    g.add_argument("--ctn-support", type=int, default=2,
-                   help="spatial neighbours a pair of common temporal neighbours must share "
-                   "(0: the published relation)")
-    g.add_argument("--max-shift", type=float, default=0.1, metavar="SECONDS",
-                   help="segments are compared with their ends moved by up to this much, "
-                   "the closest fit counting (0: as cut, as published)")
-    g.add_argument("--gap", type=float, default=0.5,
-                   help="sweep-and-prune gap in median neighbour distances")
-    g.add_argument("--threshold", type=float, help="absolute sweep-and-prune threshold")
-    g.add_argument("--min-run", type=float, default=2.0, help="shortest behaviour run [s]")
-    g.add_argument("--refine", type=float, default=0.5,
-                   help="how far behaviour boundaries may move to the best frame [s]")
-    g.add_argument("--behaviors", choices=("windows", "meta"), default="windows",
-                   help="behaviours from windowed posture statistics (default) or the "
-                   "published meta-level spatio-temporal Isomap of the primitive sequence")
-    g.add_argument("--share", type=float, default=1.0,
-                   help="windows: behaviours whose primitive histograms overlap this much "
-                   "(Bhattacharyya coefficient) are one; 1 joins none")
-    g.add_argument("--extent-weight", type=float, default=0.5,
-                   help="windows: a channel counts in proportion to the body beyond its "
-                   "joint up to this share of the median joint's; 0 counts all alike")
-    g.add_argument("--entry", type=float, default=1.0,
-                   help="a behaviour starts where frames resembling neither neighbour begin, "
-                   "when they last at least this long [s] (sitting down, standing up); 0: off")
-    g.add_argument("--channels", help="comma-separated channel names or patterns "
-                   "(default: every joint angle plus root.pitch,root.roll)")
-    g.add_argument("--jobs", type=int, default=1, help="processes (-1: one per core)")
+    add_options(g, DeriveParams)
     add_motion_options(p)
     p.set_defaults(func=cmd_derive)
 
@@ -594,8 +528,7 @@ def build_parser() -> argparse.ArgumentParser:
                        help="synthesise this behaviour: its primitives in turn")
     p.add_argument("--from", dest="start", metavar="MOTION:FRAME",
                    help="start from this frame of a motion (default: the mean start posture)")
-    p.add_argument("--frames", type=int, help="frame limit")
-    p.add_argument("--seed", type=int, help="sample behaviour transitions with this seed")
+    add_options(p, SynthesisParams)
     p.add_argument("-o", "--output", required=True, metavar="OUT.bvh", help=".bvh .csv .npz")
     p.add_argument("--out-units", choices=tuple(UNITS), help="length unit of a .bvh output")
     p.add_argument("--out-radians", action="store_true", help="write CSV angles in radians")
@@ -631,16 +564,14 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("motion", help="motion file")
     p.add_argument("--frame", type=int, required=True,
                    help="predict from this frame, with the frames before it as recent motion")
-    p.add_argument("--horizon", type=int, default=10, help="frames ahead (default 10)")
+    add_options(p, PredictParams)
     add_motion_options(p)
     p.set_defaults(func=cmd_predict)
 
     p = sub.add_parser("classify", help="label each frame with the primitive that models it")
     p.add_argument("vocab", metavar="VOCAB", help=VOCAB_HELP)
     p.add_argument("motion", help="motion file")
-    p.add_argument("--method", choices=("window", "kalman"), default="window",
-                   help="window: prediction errors over a sliding window (default); kalman: "
-                        "each primitive's Kalman filter, frame by frame")
+    add_options(p, ClassifyParams)
     p.add_argument("-o", "--output", required=True, metavar="LABELS.csv",
                    help="per-frame table frame,primitive,behavior")
     add_motion_options(p)
@@ -688,10 +619,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("-o", "--output", required=True, metavar="VOLUMES.npz",
                    help="the carved volumes, one per frame")
     p.add_argument("--frames", metavar="a:b", help="frame range of the session (default all)")
-    p.add_argument("--resolution", type=int, default=128,
-                   help="voxels along the longest side (default 128)")
-    p.add_argument("--tolerance", type=int, default=0,
-                   help="cameras that may reject a voxel without carving it")
+    add_options(p, CarveParams)
     p.add_argument("--bounds", type=float, nargs=6,
                    metavar=("XMIN", "YMIN", "ZMIN", "XMAX", "YMAX", "ZMAX"),
                    help="capture volume in metres (default: session.toml, else the volume "
@@ -703,15 +631,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("session", help="session folder (cameras, calibration.toml, session.toml)")
     p.add_argument("-o", "--output", required=True, metavar="MOTION.bvh",
                    help=".bvh (or .csv .npz), session world frame")
-    p.add_argument("--resolution", type=int, default=128, help="voxels along the longest side")
     p.add_argument("--frames", metavar="a:b", help="frame range of the session (default all)")
-    p.add_argument("--jobs", type=int, default=1, help="processes for the per-frame stages")
-    p.add_argument("--smooth", type=float, metavar="SECONDS",
-                   help="low-pass the joint positions over time with a Gaussian this wide "
-                        "before fitting angles (default 0.05; 0 for none)")
-    p.add_argument("--track", action="store_true",
-                   help="follow a chain a frame lacks from the frames around it into that "
-                        "frame's skeleton curve before interpolating it")
+    add_options(p, CaptureParams)
     p.add_argument("--keep-intermediate", action="store_true",
                    help="also write OUT.capture.npz: voxels, curves and model per frame")
     p.add_argument("--units", dest="out_units", choices=tuple(UNITS),

@@ -6,7 +6,11 @@ from typing import Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field
 
-__all__ = ["SessionPublic", "JobPublic", "DeriveRequest", "MergeRequest", "SplitRequest",
+from app.parameters import request_model
+from core.params import CaptureParams, DeriveParams
+
+__all__ = ["SessionPublic", "JobPublic", "DeriveRequest", "CaptureRequest", "MergeRequest",
+           "SplitRequest",
            "SegmentEditRequest",
            "RenameRequest", "JobCreated", "Health", "SynthesizedPublic"]
 
@@ -84,38 +88,18 @@ class JobCreated(BaseModel):
     job_id: str
 
 
-class DeriveRequest(BaseModel):
-    """The optional parameters of ``p2v derive``; omitted ones take the defaults."""
+DeriveRequest = request_model(
+    DeriveParams, "DeriveRequest",
+    "The optional parameters of ``p2v derive`` (:class:`core.params.DeriveParams`: the same "
+    "names, defaults and checks); omitted ones take the defaults.")
 
-    model_config = ConfigDict(extra="forbid")
-    method: Literal["auto", "kcs", "angles", "zfunction"] | None = None
-    n: int | None = None
-    k: int | None = None
-    c_ctn: float | None = None
-    c_atn: float | None = None
-    c_offset: float | None = None
-    ctn_support: int | None = Field(default=None, ge=0)
-    max_shift: float | None = Field(default=None, ge=0)
-    gap: float | None = None
-    threshold: float | None = None
-    min_run: float | None = None
-    refine: float | None = None
-    channels: str | list[str] | None = None
-    behaviors: Literal["windows", "meta"] | None = None
-    share: float | None = Field(default=None, ge=0, le=1)
-    extent_weight: float | None = Field(default=None, ge=0)
-    entry: float | None = Field(default=None, ge=0)
-
-
-class CaptureRequest(BaseModel):
-    """Options of ``p2v capture``; derivation with ``derive`` follows a successful capture."""
-
-    model_config = ConfigDict(extra="forbid")
-    resolution: int = Field(default=128, ge=16, le=512)
-    frames: tuple[int, int] | None = None
-    """[first, stop) frames of the session; all by default."""
-    jobs: int = Field(default=2, ge=1, le=64)
-    derive: DeriveRequest | None = None
+CaptureRequest = request_model(
+    CaptureParams, "CaptureRequest",
+    "The options of ``p2v capture`` (:class:`core.params.CaptureParams`); derivation with "
+    "``derive`` follows a successful capture.",
+    frames=(tuple[int, int] | None, Field(
+        default=None, description="[first, stop) frames of the session; all by default")),
+    derive=(DeriveRequest | None, None))
 
 
 class MergeRequest(BaseModel):

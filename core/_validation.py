@@ -22,11 +22,15 @@ class Interval:
     high: float | None
     open_low: bool = False
     open_high: bool = False
+    step: int | None = None
+    """With ``kind="int"``: the value is also a multiple of this."""
 
     def accepts(self, value: Any) -> bool:
         if isinstance(value, bool):
             return False
         if self.kind == "int" and not isinstance(value, numbers.Integral):
+            return False
+        if self.step is not None and int(value) % self.step:
             return False
         if not isinstance(value, numbers.Real) or math.isnan(float(value)):
             return False
@@ -42,7 +46,8 @@ class Interval:
         left = "(" if self.open_low or self.low is None else "["
         right = ")" if self.open_high or self.high is None else "]"
         noun = "an int" if self.kind == "int" else "a float"
-        return f"{noun} in {left}{lo}, {hi}{right}"
+        multiple = "" if self.step is None else f", a multiple of {self.step}"
+        return f"{noun} in {left}{lo}, {hi}{right}{multiple}"
 
 
 @dataclass(frozen=True)

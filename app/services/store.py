@@ -19,8 +19,7 @@ from typing import Any
 import numpy as np
 
 from core.errors import CoreError
-from core.io import MOTION_SUFFIXES, load_motion, save_motion
-from core.io._text import atomic_write_text
+from core.io import MOTION_SUFFIXES, atomic_write_text, load_motion, save_motion
 from core.motion import Motion
 
 __all__ = ["SessionStore", "SessionNotFound", "UploadRejected", "Session", "STAGING", "MAX_NAME",

@@ -15,10 +15,11 @@ import numpy as np
 from app.services.store import SYNTHESIZED, SessionNotFound
 from app.services.vocab_service import VocabularyService
 from core.errors import DataError
-from core.io import save_motion
-from core.io._text import atomic_write_text
+from core.io import atomic_write_text, save_motion
+from core.params import SynthesisParams
 from core.vocab.export import to_motion
 from core.vocab.forward import ForwardModels, Synthesis
+from core.vocab.usecases import synthesize
 from core.vocab.vocabulary import Vocabulary
 
 __all__ = ["SynthesisService", "MOTION_FORMATS"]
@@ -50,6 +51,7 @@ class SynthesisService:
                    behavior: int | None = None, start_frame: int | None = None,
                    frames: int | None = None, seed: int | None = None) -> tuple[Vocabulary,
                                                                                  Synthesis]:
+        params = SynthesisParams.from_options({"frames": frames, "seed": seed})
         if (primitive is None) == (behavior is None):
             raise DataError("give exactly one of 'primitive' or 'behavior'.")
         v, models = self.models(sid)
@@ -58,16 +60,15 @@ class SynthesisService:
             if not 0 <= start_frame < v.n_frames:
                 raise DataError(f"start_frame must be 0 to {v.n_frames - 1}; got {start_frame}.")
             start = v.features[start_frame]
-        if primitive is not None:
-            if not 0 <= primitive < v.n_primitives:
-                raise DataError(f"no primitive {primitive}; primitives are 0 to "
-                                f"{v.n_primitives - 1}.")
-            return v, models.synthesize(primitive, start, frames)
-        if not 0 <= behavior < v.n_behaviors:
+        if primitive is not None and not 0 <= primitive < v.n_primitives:
+            raise DataError(f"no primitive {primitive}; primitives are 0 to "
+                            f"{v.n_primitives - 1}.")
+        if behavior is not None and not 0 <= behavior < v.n_behaviors:
             raise DataError(f"no behaviour {behavior}; behaviours are 0 to "
                             f"{v.n_behaviors - 1}.")
-        return v, models.synthesize_behavior(behavior, start, frames, seed=seed,
-                                             mode="likely" if seed is None else "sample")
+        assert isinstance(params, SynthesisParams)
+        return v, synthesize(models, primitive=primitive, behavior=behavior, start=start,
+                             params=params)
 
     def save(self, sid: str, v: Vocabulary, synth: Synthesis, *, primitive: int | None = None,
              behavior: int | None = None, seed: int | None = None

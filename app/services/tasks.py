@@ -8,45 +8,36 @@ import traceback
 from pathlib import Path
 from typing import Any
 
-__all__ = ["run_job", "worker_main", "DERIVE_OPTIONS", "learner_kwargs", "CAPTURED"]
+__all__ = ["run_job", "worker_main", "capture_options", "CAPTURED"]
 
-DERIVE_OPTIONS = {
-    # API/CLI name -> VocabularyLearner parameter
-    "method": "method", "n": "n_samples", "k": "n_neighbors", "c_ctn": "c_ctn",
-    "c_atn": "c_atn", "c_offset": "c_offset", "ctn_support": "ctn_support",
-    "max_shift": "max_shift_s", "gap": "gap",
-    "threshold": "threshold",
-    "min_run": "min_run_s", "refine": "refine_s", "channels": "channels",
-    "behaviors": "behaviors", "share": "share",
-    "extent_weight": "extent_weight", "entry": "entry_s",
-}
+CAPTURE_INPUTS = ("frames", "derive")
+"""Options of a capture job that are not capture parameters: which frames, and the
+derivation that follows."""
 
 
-def learner_kwargs(options: dict[str, Any]) -> dict[str, Any]:
-    """VocabularyLearner arguments from the options of ``p2v derive`` (None: default)."""
-    out = {DERIVE_OPTIONS[k]: v for k, v in options.items() if v is not None}
-    if isinstance(out.get("channels"), str):
-        out["channels"] = [c.strip() for c in out["channels"].split(",") if c.strip()]
-    return out
+def capture_options(options: dict[str, Any]) -> dict[str, Any]:
+    """The :class:`~core.params.CaptureParams` options of a capture job's ``options``."""
+    return {k: v for k, v in options.items() if k not in CAPTURE_INPUTS}
 
 
 def _derive(folder: Path, options: dict[str, Any], send) -> dict[str, Any]:
     from core.io import load_motion
-    from core.vocab.derive import VocabularyLearner
+    from core.params import DeriveParams
+    from core.vocab.derive import derive
 
+    params = DeriveParams.from_options(options)
     meta = json.loads((folder / "session.json").read_text(encoding="utf-8"))
     inputs = folder / "inputs"
     asf = inputs / meta["asf"] if meta.get("asf") else None
     send("progress", 0.01, "reading the motion")
     motion = load_motion(inputs / meta["motion"], asf=asf)
-    learner = VocabularyLearner(**learner_kwargs(options))
-    learner.fit(motion, progress=lambda f, m: send("progress", 0.02 + 0.93 * f, m),
-                source={"file": meta["motion"]})
+    result = derive(motion, params, progress=lambda f, m: send("progress", 0.02 + 0.93 * f, m),
+                    source={"file": meta["motion"]})
     send("progress", 0.96, "saving the vocabulary")
-    learner.vocabulary_.save(folder / "vocabulary.json")
-    v = learner.vocabulary_
+    v = result.vocabulary
+    v.save(folder / "vocabulary.json")
     return {"segments": v.n_segments, "primitives": v.n_primitives, "behaviors": v.n_behaviors,
-            "seconds": round(learner.timings_["total"], 3)}
+            "seconds": round(result.timings["total"], 3)}
 
 
 CAPTURED = "captured.bvh"
@@ -54,16 +45,16 @@ CAPTURED = "captured.bvh"
 
 
 def _capture(folder: Path, options: dict[str, Any], send) -> dict[str, Any]:
-    from core.capture.pipeline import capture
     from core.capture.record import record_capture, save_record
     from core.capture.session import open_session
+    from core.capturing import capture
     from core.io import save_motion
+    from core.params import CaptureParams
 
+    params = CaptureParams.from_options(capture_options(options))
     session = open_session(folder / "capture")
     frames = options.get("frames")
-    result = capture(session, frames=range(*frames) if frames else None,
-                     resolution=int(options.get("resolution") or 128),
-                     jobs=int(options.get("jobs") or 1),
+    result = capture(session, params, frames=range(*frames) if frames else None,
                      progress=lambda f, m: send("progress", 0.95 * f, m),
                      keep_intermediate=True)
     send("progress", 0.96, "saving the captured motion")

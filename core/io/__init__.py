@@ -6,6 +6,8 @@ import os
 from pathlib import Path
 
 from core.errors import CoreError, FormatError
+from core.io._text import atomic_write_bytes as atomic_write_bytes
+from core.io._text import atomic_write_text as atomic_write_text
 from core.io._text import is_file, one_line
 from core.io.amc import find_asf as find_asf
 from core.io.amc import read_amc as read_amc
@@ -25,7 +27,8 @@ from core.rigs import RIGS, with_standard_skeleton
 
 __all__ = ["load_motion", "save_motion", "MOTION_SUFFIXES", "AsfSkeleton", "UNITS",
            "find_asf", "read_amc", "write_amc", "read_asf", "read_bvh", "write_bvh",
-           "bvh_units", "read_csv", "write_csv", "read_npz", "write_npz"]
+           "bvh_units", "read_csv", "write_csv", "read_npz", "write_npz",
+           "atomic_write_text", "atomic_write_bytes"]
 
 MOTION_SUFFIXES = (".amc", ".bvh", ".csv", ".npz")
 """Extensions :func:`load_motion` reads."""

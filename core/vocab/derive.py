@@ -4,16 +4,17 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 import numpy.typing as npt
 from scipy.sparse.csgraph import connected_components
 
-from core._validation import Interval, Options
 from core._validation import check_params as _check_params
 from core.errors import DataError
 from core.motion import Motion
+from core.params import DeriveParams
 from core.vocab.behaviors import (
     ENTRY_S,
     MIN_RECURRENCE,
@@ -29,7 +30,11 @@ from core.vocab.segment import Segmentation, Segmenter, check_bounds, min_segmen
 from core.vocab.vocabulary import Vocabulary, default_names
 from core.vocab.windows import WindowBehaviors
 
-__all__ = ["VocabularyLearner", "Progress", "learner_from_params"]
+__all__ = ["VocabularyLearner", "Progress", "learner_from_params", "derive",
+           "Derivation"]
+
+_D = DeriveParams()
+"""The defaults of every derivation parameter."""
 
 Progress = Callable[[float, str], None]
 """Called with the fraction done (0..1) and what is happening."""
@@ -221,48 +226,23 @@ class VocabularyLearner:
         timings_: seconds per step.
     """
 
-    _constraints = {
-        "method": [Options(("auto", "kcs", "angles", "zfunction"))],
-        # Bounded above so that a typo cannot ask for terabytes (S x n x d floats).
-        "n_samples": [Interval("int", 2, 2000)],
-        "n_neighbors": [Interval("int", 1, None)],
-        "c_ctn": [Interval("real", 1, None)],
-        "c_atn": [Interval("real", 1, None)],
-        "c_offset": [Interval("real", 0, None)],
-        "ctn_support": [Interval("int", 0, None)],
-        "gap": [Interval("real", 0, None, open_low=True)],
-        "threshold": [None, Interval("real", 0, None, open_low=True)],
-        "n_components": [Interval("int", 1, None)],
-        "min_run_s": [Interval("real", 0, None)],
-        "refine_s": [Interval("real", 0, None)],
-        "entry_s": [Interval("real", 0, None)],
-        "min_len_s": [Interval("real", 0, None, open_low=True)],
-        "max_len_s": [Interval("real", 0, None, open_low=True)],
-        "smooth_s": [Interval("real", 0, None)],
-        "max_shift_s": [Interval("real", 0, None)],
-        "channels": [None, list, tuple],
-        "behaviors": [Options(("windows", "meta"))],
-        "window_s": [Interval("real", 0, None, open_low=True)],
-        "parsimony": [Interval("real", 0, 1)],
-        "max_behaviors": [Interval("int", 1, None)],
-        "share": [Interval("real", 0, 1)],
-        "extent_weight": [Interval("real", 0, None)],
-        "min_instances": [Interval("int", 1, None)],
-        "n_jobs": [Interval("int", -1, None)],
-    }
+    _constraints = DeriveParams.constraints()
+    """Declared once, with defaults, units and help, in :class:`core.params.DeriveParams`."""
 
-    def __init__(self, *, method: str = "auto", n_samples: int = 50, n_neighbors: int = 5,
-                 c_ctn: float = 10.0, c_atn: float = 50.0, c_offset: float = 1.0,
-                 ctn_support: int = 2, gap: float = 0.5, threshold: float | None = None,
-                 n_components: int = 6,
-                 min_run_s: float = 2.0, refine_s: float = 0.5, entry_s: float = ENTRY_S,
-                 min_len_s: float = 0.2,
-                 max_len_s: float = 1.5, smooth_s: float = 1 / 15,
-                 max_shift_s: float = 0.1, channels: Sequence[str] | None = None,
-                 behaviors: str = "windows", window_s: float = 1.0, parsimony: float = 1.0,
-                 max_behaviors: int = 10, share: float = 1.0, extent_weight: float = 0.5,
-                 min_instances: int = 3,
-                 n_jobs: int = 1) -> None:
+    def __init__(self, *, method: str = _D.method, n_samples: int = _D.n_samples,
+                 n_neighbors: int = _D.n_neighbors, c_ctn: float = _D.c_ctn,
+                 c_atn: float = _D.c_atn, c_offset: float = _D.c_offset,
+                 ctn_support: int = _D.ctn_support, gap: float = _D.gap,
+                 threshold: float | None = _D.threshold, n_components: int = _D.n_components,
+                 min_run_s: float = _D.min_run_s, refine_s: float = _D.refine_s,
+                 entry_s: float = _D.entry_s, min_len_s: float = _D.min_len_s,
+                 max_len_s: float = _D.max_len_s, smooth_s: float = _D.smooth_s,
+                 max_shift_s: float = _D.max_shift_s,
+                 channels: Sequence[str] | None = _D.channels, behaviors: str = _D.behaviors,
+                 window_s: float = _D.window_s, parsimony: float = _D.parsimony,
+                 max_behaviors: int = _D.max_behaviors, share: float = _D.share,
+                 extent_weight: float = _D.extent_weight, min_instances: int = _D.min_instances,
+                 n_jobs: int = _D.n_jobs) -> None:
         self.method = method
         self.n_samples = n_samples
         self.n_neighbors = n_neighbors
@@ -422,3 +402,31 @@ def learner_from_params(params: Mapping[str, Any], *, n_jobs: int = 1) -> Vocabu
     kw.setdefault("entry_s", 0.0)
     kw["n_jobs"] = n_jobs
     return VocabularyLearner(**kw)
+
+
+@dataclass(frozen=True, eq=False)
+class Derivation:
+    """What :func:`derive` gives: the vocabulary and how it was found."""
+
+    vocabulary: Vocabulary
+    segmentation: Segmentation
+    timings: dict[str, float]
+    """Seconds per step, and ``"total"``."""
+
+
+def derive(motion: Motion, params: DeriveParams | None = None, *,
+           progress: Progress | None = None, source: dict[str, Any] | None = None
+           ) -> Derivation:
+    """Derive the behaviour vocabulary of ``motion`` with ``params`` (defaults when None):
+    the one use case behind ``p2v derive``, the derivation jobs and the benches.
+
+    Args:
+        motion: the performance, (T, D) channels.
+        params: the derivation's parameters, validated already (a table is checked when it
+            is made).
+        progress: called with the fraction done and what is happening.
+        source: where the motion came from, kept in the vocabulary.
+    """
+    p = params or DeriveParams()
+    learner = VocabularyLearner(**p.to_dict()).fit(motion, progress=progress, source=source)
+    return Derivation(learner.vocabulary_, learner.segmentation_, learner.timings_)

@@ -12,6 +12,7 @@ primitive's flow).
 from __future__ import annotations
 
 from collections.abc import Sequence
+from typing import Any
 
 import numpy as np
 import numpy.typing as npt
@@ -113,7 +114,7 @@ class ForwardModels:
         self.correction_horizon = correction_horizon
         self.random_state = random_state
 
-    def get_params(self) -> dict[str, object]:
+    def get_params(self) -> dict[str, Any]:
         return {k: getattr(self, k) for k in self._constraints}
 
     def fit(self, vocab: Vocabulary, segments: Sequence[int] | None = None) -> ForwardModels:

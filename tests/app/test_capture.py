@@ -32,7 +32,9 @@ def test_capture_command_writes_motion_and_record(tiny_session, tmp_path, capsys
     assert not np.allclose(load_motion(raw).values, motion.values)
     capsys.readouterr()
     assert main(["capture", str(tiny_session), "-o", str(raw), "--smooth", "-1"]) == 2
-    assert "--smooth) must be >= 0" in capsys.readouterr().err
+    assert capsys.readouterr().err == (
+        "p2v capture: error: The 'smooth_s' parameter of capture must be a float in "
+        "[0, inf). Got -1.0 instead.\n")
 
 
 def test_capture_job_then_derive(client, settings, tiny_session):

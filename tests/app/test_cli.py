@@ -122,17 +122,22 @@ def test_render_refuses_a_vocabulary_without_a_skill(tmp_path, capsys):
 
 
 def test_derive_flags_default_to_the_learners_defaults():
-    """The command line and the API (which leaves unset options to the learner) derive
-    with the same parameters."""
+    """The command line and the API (which leaves unset options to the table) derive
+    with the same parameters: the flags are made from the table the learner takes its
+    defaults from."""
     from app.cli import build_parser
-    from app.services.tasks import DERIVE_OPTIONS
+    from app.parameters import from_args
+    from core.params import DeriveParams
     from core.vocab.derive import VocabularyLearner
 
     args = build_parser().parse_args(["derive", "x.csv", "-o", "v.json"])
-    defaults = VocabularyLearner().get_params()
-    differ = {flag: (getattr(args, flag), defaults[param])
-              for flag, param in DERIVE_OPTIONS.items() if getattr(args, flag) != defaults[param]}
-    assert differ == {}
+    assert from_args(DeriveParams, args) == DeriveParams()
+    assert DeriveParams().to_dict() == VocabularyLearner().get_params()
+    # Older spellings still work, hidden from --help.
+    args = build_parser().parse_args(["derive", "x.csv", "-o", "v.json", "--n", "30", "--k",
+                                      "7", "--max-shift", "0", "--min-run", "1.5"])
+    assert from_args(DeriveParams, args).changed() == {
+        "n_samples": 30, "n_neighbors": 7, "max_shift_s": 0.0, "min_run_s": 1.5}
 
 
 def test_every_option_has_help():
@@ -146,6 +151,8 @@ def test_every_option_has_help():
     def walk(parser: argparse.ArgumentParser, name: str) -> None:
         for action in parser._actions:
             if isinstance(action, argparse._HelpAction):
+                continue
+            if getattr(action, "alias_of", None):  # an older spelling, hidden on purpose
                 continue
             if not action.help or action.help == argparse.SUPPRESS:
                 missing.append(f"{name} {'/'.join(action.option_strings) or action.dest}")

@@ -24,8 +24,9 @@ from app.services.store import (
     SessionStore,
     UploadRejected,
 )
-from app.services.tasks import learner_kwargs
+from app.services.tasks import capture_options
 from core.errors import CoreError
+from core.params import CaptureParams, DeriveParams
 
 __all__ = ["router", "VALIDATIONS"]
 
@@ -181,14 +182,12 @@ def delete_session(request: Request, session: CurrentSessionDep, store: StoreDep
 def derive(session: CurrentSessionDep, jobs: JobsDep,
            params: DeriveRequest | None = None) -> JobCreated:
     """Start deriving the vocabulary; poll ``/api/jobs/{job_id}`` or its ``/events``."""
-    from core.vocab.derive import VocabularyLearner
-
+    options: dict[str, Any] = (params or DeriveRequest()).model_dump()
+    DeriveParams.from_options(options, door="http")  # refuse bad ones now: 422
     if session.kind == "capture" and session.motion is None:
         raise UploadRejected("this is a multi-camera capture session: capture its motion "
                              f"first (POST /api/sessions/{session.id}/capture); derivation "
                              "follows by itself.", 409)
-    options: dict[str, Any] = (params or DeriveRequest()).model_dump()
-    VocabularyLearner(**learner_kwargs(options)).check_params()  # refuse bad ones now: 422
     job = jobs.submit(session.id, "derive", options)
     return JobCreated(job_id=job["id"])
 
@@ -198,16 +197,16 @@ def capture(session: CurrentSessionDep, jobs: JobsDep,
             params: CaptureRequest | None = None) -> JobCreated:
     """Markerless capture of a multi-camera session (carving, skeletons, a common model,
     joint angles), then derivation of its vocabulary."""
-    from core.vocab.derive import VocabularyLearner
-
+    req = params or CaptureRequest()
+    options: dict[str, Any] = req.model_dump()
+    options["derive"] = (req.derive or DeriveRequest()).model_dump()
+    # Refused now (422), with the command line's message, not later in the worker.
+    CaptureParams.from_options(capture_options(options), door="http")
+    DeriveParams.from_options(options["derive"], door="http")
     if session.kind != "capture":
         raise UploadRejected("capture needs a multi-camera session (a .zip of camera "
                              "folders, calibration.toml and session.toml); this session "
                              "holds motion files: derive it instead.", 409)
-    req = params or CaptureRequest()
-    options: dict[str, Any] = req.model_dump()
-    options["derive"] = (req.derive or DeriveRequest()).model_dump()
-    VocabularyLearner(**learner_kwargs(options["derive"])).check_params()
     job = jobs.submit(session.id, "capture", options)
     return JobCreated(job_id=job["id"])
 

@@ -6,24 +6,23 @@ from typing import Any
 
 from fastapi import APIRouter, Request
 from fastapi.responses import FileResponse, Response
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import Field
 
 from app.api.deps import CurrentSessionDep
 from app.api.routes.downloads import download_name, send_file
+from app.parameters import request_model
 from app.schemas import SynthesizedPublic
+from core.params import SynthesisParams
 
 router = APIRouter(prefix="/api/sessions/{session_id}", tags=["synthesis"])
 
 
-class SynthesizeRequest(BaseModel):
-    """The options of ``p2v synthesize``; ``start_frame`` is a frame of the session's motion."""
-
-    model_config = ConfigDict(extra="forbid")
-    primitive: int | None = None
-    behavior: int | None = None
-    start_frame: int | None = Field(default=None, ge=0)
-    frames: int | None = Field(default=None, ge=1, le=1_000_000)
-    seed: int | None = Field(default=None, ge=0, lt=2**63)
+SynthesizeRequest = request_model(
+    SynthesisParams, "SynthesizeRequest",
+    "The options of ``p2v synthesize`` (:class:`core.params.SynthesisParams`); give "
+    "``primitive`` or ``behavior``; ``start_frame`` is a frame of the session's motion.",
+    primitive=(int | None, None), behavior=(int | None, None),
+    start_frame=(int | None, Field(default=None, ge=0)))
 
 
 def _link(session_id: str, name: str) -> str:
@@ -36,9 +35,10 @@ def synthesize(body: SynthesizeRequest, request: Request,
     """A synthesised motion (values over the vocabulary's channels), saved in the session:
     ``name`` and ``download`` (BVH; CSV for a vocabulary without a skeleton)."""
     service = request.app.state.synthesis
-    v, synth = service.synthesize(session.id, **body.model_dump())
-    name, doc = service.save(session.id, v, synth, primitive=body.primitive,
-                             behavior=body.behavior, seed=body.seed)
+    options = body.model_dump()
+    v, synth = service.synthesize(session.id, **options)
+    name, doc = service.save(session.id, v, synth, primitive=options["primitive"],
+                             behavior=options["behavior"], seed=options["seed"])
     doc["name"] = name
     doc["download"] = _link(session.id, name)
     return doc
