@@ -19,10 +19,11 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from bench._common import LABELS, load_trial, median_time, noisy, table  # noqa: E402
 from core.motion import Motion  # noqa: E402
-from core.vocab.derive import VocabularyLearner  # noqa: E402
+from core.vocab.derive import derive  # noqa: E402
 from core.vocab.forward import ForwardModels  # noqa: E402
 from core.vocab.matching import limb_channels  # noqa: E402
 from core.vocab.score import hungarian_accuracy, load_labels  # noqa: E402
+from core.vocab.usecases import constant_velocity  # noqa: E402
 
 warnings.simplefilter("ignore")
 HORIZON = 10
@@ -88,8 +89,7 @@ def _held_points(vocab) -> tuple[np.ndarray, list[tuple[int, int]]]:
 
 def _constant_velocity_error(f: np.ndarray, points) -> float:
     """Mean posture error over the next HORIZON frames of constant velocity at ``points``."""
-    h = np.arange(1, HORIZON + 1)[:, None]
-    return float(np.mean([np.linalg.norm(f[t] + h * (f[t] - f[t - 1])
+    return float(np.mean([np.linalg.norm(constant_velocity(f, t, HORIZON)
                                          - f[t + 1:t + 1 + HORIZON], axis=1).mean()
                           for t, _ in points]))
 
@@ -225,7 +225,7 @@ def classification_rows(trial: str, motion, vocab) -> list[list[object]]:
     truth = vocab.frame_table()[:, 2]
     # A capture-like copy (30 fps, 0.02 rad of noise correlated over a frame) classified
     # with its own vocabulary, as a captured performance would be.
-    rough = VocabularyLearner().fit(noisy(motion, 1, sigma=0.02, correlated=1.0)).vocabulary_
+    rough = derive(noisy(motion, 1, sigma=0.02, correlated=1.0)).vocabulary
     rough_models = ForwardModels().fit(rough)
     rows = []
     for method in ("window", "kalman"):
@@ -243,9 +243,9 @@ def classification_rows(trial: str, motion, vocab) -> list[list[object]]:
 def half_row(trial: str, motion) -> list[object]:
     """Derive from the first half, classify the second, score behaviours."""
     half = motion.n_frames // 2
-    vocab = VocabularyLearner().fit(motion.frames(0, half)).vocabulary_
+    vocab = derive(motion.frames(0, half)).vocabulary
     models = ForwardModels().fit(vocab)
-    full = VocabularyLearner().fit(motion).vocabulary_.features  # same channels
+    full = derive(motion).vocabulary.features  # same channels
     second = full[half:]
     behs = models.classify_behaviors(second, motion.fps)
     labels = load_labels(LABELS, trial)
@@ -287,7 +287,7 @@ def main() -> None:
                         help="also predict with generic regressors (scikit-learn, ~1 min)")
     args = parser.parse_args()
     motions = {t: load_trial(t) for t in ("86_01", "86_09")}
-    vocabs = {t: VocabularyLearner().fit(m).vocabulary_ for t, m in motions.items()}
+    vocabs = {t: derive(m).vocabulary for t, m in motions.items()}
     syn = [r for t in motions for r in synthesis_rows(t, vocabs[t])]
     print("Synthesis, leave one exemplar out (primitives with >= 3 exemplars)")
     print(table(["trial", "runs", "reached end", "dist < spread", "median dist/spread",
@@ -308,8 +308,8 @@ def main() -> None:
     rates = [float(r) for r in args.rates.split(",") if r]
     if rates:
         rows = [[f"{fps:g}", *r] for fps in rates for t in motions
-                for r in prediction_rows(t, VocabularyLearner().fit(
-                    motions[t].resample(fps=fps)).vocabulary_)]
+                for r in prediction_rows(t, derive(
+                    motions[t].resample(fps=fps)).vocabulary)]
         print(f"\nThe same on copies resampled to other rates ({HORIZON} frames at 120 fps "
               f"are {HORIZON / 120 * 1000:.0f} ms)")
         print(table(["fps", "trial", "predictor", "frames", "error", "constant velocity",

@@ -26,7 +26,8 @@ import numpy as np  # noqa: E402
 
 from bench._common import LABELS, load_trial, median_time, noisy, table  # noqa: E402
 from core.motion import Motion  # noqa: E402
-from core.vocab.derive import VocabularyLearner  # noqa: E402
+from core.params import DeriveParams  # noqa: E402
+from core.vocab.derive import derive  # noqa: E402
 from core.vocab.score import kmeans_baseline, load_labels, score_trial  # noqa: E402
 
 PUBLISHED = {  # Krüger et al. 2017, strict / tolerant coverage
@@ -50,8 +51,8 @@ def robustness_rows(trial: str, motion: Motion, labels, seeds: int = 6, step: in
     for name, params in (("p2v defaults", {}), ("published relations", PUBLISHED_RELATIONS)):
         acc = []
         for seed in range(seeds):
-            vocab = VocabularyLearner(**params).fit(noisy(motion, seed, step, **noise)
-                                                    ).vocabulary_
+            vocab = derive(noisy(motion, seed, step, **noise), DeriveParams(**params)
+                           ).vocabulary
             frames = np.repeat(vocab.frame_behaviors, step)[:labels.frames]
             frames = np.concatenate([frames, np.full(labels.frames - len(frames), frames[-1])])
             acc.append(score_trial(frames, labels, motion.fps)["accuracy"])
@@ -65,8 +66,8 @@ def main() -> None:
     for trial in ("86_01", "86_09"):
         motion = load_trial(trial)
         labels = load_labels(LABELS, trial)
-        t_derive, learner = median_time(lambda m=motion: VocabularyLearner().fit(m))
-        vocab = learner.vocabulary_
+        t_derive, result = median_time(lambda m=motion: derive(m))
+        vocab = result.vocabulary
         ours = score_trial(vocab.frame_behaviors, labels, motion.fps)
         # The baseline of the issue: every angle channel of the file, standardised.
         feats = motion.values[:, motion.rotation_mask()]
@@ -104,7 +105,7 @@ def main() -> None:
           f"angle, correlated over {CORRELATED[1]:g} frame (Gaussian), accuracy per seed (0-5)")
     print(table(["trial", "settings", "accuracy per seed", "mean", "min"], correlated))
     print("\nDefaults (one parameter set for both trials):",
-          {k: v for k, v in VocabularyLearner().get_params().items() if v is not None})
+          {k: v for k, v in DeriveParams().to_dict().items() if v is not None})
 
 
 CANDIDATES = {
@@ -145,7 +146,7 @@ def cross_routine_rows(pairs: int = 6) -> list[list[object]]:
         b = make_routine(600 + k, library=names, n_exercises=len(names), repeat_prob=0.0)
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
-            vocab = VocabularyLearner().fit(a.motion).vocabulary_
+            vocab = derive(a.motion).vocabulary
         own = score_trial(vocab.frame_behaviors, to_trial_labels(a, "a"), a.motion.fps)
         obs = vocabulary_features(b.motion, rotation_vectors=rotation_vector_joints(
             vocab.channels)).select(vocab.channels)
@@ -333,8 +334,8 @@ def suite_main(jobs: int) -> None:
         m = r.motion
         if label.startswith("routine"):
             m = m.frames(0, 5000)
-        t, v = median_time(lambda m=m: VocabularyLearner().fit(m))
-        timing.append([label, m.n_frames, f"{m.duration:.0f}", v.vocabulary_.n_segments, t])
+        t, v = median_time(lambda m=m: derive(m))
+        timing.append([label, m.n_frames, f"{m.duration:.0f}", v.vocabulary.n_segments, t])
     print("\nTime to derive with the defaults (median of 3, 1 process)")
     print(table(["motion", "frames", "seconds of motion", "segments", "derive [s]"], timing))
 
