@@ -26,7 +26,6 @@ from typing import Any, ClassVar
 
 from core._validation import Interval, Options, validate_params
 from core.errors import ParameterError
-from core.vocab.behaviors import ENTRY_S
 
 __all__ = ["Spec", "ParamTable", "DeriveParams", "CaptureParams", "CarveParams",
            "SynthesisParams", "ClassifyParams", "PredictParams", "param"]
@@ -194,7 +193,9 @@ class DeriveParams(ParamTable):
                              help="shortest behaviour run")
     refine_s: float = param(0.5, Interval("real", 0, None), unit="s", aliases=("refine",),
                             help="how far behaviour boundaries may move to the best frame")
-    entry_s: float = param(ENTRY_S, Interval("real", 0, None), unit="s", aliases=("entry",),
+    # The entry movement's length, chosen by leave-one-group-out on the development suite
+    # (core.vocab.behaviors.ENTRY_S).
+    entry_s: float = param(1.0, Interval("real", 0, None), unit="s", aliases=("entry",),
                            help="a behaviour starts where frames resembling neither "
                            "neighbour begin, when they last at least this long (sitting "
                            "down, standing up); 0: off")

@@ -3,7 +3,8 @@ import importlib
 import pytest
 
 
-@pytest.mark.parametrize("name", ["core", "core.io", "core.capture", "app.viewer"])
+@pytest.mark.parametrize("name", ["core", "core.io", "core.capture", "core.vocab",
+                                  "app.viewer"])
 def test_all_names_exist(name):
     mod = importlib.import_module(name)
     assert set(mod.__all__) <= set(dir(mod))
@@ -16,3 +17,21 @@ def test_core_never_imports_app():
     for path in root.rglob("*.py"):
         text = path.read_text()
         assert "import app" not in text and "from app" not in text, path
+
+
+@pytest.mark.parametrize("name", ["core.params", "core.capturing", "core.vocab.usecases",
+                                  "core.vocab.synthesis", "core.vocab.prediction",
+                                  "core.vocab.classification"])
+def test_new_modules_declare_what_they_export(name):
+    mod = importlib.import_module(name)
+    assert mod.__all__ and set(mod.__all__) <= set(dir(mod))
+
+
+def test_app_imports_no_private_core_module():
+    import pathlib
+    import re
+
+    root = pathlib.Path(__file__).resolve().parents[1] / "app"
+    private = re.compile(r"(from|import) core(\.\w+)*\._\w+")
+    for path in root.rglob("*.py"):
+        assert not private.search(path.read_text()), path

@@ -20,6 +20,7 @@ from scipy.ndimage import uniform_filter1d
 
 from core.cluster import SweepAndPrune
 from core.manifold import StIsomap
+from core.params import DeriveParams
 from core.vocab.primitives import renumber
 
 __all__ = ["BehaviorResult", "derive_behaviors", "meta_level", "rare_transitions",
@@ -34,11 +35,11 @@ MIN_RECURRENCE = 3
 _TYPICAL = 0.95
 """Share of a behaviour's own frames that count as typical of it: a boundary moves back
 to where frames stop being that likely under the behaviour it ends."""
-ENTRY_S = 1.0
+ENTRY_S: float = DeriveParams.defaults()["entry_s"]
 """A stretch at a behaviour boundary that neither behaviour's frames resemble and that lasts
 at least this long [s] is the movement into the next behaviour (sitting down to look around,
 standing up to clap) and belongs to it; chosen by leave-one-group-out on the development
-suite (0.5 to 3 s tried; 0 turns it off)."""
+suite (0.5 to 3 s tried; 0 turns it off). Declared in :class:`core.params.DeriveParams`."""
 _FENCE = 1.5
 """Tukey's fence: a frame lies outside a behaviour when its negative log-likelihood under the
 behaviour's median and spread exceeds the upper quartile of the behaviour's own frames by
