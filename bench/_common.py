@@ -1,4 +1,4 @@
-"""Shared helpers of the benchmarks: the shipped data, noisy copies and a timing loop."""
+"""Shared helpers of the benchmarks: the shipped data and a timing loop."""
 
 from __future__ import annotations
 
@@ -19,28 +19,6 @@ def load_trial(name: str):
     from core.io import load_motion
 
     return load_motion(TRIALS[name], asf=ASF)
-
-
-def noisy(motion, seed: int, step: int = 4, sigma: float = 0.01,
-          correlated: float = 0.0):
-    """Every ``step``-th frame, ``sigma`` [rad] of noise on every angle but the root's: white,
-    or with ``correlated`` > 0 white noise smoothed over that many frames (a Gaussian's
-    width) and scaled back to ``sigma``, like a capture's error, which persists a few
-    frames."""
-    import numpy as np
-    from scipy.ndimage import gaussian_filter1d
-
-    from core.motion import Motion
-
-    m = Motion(motion.values[::step], motion.channels, motion.fps / step, motion.skeleton)
-    vals = m.values.copy()
-    angles = m.rotation_mask() & ~np.array([c.startswith("root.") for c in m.channels])
-    noise = np.random.default_rng(seed).normal(0, 1.0, (len(vals), angles.sum()))
-    if correlated > 0:
-        noise = gaussian_filter1d(noise, correlated, axis=0)
-        noise /= noise.std()
-    vals[:, angles] += sigma * noise
-    return Motion(vals, m.channels, m.fps, m.skeleton)
 
 
 def median_time(fn: Callable[[], object], runs: int = 3) -> tuple[float, object]:

@@ -37,9 +37,9 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 os.environ.setdefault("MUJOCO_GL", "egl")
 
 from bench._common import LABELS, load_trial, table  # noqa: E402
+from core.evaluate.score import load_labels, score_trial  # noqa: E402
 from core.motion import Motion  # noqa: E402
 from core.vocab.derive import VocabularyLearner  # noqa: E402
-from core.vocab.score import load_labels, score_trial  # noqa: E402
 
 STEP = 4  # 120 fps -> 30 fps
 SIZE = (320, 240)

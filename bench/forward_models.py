@@ -17,12 +17,13 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from bench._common import LABELS, load_trial, median_time, noisy, table  # noqa: E402
+from bench._common import LABELS, load_trial, median_time, table  # noqa: E402
+from core.evaluate.noise import noisy  # noqa: E402
+from core.evaluate.score import hungarian_accuracy, load_labels  # noqa: E402
 from core.motion import Motion  # noqa: E402
 from core.vocab.derive import derive  # noqa: E402
 from core.vocab.forward import ForwardModels  # noqa: E402
 from core.vocab.matching import limb_channels  # noqa: E402
-from core.vocab.score import hungarian_accuracy, load_labels  # noqa: E402
 from core.vocab.usecases import constant_velocity  # noqa: E402
 
 warnings.simplefilter("ignore")

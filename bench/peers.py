@@ -3,7 +3,7 @@
 Each peer takes per-frame features ``values`` (T, D) and returns a (T,) int64 label per
 frame, is deterministic given ``seed`` and is told the true number of behaviours:
 
-* ``kmeans_peer``: the plain baseline of ``core.vocab.score.kmeans_baseline``.
+* ``kmeans_peer``: the plain baseline of ``core.evaluate.score.kmeans_baseline``.
 * ``hmm_peer``: a sticky Gaussian HMM (hmmlearn), diagonal covariances, on standardised,
   PCA-reduced features at about 30 fps; Viterbi decoding.
 * ``changepoint_peer``: kernel change-point detection (ruptures, RBF kernel, PELT) at
@@ -26,7 +26,7 @@ import numpy as np  # noqa: E402
 import numpy.typing as npt  # noqa: E402
 from scipy.cluster.vq import kmeans2  # noqa: E402
 
-from core.vocab.score import kmeans_baseline  # noqa: E402
+from core.evaluate.score import kmeans_baseline  # noqa: E402
 
 IntArray = npt.NDArray[np.int64]
 FloatArray = npt.NDArray[np.float64]
@@ -298,7 +298,7 @@ def _synthetic(fps: float = 120.0, seconds: float = 10.0, channels: int = 10, se
 
 def main() -> None:
     from bench._common import LABELS, load_trial, median_time, table
-    from core.vocab.score import hungarian_accuracy, load_labels, score_trial
+    from core.evaluate.score import hungarian_accuracy, load_labels, score_trial
 
     x, truth = _synthetic()
     rows = []

@@ -24,11 +24,12 @@ sys.path.insert(0, str(__import__("pathlib").Path(__file__).resolve().parents[1]
 
 import numpy as np  # noqa: E402
 
-from bench._common import LABELS, load_trial, median_time, noisy, table  # noqa: E402
+from bench._common import LABELS, load_trial, median_time, table  # noqa: E402
+from core.evaluate.noise import noisy  # noqa: E402
+from core.evaluate.score import kmeans_baseline, load_labels, score_trial  # noqa: E402
 from core.motion import Motion  # noqa: E402
 from core.params import DeriveParams  # noqa: E402
 from core.vocab.derive import derive  # noqa: E402
-from core.vocab.score import kmeans_baseline, load_labels, score_trial  # noqa: E402
 
 PUBLISHED = {  # Krüger et al. 2017, strict / tolerant coverage
     "86_01": {"Vögele 2014": (0.87, 0.94), "ACA": (0.82, 0.95), "HACA": (0.78, 0.91)},
@@ -163,7 +164,7 @@ SEGMENT_TOL_S = 0.1
 def _segment_agreement(trials, method: str) -> float:
     """Mean F1 of ``method``'s segment starts against KCS's on the same files (one-to-one
     matches within ``SEGMENT_TOL_S``)."""
-    from core.vocab.score import boundary_agreement
+    from core.evaluate.score import boundary_agreement
     from core.vocab.segment import Segmenter
 
     f1 = []

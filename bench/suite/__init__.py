@@ -35,10 +35,10 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
+from core.evaluate.score import TrialLabels
 from core.io import load_motion, read_asf, save_motion, write_amc
 from core.motion import Motion
 from core.skeleton import Skeleton
-from core.vocab.score import TrialLabels
 
 __all__ = ["SuiteTrial", "GROUPS", "build_suite", "load_trial", "labels_at"]
 

@@ -29,10 +29,10 @@ import numpy.typing as npt
 from scipy.ndimage import gaussian_filter1d
 from scipy.spatial.transform import Rotation
 
+from core.evaluate.score import TrialLabels
 from core.io import AsfSkeleton, read_asf
 from core.motion import Motion, is_translation
 from core.skeleton import Skeleton
-from core.vocab.score import TrialLabels
 
 __all__ = ["EXERCISES", "Routine", "make_routine", "to_trial_labels", "ASF_PATH"]
 
@@ -511,8 +511,8 @@ def _check() -> None:
     import tempfile
     import time
 
+    from core.evaluate.score import score_trial
     from core.io import load_motion, write_amc
-    from core.vocab.score import score_trial
 
     sk, ch = _asf().skeleton, _asf().skeleton.channel_names()
     col, ty, n = {c: i for i, c in enumerate(ch)}, ch.index("root.ty"), 240

@@ -22,7 +22,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[2]))
 
 from bench.suite import GROUPS, SuiteTrial, build_suite  # noqa: E402
 from core.errors import CoreError  # noqa: E402
-from core.vocab.score import score_trial  # noqa: E402
+from core.evaluate.score import score_trial  # noqa: E402
 
 __all__ = ["derive_scores", "peer_scores", "summarise"]
 

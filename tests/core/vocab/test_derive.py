@@ -4,9 +4,9 @@ import numpy as np
 import pytest
 
 from core.errors import DataError, EditError, FormatError, ParameterError
+from core.evaluate.score import hungarian_accuracy, load_labels, score_trial
 from core.motion import Motion
 from core.vocab.derive import VocabularyLearner
-from core.vocab.score import hungarian_accuracy, load_labels, score_trial
 from core.vocab.segment import Segmenter
 from core.vocab.vocabulary import load_vocabulary
 from tests.utils.noise import noisy_30fps

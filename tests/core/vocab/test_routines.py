@@ -6,10 +6,10 @@ import numpy as np
 import pytest
 
 from bench.suite.exercises import ASF_PATH, make_routine, to_trial_labels
+from core.evaluate.score import score_trial
 from core.io import load_motion, read_asf, save_motion, write_amc
 from core.motion import Motion, is_translation
 from core.vocab.derive import VocabularyLearner
-from core.vocab.score import score_trial
 from core.vocab.segment import Segmenter
 
 LIBRARY = ("jumping_jacks", "squats", "boxing")

@@ -10,9 +10,9 @@ import pytest
 
 from bench.suite.exercises import make_routine, to_trial_labels
 from core.errors import EditError
+from core.evaluate.score import hungarian_accuracy
 from core.vocab.derive import VocabularyLearner
 from core.vocab.primitives import UNASSIGNED, transition_matrix, unassign_rare
-from core.vocab.score import hungarian_accuracy
 from core.vocab.vocabulary import load_vocabulary
 from core.vocab.windows import WindowClassifier
 

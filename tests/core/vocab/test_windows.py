@@ -7,7 +7,7 @@ from hypothesis import strategies as st
 from hypothesis.extra import numpy as hnp
 
 from core.errors import DataError, ParameterError
-from core.vocab.score import hungarian_accuracy
+from core.evaluate.score import hungarian_accuracy
 from core.vocab.windows import WindowBehaviors, silhouette, window_descriptors
 
 FPS = 120.0

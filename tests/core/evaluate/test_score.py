@@ -1,4 +1,4 @@
-"""Tests for core.vocab.score."""
+"""Tests for core.evaluate.score."""
 
 import itertools
 import json
@@ -9,7 +9,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from core.errors import FormatError
-from core.vocab.score import (
+from core.evaluate.score import (
     TrialLabels,
     boundaries_from_labels,
     boundary_f1,
@@ -248,7 +248,7 @@ def test_majority_filter_matches_brute_force(labels, width):
 
 
 def test_boundary_agreement_matches_one_to_one_within_the_tolerance():
-    from core.vocab.score import boundary_agreement
+    from core.evaluate.score import boundary_agreement
 
     # 10 matches 8 or 12 (once); 50 matches 53; 90 matches nothing: 2 of 3 and 2 of 4.
     assert boundary_agreement([10, 50, 90], [8, 12, 53, 200], 3) == pytest.approx(

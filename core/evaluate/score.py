@@ -1,4 +1,5 @@
-"""Score an unsupervised temporal segmentation of a motion against human behaviour labels."""
+"""Score an unsupervised temporal segmentation of a motion against human behaviour labels
+(evaluation: raises :class:`~core.errors.DataError` for mismatched labellings)."""
 
 from __future__ import annotations
 
@@ -11,7 +12,7 @@ import numpy.typing as npt
 from scipy.cluster.vq import kmeans2
 from scipy.optimize import linear_sum_assignment
 
-from core.errors import FormatError
+from core.errors import DataError, FormatError, ParameterError
 from core.vocab.classification import majority_filter
 
 IntArray = npt.NDArray[np.int64]
@@ -99,7 +100,7 @@ def load_labels(path: str | Path, trial: str) -> TrialLabels:
 
 def _as_int(value: object) -> int:
     if isinstance(value, bool) or not isinstance(value, (int, float)) or value != int(value):
-        raise ValueError(f"not an integer: {value!r}")
+        raise DataError(f"not an integer: {value!r}")
     return int(value)
 
 
@@ -108,14 +109,14 @@ def _contingency(pred: npt.ArrayLike, truth: npt.ArrayLike, mask: npt.ArrayLike 
     """Return the (P, G) contingency table, the (P,) predicted ids and the frame count."""
     pred, truth = np.asarray(pred).ravel(), np.asarray(truth).ravel()
     if pred.shape != truth.shape:
-        raise ValueError(f"pred has {pred.size} frames, truth {truth.size}")
+        raise DataError(f"pred has {pred.size} frames, truth {truth.size}")
     if mask is not None:
         mask = np.asarray(mask, dtype=bool).ravel()
         if mask.shape != pred.shape:
-            raise ValueError("mask must have one entry per frame")
+            raise DataError("mask must have one entry per frame")
         pred, truth = pred[mask], truth[mask]
     if np.any(truth < 0):
-        raise ValueError("truth ids must be non-negative")
+        raise DataError("truth ids must be non-negative")
     p_ids, p_inv = np.unique(pred, return_inverse=True)
     t_ids, t_inv = np.unique(truth, return_inverse=True)
     table = np.zeros((p_ids.size, t_ids.size), dtype=np.int64)
@@ -252,7 +253,7 @@ def coverage_scores(pred_frame_labels: npt.ArrayLike, trial: TrialLabels) -> tup
     """
     pred = np.asarray(pred_frame_labels, dtype=np.int64).ravel()
     if pred.size != trial.frames:
-        raise ValueError(f"prediction has {pred.size} frames, trial {trial.frames}")
+        raise DataError(f"prediction has {pred.size} frames, trial {trial.frames}")
     change = np.flatnonzero(pred[1:] != pred[:-1]) + 1
     f_start = np.concatenate([[0], change])
     f_end = np.concatenate([change, [pred.size]])
@@ -296,7 +297,7 @@ def kmeans_baseline(values: npt.ArrayLike, n_clusters: int, fps: float, seed: in
     x = np.asarray(values, dtype=np.float64)
     x = x.reshape(len(x), -1)
     if not 1 <= n_clusters <= len(x):
-        raise ValueError(f"need 1 <= n_clusters <= {len(x)} frames, got {n_clusters}")
+        raise ParameterError(f"need 1 <= n_clusters <= {len(x)} frames, got {n_clusters}")
     std = x.std(axis=0)
     x = (x[:, std > 0] - x[:, std > 0].mean(axis=0)) / std[std > 0]
     labels = np.zeros(len(x), dtype=np.int64)
@@ -329,7 +330,7 @@ def score_trial(pred_frame_labels: npt.ArrayLike, trial: TrialLabels, fps: float
     """
     pred = np.asarray(pred_frame_labels, dtype=np.int64).ravel()
     if pred.size != trial.frames:
-        raise ValueError(f"prediction has {pred.size} frames, trial {trial.frames}")
+        raise DataError(f"prediction has {pred.size} frames, trial {trial.frames}")
     mask = ~trial.in_transition
     precision, recall, f1 = boundary_f1(boundaries_from_labels(pred), trial, fps)
     strict, tolerant = coverage_scores(pred, trial)
