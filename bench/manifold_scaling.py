@@ -10,6 +10,7 @@ Run: python bench/manifold_scaling.py [--max 8000]
 from __future__ import annotations
 
 import argparse
+import math
 import sys
 import warnings
 from pathlib import Path
@@ -56,7 +57,7 @@ def main() -> None:
                 ts, _ = median_time(lambda x=x: SkIsomap(n_neighbors=8, n_components=3)
                                     .fit(x), runs=1 if n > 2000 else 3)
         rows.append([n, "landmarks 300" if lm else "all pairs", t1, t2, ts,
-                     ts / t2 if ts == ts else float("nan")])
+                     ts / t2 if not math.isnan(ts) else float("nan")])
     print("ST-Isomap fit time [s], median of 3 runs (k = 8, 3 dimensions)")
     print(table(["N", "p2v geodesics", "p2v 1 proc", "p2v 2 procs", "sklearn Isomap",
                  "sklearn / p2v(2)"], rows))

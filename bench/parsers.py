@@ -73,7 +73,7 @@ def time_parse(code_root: Path, kind: str, path: Path, asf: Path | None, runs: i
                cap: float, timeout: float) -> dict:
     try:
         r = subprocess.run([sys.executable, "-c", TIMER, kind, str(path), str(asf or ""),
-                            str(runs), str(cap)], cwd=code_root, capture_output=True,
+                            str(runs), str(cap)], cwd=code_root, capture_output=True, check=False,
                            text=True, timeout=timeout)
     except subprocess.TimeoutExpired:
         return {"error": f"> {timeout:.0f} s"}
@@ -89,8 +89,8 @@ def main() -> None:
     ap.add_argument("--cap", type=float, default=30.0,
                     help="baseline: seconds after which a size's larger ones are skipped")
     args = ap.parse_args()
-    with tempfile.TemporaryDirectory() as tmp:
-        tmp = Path(tmp)
+    with tempfile.TemporaryDirectory() as tmp_name:
+        tmp = Path(tmp_name)
         old = unpack_revision(args.baseline, tmp / "baseline")
         rows, fits = [], {}
         slow: set[str] = set()

@@ -81,7 +81,7 @@ def carve(session: CaptureSession, params: CarveParams | None = None, *,
     empty: list[int] = []
     for k, f in enumerate(todo):
         try:
-            volumes.append(carver.carve(session.masks(f)))
+            volumes.append(carver.carve(list(session.masks(f))))
         except EmptyVolumeError:
             volumes.append(None)
             empty.append(f)

@@ -18,6 +18,7 @@ import os
 import warnings
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 import numpy.typing as npt
@@ -184,7 +185,8 @@ def _dijkstra_rows(graph: sp.csr_matrix, sources: npt.NDArray[np.int64]
                    ) -> npt.NDArray[np.float64]:
     # The graph is stored symmetric, so the directed search gives the undirected answer
     # without scipy symmetrising it again for every call.
-    return shortest_path(graph, method="D", directed=True, indices=sources)
+    ret: npt.NDArray[np.float64] = shortest_path(graph, method="D", directed=True, indices=sources)
+    return ret
 
 
 def geodesic_distances(graph: sp.csr_matrix, sources: npt.ArrayLike | None = None,
@@ -208,7 +210,8 @@ def geodesic_distances(graph: sp.csr_matrix, sources: npt.ArrayLike | None = Non
     return np.concatenate(parts, axis=0)
 
 
-def _symmetric_graph(rows, cols, weights, n: int) -> sp.csr_matrix:
+def _symmetric_graph(rows: npt.ArrayLike, cols: npt.ArrayLike, weights: npt.ArrayLike,
+                     n: int) -> sp.csr_matrix:
     w = np.maximum(np.asarray(weights, dtype=np.float64), _EPS_EDGE)
     g = sp.coo_matrix((w, (rows, cols)), shape=(n, n)).tocsr()
     gt = g.T.tocsr()
@@ -234,7 +237,15 @@ def _choose_landmarks(n: int, n_landmarks: int, rng: np.random.Generator
 class _IsomapBase:
     """Shared fit machinery: build the graph, geodesics (all pairs or landmarks), MDS."""
 
-    _constraints: dict[str, list] = {}
+    _constraints: dict[str, list[Any]] = {}
+    # The parameters every variant has (set by the subclasses' __init__).
+    landmarks: int | str | None
+    n_components: int
+    random_state: int | None
+    n_jobs: int
+
+    def fit(self, x: npt.ArrayLike, y: object = None) -> Any:
+        raise NotImplementedError
 
     def _validate(self) -> None:
         check_params(self)
@@ -243,7 +254,7 @@ class _IsomapBase:
         lm = self.landmarks
         use_landmarks = lm is not None and (lm != "auto" or n > 3000)
         if use_landmarks:
-            count = max(self.n_components + 1, 300 if lm == "auto" else int(lm))
+            count = max(self.n_components + 1, 300 if lm == "auto" else int(lm or 0))
             rng = np.random.default_rng(self.random_state)
             idx = _choose_landmarks(n, count, rng)
             dist = geodesic_distances(graph, idx, n_jobs=self.n_jobs)
@@ -258,7 +269,8 @@ class _IsomapBase:
         self.eigenvalues_ = res.eigenvalues
 
     def fit_transform(self, x: npt.ArrayLike, y: object = None) -> npt.NDArray[np.float64]:
-        return self.fit(x).embedding_
+        ret: npt.NDArray[np.float64] = self.fit(x).embedding_
+        return ret
 
     def transform(self, x: npt.ArrayLike | None = None) -> npt.NDArray[np.float64]:
         """The embedding of the fitted points (out-of-sample points are not supported)."""
@@ -507,7 +519,8 @@ class StIsomap(_IsomapBase):
                                                                             directed=False)
 
         def dist(a: npt.NDArray[np.int64], b: npt.NDArray[np.int64]) -> npt.NDArray[np.float64]:
-            return np.linalg.norm(pts[a] - pts[b], axis=1)
+            ret: npt.NDArray[np.float64] = np.linalg.norm(pts[a] - pts[b], axis=1)
+            return ret
 
         # Spatial edges, then CTN edges shrunk, then temporal edges; later ones win.
         nb_coo = sp.triu(is_nbr, k=1).tocoo()

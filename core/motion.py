@@ -130,7 +130,8 @@ class Motion:
     # -- operations ------------------------------------------------------------------------
     def _replace(self, values: npt.ArrayLike, channels: Sequence[str] | None = None,
                  fps: float | None = None) -> Motion:
-        return Motion(values, self.channels if channels is None else tuple(channels),
+        return Motion(np.asarray(values, dtype=np.float64),
+                      self.channels if channels is None else tuple(channels),
                       self.fps if fps is None else fps, self.skeleton)
 
     def frames(self, start: int | None = None, stop: int | None = None) -> Motion:
@@ -148,7 +149,8 @@ class Motion:
         if self.skeleton is None:
             raise DataError("This motion has no skeleton, so it has no joint positions; "
                             "load it from ASF/AMC or BVH, or give a skeleton.")
-        return self.skeleton.forward_kinematics(self.values, self.channels)
+        ret: npt.NDArray[np.float64] = self.skeleton.forward_kinematics(self.values, self.channels)
+        return ret
 
     def resample(self, *, fps: float | None = None, n_frames: int | None = None) -> Motion:
         """Cubic-spline resampling to a new rate (same duration) or to exactly ``n_frames``.
@@ -170,6 +172,7 @@ class Motion:
             t_new = np.arange(count) / fps
             new_fps = float(fps)
         else:
+            assert n_frames is not None  # exactly one of the two, checked above
             if int(n_frames) < 2:
                 raise DataError(f"n_frames must be at least 2; got {n_frames!r}.")
             t_new = np.linspace(0.0, t_old[-1], int(n_frames))

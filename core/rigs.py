@@ -49,6 +49,7 @@ from __future__ import annotations
 import re
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 import numpy.typing as npt
@@ -113,8 +114,8 @@ def _side_keys(side: str, bases: Sequence[str]) -> set[str]:
     return out
 
 
-def _finalise(name: str, names: list[str], parents: list[int], offsets: list,
-              axes: list, dofs: list[tuple[str, ...]], limb_roots: dict[int, str],
+def _finalise(name: str, names: list[str], parents: list[int], offsets: list[Any],
+              axes: list[Any], dofs: list[tuple[str, ...]], limb_roots: dict[int, str],
               keys: list[set[str]], extrinsic: bool) -> _Rig:
     limbs: list[str] = []
     for j, p in enumerate(parents):

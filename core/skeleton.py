@@ -5,6 +5,7 @@ from __future__ import annotations
 from collections import Counter
 from collections.abc import Sequence
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 import numpy.typing as npt
@@ -54,7 +55,7 @@ class Skeleton:
     """Per joint, its degrees of freedom in file order, each one of :data:`DOFS`."""
     rotation_orders: tuple[str, ...]
     """Per joint, scipy Euler sequence over its rotation channels ('' when it has none)."""
-    axes: npt.NDArray[np.float64] = field(default=None)  # type: ignore[assignment]
+    axes: npt.NDArray[np.float64] = field(default=None)  # type: ignore[arg-type]
     """(J, 3, 3) float64, rest orientation C of each joint's rotation axes (ASF ``axis``)."""
 
     def __post_init__(self) -> None:
@@ -173,7 +174,7 @@ class Skeleton:
         return rot, trans
 
     def forward_kinematics(self, values: npt.ArrayLike, channels: Sequence[str],
-                           *, return_rotations: bool = False):
+                           *, return_rotations: bool = False) -> Any:
         """World joint positions for every frame.
 
         Args:
@@ -200,7 +201,8 @@ class Skeleton:
 
     def rest_positions(self) -> npt.NDArray[np.float64]:
         """(J, 3) float64 joint positions with every channel at 0, metres."""
-        return self.forward_kinematics(np.zeros((1, 0)), ())[0]
+        ret: npt.NDArray[np.float64] = self.forward_kinematics(np.zeros((1, 0)), ())[0]
+        return ret
 
     # -- conversion ----------------------------------------------------------------------
     def to_intrinsic(self, values: npt.ArrayLike, channels: Sequence[str], order: str = "ZYX",

@@ -27,7 +27,7 @@ def angle_choices(motion: Motion) -> list[str]:
     default), then the root's (its heading winds up over a walk and says little)."""
     mask = motion.rotation_mask()
     names = [c for c, m in zip(motion.channels, mask, strict=True) if m]
-    spread = np.ptp(motion.values[:, mask], axis=0) if len(names) else np.zeros(0)
+    spread = np.ptp(motion.values[:, mask], axis=0) if names else np.zeros(0)
     root = motion.skeleton.names[0] + "." if motion.skeleton is not None else "root."
     order = sorted(range(len(names)), key=lambda i: (names[i].startswith(root), -spread[i]))
     return [names[i] for i in order]

@@ -133,7 +133,7 @@ class _Stand:
 
 def install() -> None:
     """Put the guard in front of every viser server started from now on (idempotent)."""
-    global _INSTALLED
+    global _INSTALLED  # noqa: PLW0603 - one flag per process, written under the lock
     with _GUARDS_LOCK:
         if _INSTALLED:
             return

@@ -447,7 +447,7 @@ class Viewer:
     def _synthesize(self, state: ClientState, choice: str) -> None:
         if self.synthesis is None or not choice or choice[0] not in "PB":
             return
-        kind, ident = choice[0], int(choice[1:].split()[0])
+        kind, ident = choice[0], int(choice[1:].split(maxsplit=1)[0])
         vocab = self.vocab.get(state.session)
         start = int(vocab.bounds[max(state.selected)][0]) if state.selected else None
         try:

@@ -107,14 +107,15 @@ def _as_int(value: object) -> int:
 def _contingency(pred: npt.ArrayLike, truth: npt.ArrayLike, mask: npt.ArrayLike | None
                  ) -> tuple[npt.NDArray[np.int64], IntArray, int]:
     """Return the (P, G) contingency table, the (P,) predicted ids and the frame count."""
-    pred, truth = np.asarray(pred).ravel(), np.asarray(truth).ravel()
-    if pred.shape != truth.shape:
-        raise DataError(f"pred has {pred.size} frames, truth {truth.size}")
+    p, t = np.asarray(pred).ravel(), np.asarray(truth).ravel()
+    if p.shape != t.shape:
+        raise DataError(f"pred has {p.size} frames, truth {t.size}")
     if mask is not None:
-        mask = np.asarray(mask, dtype=bool).ravel()
-        if mask.shape != pred.shape:
+        keep = np.asarray(mask, dtype=bool).ravel()
+        if keep.shape != p.shape:
             raise DataError("mask must have one entry per frame")
-        pred, truth = pred[mask], truth[mask]
+        p, t = p[keep], t[keep]
+    pred, truth = p, t
     if np.any(truth < 0):
         raise DataError("truth ids must be non-negative")
     p_ids, p_inv = np.unique(pred, return_inverse=True)

@@ -6,6 +6,7 @@ import math
 import os
 from collections import deque
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 import numpy.typing as npt
@@ -41,11 +42,15 @@ def _axis_rotations(values: npt.NDArray[np.float64], order: str,
     """(K, 3, 3) rest axes from (K, 3) angles about X, Y, Z, all in one extrinsic ``order``."""
     # ASF axis orders are extrinsic: "XYZ" rotates about X first (R = Rz Ry Rx).
     angles = values[:, ["XYZ".index(a) for a in order.upper()]]  # (K, 3) in rotation order
-    return Rotation.from_euler(order.lower(), angles, degrees=degrees).as_matrix()
+    ret: npt.NDArray[np.float64] = Rotation.from_euler(order.lower(), angles,
+                                                       degrees=degrees).as_matrix()
+    return ret
 
 
 def _axis_rotation(values: list[float], order: str, degrees: bool) -> npt.NDArray[np.float64]:
-    return _axis_rotations(np.asarray([values], dtype=float), order, degrees)[0]
+    ret: npt.NDArray[np.float64] = _axis_rotations(np.asarray([values], dtype=float), order,
+                                                   degrees)[0]
+    return ret
 
 
 def _is_axis_order(order: str) -> bool:
@@ -65,8 +70,8 @@ def read_asf(path: str | os.PathLike[str]) -> AsfSkeleton:
     root_axis = "XYZ"
     root_position = [0.0, 0.0, 0.0]
     root_orientation = [0.0, 0.0, 0.0]
-    bones: dict[str, dict] = {}
-    bone: dict | None = None
+    bones: dict[str, dict[str, Any]] = {}
+    bone: dict[str, Any] | None = None
     hierarchy: list[tuple[int, list[str]]] = []
 
     def numbers(tokens: list[str], lineno: int, what: str, n: int, *,
@@ -251,15 +256,15 @@ def read_asf(path: str | os.PathLike[str]) -> AsfSkeleton:
             channels.append(tuple(root_order))
             orders.append(root_rot.lower())
             continue
-        b = bones[n]
+        doc = bones[n]
         p = parent_of[n]
-        by_order.setdefault(b["axis"][1], []).append(len(all_names))
+        by_order.setdefault(doc["axis"][1], []).append(len(all_names))
         all_names.append(n)
         parents.append(index[p])
         offsets.append(np.zeros(3) if p == "root" else bone_vector(p))
-        channels.append(b["dof"])
-        orders.append("".join(d[1] for d in b["dof"] if d.startswith("r")))
-        dofs[n] = b["dof"]
+        channels.append(doc["dof"])
+        orders.append("".join(d[1] for d in doc["dof"] if d.startswith("r")))
+        dofs[n] = doc["dof"]
     # One rotation call per axis order, not per bone: scipy's per-call cost dominates.
     for order, js in by_order.items():
         angles = np.array([bones[all_names[j]]["axis"][0] for j in js], dtype=float)

@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 import os
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 import numpy.typing as npt
@@ -98,7 +99,8 @@ def _guess_units(offsets: npt.NDArray[np.float64], parents: list[int]) -> str:
 
 def bvh_units(path: str | os.PathLike[str]) -> str:
     """The length unit ``read_bvh(units="auto")`` picks for a file."""
-    return _parse(path)[-1]
+    ret: str = _parse(path)[-1]
+    return ret
 
 
 _MAX_CHANNELS = len(_TO_DOF)
@@ -115,7 +117,7 @@ class _Open:
     chans: tuple[str, ...] = ()
 
 
-def _parse(path: str | os.PathLike[str]):
+def _parse(path: str | os.PathLike[str]) -> tuple[Any, ...]:
     p = os.fspath(path)
     lines = read_lines(p)
     tk = _Tokens(lines, p)

@@ -65,7 +65,7 @@ def read_csv(path: str | os.PathLike[str], *, fps: float | None = None,
         rot = np.array([not is_translation(c) for c in channels], dtype=bool)
         values[:, rot] = np.deg2rad(values[:, rot])
     try:
-        return Motion(values, channels, DEFAULT_CSV_FPS if fps is None else fps)
+        return Motion(values, tuple(channels), DEFAULT_CSV_FPS if fps is None else fps)
     except Exception as e:  # duplicate names and the like, said about the file
         raise FormatError(one_line(e, 500), path=path, line=1) from None
 

@@ -9,6 +9,7 @@ import os
 import struct
 import zipfile
 import zlib
+from typing import Any
 
 import numpy as np
 
@@ -56,7 +57,7 @@ def write_npz(motion: Motion, path: str | os.PathLike[str]) -> None:
     if motion.skeleton is not None:
         arrays.update(skeleton_arrays(motion.skeleton))
     buf = io.BytesIO()
-    np.savez_compressed(buf, **arrays)
+    np.savez_compressed(buf, **arrays)  # type: ignore[arg-type]  # numpy's stub: allow_pickle
     atomic_write_bytes(path, buf.getvalue())
 
 
@@ -181,7 +182,7 @@ def _array(data: dict[str, np.ndarray], key: str, kinds: str, ndim: int | None,
 
 
 def _json_strings(data: dict[str, np.ndarray], key: str, depth: int,
-                  path: str | os.PathLike[str]) -> list:
+                  path: str | os.PathLike[str]) -> list[Any]:
     """A JSON list of strings (``depth`` 1) or of lists of strings (``depth`` 2)."""
     text = _array(data, key, "U", 0, path)
     try:
@@ -194,7 +195,8 @@ def _json_strings(data: dict[str, np.ndarray], key: str, depth: int,
     if not ok:
         what = "strings" if depth == 1 else "lists of strings"
         raise FormatError(f"array {key!r} must be a JSON list of {what}", path=path)
-    return value
+    ret: list[Any] = value
+    return ret
 
 
 def _skeleton(data: dict[str, np.ndarray], path: str | os.PathLike[str]) -> Skeleton | None:

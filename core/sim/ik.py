@@ -205,7 +205,8 @@ def match_joints(skeleton: Skeleton, model: Any,
         def fractions(points: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
             seg = np.linalg.norm(np.diff(points, axis=0), axis=1)
             cum = np.concatenate([[0.0], np.cumsum(seg)])
-            return cum / max(cum[-1], 1e-9)
+            ret: npt.NDArray[np.float64] = cum / max(cum[-1], 1e-9)
+            return ret
 
         f_src = fractions(src_rest[[a, *run, d]])[1:-1]
         all_h = [hb_a, *between, hb_d]
@@ -231,7 +232,7 @@ def match_joints(skeleton: Skeleton, model: Any,
 
 _UP = {"y": R_MJ_ASF, "z": np.eye(3)}
 
-_CONSTRAINTS = {
+_CONSTRAINTS: dict[str, list[Any]] = {
     "targets": [Options(("bones", "scaled"))],
     "up": [Options(("y", "z"))],
     "iterations": [Interval("int", 1, None)],
@@ -259,6 +260,8 @@ def captured_mapping(motion: Motion) -> dict[str, str]:
     ankle/toes, its first joint to the elbow or hip; joints between are matched by chain.
     """
     sk = motion.skeleton
+    if sk is None:
+        raise RetargetError("a captured model's mapping needs the motion's skeleton; it has none.")
     pos = motion.positions()  # (T, J, 3), z up
     chains: dict[str, list[str]] = {}
     for n in sk.names:

@@ -89,7 +89,7 @@ class Tracking:
         return [(self.joint_names[i], float(self.rms[i])) for i in order]
 
 
-_CONSTRAINTS = {
+_CONSTRAINTS: dict[str, list[Any]] = {
     "fps": [Interval("real", 0, None, open_low=True)],
     "kp_per_gear": [Interval("real", 0, None, open_low=True)],
     "damping_ratio": [Interval("real", 0, None)],
@@ -173,17 +173,17 @@ def track(model: Any, qpos_ref: npt.ArrayLike, fps: float, *, support: bool = Tr
     kd = 2 * damping_ratio * np.sqrt(kp * model.dof_M0[dadr])
     ks = model.jnt_stiffness[joints]
     spring = model.qpos_spring[qadr]
-    for a, g, p, d in zip(acts, gears, kp, kd, strict=True):
-        limited = bool(model.actuator_ctrllimited[a])
-        rng = model.actuator_ctrlrange[a].copy()
-        model.actuator_gaintype[a] = mujoco.mjtGain.mjGAIN_FIXED
-        model.actuator_biastype[a] = mujoco.mjtBias.mjBIAS_AFFINE
-        model.actuator_gainprm[a, :3] = [p / g ** 2, 0, 0]
-        model.actuator_biasprm[a, :3] = [0, -p / g ** 2, -d / g ** 2]
-        model.actuator_ctrllimited[a] = 0
-        model.actuator_forcelimited[a] = int(limited)
+    for act, g, p, d in zip(acts, gears, kp, kd, strict=True):
+        limited = bool(model.actuator_ctrllimited[act])
+        rng = model.actuator_ctrlrange[act].copy()
+        model.actuator_gaintype[act] = mujoco.mjtGain.mjGAIN_FIXED
+        model.actuator_biastype[act] = mujoco.mjtBias.mjBIAS_AFFINE
+        model.actuator_gainprm[act, :3] = [p / g ** 2, 0, 0]
+        model.actuator_biasprm[act, :3] = [0, -p / g ** 2, -d / g ** 2]
+        model.actuator_ctrllimited[act] = 0
+        model.actuator_forcelimited[act] = int(limited)
         if limited:
-            model.actuator_forcerange[a] = rng
+            model.actuator_forcerange[act] = rng
 
     mass = float(model.dof_M0[vadr])
     inertia = float(np.mean(model.dof_M0[vadr + 3:vadr + 6]))

@@ -165,7 +165,8 @@ def render_mp4(model: Any, qpos: npt.ArrayLike, fps: float, path: str | os.PathL
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = _temp_beside(path)
-    writer = cv2.VideoWriter(str(tmp), cv2.VideoWriter_fourcc(*"mp4v"), float(fps), (w, h))
+    fourcc = cv2.VideoWriter_fourcc(*"mp4v")  # type: ignore[attr-defined]  # not in the stubs
+    writer = cv2.VideoWriter(str(tmp), fourcc, float(fps), (w, h))
     if not writer.isOpened():
         raise RenderError(f"OpenCV could not open a video writer for {str(path)!r} "
                           "(mp4v); is the folder writable?")

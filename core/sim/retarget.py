@@ -79,7 +79,7 @@ def joint_channel(joint_name: str) -> str:
     return f"{joint_name[:-2]}.{joint_name[-2:]}"
 
 
-def clip_to_ranges(model, qpos: npt.ArrayLike
+def clip_to_ranges(model: Any, qpos: npt.ArrayLike
                    ) -> tuple[npt.NDArray[np.float64], tuple[str, ...], npt.NDArray[np.int64]]:
     """Clip hinge and slide values to the model's joint ranges.
 
@@ -105,7 +105,7 @@ def clip_to_ranges(model, qpos: npt.ArrayLike
     return q, tuple(names), np.asarray(counts, dtype=np.int64)
 
 
-def retarget_direct(model, motion: Motion, *, clip: bool = True, root_scale: float = 1.0,
+def retarget_direct(model: Any, motion: Motion, *, clip: bool = True, root_scale: float = 1.0,
                     ground: bool = True) -> Retargeted:
     """Drive the humanoid's joints with a CMU ASF/AMC motion's angles.
 
@@ -171,7 +171,7 @@ def is_cmu_motion(model: Any, motion: Motion) -> bool:
     if sum(c in hinges for c in motion.channels) < max(1, len(hinges) // 2):
         return False
     tilted = [not np.allclose(a, np.eye(3)) for a in sk.axes[1:]]
-    return bool(tilted) and np.mean(tilted) > 0.5
+    return bool(tilted) and bool(np.mean(tilted) > 0.5)
 
 
 def retarget(model: Any, motion: Motion, **kwargs: Any) -> Retargeted:

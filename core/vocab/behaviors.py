@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import warnings
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 import numpy.typing as npt
@@ -159,7 +160,8 @@ def absorb_short_runs(labels: npt.ArrayLike, durations: npt.ArrayLike, min_run_s
 def _neg_loglik(z: npt.NDArray[np.float64], mean: npt.NDArray[np.float64],
                 sd: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
     """(n,) negative log-likelihood of frames under a diagonal Gaussian (up to a constant)."""
-    return 0.5 * (((z - mean) / sd) ** 2).sum(axis=1) + np.log(sd).sum()
+    ret: npt.NDArray[np.float64] = 0.5 * (((z - mean) / sd) ** 2).sum(axis=1) + np.log(sd).sum()
+    return ret
 
 
 def refine_boundaries(frame_labels: npt.ArrayLike, features: npt.ArrayLike, fps: float,
@@ -319,7 +321,8 @@ def derive_behaviors(primitives: npt.ArrayLike, embedding: npt.ArrayLike, bounds
     b = np.asarray(bounds, dtype=np.int64)
     feats = np.asarray(features, dtype=np.float64)
     dur = (b[:, 1] - b[:, 0]) / fps
-    kw = dict(c_ctn=c_ctn, c_atn=c_atn, c_offset=c_offset, n_components=n_components)
+    kw: dict[str, Any] = dict(c_ctn=c_ctn, c_atn=c_atn, c_offset=c_offset,
+                              n_components=n_components)
     beh, st = meta_level(_recurring(prim, emb), emb, **kw)
     beh = absorb_short_runs(beh, dur, min_run_s)
     meta_emb = st.embedding_ if st is not None else np.zeros((len(prim), n_components))

@@ -134,7 +134,8 @@ def classify_frames(cost: npt.ArrayLike, width: int) -> IntArray:
     of ``width`` frames first."""
     summed = uniform_filter1d(np.asarray(cost, dtype=np.float64), width, axis=0,
                               mode="nearest")
-    return np.argmin(summed, axis=1).astype(np.int64)
+    ret: IntArray = np.argmin(summed, axis=1).astype(np.int64)
+    return ret
 
 
 def check_method(method: str) -> None:

@@ -71,7 +71,8 @@ def sharing_groups(labels: np.ndarray, primitives: np.ndarray, share: float, *,
     root = np.sqrt(np.divide(hist, rows, out=np.zeros_like(hist), where=rows > 0))
     close = (root @ root.T) >= share
     _, comp = connected_components(close, directed=False)
-    return comp.astype(np.int64)
+    ret: np.ndarray = comp.astype(np.int64)
+    return ret
 
 
 def recurring_groups(labels: np.ndarray, durations: np.ndarray, *, n_labels: int,

@@ -78,7 +78,8 @@ def segment_distances(values: npt.ArrayLike, bounds: npt.ArrayLike, n_samples: i
     d = np.sqrt(np.maximum(d2.min(axis=2), 0.0))
     d = np.minimum(d, d.T)
     np.fill_diagonal(d, 0.0)
-    return d
+    ret: npt.NDArray[np.float64] = d
+    return ret
 
 
 def distance_points(distances: npt.ArrayLike) -> npt.NDArray[np.float64]:

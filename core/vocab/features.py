@@ -100,7 +100,8 @@ def _root_tilt(motion: Motion, up: str | None = None) -> npt.NDArray[np.float64]
     r = Rotation.from_matrix(rot[:, 0])
     # Intrinsic, e.g. Y-X-Z for y-up: heading about the up axis first, then pitch and roll.
     ypr = r.as_euler(TILT_ORDERS[up or up_axis(motion)])
-    return ypr[:, 1:]
+    ret: npt.NDArray[np.float64] | None = ypr[:, 1:]
+    return ret
 
 
 def _repair_nans(values: npt.NDArray[np.float64], channels: Sequence[str]
@@ -108,7 +109,7 @@ def _repair_nans(values: npt.NDArray[np.float64], channels: Sequence[str]
     bad = ~np.isfinite(values)
     if not bad.any():
         return values
-    full = [channels[c] for c in np.flatnonzero(bad.all(axis=0))]
+    full = [channels[int(c)] for c in np.flatnonzero(bad.all(axis=0))]
     if full:
         raise DataError(f"channels {full[:5]} hold no numbers at all (all NaN); leave them "
                         "out with the channel selection.")
@@ -117,7 +118,7 @@ def _repair_nans(values: npt.NDArray[np.float64], channels: Sequence[str]
     for c in np.flatnonzero(bad.any(axis=0)):
         ok = ~bad[:, c]
         out[~ok, c] = np.interp(t[~ok], t[ok], values[ok, c])
-    cols = [channels[c] for c in np.flatnonzero(bad.any(axis=0))]
+    cols = [channels[int(c)] for c in np.flatnonzero(bad.any(axis=0))]
     warnings.warn(f"{int(bad.sum())} NaN or infinite values in channels {cols[:5]} were "
                   "interpolated linearly.", stacklevel=3)
     return out
@@ -228,7 +229,8 @@ def distal_extents(skeleton: Skeleton) -> npt.NDArray[np.float64]:
     for j in range(len(skeleton.names) - 1, 0, -1):  # parents come first
         if skeleton.parents[j] >= 0:
             below[skeleton.parents[j]] += below[j]
-    return below - length
+    ret: npt.NDArray[np.float64] = below - length
+    return ret
 
 
 def extent_weights(skeleton: Skeleton | None, channels: Sequence[str], share: float
@@ -296,10 +298,13 @@ def find_limbs(source: Motion | Skeleton, min_reach: float = 0.15) -> list[list[
 
 def body_frame_positions(motion: Motion) -> npt.NDArray[np.float64]:
     """(T, J, 3) joint positions in the root's frame (metres), so turning and travel vanish."""
+    if motion.skeleton is None:
+        raise DataError("joint positions need a skeleton; this motion has none.")
     pos, rot = motion.skeleton.forward_kinematics(motion.values, motion.channels,
                                                   return_rotations=True)
     rel = pos - pos[:, :1]
-    return np.einsum("tba,tjb->tja", rot[:, 0], rel)
+    ret: npt.NDArray[np.float64] = np.einsum("tba,tjb->tja", rot[:, 0], rel)
+    return ret
 
 
 def limb_centroids(motion: Motion, limbs: list[list[int]] | None = None

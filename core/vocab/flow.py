@@ -38,7 +38,8 @@ a primitive whose samples start elsewhere glides over instead of jumping."""
 def _weights(dist: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
     """(Q, k) inverse-distance weights of neighbours at ``dist`` (Q, k), rows summing to 1."""
     w = 1.0 / (dist + 1e-9)
-    return w / w.sum(axis=1, keepdims=True)
+    ret: npt.NDArray[np.float64] = w / w.sum(axis=1, keepdims=True)
+    return ret
 
 
 def _advance(x: npt.NDArray[np.float64], w: npt.NDArray[np.float64],
@@ -167,7 +168,8 @@ class FlowField:
     def phase_of(self, x: npt.ArrayLike) -> npt.NDArray[np.float64]:
         """(Q,) phase of the samples nearest each posture."""
         w, idx = self.neighbours(x)
-        return np.sum(w * self.phases[idx], axis=1)
+        ret: npt.NDArray[np.float64] = np.sum(w * self.phases[idx], axis=1)
+        return ret
 
     def __call__(self, x: npt.ArrayLike, phase: npt.ArrayLike
                  ) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]]:
@@ -224,7 +226,8 @@ class FlowField:
         ahead = np.minimum(ahead, (self.lengths[traj] - 1)[..., None])
         rows = self.starts[traj][..., None] + ahead
         source = self.projected_postures() if projected else self.postures
-        return np.einsum("qk,qkhd->qhd", w, source[rows])
+        ret: npt.NDArray[np.float64] = np.einsum("qk,qkhd->qhd", w, source[rows])
+        return ret
 
 
 @dataclass(frozen=True, eq=False)

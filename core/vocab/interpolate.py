@@ -90,7 +90,8 @@ class PrimitiveInterpolator:
             pts = np.asarray(points, dtype=np.float64).reshape(-1, max(self.n_dims, 1))
             return np.repeat(self.exemplars.mean(axis=0)[None], len(pts), axis=0)
         out = self.rbf(np.asarray(points, dtype=np.float64).reshape(-1, self.n_dims))
-        return out.reshape(-1, n, d)
+        ret: npt.NDArray[np.float64] = out.reshape(-1, n, d)
+        return ret
 
     def sample(self, count: int, rng: np.random.Generator) -> npt.NDArray[np.float64]:
         """(count + m, n, d): the exemplars and ``count`` trajectories from inside the

@@ -119,7 +119,8 @@ def join_close_clusters(labels: npt.NDArray[np.int64], geodesic: npt.NDArray[np.
         rows = near[labels == a]
         close[a] = np.bincount(labels[np.flatnonzero(rows.any(axis=0))], minlength=k) > 0
     _, comp = connected_components(close | close.T, directed=False)
-    return comp[labels]
+    ret: npt.NDArray[np.int64] = comp[labels]
+    return ret
 
 
 def transition_matrix(labels: npt.ArrayLike, n_states: int,
@@ -136,4 +137,6 @@ def transition_matrix(labels: npt.ArrayLike, n_states: int,
         ok &= ~np.asarray(breaks, dtype=bool)[:-1]
     np.add.at(counts, (lab[:-1][ok], lab[1:][ok]), 1.0)
     rows = counts.sum(axis=1, keepdims=True)
-    return np.divide(counts, rows, out=np.zeros_like(counts), where=rows > 0)
+    ret: npt.NDArray[np.float64] = np.divide(counts, rows, out=np.zeros_like(counts),
+                                             where=rows > 0)
+    return ret

@@ -63,7 +63,8 @@ def zfunction(values: npt.ArrayLike, fps: float, smooth_s: float = 1 / 30
     v = np.asarray(values, dtype=np.float64)
     vel = np.gradient(v, axis=0) * fps
     z = np.sum(vel * vel, axis=1)
-    return gaussian_filter1d(z, max(smooth_s * fps, 0.5))
+    ret: npt.NDArray[np.float64] = gaussian_filter1d(z, max(smooth_s * fps, 0.5))
+    return ret
 
 
 def zfunction_boundaries(z: npt.NDArray[np.float64], fps: float, threshold: float,

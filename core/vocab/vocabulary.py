@@ -656,7 +656,7 @@ def _npz_bytes(arrays: Mapping[str, npt.NDArray[Any]]) -> bytes:
     """The ``.npz`` of ``arrays``, stored without compression: every edit saves, and the
     float arrays that make most of it deflate by only ~10% at several times the cost."""
     buf = io.BytesIO()
-    np.savez(buf, **arrays)
+    np.savez(buf, **arrays)  # type: ignore[arg-type]  # numpy's stub: allow_pickle
     return buf.getvalue()
 
 
@@ -666,6 +666,12 @@ def labels_csv(table: npt.ArrayLike) -> str:
     lines = ["frame,segment,primitive,behavior"]
     lines += [",".join(str(int(v)) for v in row) for row in np.asarray(table)]
     return "\n".join(lines) + "\n"
+
+
+def _xyz(values: Any) -> tuple[float, float, float]:
+    """A saved (3,) position as a tuple of floats."""
+    x, y, z = (float(v) for v in values)
+    return (x, y, z)
 
 
 def load_vocabulary(path: str | os.PathLike[str]) -> Vocabulary:
@@ -735,7 +741,7 @@ def load_vocabulary(path: str | os.PathLike[str]) -> Vocabulary:
             history=edits("history"), redo_stack=edits("redo"),
             skeleton=skeleton_from_arrays(arr),
             root_position=None if doc.get("root_position") is None
-            else tuple(float(x) for x in doc["root_position"]))
+            else _xyz(doc["root_position"]))
     except FormatError as e:
         raise FormatError(e.message, path=p) from None
     except (KeyError, ValueError, TypeError, OSError) as e:

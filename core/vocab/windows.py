@@ -90,7 +90,8 @@ def _mode_filter(labels: npt.NDArray[np.int64], width: int) -> npt.NDArray[np.in
     k = int(labels.max()) + 1
     counts = uniform_filter1d(np.eye(k)[labels], width, axis=0, mode="nearest")  # (N, K)
     counts[np.arange(len(labels)), labels] += 1e-6  # ties keep a frame's own label
-    return np.argmax(counts, axis=1).astype(np.int64)
+    ret: npt.NDArray[np.int64] = np.argmax(counts, axis=1).astype(np.int64)
+    return ret
 
 
 def _absorb_short(labels: npt.NDArray[np.int64], min_len: int) -> npt.NDArray[np.int64]:

@@ -80,7 +80,7 @@ def test_the_page_downloads_a_vocabulary_the_cli_reads_and_the_motions(server, t
         assert (v.n_primitives, v.n_behaviors) == (np_, nb)
         out = tmp_path / "skill.bvh"
         run = subprocess.run([sys.executable, "-m", "app", "synthesize", str(npz),
-                              "--primitive", "0", "-o", str(out)], cwd=ROOT,
+                              "--primitive", "0", "-o", str(out)], cwd=ROOT, check=False,
                              capture_output=True, text=True, timeout=300)
         assert run.returncode == 0, run.stderr
         assert load_motion(out).n_frames > 2

@@ -32,7 +32,7 @@ def test_bad_input_is_one_line_and_exit_2(tmp_path):
     bad = tmp_path / "bad.bvh"
     bad.write_text("HIERARCHY\nROOT a\n{\n OFFSET 0 0\n")
     proc = subprocess.run([sys.executable, "-m", "app", "info", str(bad)],
-                          capture_output=True, text=True)
+                          capture_output=True, text=True, check=False)
     assert proc.returncode == 2
     assert proc.stdout == ""
     lines = proc.stderr.strip().splitlines()
@@ -227,7 +227,7 @@ def test_make_session_piped_prints_no_bar(amc_01, tmp_path):
     import os
 
     proc = subprocess.run(_make_session_cmd(amc_01, tmp_path / "s"), capture_output=True,
-                          text=True, env={**os.environ, "MUJOCO_GL": "egl"})
+                          text=True, env={**os.environ, "MUJOCO_GL": "egl"}, check=False)
     assert proc.returncode == 0, proc.stderr
     assert "\r" not in proc.stderr and "%" not in proc.stderr
     assert proc.stdout.startswith(f"wrote {tmp_path / 's'}: 2 cameras, frames 0:2")

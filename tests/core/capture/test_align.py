@@ -121,7 +121,7 @@ def turning(t, hide=range(5, 26)):
 def test_an_arm_back_after_a_turn_keeps_its_side(monkeypatch, rule):
     """Continuity alone names the returning arm after the other arm's track (the old
     track of its own was left a metre behind); the side of the hips keeps it."""
-    import core.capture.align as align
+    from core.capture import align
 
     if not rule:
         monkeypatch.setattr(align, "SIDE_COS", 2.0)  # never decisive: continuity only

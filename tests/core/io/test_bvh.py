@@ -129,7 +129,7 @@ def write(tmp_path, text):
     (HEADER + "1 2 3 4 5 6\n1 2 x 4 5 6\n", r"bad\.bvh:15: expected a number in frame 1, "
                                             "found 'x'"),
     (HEADER.replace("Zrotation", "Wrotation"), r"bad\.bvh:5: unknown channel 'Wrotation'"),
-    (HEADER.split("MOTION")[0][:60], r"bad\.bvh:\d+: file ends early"),
+    (HEADER.split("MOTION", maxsplit=1)[0][:60], r"bad\.bvh:\d+: file ends early"),
     ("HIERARCHY\nROOT Hips\n{\n OFFSET 0 a 0\n", r"bad\.bvh:4: expected a number in OFFSET"),
 ])
 def test_bad_bvh_names_file_line_and_problem(tmp_path, text, message):

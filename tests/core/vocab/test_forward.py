@@ -124,7 +124,7 @@ def test_correction_trusts_the_recent_motion_only_where_it_knows_better():
     # than the noisy velocity.
     assert err(fixed, 0) < err(prop, 0) and err(fixed, 0) < 0.5 * err(const, 0)
     # Channel 2: the drift, which the proposal misses.
-    assert err(fixed, 2) < 1e-3 < 0.01 < err(prop, 2)
+    assert err(fixed, 2) < 1e-3 and err(prop, 2) > 0.01
 
 
 @settings(max_examples=20, deadline=None)
