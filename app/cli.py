@@ -9,9 +9,9 @@ import zipfile
 from collections.abc import Callable, Sequence
 from pathlib import Path
 
+from app.errors import P2V_ERRORS
 from app.parameters import add_options, from_args
 from app.progress import Progress
-from core.errors import CoreError
 from core.io import UNITS, bvh_units, load_motion, save_motion
 from core.motion import Motion
 
@@ -658,11 +658,11 @@ Command = Callable[[argparse.Namespace], int]
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """Run one command; a CoreError becomes one line on stderr and exit status 2."""
+    """Run one command; an error of p2v (core or app) is one line on stderr, exit status 2."""
     args = build_parser().parse_args(argv)
     try:
         return int(args.func(args))
-    except CoreError as e:
+    except P2V_ERRORS as e:
         sys.stderr.write(f"p2v {args.command}: error: {e}\n")
         return 2
     except KeyboardInterrupt:

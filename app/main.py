@@ -16,6 +16,7 @@ from app.api.deps import require_token
 from app.api.routes import health, jobs, sessions, synthesis, vocabulary
 from app.api.security import HostOriginGuard
 from app.config import Settings
+from app.errors import AppError
 from app.services.jobs import JobConflict, JobNotFound, JobRunner
 from app.services.store import SessionNotFound, SessionStore, UploadRejected
 from app.services.synthesis import SynthesisService
@@ -31,7 +32,7 @@ SWAGGER_UI = "/static/vendor/swagger-ui"
 reach on a machine without internet and /docs would be blank."""
 
 
-def status_of(error: CoreError) -> int:
+def status_of(error: CoreError | AppError) -> int:
     """The HTTP status of a core or service error."""
     if isinstance(error, UploadRejected):
         return error.status
@@ -81,8 +82,9 @@ def create_app(settings: Settings | None = None, *, viewer=None) -> FastAPI:
 
     root = str(Path(settings.sessions).resolve())
 
+    @app.exception_handler(AppError)
     @app.exception_handler(CoreError)
-    async def core_error(request: Request, exc: CoreError) -> JSONResponse:
+    async def core_error(request: Request, exc: CoreError | AppError) -> JSONResponse:
         # Files are named relative to the sessions folder: a client has no business knowing
         # where the server keeps them.
         detail = str(exc).replace(root + os.sep, "").replace(root, "sessions")

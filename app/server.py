@@ -7,7 +7,7 @@ import sys
 from pathlib import Path
 
 from app.config import Settings
-from core.errors import CoreError
+from app.errors import P2V_ERRORS, AppError
 
 __all__ = ["serve", "ensure_demo", "DEMO_ID", "DEMO_FILES"]
 
@@ -16,7 +16,7 @@ DEMO_FILES = ("86_01.amc", "86.asf")
 DEMO_ID = "demo-86-01"
 
 
-class ServeError(CoreError):
+class ServeError(AppError):
     """The server cannot start as asked."""
 
 
@@ -24,7 +24,7 @@ def ensure_demo(store, jobs) -> str:
     """The demo session (CMU 86_01), made and derived on first start, then reused."""
     try:
         s = store.get(DEMO_ID)
-    except CoreError:
+    except P2V_ERRORS:
         staged = store.staging_dir()
         for f in DEMO_FILES:
             shutil.copyfile(DEMO_DIR / f, staged / f)

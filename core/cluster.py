@@ -9,7 +9,7 @@ import numpy as np
 import numpy.typing as npt
 from scipy.spatial import cKDTree
 
-from core._validation import Interval, check_is_fitted, check_params
+from core._validation import Interval, check_params
 from core.errors import DataError
 
 __all__ = ["SweepAndPrune", "sweep_and_prune"]
@@ -104,6 +104,4 @@ class SweepAndPrune:
     def fit_predict(self, x: npt.ArrayLike, y: object = None) -> npt.NDArray[np.int64]:
         return self.fit(x).labels_
 
-    def predict(self, x: npt.ArrayLike | None = None) -> npt.NDArray[np.int64]:
-        check_is_fitted(self, "labels_")
-        return self.labels_
+

@@ -28,7 +28,7 @@ from scipy.sparse.csgraph import connected_components, shortest_path
 from scipy.sparse.linalg import eigsh
 from scipy.spatial import cKDTree
 
-from core._validation import Interval, Options, check_is_fitted, check_params
+from core._validation import Interval, Options, check_params
 from core.errors import DataError
 
 __all__ = ["Isomap", "StIsomap", "classical_mds", "landmark_mds", "knn", "geodesic_distances",
@@ -271,11 +271,6 @@ class _IsomapBase:
     def fit_transform(self, x: npt.ArrayLike, y: object = None) -> npt.NDArray[np.float64]:
         ret: npt.NDArray[np.float64] = self.fit(x).embedding_
         return ret
-
-    def transform(self, x: npt.ArrayLike | None = None) -> npt.NDArray[np.float64]:
-        """The embedding of the fitted points (out-of-sample points are not supported)."""
-        check_is_fitted(self, "embedding_")
-        return self.embedding_
 
 
 class Isomap(_IsomapBase):

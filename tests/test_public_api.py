@@ -35,3 +35,19 @@ def test_app_imports_no_private_core_module():
     private = re.compile(r"(from|import) core(\.\w+)*\._\w+")
     for path in root.rglob("*.py"):
         assert not private.search(path.read_text()), path
+
+
+def test_app_errors_are_not_core_errors():
+    """The core library's hierarchy is its own; the app's errors sit beside it."""
+    from app.errors import P2V_ERRORS, AppError
+    from app.server import ServeError
+    from app.services.jobs import JobConflict, JobNotFound
+    from app.services.store import SessionNotFound, UploadRejected
+    from app.services.vocab_service import NoVocabulary
+    from app.viewer.viewer import ViewerError
+    from core.errors import CoreError
+
+    for err in (ServeError, JobConflict, JobNotFound, SessionNotFound, UploadRejected,
+                NoVocabulary, ViewerError):
+        assert issubclass(err, AppError) and not issubclass(err, CoreError), err
+    assert set(P2V_ERRORS) == {CoreError, AppError}

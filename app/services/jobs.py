@@ -11,14 +11,14 @@ import time
 from collections.abc import Callable
 from typing import Any
 
+from app.errors import AppError
 from app.services.store import SessionStore
 from app.services.tasks import worker_main
-from core.errors import CoreError
 
 __all__ = ["JobRunner", "JobNotFound", "JobConflict"]
 
 
-class JobNotFound(CoreError):
+class JobNotFound(AppError):
     """No job with that id."""
 
 
@@ -26,7 +26,7 @@ RUNNING_STATE = {"derive": "deriving", "capture": "capturing"}
 """The session's state while a job of each kind runs."""
 
 
-class JobConflict(CoreError):
+class JobConflict(AppError):
     """The session already has a job queued or running."""
 
 

@@ -18,7 +18,7 @@ from typing import Any
 
 import numpy as np
 
-from core.errors import CoreError
+from app.errors import P2V_ERRORS, AppError
 from core.io import MOTION_SUFFIXES, atomic_write_text, load_motion, save_motion
 from core.motion import Motion
 
@@ -51,11 +51,11 @@ CHUNK = 1 << 20
 """Bytes copied at a time while unpacking."""
 
 
-class SessionNotFound(CoreError):
+class SessionNotFound(AppError):
     """No session with that id."""
 
 
-class UploadRejected(CoreError):
+class UploadRejected(AppError):
     """An upload that cannot become a session (bad file, wrong kind, too large)."""
 
     def __init__(self, message: str, status: int = 422) -> None:
@@ -237,7 +237,7 @@ class SessionStore:
             return None  # a listing every few seconds must not read a bad file every time
         try:
             info = _motion_info(s.motion, path, self.load_motion(sid))
-        except (CoreError, OSError):
+        except (*P2V_ERRORS, OSError):
             self._unreadable.add((sid, s.motion, tuple(stamp)))
             return None
         self.update(sid, info=info)
@@ -381,7 +381,7 @@ class SessionStore:
         try:
             cap = open_session(root)
             cap.masks(0)  # the first frame must load: sizes, images, calibration agree
-        except CoreError as e:
+        except P2V_ERRORS as e:
             raise UploadRejected(f"{files[0]}: {str(e).replace(str(root) + os.sep, '')}") \
                 from None
         if root != target:
@@ -426,7 +426,7 @@ class SessionStore:
                 _check_npz(staged / f, f, max_unpacked)
             try:
                 m = load_motion(staged / f, asf=(staged / asf) if asf else None)
-            except CoreError as e:
+            except P2V_ERRORS as e:
                 msg = str(e).replace(str(staged) + os.sep, "")
                 raise UploadRejected(msg) from None
             if f == motions[0]:

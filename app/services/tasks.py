@@ -131,7 +131,7 @@ def run_job(kind: str, folder: str, options: dict[str, Any], queue, *,
             raise ValueError(f"unknown job kind {kind!r}")
         send("done", result)
     except Exception as e:  # every failure goes back to the server as a message
-        from core.errors import CoreError
+        from app.errors import P2V_ERRORS
 
-        message = str(e) if isinstance(e, CoreError) else f"{type(e).__name__}: {e}"
+        message = str(e) if isinstance(e, P2V_ERRORS) else f"{type(e).__name__}: {e}"
         send("error", message, traceback.format_exc(limit=5))

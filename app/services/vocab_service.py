@@ -7,8 +7,9 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
+from app.errors import P2V_ERRORS, AppError
 from app.services.store import SessionStore
-from core.errors import CoreError, EditError
+from core.errors import EditError
 from core.motion import Motion
 from core.vocab.vocabulary import SEGMENT_EDITS, Vocabulary, load_vocabulary
 
@@ -20,7 +21,7 @@ EDITS = ("merge", "split", "rename", "rename_behavior", "undo", "redo")
 Listener = Callable[[str, Vocabulary], None]
 
 
-class NoVocabulary(CoreError):
+class NoVocabulary(AppError):
     """The session has not been derived yet."""
 
 
@@ -147,7 +148,7 @@ class VocabularyService:
         if vocab is None:
             try:
                 vocab = self.get(sid)
-            except CoreError:
+            except P2V_ERRORS:
                 return
         for fn in list(self._listeners):
             try:

@@ -11,6 +11,7 @@ from urllib.parse import quote
 
 import numpy as np
 
+from app.errors import P2V_ERRORS, AppError
 from app.viewer import guard
 from app.viewer.capture_panel import draw_capture_frame, populate_capture_tab
 from app.viewer.clusters_panel import (
@@ -45,7 +46,6 @@ from app.viewer.timeline_panel import (
     segment_edit_at,
     update_timeline,
 )
-from core.errors import CoreError
 from core.vocab.export import to_motion
 
 __all__ = ["Viewer", "ViewerError"]
@@ -60,7 +60,7 @@ CAPTURE_RECORD = "capture_out/capture.npz"
 """Where a session's capture job keeps what the capture panel shows."""
 
 
-class ViewerError(CoreError):
+class ViewerError(AppError):
     """The viewer cannot start safely."""
 
 
@@ -227,7 +227,7 @@ class Viewer:
     def _draw_curves(self, state: ClientState, vocab) -> None:
         try:
             motion = self.vocab.motion(state.session)
-        except CoreError:
+        except P2V_ERRORS:
             return
         draw_curves(state, vocab, motion)
 
@@ -244,7 +244,7 @@ class Viewer:
         if sid not in self._qpos:
             try:
                 self._qpos[sid] = motion_qpos(self.geometry().model, self.vocab.motion(sid))
-            except CoreError:
+            except P2V_ERRORS:
                 self._qpos[sid] = None
         return self._qpos[sid]
 
@@ -256,7 +256,7 @@ class Viewer:
             path = self.store.folder(sid) / CAPTURE_RECORD
             try:
                 self._records[sid] = load_record(path) if path.is_file() else None
-            except CoreError:
+            except P2V_ERRORS:
                 self._records[sid] = None
         return self._records[sid]
 
@@ -286,7 +286,7 @@ class Viewer:
             return
         try:
             vocab = self.vocab.get(state.session)
-        except CoreError as e:
+        except P2V_ERRORS as e:
             state.gui["status"].content = text(e)
             if self._record(state.session) is not None:
                 state.gui["status"].content = (
@@ -316,7 +316,7 @@ class Viewer:
             return
         try:
             vocab = self.vocab.get(state.session)
-        except CoreError:
+        except P2V_ERRORS:
             return
         first = np.flatnonzero(vocab.primitive_labels == 0)
         if len(first):
@@ -342,7 +342,7 @@ class Viewer:
     def _edit(self, state: ClientState, op: str, **kw: Any) -> None:
         try:
             self.vocab.edit(state.session, op, **kw)  # listeners redraw every open view
-        except CoreError as e:
+        except P2V_ERRORS as e:
             state.gui["selection"].content = f"**Not done:** {text(e)}"
 
     def _do(self, action: str, state: ClientState, args: dict[str, Any]) -> None:
@@ -387,7 +387,7 @@ class Viewer:
             state.gui["tl_info"].content = "deriving the vocabulary again…"
             try:
                 self.vocab.resegment(state.session, args["op"], **kw)  # listeners redraw
-            except CoreError as e:
+            except P2V_ERRORS as e:
                 state.gui["tl_info"].content = f"**Not done:** {text(e)}"
                 return
             with state.lock:  # play on from the same frame, in the new segmentation
@@ -454,14 +454,14 @@ class Viewer:
             _, synth = self.synthesis.synthesize(
                 state.session, primitive=ident if kind == "P" else None,
                 behavior=ident if kind == "B" else None, start_frame=start)
-        except CoreError as e:
+        except P2V_ERRORS as e:
             state.gui["synth_info"].content = f"**Not done:** {text(e)}"
             return
         if self._humanoid_on(state):
             state.gui["synth_info"].content = "retargeting to the humanoid…"
             try:
                 q = motion_qpos(self.geometry().model, to_motion(synth.values, vocab))
-            except CoreError:
+            except P2V_ERRORS:
                 q = None
             if q is not None:
                 state.gui["synth_frames"] = None

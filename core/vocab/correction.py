@@ -57,8 +57,9 @@ class PredictionCorrection:
         return int(self.coef.shape[1])
 
     @classmethod
-    def fit(cls, proposals: npt.ArrayLike, differences: npt.ArrayLike, targets: npt.ArrayLike,
-            *, ridge: float = 1e-3, iterations: int = 3) -> PredictionCorrection:
+    def from_samples(cls, proposals: npt.ArrayLike, differences: npt.ArrayLike,
+                     targets: npt.ArrayLike, *, ridge: float = 1e-3, iterations: int = 3
+                     ) -> PredictionCorrection:
         """Args:
             proposals: (N, H, d) proposed displacements from the current posture, radians.
             differences: (N, K, d) the last K frame differences, newest first, radians.

@@ -70,7 +70,7 @@ class Projection:
     """(q, d) orthonormal principal directions."""
 
     @classmethod
-    def fit(cls, postures: npt.ArrayLike, n_components: int) -> Projection:
+    def from_postures(cls, postures: npt.ArrayLike, n_components: int) -> Projection:
         x = np.asarray(postures, dtype=np.float64)
         mean = x.mean(axis=0)
         _, _, vt = np.linalg.svd(x - mean, full_matrices=False)

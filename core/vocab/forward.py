@@ -125,8 +125,8 @@ class ForwardModels:
         if not len(use):
             raise DataError("no segments to build forward models from.")
         self.vocabulary_ = vocab
-        self.projection_ = Projection.fit(vocab.exemplars[use].reshape(-1, len(vocab.channels)),
-                                          self.n_components)
+        self.projection_ = Projection.from_postures(
+            vocab.exemplars[use].reshape(-1, len(vocab.channels)), self.n_components)
         self.models_ = self._build(use)
         self.segments_ = use
         self.flows_ = FlowSet.from_flows([m.flow for m in self.models_])
@@ -180,7 +180,7 @@ class ForwardModels:
             # As ForwardModels(...).fit(vocab, rest) would: its own projection and sampling.
             inner = ForwardModels(**{**self.get_params(), "correction_folds": 0})
             inner.vocabulary_ = self.vocabulary_
-            inner.projection_ = Projection.fit(
+            inner.projection_ = Projection.from_postures(
                 self.vocabulary_.exemplars[rest].reshape(-1, len(self.vocabulary_.channels)),
                 self.n_components)
             return inner._build(rest)

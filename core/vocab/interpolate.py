@@ -55,8 +55,8 @@ class PrimitiveInterpolator:
     rbf: RBFInterpolator | None
 
     @classmethod
-    def fit(cls, embedding: npt.ArrayLike, exemplars: npt.ArrayLike,
-            max_dims: int = 3, smoothing: float = 1e-6) -> PrimitiveInterpolator:
+    def from_exemplars(cls, embedding: npt.ArrayLike, exemplars: npt.ArrayLike,
+                       max_dims: int = 3, smoothing: float = 1e-6) -> PrimitiveInterpolator:
         """Args: embedding (m, k) members' coordinates; exemplars (m, n, d)."""
         e = np.asarray(embedding, dtype=np.float64)
         y = np.asarray(exemplars, dtype=np.float64)

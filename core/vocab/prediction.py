@@ -64,7 +64,7 @@ def fit_correction(vocab: Vocabulary, segments: npt.NDArray[np.int64], build: Mo
                 targets.append(f[t + 1:t + 1 + horizon] - f[t])
     if len(proposals) < 2 * (1 + k):
         return None
-    return PredictionCorrection.fit(np.array(proposals), np.array(differences),
+    return PredictionCorrection.from_samples(np.array(proposals), np.array(differences),
                                     np.array(targets))
 
 

@@ -114,7 +114,7 @@ def build_primitive_models(vocab: Vocabulary, use: npt.NDArray[np.int64],
         members = use[vocab.primitive_labels[use] == p]
         if not len(members):
             members = np.flatnonzero(vocab.primitive_labels == p)  # keep every id usable
-        interp = PrimitiveInterpolator.fit(vocab.embedding[members],
+        interp = PrimitiveInterpolator.from_exemplars(vocab.embedding[members],
                                            vocab.exemplars[members], max_dims)
         length = max(3, int(round(np.median(durations[members]))))
         traj = _resample(interp.sample(n_samples, rng), length)  # (R, L, d)

@@ -5,7 +5,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.spatial.distance import pdist, squareform
 
-from core.errors import DataError, NotFittedError, ParameterError
+from core.errors import DataError, ParameterError
 from core.manifold import Isomap, StIsomap, classical_mds, common_temporal_neighbours, landmark_mds
 
 
@@ -107,8 +107,9 @@ def test_bad_points():
         Isomap().fit(np.array([[0, 1], [np.nan, 2], [3, 4]]))
     with pytest.raises(DataError, match="at least 3 points"):
         StIsomap().fit(np.zeros((2, 2)))
-    with pytest.raises(NotFittedError, match="not fitted yet"):
-        Isomap().transform()
+    # Transductive, as scikit-learn's SpectralEmbedding: fit_transform, and no transform(x)
+    # that would ignore x.
+    assert not hasattr(Isomap(), "transform") and not hasattr(StIsomap(), "transform")
 
 
 def test_disconnected_graph_is_joined_with_a_warning():

@@ -16,6 +16,7 @@ from app.api.deps import CurrentSessionDep, JobsDep, SettingsDep, StoreDep
 from app.api.limits import too_large
 from app.api.routes.downloads import download_name, send_file
 from app.config import Settings
+from app.errors import P2V_ERRORS
 from app.schemas import CaptureRequest, DeriveRequest, JobCreated, SessionPublic
 from app.services.store import (
     UNPACKED_PER_UPLOAD,
@@ -25,7 +26,6 @@ from app.services.store import (
     UploadRejected,
 )
 from app.services.tasks import capture_options
-from core.errors import CoreError
 from core.params import CaptureParams, DeriveParams
 
 __all__ = ["router", "VALIDATIONS"]
@@ -74,7 +74,7 @@ def public(request: Request, s: Session) -> SessionPublic:
         try:
             v = request.app.state.vocab.get(s.id)  # cached per file version
             primitives, behaviors = v.n_primitives, v.n_behaviors
-        except CoreError:
+        except P2V_ERRORS:
             pass  # a damaged vocabulary: its own routes say what is wrong
     last = jobs[-1] if jobs else None
     hint = derive_needs() if s.state == "failed" and last is not None and \

@@ -25,7 +25,7 @@ def arcs(amplitudes, length=60):
 
 def test_flow_field_reproduces_sinusoid_arcs():
     traj = arcs(np.linspace(0.8, 1.2, 9))
-    flow = FlowField.from_trajectories(traj, Projection.fit(traj.reshape(-1, 3), 3))
+    flow = FlowField.from_trajectories(traj, Projection.from_postures(traj.reshape(-1, 3), 3))
     target = arcs([1.0])[0]
     x, phase = target[0].copy(), 0.0
     path = [x]
@@ -40,7 +40,7 @@ def test_flow_field_reproduces_sinusoid_arcs():
 
 def test_the_pull_brings_a_posture_off_the_samples_back_to_them():
     traj = arcs(np.linspace(0.8, 1.2, 9))
-    flow = FlowField.from_trajectories(traj, Projection.fit(traj.reshape(-1, 3), 3))
+    flow = FlowField.from_trajectories(traj, Projection.from_postures(traj.reshape(-1, 3), 3))
     start = arcs([1.0])[0, 0] + np.array([0.0, 0.0, 0.1])  # channel 2 is 0 in every sample
     for pull, left in ((0.0, 0.1), (0.2, 0.1 * 0.8**20)):
         x, phase = start.copy(), np.zeros(1)
@@ -52,7 +52,7 @@ def test_the_pull_brings_a_posture_off_the_samples_back_to_them():
 
 def test_the_pull_of_one_step_is_at_most_two_typical_steps():
     traj = arcs(np.linspace(0.8, 1.2, 9))
-    flow = FlowField.from_trajectories(traj, Projection.fit(traj.reshape(-1, 3), 3))
+    flow = FlowField.from_trajectories(traj, Projection.from_postures(traj.reshape(-1, 3), 3))
     far = arcs([1.0])[0, 30] + np.array([0.0, 0.0, 5.0])  # far off every sample
     plain, _ = flow.step(far[None], np.array([0.5]))
     pulled, _ = flow.step(far[None], np.array([0.5]), pull=0.2)
@@ -63,7 +63,7 @@ def test_the_pull_of_one_step_is_at_most_two_typical_steps():
 
 def test_a_flow_set_steps_each_field_as_the_field_alone():
     fields = [FlowField.from_trajectories(arcs(np.linspace(0.8, 1.2, 5) * a),
-                                          Projection.fit(arcs([1.0])[0], 3))
+                                          Projection.from_postures(arcs([1.0])[0], 3))
               for a in (1.0, -0.5, 2.0)]
     flows = FlowSet.from_flows(fields)
     x = np.array([[0.3, 0.2, 0.0], [0.3, 0.2, 0.0], [-0.1, 1.0, 0.05]])
@@ -77,7 +77,7 @@ def test_a_flow_set_steps_each_field_as_the_field_alone():
 
 def test_lookahead_follows_the_samples():
     traj = arcs([1.0])
-    flow = FlowField.from_trajectories(traj, Projection.fit(traj.reshape(-1, 3), 3))
+    flow = FlowField.from_trajectories(traj, Projection.from_postures(traj.reshape(-1, 3), 3))
     ahead = flow.lookahead(traj[0, 10], 5)
     np.testing.assert_allclose(ahead[0, 1:], traj[0, 11:16], atol=1e-6)
 
@@ -110,7 +110,7 @@ def test_correction_trusts_the_recent_motion_only_where_it_knows_better():
         obs[:, 2] = 0.004 * np.arange(len(obs))
         return obs
 
-    corr = PredictionCorrection.fit(*_points(recorded, observed(0), range(3, 50)))
+    corr = PredictionCorrection.from_samples(*_points(recorded, observed(0), range(3, 50)))
     assert corr.history == 3 and corr.horizon == 5
     obs = observed(1)  # new noise
     prop, diff, target = _points(recorded, obs, range(3, 50))
@@ -136,7 +136,7 @@ def test_correction_recovers_the_mix_that_made_the_targets(seed):
     diff = rng.normal(size=(n, k, d))
     mix = rng.uniform(-1, 2, size=(h, d, 1 + k))
     target = mix[..., 0] * prop + np.einsum("hdj,njd->nhd", mix[..., 1:], diff)
-    corr = PredictionCorrection.fit(prop, diff, target, ridge=1e-12)
+    corr = PredictionCorrection.from_samples(prop, diff, target, ridge=1e-12)
     np.testing.assert_allclose(corr.coef[k - 1], mix, atol=1e-6)
     # Past the fitted horizon the proposal's own steps continue.
     longer = np.concatenate([prop[0], prop[0, -1] + np.cumsum(rng.normal(size=(3, d)), 0)])
@@ -147,10 +147,10 @@ def test_correction_recovers_the_mix_that_made_the_targets(seed):
 
 def test_correction_rejects_mismatched_shapes():
     with pytest.raises(DataError, match=r"proposals and targets \(N, H, d\)"):
-        PredictionCorrection.fit(np.zeros((10, 5, 3)), np.zeros((10, 2, 3)),
+        PredictionCorrection.from_samples(np.zeros((10, 5, 3)), np.zeros((10, 2, 3)),
                                  np.zeros((10, 4, 3)))
     with pytest.raises(DataError, match="at least 6 observed points; got 4"):
-        PredictionCorrection.fit(np.zeros((4, 5, 3)), np.zeros((4, 2, 3)),
+        PredictionCorrection.from_samples(np.zeros((4, 5, 3)), np.zeros((4, 2, 3)),
                                  np.zeros((4, 5, 3)))
 
 
@@ -166,7 +166,7 @@ def test_rbf_interpolation_returns_the_exemplars_at_their_points():
     rng = np.random.default_rng(1)
     emb = rng.normal(size=(6, 3))
     ex = rng.normal(size=(6, 20, 4))
-    interp = PrimitiveInterpolator.fit(emb, ex, max_dims=3)
+    interp = PrimitiveInterpolator.from_exemplars(emb, ex, max_dims=3)
     np.testing.assert_allclose(interp.trajectories(interp.local), ex, atol=1e-3)
     assert interp.sample(10, rng).shape == (16, 20, 4)
 
