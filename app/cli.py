@@ -429,34 +429,11 @@ def cmd_capture(args: argparse.Namespace) -> int:
 
 
 def cmd_convert_session(args: argparse.Namespace) -> int:
-    import shutil
-
-    import cv2
-
-    from core.capture.cameras import write_calibration
     from core.capture.session import open_session
+    from core.capturing import write_session
 
     session = open_session(args.source)
-    out = Path(args.output)
-    if out.exists() and any(out.iterdir()):
-        from core.errors import DataError
-
-        raise DataError(f"{out} exists and is not empty; choose a new folder.")
-    tmp = out.parent / f".{out.name}.partial"
-    shutil.rmtree(tmp, ignore_errors=True)
-    tmp.mkdir(parents=True)
-    for i, cam in enumerate(session.cameras):
-        (tmp / cam.name).mkdir()
-        (tmp / f"{cam.name}_masks").mkdir()
-        for f in range(session.n_frames):
-            cv2.imwrite(str(tmp / cam.name / f"{f + 1:06d}.png"), session.image(i, f))
-        for f in range(session.n_frames):
-            cv2.imwrite(str(tmp / f"{cam.name}_masks" / f"{f + 1:06d}.png"),
-                        session.masks(f)[i].astype("uint8") * 255)
-    write_calibration(session.cameras, tmp / "calibration.toml")
-    if out.exists():
-        out.rmdir()
-    tmp.rename(out)
+    out = write_session(session, args.output)
     _out(f"wrote {out}: {len(session.cameras)} cameras, {session.n_frames} frame(s)")
     return 0
 

@@ -4,8 +4,10 @@ command line, the capture jobs and the benches call alike."""
 
 from __future__ import annotations
 
+import os
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 import numpy.typing as npt
@@ -15,9 +17,10 @@ from core.capture.errors import EmptyVolumeError
 from core.capture.pipeline import CaptureResult, session_bounds
 from core.capture.pipeline import capture as _capture
 from core.capture.session import CaptureSession
+from core.errors import DataError
 from core.params import CaptureParams, CarveParams
 
-__all__ = ["capture", "carve", "Carving"]
+__all__ = ["capture", "carve", "Carving", "write_session"]
 
 Progress = Callable[[float, str], None]
 """Called with the fraction done (0..1) and what is happening."""
@@ -88,3 +91,38 @@ def carve(session: CaptureSession, params: CarveParams | None = None, *,
         report((k + 1) / max(len(todo), 1), f"frame {f}")
     return Carving(tuple(todo), tuple(volumes), tuple(empty), box, from_hull,
                    float(carver.fine.voxel_size))
+
+
+def write_session(session: CaptureSession, out: str | os.PathLike[str]) -> Path:
+    """Write ``session`` (a Middlebury folder, say) as a session folder at ``out``: each
+    camera's frames and masks as PNG, and ``calibration.toml``. Written beside ``out`` and
+    renamed into place, so an interrupted write leaves no half session.
+
+    Raises:
+        DataError: ``out`` exists and is not empty.
+    """
+    import shutil
+
+    import cv2
+
+    from core.capture.cameras import write_calibration
+
+    dest = Path(out)
+    if dest.exists() and any(dest.iterdir()):
+        raise DataError(f"{dest} exists and is not empty; choose a new folder.")
+    tmp = dest.parent / f".{dest.name}.partial"
+    shutil.rmtree(tmp, ignore_errors=True)
+    tmp.mkdir(parents=True)
+    for i, cam in enumerate(session.cameras):
+        (tmp / cam.name).mkdir()
+        (tmp / f"{cam.name}_masks").mkdir()
+        for f in range(session.n_frames):
+            cv2.imwrite(str(tmp / cam.name / f"{f + 1:06d}.png"), session.image(i, f))
+        for f in range(session.n_frames):
+            cv2.imwrite(str(tmp / f"{cam.name}_masks" / f"{f + 1:06d}.png"),
+                        session.masks(f)[i].astype("uint8") * 255)
+    write_calibration(session.cameras, tmp / "calibration.toml")
+    if dest.exists():
+        dest.rmdir()
+    tmp.rename(dest)
+    return dest

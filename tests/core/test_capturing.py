@@ -19,3 +19,22 @@ def test_carve_gives_one_volume_per_frame_inside_the_bounds(tiny_session):
     res = carve(session, CarveParams(resolution=32), frames=[1], bounds=box.ravel())
     np.testing.assert_allclose(res.bounds, box)
     assert abs(res.voxel_size - 2.0 / 32) < 1e-9
+
+
+def test_write_session_writes_a_session_that_reads_back_the_same(tiny_session, tmp_path):
+    import pytest
+
+    from core.capturing import write_session
+    from core.errors import DataError
+
+    src = open_session(tiny_session)
+    out = write_session(src, tmp_path / "copy")
+    back = open_session(out)
+    assert [c.name for c in back.cameras] == [c.name for c in src.cameras]
+    assert back.n_frames == src.n_frames
+    for f in (0, src.n_frames - 1):
+        assert all(np.array_equal(a, b) for a, b in zip(back.masks(f), src.masks(f),
+                                                        strict=True))
+    assert not (tmp_path / ".copy.partial").exists()
+    with pytest.raises(DataError, match="exists and is not empty; choose a new folder"):
+        write_session(src, out)
