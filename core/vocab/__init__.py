@@ -1,14 +1,13 @@
 """Behaviour vocabularies derived from one long motion (PDBV), and the forward models of
 their primitives: synthesis, prediction and classification of motion.
 
-The use cases are :func:`derive` (a motion to a :class:`Vocabulary`), and over a
+The use cases are :func:`core.vocab.derive.derive` (a motion to a :class:`Vocabulary`), and over a
 vocabulary's :class:`ForwardModels` :func:`synthesize`, :func:`predict_report` and
 :func:`classify`; their parameters are declared in :mod:`core.params`.
 """
 
 from core.vocab.derive import Derivation as Derivation
 from core.vocab.derive import VocabularyLearner as VocabularyLearner
-from core.vocab.derive import derive as derive
 from core.vocab.derive import learner_from_params as learner_from_params
 from core.vocab.export import to_motion as to_motion
 from core.vocab.flow import FlowField as FlowField
@@ -32,7 +31,9 @@ from core.vocab.vocabulary import load_vocabulary as load_vocabulary
 from core.vocab.windows import WindowBehaviors as WindowBehaviors
 from core.vocab.windows import WindowClassifier as WindowClassifier
 
-__all__ = ["Derivation", "VocabularyLearner", "derive", "learner_from_params", "to_motion",
+# The use case derive() is not re-exported: it would hide the module core.vocab.derive
+# (``import core.vocab.derive as m`` would give the function). Import it from there.
+__all__ = ["Derivation", "VocabularyLearner", "learner_from_params", "to_motion",
            "FlowField", "FlowSet", "ForwardModels", "Segmentation", "Segmenter",
            "PrimitiveModel", "Synthesis", "Classification", "PredictionReport", "classify",
            "observe", "predict_report", "synthesize", "Behavior", "Primitive", "Vocabulary",

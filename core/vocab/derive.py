@@ -3,15 +3,14 @@
 from __future__ import annotations
 
 import time
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import numpy.typing as npt
 from scipy.sparse.csgraph import connected_components
 
-from core._validation import check_params as _check_params
 from core.errors import DataError
 from core.motion import Motion
 from core.params import DeriveParams
@@ -33,8 +32,6 @@ from core.vocab.windows import WindowBehaviors
 __all__ = ["VocabularyLearner", "Progress", "learner_from_params", "derive",
            "Derivation"]
 
-_D = DeriveParams()
-"""The defaults of every derivation parameter."""
 
 Progress = Callable[[float, str], None]
 """Called with the fraction done (0..1) and what is happening."""
@@ -230,54 +227,25 @@ class VocabularyLearner:
     _constraints = DeriveParams.constraints()
     """Declared once, with defaults, units and help, in :class:`core.params.DeriveParams`."""
 
-    def __init__(self, *, method: str = _D.method, n_samples: int = _D.n_samples,
-                 n_neighbors: int = _D.n_neighbors, c_ctn: float = _D.c_ctn,
-                 c_atn: float = _D.c_atn, c_offset: float = _D.c_offset,
-                 ctn_support: int = _D.ctn_support, gap: float = _D.gap,
-                 threshold: float | None = _D.threshold, n_components: int = _D.n_components,
-                 min_run_s: float = _D.min_run_s, refine_s: float = _D.refine_s,
-                 entry_s: float = _D.entry_s, min_len_s: float = _D.min_len_s,
-                 max_len_s: float = _D.max_len_s, smooth_s: float = _D.smooth_s,
-                 max_shift_s: float = _D.max_shift_s,
-                 channels: Sequence[str] | None = _D.channels, behaviors: str = _D.behaviors,
-                 window_s: float = _D.window_s, parsimony: float = _D.parsimony,
-                 max_behaviors: int = _D.max_behaviors, share: float = _D.share,
-                 extent_weight: float = _D.extent_weight, min_instances: int = _D.min_instances,
-                 n_jobs: int = _D.n_jobs) -> None:
-        self.method = method
-        self.n_samples = n_samples
-        self.n_neighbors = n_neighbors
-        self.c_ctn = c_ctn
-        self.c_atn = c_atn
-        self.c_offset = c_offset
-        self.ctn_support = ctn_support
-        self.gap = gap
-        self.threshold = threshold
-        self.n_components = n_components
-        self.min_run_s = min_run_s
-        self.refine_s = refine_s
-        self.entry_s = entry_s
-        self.min_len_s = min_len_s
-        self.max_len_s = max_len_s
-        self.smooth_s = smooth_s
-        self.max_shift_s = max_shift_s
-        self.channels = channels
-        self.behaviors = behaviors
-        self.window_s = window_s
-        self.parsimony = parsimony
-        self.max_behaviors = max_behaviors
-        self.share = share
-        self.extent_weight = extent_weight
-        self.min_instances = min_instances
-        self.n_jobs = n_jobs
+    def __init__(self, **params: Any) -> None:
+        """Keyword arguments: the parameters of :class:`core.params.DeriveParams`, whose
+        defaults the others take. Stored as given; checked in :meth:`fit`."""
+        unknown = sorted(set(params) - set(self._constraints))
+        if unknown:
+            raise TypeError(f"VocabularyLearner got unexpected parameters {unknown}; its "
+                            f"parameters are {sorted(self._constraints)}.")
+        self.__dict__.update({**DeriveParams.defaults(), **params})
+
+    if TYPE_CHECKING:  # the parameters, set in __init__ from the table
+        def __getattr__(self, name: str) -> Any: ...
 
     def get_params(self) -> dict[str, Any]:
         return {k: getattr(self, k) for k in self._constraints}
 
-    def check_params(self) -> VocabularyLearner:
-        """Raise :class:`~core.errors.ParameterError` for a parameter out of range."""
-        _check_params(self)
-        return self
+    def check_params(self) -> DeriveParams:
+        """The parameters as a table; :class:`~core.errors.ParameterError` for one out of
+        range."""
+        return DeriveParams(**self.get_params())
 
     def fit(self, motion: Motion, y: object = None, *, bounds: npt.ArrayLike | None = None,
             progress: Progress | None = None, source: dict[str, Any] | None = None
@@ -294,7 +262,7 @@ class VocabularyLearner:
             progress: called with the fraction done and what is happening.
             source: where the motion came from, kept in the vocabulary.
         """
-        self.check_params()
+        p = self.check_params()
         report = progress or (lambda f, m: None)
         timings: dict[str, float] = {}
         t0 = time.perf_counter()
@@ -302,7 +270,7 @@ class VocabularyLearner:
         report(0.0, "reading channels")
         motion = repair_nans(motion)
         up = up_axis(motion)
-        feats = vocabulary_features(motion, self.channels, up=up)
+        feats = vocabulary_features(motion, p.channels, up=up)
         if np.all(np.ptp(feats.values, axis=0) < 1e-9):
             raise DataError("every channel the vocabulary sees is constant: the motion does "
                             "not move, so there is nothing to derive.")
@@ -311,9 +279,9 @@ class VocabularyLearner:
         report(0.05, "segmenting")
         t = time.perf_counter()
         if bounds is None:
-            segmentation = Segmenter(method=self.method, min_len_s=self.min_len_s,
-                                     max_len_s=self.max_len_s,
-                                     smooth_s=self.smooth_s).fit(motion).segmentation_
+            segmentation = Segmenter(method=p.method, min_len_s=p.min_len_s,
+                                     max_len_s=p.max_len_s,
+                                     smooth_s=p.smooth_s).fit(motion).segmentation_
             bounds = segmentation.bounds
             if len(bounds) < MIN_SEGMENTS:
                 raise DataError(f"the motion ({motion.duration:.1f} s) splits into only "
@@ -321,7 +289,7 @@ class VocabularyLearner:
                                 f"{MIN_SEGMENTS}. Give a longer performance.")
         else:
             segmentation = Segmentation(check_bounds(
-                bounds, motion.n_frames, min_len=min_segment_frames(self.min_len_s,
+                bounds, motion.n_frames, min_len=min_segment_frames(p.min_len_s,
                                                                     motion.fps)), "given")
             bounds = segmentation.bounds
             if len(bounds) < MIN_SEGMENTS:
@@ -331,11 +299,11 @@ class VocabularyLearner:
 
         report(0.3, f"normalising {len(bounds)} segments")
         t = time.perf_counter()
-        exemplars = time_normalise(feats.values, bounds, self.n_samples)  # (S, n, d)
-        if self.max_shift_s > 0:
+        exemplars = time_normalise(feats.values, bounds, p.n_samples)  # (S, n, d)
+        if p.max_shift_s > 0:
             # Distances that boundary jitter does not change, as points (core.vocab.distance).
-            shifts = boundary_shifts(self.max_shift_s, motion.fps)
-            points = distance_points(segment_distances(feats.values, bounds, self.n_samples,
+            shifts = boundary_shifts(p.max_shift_s, motion.fps)
+            points = distance_points(segment_distances(feats.values, bounds, p.n_samples,
                                                        shifts))
         else:
             points = exemplars.reshape(len(exemplars), -1)
@@ -343,36 +311,36 @@ class VocabularyLearner:
 
         report(0.4, "spatio-temporal Isomap of the segments")
         t = time.perf_counter()
-        prim, st, thr = cluster_primitives(points, n_neighbors=self.n_neighbors,
-                                           c_ctn=self.c_ctn, c_offset=self.c_offset,
-                                           ctn_support=self.ctn_support,
-                                           n_components=self.n_components, gap=self.gap,
-                                           threshold=self.threshold, n_jobs=self.n_jobs)
+        prim, st, thr = cluster_primitives(points, n_neighbors=p.n_neighbors,
+                                           c_ctn=p.c_ctn, c_offset=p.c_offset,
+                                           ctn_support=p.ctn_support,
+                                           n_components=p.n_components, gap=p.gap,
+                                           threshold=p.threshold, n_jobs=p.n_jobs)
         clusters = prim  # sweep-and-prune's groups, before rare ones are dissolved
-        if self.behaviors == "windows" and self.min_instances > 1:
+        if p.behaviors == "windows" and p.min_instances > 1:
             # The meta level needs every segment labelled; the windows do not.
-            prim = unassign_rare(prim, points, min_instances=self.min_instances)
+            prim = unassign_rare(prim, points, min_instances=p.min_instances)
         timings["primitives"] = time.perf_counter() - t
 
         report(0.7, f"{int(prim.max()) + 1} primitives; finding behaviours")
         t = time.perf_counter()
-        params = {k: v for k, v in self.get_params().items() if k != "n_jobs"}
-        params["channels"] = None if self.channels is None else list(self.channels)
+        params = {k: v for k, v in p.to_dict().items() if k != "n_jobs"}
+        params["channels"] = None if p.channels is None else list(p.channels)
         params["threshold_used"] = thr
         params["up_axis"] = up
-        if self.behaviors == "windows":
-            res = window_behaviors(feats.values, bounds, motion.fps, width_s=self.window_s,
-                                   parsimony=self.parsimony, k_max=self.max_behaviors,
-                                   min_run_s=self.min_run_s, n_components=self.n_components,
-                                   primitives=clusters, share=self.share,
-                                   refine_s=self.refine_s, entry_s=self.entry_s,
+        if p.behaviors == "windows":
+            res = window_behaviors(feats.values, bounds, motion.fps, width_s=p.window_s,
+                                   parsimony=p.parsimony, k_max=p.max_behaviors,
+                                   min_run_s=p.min_run_s, n_components=p.n_components,
+                                   primitives=clusters, share=p.share,
+                                   refine_s=p.refine_s, entry_s=p.entry_s,
                                    weights=extent_weights(motion.skeleton, feats.channels,
-                                                          self.extent_weight))
+                                                          p.extent_weight))
         else:
             res = derive_behaviors(prim, st.embedding_, bounds, feats.values, motion.fps,
-                                   c_ctn=self.c_ctn, c_atn=self.c_atn, c_offset=self.c_offset,
-                                   n_components=self.n_components, min_run_s=self.min_run_s,
-                                   refine_s=self.refine_s, entry_s=self.entry_s)
+                                   c_ctn=p.c_ctn, c_atn=p.c_atn, c_offset=p.c_offset,
+                                   n_components=p.n_components, min_run_s=p.min_run_s,
+                                   refine_s=p.refine_s, entry_s=p.entry_s)
         timings["behaviors"] = time.perf_counter() - t
         n_p = max(int(prim.max()) + 1, 0)
         n_b = int(res.segment_labels.max()) + 1

@@ -148,3 +148,40 @@ def test_docs_show_the_tables_names_defaults_and_help(session_client):
     assert schemas["CaptureRequest"]["properties"]["resolution"]["default"] == 128
     assert schemas["CaptureRequest"]["properties"]["jobs"]["default"] == \
         CaptureParams().jobs
+
+
+def test_a_new_parameter_is_one_field_and_appears_at_every_door():
+    """What adding a derivation option takes: one field in the table. The flag, its help
+    and default, and the request model's field follow from it."""
+    import argparse
+    import dataclasses
+
+    from app.parameters import add_options, from_args, request_model
+    from core.params import param
+
+    @dataclasses.dataclass(frozen=True)
+    class Wider(DeriveParams):
+        min_gap_s: float = param(0.25, Interval("real", 0, None), unit="s",
+                                 help="shortest pause between two movements")
+
+    parser = argparse.ArgumentParser()
+    add_options(parser, Wider)
+    assert "--min-gap-s" in parser.format_help()
+    assert "shortest pause between two movements [s] (default 0.25)" in \
+        " ".join(parser.format_help().split())
+    assert from_args(Wider, parser.parse_args(["--min-gap-s", "0.5"])).min_gap_s == 0.5
+    model = request_model(Wider, "WiderRequest", "doc")
+    assert model().model_dump()["min_gap_s"] == 0.25
+    assert model.model_json_schema()["properties"]["min_gap_s"]["description"] == \
+        "shortest pause between two movements [s] (default 0.25)"
+    with pytest.raises(ParameterError, match="'min_gap_s' parameter of VocabularyLearner"):
+        Wider.from_options(model(min_gap_s=-1.0).model_dump())
+
+
+def test_the_learner_takes_the_tables_parameters_and_no_others():
+    from core.vocab.derive import VocabularyLearner
+
+    assert VocabularyLearner(n_samples=30).get_params() == {**DeriveParams.defaults(),
+                                                            "n_samples": 30}
+    with pytest.raises(TypeError, match=r"unexpected parameters \['colour'\]"):
+        VocabularyLearner(colour="red")
