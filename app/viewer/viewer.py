@@ -6,7 +6,7 @@ import queue
 import threading
 import time
 from collections.abc import Callable
-from typing import Any
+from typing import Any, ClassVar
 from urllib.parse import quote
 
 import numpy as np
@@ -346,103 +346,153 @@ class Viewer:
             state.gui["selection"].content = f"**Not done:** {text(e)}"
 
     def _do(self, action: str, state: ClientState, args: dict[str, Any]) -> None:
-        if action == "select_session":
-            sid = session_of(args["value"])
-            if sid and sid != state.session:
-                state.session, state.selected, state.checked, state.playing = sid, set(), set(), \
-                    None
-                self.redraw(state)
+        """Run the handler of ``action`` (:attr:`_HANDLERS`); every action but choosing a
+        session needs one chosen."""
+        handler = self._HANDLERS.get(action)
+        if handler is None:
+            raise ViewerError(f"unknown viewer action {action!r}; known: "
+                              f"{sorted(self._HANDLERS)}.")
+        if action != "select_session" and state.session is None:
             return
-        if state.session is None:
-            return
-        if action == "redraw":
-            self.redraw(state)
-        elif action == "color":
-            state.color_by = "primitive" if args["value"] == "primitive" else "behaviour"
-            self.redraw(state)
-        elif action == "pick":
-            s = int(args["segment"])
+        handler(self, state, args)
+
+    def _on_select_session(self, state: ClientState, args: dict[str, Any]) -> None:
+        sid = session_of(args["value"])
+        if sid and sid != state.session:
             with state.lock:
-                if args.get("add") or state.selected == {s}:
-                    state.selected ^= {s}  # with a modifier: add or remove; again: clear
-                else:
-                    state.selected = {s}
-                state.playing = s if s in state.selected else None
-                state.frame, state.clock = 0, 0.0
-            self._start_playback(state)
+                state.session, state.selected, state.checked, state.playing = \
+                    sid, set(), set(), None
             self.redraw(state)
-        elif action == "seek_global":
-            self._goto(state, int(args["frame"]))
-        elif action == "transport":
-            self._transport(state, args["key"])
-        elif action == "speed":
+
+    def _on_redraw(self, state: ClientState, args: dict[str, Any]) -> None:
+        self.redraw(state)
+
+    def _on_color(self, state: ClientState, args: dict[str, Any]) -> None:
+        with state.lock:
+            state.color_by = "primitive" if args["value"] == "primitive" else "behaviour"
+        self.redraw(state)
+
+    def _on_pick(self, state: ClientState, args: dict[str, Any]) -> None:
+        s = int(args["segment"])
+        with state.lock:
+            if args.get("add") or state.selected == {s}:
+                state.selected ^= {s}  # with a modifier: add or remove; again: clear
+            else:
+                state.selected = {s}
+            state.playing = s if s in state.selected else None
+            state.frame, state.clock = 0, 0.0
+        self._start_playback(state)
+        self.redraw(state)
+
+    def _on_seek_global(self, state: ClientState, args: dict[str, Any]) -> None:
+        self._goto(state, int(args["frame"]))
+
+    def _on_transport(self, state: ClientState, args: dict[str, Any]) -> None:
+        self._transport(state, args["key"])
+
+    def _on_speed(self, state: ClientState, args: dict[str, Any]) -> None:
+        with state.lock:
             state.speed = float(str(args["value"]).rstrip("x")) if args["value"] in SPEEDS \
                 else 1.0
-        elif action == "loop":
+
+    def _on_loop(self, state: ClientState, args: dict[str, Any]) -> None:
+        with state.lock:
             state.loop = bool(args["value"])
-        elif action == "segment_edit":
-            vocab = self.vocab.get(state.session)
-            frame = self._global_frame(state, vocab)
-            kw = segment_edit_at(vocab, args["op"], frame)
-            state.gui["tl_info"].content = "deriving the vocabulary again…"
-            try:
-                self.vocab.resegment(state.session, args["op"], **kw)  # listeners redraw
-            except P2V_ERRORS as e:
-                state.gui["tl_info"].content = f"**Not done:** {text(e)}"
-                return
-            with state.lock:  # play on from the same frame, in the new segmentation
-                state.playing = None
-            self._goto(state, frame)
-        elif action == "curves":
-            self._draw_curves(state, self.vocab.get(state.session))
-        elif action == "clear":
-            with state.lock:
-                state.selected.clear()
-                state.playing = None
-            self.redraw(state)
-        elif action == "tick":
-            with state.lock:
-                (state.checked.add if args["value"] else state.checked.discard)(args["primitive"])
-        elif action == "merge":
-            self._edit(state, "merge", primitives=sorted(state.checked))
-            state.checked.clear()
-        elif action == "rename":
-            if len(state.checked) != 1:
-                state.gui["selection"].content = "**Tick exactly one primitive to rename.**"
-                return
-            self._edit(state, "rename", primitive=next(iter(state.checked)), name=args["name"])
-        elif action == "split_selected":
-            vocab = self.vocab.get(state.session)
-            segs = sorted(state.selected)
-            prims = {int(vocab.primitive_labels[s]) for s in segs}
-            if len(prims) != 1:
-                state.gui["selection"].content = ("**Select points of one primitive to split "
-                                                  "them off.**")
-                return
-            self._edit(state, "split", primitive=prims.pop(), segments=segs)
+
+    def _on_segment_edit(self, state: ClientState, args: dict[str, Any]) -> None:
+        vocab = self.vocab.get(state.session)
+        frame = self._global_frame(state, vocab)
+        kw = segment_edit_at(vocab, args["op"], frame)
+        state.gui["tl_info"].content = "deriving the vocabulary again…"
+        try:
+            self.vocab.resegment(state.session, args["op"], **kw)  # listeners redraw
+        except P2V_ERRORS as e:
+            state.gui["tl_info"].content = f"**Not done:** {text(e)}"
+            return
+        with state.lock:  # play on from the same frame, in the new segmentation
+            state.playing = None
+        self._goto(state, frame)
+
+    def _on_curves(self, state: ClientState, args: dict[str, Any]) -> None:
+        self._draw_curves(state, self.vocab.get(state.session))
+
+    def _on_clear(self, state: ClientState, args: dict[str, Any]) -> None:
+        with state.lock:
             state.selected.clear()
-        elif action == "split_auto":
-            if len(state.checked) != 1:
-                state.gui["selection"].content = "**Tick exactly one primitive to split.**"
-                return
-            self._edit(state, "split", primitive=next(iter(state.checked)))
+            state.playing = None
+        self.redraw(state)
+
+    def _on_tick(self, state: ClientState, args: dict[str, Any]) -> None:
+        with state.lock:
+            (state.checked.add if args["value"] else state.checked.discard)(args["primitive"])
+
+    def _on_merge(self, state: ClientState, args: dict[str, Any]) -> None:
+        self._edit(state, "merge", primitives=sorted(state.checked))
+        with state.lock:
             state.checked.clear()
-        elif action in ("undo", "redo"):
-            self._edit(state, action)
-        elif action == "synthesize":
-            self._synthesize(state, args["choice"])
-        elif action == "clear_synthesis":
-            state.gui["synth_frames"] = None
-            self._hide_humanoid(state, "synth")
-            state.client.scene.remove_by_name("/synth")
-            state.gui["synth_info"].content = ""
-        elif action == "capture_seek":
-            record = state.gui.get("cap_record")
-            if record is not None:
-                state.gui["cap_t"] = min(int(args["frame"]), record.n_frames - 1)
-                draw_capture_frame(state, record, state.gui["cap_t"])
-        elif action == "preview_mode":
-            self._start_playback(state)
+
+    def _on_rename(self, state: ClientState, args: dict[str, Any]) -> None:
+        if len(state.checked) != 1:
+            state.gui["selection"].content = "**Tick exactly one primitive to rename.**"
+            return
+        self._edit(state, "rename", primitive=next(iter(state.checked)), name=args["name"])
+
+    def _on_split_selected(self, state: ClientState, args: dict[str, Any]) -> None:
+        vocab = self.vocab.get(state.session)
+        segs = sorted(state.selected)
+        prims = {int(vocab.primitive_labels[s]) for s in segs}
+        if len(prims) != 1:
+            state.gui["selection"].content = ("**Select points of one primitive to split "
+                                              "them off.**")
+            return
+        self._edit(state, "split", primitive=prims.pop(), segments=segs)
+        with state.lock:
+            state.selected.clear()
+
+    def _on_split_auto(self, state: ClientState, args: dict[str, Any]) -> None:
+        if len(state.checked) != 1:
+            state.gui["selection"].content = "**Tick exactly one primitive to split.**"
+            return
+        self._edit(state, "split", primitive=next(iter(state.checked)))
+        with state.lock:
+            state.checked.clear()
+
+    def _on_undo(self, state: ClientState, args: dict[str, Any]) -> None:
+        self._edit(state, "undo")
+
+    def _on_redo(self, state: ClientState, args: dict[str, Any]) -> None:
+        self._edit(state, "redo")
+
+    def _on_synthesize(self, state: ClientState, args: dict[str, Any]) -> None:
+        self._synthesize(state, args["choice"])
+
+    def _on_clear_synthesis(self, state: ClientState, args: dict[str, Any]) -> None:
+        state.gui["synth_frames"] = None
+        self._hide_humanoid(state, "synth")
+        state.client.scene.remove_by_name("/synth")
+        state.gui["synth_info"].content = ""
+
+    def _on_capture_seek(self, state: ClientState, args: dict[str, Any]) -> None:
+        record = state.gui.get("cap_record")
+        if record is not None:
+            state.gui["cap_t"] = min(int(args["frame"]), record.n_frames - 1)
+            draw_capture_frame(state, record, state.gui["cap_t"])
+
+    def _on_preview_mode(self, state: ClientState, args: dict[str, Any]) -> None:
+        self._start_playback(state)
+
+    _HANDLERS: ClassVar[dict[str, Callable[[Viewer, ClientState, dict[str, Any]], None]]] = {
+        "select_session": _on_select_session, "redraw": _on_redraw, "color": _on_color,
+        "pick": _on_pick, "seek_global": _on_seek_global, "transport": _on_transport,
+        "speed": _on_speed, "loop": _on_loop, "segment_edit": _on_segment_edit,
+        "curves": _on_curves, "clear": _on_clear, "tick": _on_tick, "merge": _on_merge,
+        "rename": _on_rename, "split_selected": _on_split_selected,
+        "split_auto": _on_split_auto, "undo": _on_undo, "redo": _on_redo,
+        "synthesize": _on_synthesize, "clear_synthesis": _on_clear_synthesis,
+        "capture_seek": _on_capture_seek, "preview_mode": _on_preview_mode,
+    }
+    """Action name -> handler; panels queue actions by name (:meth:`_act`), a new panel adds
+    its own here."""
 
     def _synthesize(self, state: ClientState, choice: str) -> None:
         if self.synthesis is None or not choice or choice[0] not in "PB":
@@ -631,19 +681,23 @@ class Viewer:
     def _advance(self, st: ClientState, n: int, fps: float) -> int:
         """The next frame to show of a segment of ``n`` frames at ``fps``, moving the clock
         by the playback speed in real time; at the end, loop or ask for the next segment."""
-        if st.gui["play"].value and not st.gui.get("advancing"):
-            st.clock += st.speed * fps / FPS
-        k = int(st.clock)
-        if k >= n:
-            if st.loop:
-                st.clock %= n
-                k = int(st.clock)
-            else:
-                st.clock, k = float(n - 1), n - 1
-                if not st.gui.get("advancing"):
-                    st.gui["advancing"] = True
-                    self._act("transport", st, {"key": "next_play"})
-        st.frame = k
+        playing = bool(st.gui["play"].value)
+        ask_next = False
+        with st.lock:  # the callbacks' threads write the clock too (seek, pick)
+            if playing and not st.gui.get("advancing"):
+                st.clock += st.speed * fps / FPS
+            k = int(st.clock)
+            if k >= n:
+                if st.loop:
+                    st.clock %= n
+                    k = int(st.clock)
+                else:
+                    st.clock, k = float(n - 1), n - 1
+                    if not st.gui.get("advancing"):
+                        st.gui["advancing"] = ask_next = True
+            st.frame = k
+        if ask_next:
+            self._act("transport", st, {"key": "next_play"})
         return k
 
     def _tick_timeline(self, st: ClientState) -> None:

@@ -134,3 +134,27 @@ def test_the_legend_shows_each_colour_with_its_name_as_text():
         assert row.startswith(f'<span style="color: rgb({r}, {g}, {b})">■</span> P{i} ')
     assert "&lt;b&gt;x&lt;/b&gt;" in rows[0] and "<b>" not in rows[0]
     assert legend(vocab, "behaviour").split("  \n")[0].startswith('<span style="color: rgb(')
+
+
+def test_every_action_a_panel_queues_has_a_handler():
+    """The panels queue actions by name; the viewer's table has a handler for each, and
+    refuses a name it does not know instead of doing nothing."""
+    import pathlib
+    import re
+
+    import pytest
+
+    from app.viewer.viewer import Viewer, ViewerError
+
+    root = pathlib.Path(__file__).resolve().parents[3] / "app" / "viewer"
+    queued = set()
+    for path in root.glob("*.py"):
+        queued |= set(re.findall(r'(?:act|_do)\(\s*"([a-z_]+)"', path.read_text()))
+    assert {"seek_global", "capture_seek", "pick"} <= queued
+    assert queued <= set(Viewer._HANDLERS), queued - set(Viewer._HANDLERS)
+
+    class _State:
+        session = None
+
+    with pytest.raises(ViewerError, match="unknown viewer action 'dance'"):
+        Viewer._do(object.__new__(Viewer), "dance", _State(), {})
