@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import warnings
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 import numpy.typing as npt
@@ -20,6 +21,7 @@ from scipy.ndimage import uniform_filter1d
 
 from core.cluster import SweepAndPrune
 from core.manifold import StIsomap
+from core.params import DeriveParams
 from core.vocab.primitives import renumber
 
 __all__ = ["BehaviorResult", "derive_behaviors", "meta_level", "rare_transitions",
@@ -34,11 +36,11 @@ MIN_RECURRENCE = 3
 _TYPICAL = 0.95
 """Share of a behaviour's own frames that count as typical of it: a boundary moves back
 to where frames stop being that likely under the behaviour it ends."""
-ENTRY_S = 1.0
+ENTRY_S: float = DeriveParams.defaults()["entry_s"]
 """A stretch at a behaviour boundary that neither behaviour's frames resemble and that lasts
 at least this long [s] is the movement into the next behaviour (sitting down to look around,
 standing up to clap) and belongs to it; chosen by leave-one-group-out on the development
-suite (0.5 to 3 s tried; 0 turns it off)."""
+suite (0.5 to 3 s tried; 0 turns it off). Declared in :class:`core.params.DeriveParams`."""
 _FENCE = 1.5
 """Tukey's fence: a frame lies outside a behaviour when its negative log-likelihood under the
 behaviour's median and spread exceeds the upper quartile of the behaviour's own frames by
@@ -158,7 +160,8 @@ def absorb_short_runs(labels: npt.ArrayLike, durations: npt.ArrayLike, min_run_s
 def _neg_loglik(z: npt.NDArray[np.float64], mean: npt.NDArray[np.float64],
                 sd: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
     """(n,) negative log-likelihood of frames under a diagonal Gaussian (up to a constant)."""
-    return 0.5 * (((z - mean) / sd) ** 2).sum(axis=1) + np.log(sd).sum()
+    ret: npt.NDArray[np.float64] = 0.5 * (((z - mean) / sd) ** 2).sum(axis=1) + np.log(sd).sum()
+    return ret
 
 
 def refine_boundaries(frame_labels: npt.ArrayLike, features: npt.ArrayLike, fps: float,
@@ -318,7 +321,8 @@ def derive_behaviors(primitives: npt.ArrayLike, embedding: npt.ArrayLike, bounds
     b = np.asarray(bounds, dtype=np.int64)
     feats = np.asarray(features, dtype=np.float64)
     dur = (b[:, 1] - b[:, 0]) / fps
-    kw = dict(c_ctn=c_ctn, c_atn=c_atn, c_offset=c_offset, n_components=n_components)
+    kw: dict[str, Any] = dict(c_ctn=c_ctn, c_atn=c_atn, c_offset=c_offset,
+                              n_components=n_components)
     beh, st = meta_level(_recurring(prim, emb), emb, **kw)
     beh = absorb_short_runs(beh, dur, min_run_s)
     meta_emb = st.embedding_ if st is not None else np.zeros((len(prim), n_components))

@@ -3,17 +3,17 @@
 from __future__ import annotations
 
 import time
-from collections.abc import Callable, Mapping, Sequence
-from typing import Any
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import numpy.typing as npt
 from scipy.sparse.csgraph import connected_components
 
-from core._validation import Interval, Options
-from core._validation import check_params as _check_params
 from core.errors import DataError
 from core.motion import Motion
+from core.params import DeriveParams
 from core.vocab.behaviors import (
     ENTRY_S,
     MIN_RECURRENCE,
@@ -29,7 +29,9 @@ from core.vocab.segment import Segmentation, Segmenter, check_bounds, min_segmen
 from core.vocab.vocabulary import Vocabulary, default_names
 from core.vocab.windows import WindowBehaviors
 
-__all__ = ["VocabularyLearner", "Progress", "learner_from_params"]
+__all__ = ["VocabularyLearner", "Progress", "learner_from_params", "derive",
+           "Derivation"]
+
 
 Progress = Callable[[float, str], None]
 """Called with the fraction done (0..1) and what is happening."""
@@ -66,7 +68,8 @@ def sharing_groups(labels: np.ndarray, primitives: np.ndarray, share: float, *,
     root = np.sqrt(np.divide(hist, rows, out=np.zeros_like(hist), where=rows > 0))
     close = (root @ root.T) >= share
     _, comp = connected_components(close, directed=False)
-    return comp.astype(np.int64)
+    ret: np.ndarray = comp.astype(np.int64)
+    return ret
 
 
 def recurring_groups(labels: np.ndarray, durations: np.ndarray, *, n_labels: int,
@@ -221,82 +224,28 @@ class VocabularyLearner:
         timings_: seconds per step.
     """
 
-    _constraints = {
-        "method": [Options(("auto", "kcs", "angles", "zfunction"))],
-        # Bounded above so that a typo cannot ask for terabytes (S x n x d floats).
-        "n_samples": [Interval("int", 2, 2000)],
-        "n_neighbors": [Interval("int", 1, None)],
-        "c_ctn": [Interval("real", 1, None)],
-        "c_atn": [Interval("real", 1, None)],
-        "c_offset": [Interval("real", 0, None)],
-        "ctn_support": [Interval("int", 0, None)],
-        "gap": [Interval("real", 0, None, open_low=True)],
-        "threshold": [None, Interval("real", 0, None, open_low=True)],
-        "n_components": [Interval("int", 1, None)],
-        "min_run_s": [Interval("real", 0, None)],
-        "refine_s": [Interval("real", 0, None)],
-        "entry_s": [Interval("real", 0, None)],
-        "min_len_s": [Interval("real", 0, None, open_low=True)],
-        "max_len_s": [Interval("real", 0, None, open_low=True)],
-        "smooth_s": [Interval("real", 0, None)],
-        "max_shift_s": [Interval("real", 0, None)],
-        "channels": [None, list, tuple],
-        "behaviors": [Options(("windows", "meta"))],
-        "window_s": [Interval("real", 0, None, open_low=True)],
-        "parsimony": [Interval("real", 0, 1)],
-        "max_behaviors": [Interval("int", 1, None)],
-        "share": [Interval("real", 0, 1)],
-        "extent_weight": [Interval("real", 0, None)],
-        "min_instances": [Interval("int", 1, None)],
-        "n_jobs": [Interval("int", -1, None)],
-    }
+    _constraints = DeriveParams.constraints()
+    """Declared once, with defaults, units and help, in :class:`core.params.DeriveParams`."""
 
-    def __init__(self, *, method: str = "auto", n_samples: int = 50, n_neighbors: int = 5,
-                 c_ctn: float = 10.0, c_atn: float = 50.0, c_offset: float = 1.0,
-                 ctn_support: int = 2, gap: float = 0.5, threshold: float | None = None,
-                 n_components: int = 6,
-                 min_run_s: float = 2.0, refine_s: float = 0.5, entry_s: float = ENTRY_S,
-                 min_len_s: float = 0.2,
-                 max_len_s: float = 1.5, smooth_s: float = 1 / 15,
-                 max_shift_s: float = 0.1, channels: Sequence[str] | None = None,
-                 behaviors: str = "windows", window_s: float = 1.0, parsimony: float = 1.0,
-                 max_behaviors: int = 10, share: float = 1.0, extent_weight: float = 0.5,
-                 min_instances: int = 3,
-                 n_jobs: int = 1) -> None:
-        self.method = method
-        self.n_samples = n_samples
-        self.n_neighbors = n_neighbors
-        self.c_ctn = c_ctn
-        self.c_atn = c_atn
-        self.c_offset = c_offset
-        self.ctn_support = ctn_support
-        self.gap = gap
-        self.threshold = threshold
-        self.n_components = n_components
-        self.min_run_s = min_run_s
-        self.refine_s = refine_s
-        self.entry_s = entry_s
-        self.min_len_s = min_len_s
-        self.max_len_s = max_len_s
-        self.smooth_s = smooth_s
-        self.max_shift_s = max_shift_s
-        self.channels = channels
-        self.behaviors = behaviors
-        self.window_s = window_s
-        self.parsimony = parsimony
-        self.max_behaviors = max_behaviors
-        self.share = share
-        self.extent_weight = extent_weight
-        self.min_instances = min_instances
-        self.n_jobs = n_jobs
+    def __init__(self, **params: Any) -> None:
+        """Keyword arguments: the parameters of :class:`core.params.DeriveParams`, whose
+        defaults the others take. Stored as given; checked in :meth:`fit`."""
+        unknown = sorted(set(params) - set(self._constraints))
+        if unknown:
+            raise TypeError(f"VocabularyLearner got unexpected parameters {unknown}; its "
+                            f"parameters are {sorted(self._constraints)}.")
+        self.__dict__.update({**DeriveParams.defaults(), **params})
+
+    if TYPE_CHECKING:  # the parameters, set in __init__ from the table
+        def __getattr__(self, name: str) -> Any: ...
 
     def get_params(self) -> dict[str, Any]:
         return {k: getattr(self, k) for k in self._constraints}
 
-    def check_params(self) -> VocabularyLearner:
-        """Raise :class:`~core.errors.ParameterError` for a parameter out of range."""
-        _check_params(self)
-        return self
+    def check_params(self) -> DeriveParams:
+        """The parameters as a table; :class:`~core.errors.ParameterError` for one out of
+        range."""
+        return DeriveParams(**self.get_params())
 
     def fit(self, motion: Motion, y: object = None, *, bounds: npt.ArrayLike | None = None,
             progress: Progress | None = None, source: dict[str, Any] | None = None
@@ -313,7 +262,7 @@ class VocabularyLearner:
             progress: called with the fraction done and what is happening.
             source: where the motion came from, kept in the vocabulary.
         """
-        self.check_params()
+        p = self.check_params()
         report = progress or (lambda f, m: None)
         timings: dict[str, float] = {}
         t0 = time.perf_counter()
@@ -321,7 +270,7 @@ class VocabularyLearner:
         report(0.0, "reading channels")
         motion = repair_nans(motion)
         up = up_axis(motion)
-        feats = vocabulary_features(motion, self.channels, up=up)
+        feats = vocabulary_features(motion, p.channels, up=up)
         if np.all(np.ptp(feats.values, axis=0) < 1e-9):
             raise DataError("every channel the vocabulary sees is constant: the motion does "
                             "not move, so there is nothing to derive.")
@@ -330,9 +279,9 @@ class VocabularyLearner:
         report(0.05, "segmenting")
         t = time.perf_counter()
         if bounds is None:
-            segmentation = Segmenter(method=self.method, min_len_s=self.min_len_s,
-                                     max_len_s=self.max_len_s,
-                                     smooth_s=self.smooth_s).fit(motion).segmentation_
+            segmentation = Segmenter(method=p.method, min_len_s=p.min_len_s,
+                                     max_len_s=p.max_len_s,
+                                     smooth_s=p.smooth_s).fit(motion).segmentation_
             bounds = segmentation.bounds
             if len(bounds) < MIN_SEGMENTS:
                 raise DataError(f"the motion ({motion.duration:.1f} s) splits into only "
@@ -340,7 +289,7 @@ class VocabularyLearner:
                                 f"{MIN_SEGMENTS}. Give a longer performance.")
         else:
             segmentation = Segmentation(check_bounds(
-                bounds, motion.n_frames, min_len=min_segment_frames(self.min_len_s,
+                bounds, motion.n_frames, min_len=min_segment_frames(p.min_len_s,
                                                                     motion.fps)), "given")
             bounds = segmentation.bounds
             if len(bounds) < MIN_SEGMENTS:
@@ -350,11 +299,11 @@ class VocabularyLearner:
 
         report(0.3, f"normalising {len(bounds)} segments")
         t = time.perf_counter()
-        exemplars = time_normalise(feats.values, bounds, self.n_samples)  # (S, n, d)
-        if self.max_shift_s > 0:
+        exemplars = time_normalise(feats.values, bounds, p.n_samples)  # (S, n, d)
+        if p.max_shift_s > 0:
             # Distances that boundary jitter does not change, as points (core.vocab.distance).
-            shifts = boundary_shifts(self.max_shift_s, motion.fps)
-            points = distance_points(segment_distances(feats.values, bounds, self.n_samples,
+            shifts = boundary_shifts(p.max_shift_s, motion.fps)
+            points = distance_points(segment_distances(feats.values, bounds, p.n_samples,
                                                        shifts))
         else:
             points = exemplars.reshape(len(exemplars), -1)
@@ -362,36 +311,36 @@ class VocabularyLearner:
 
         report(0.4, "spatio-temporal Isomap of the segments")
         t = time.perf_counter()
-        prim, st, thr = cluster_primitives(points, n_neighbors=self.n_neighbors,
-                                           c_ctn=self.c_ctn, c_offset=self.c_offset,
-                                           ctn_support=self.ctn_support,
-                                           n_components=self.n_components, gap=self.gap,
-                                           threshold=self.threshold, n_jobs=self.n_jobs)
+        prim, st, thr = cluster_primitives(points, n_neighbors=p.n_neighbors,
+                                           c_ctn=p.c_ctn, c_offset=p.c_offset,
+                                           ctn_support=p.ctn_support,
+                                           n_components=p.n_components, gap=p.gap,
+                                           threshold=p.threshold, n_jobs=p.n_jobs)
         clusters = prim  # sweep-and-prune's groups, before rare ones are dissolved
-        if self.behaviors == "windows" and self.min_instances > 1:
+        if p.behaviors == "windows" and p.min_instances > 1:
             # The meta level needs every segment labelled; the windows do not.
-            prim = unassign_rare(prim, points, min_instances=self.min_instances)
+            prim = unassign_rare(prim, points, min_instances=p.min_instances)
         timings["primitives"] = time.perf_counter() - t
 
         report(0.7, f"{int(prim.max()) + 1} primitives; finding behaviours")
         t = time.perf_counter()
-        params = {k: v for k, v in self.get_params().items() if k != "n_jobs"}
-        params["channels"] = None if self.channels is None else list(self.channels)
+        params = {k: v for k, v in p.to_dict().items() if k != "n_jobs"}
+        params["channels"] = None if p.channels is None else list(p.channels)
         params["threshold_used"] = thr
         params["up_axis"] = up
-        if self.behaviors == "windows":
-            res = window_behaviors(feats.values, bounds, motion.fps, width_s=self.window_s,
-                                   parsimony=self.parsimony, k_max=self.max_behaviors,
-                                   min_run_s=self.min_run_s, n_components=self.n_components,
-                                   primitives=clusters, share=self.share,
-                                   refine_s=self.refine_s, entry_s=self.entry_s,
+        if p.behaviors == "windows":
+            res = window_behaviors(feats.values, bounds, motion.fps, width_s=p.window_s,
+                                   parsimony=p.parsimony, k_max=p.max_behaviors,
+                                   min_run_s=p.min_run_s, n_components=p.n_components,
+                                   primitives=clusters, share=p.share,
+                                   refine_s=p.refine_s, entry_s=p.entry_s,
                                    weights=extent_weights(motion.skeleton, feats.channels,
-                                                          self.extent_weight))
+                                                          p.extent_weight))
         else:
             res = derive_behaviors(prim, st.embedding_, bounds, feats.values, motion.fps,
-                                   c_ctn=self.c_ctn, c_atn=self.c_atn, c_offset=self.c_offset,
-                                   n_components=self.n_components, min_run_s=self.min_run_s,
-                                   refine_s=self.refine_s, entry_s=self.entry_s)
+                                   c_ctn=p.c_ctn, c_atn=p.c_atn, c_offset=p.c_offset,
+                                   n_components=p.n_components, min_run_s=p.min_run_s,
+                                   refine_s=p.refine_s, entry_s=p.entry_s)
         timings["behaviors"] = time.perf_counter() - t
         n_p = max(int(prim.max()) + 1, 0)
         n_b = int(res.segment_labels.max()) + 1
@@ -422,3 +371,31 @@ def learner_from_params(params: Mapping[str, Any], *, n_jobs: int = 1) -> Vocabu
     kw.setdefault("entry_s", 0.0)
     kw["n_jobs"] = n_jobs
     return VocabularyLearner(**kw)
+
+
+@dataclass(frozen=True, eq=False)
+class Derivation:
+    """What :func:`derive` gives: the vocabulary and how it was found."""
+
+    vocabulary: Vocabulary
+    segmentation: Segmentation
+    timings: dict[str, float]
+    """Seconds per step, and ``"total"``."""
+
+
+def derive(motion: Motion, params: DeriveParams | None = None, *,
+           progress: Progress | None = None, source: dict[str, Any] | None = None
+           ) -> Derivation:
+    """Derive the behaviour vocabulary of ``motion`` with ``params`` (defaults when None):
+    the one use case behind ``p2v derive``, the derivation jobs and the benches.
+
+    Args:
+        motion: the performance, (T, D) channels.
+        params: the derivation's parameters, validated already (a table is checked when it
+            is made).
+        progress: called with the fraction done and what is happening.
+        source: where the motion came from, kept in the vocabulary.
+    """
+    p = params or DeriveParams()
+    learner = VocabularyLearner(**p.to_dict()).fit(motion, progress=progress, source=source)
+    return Derivation(learner.vocabulary_, learner.segmentation_, learner.timings_)

@@ -55,8 +55,8 @@ class PrimitiveInterpolator:
     rbf: RBFInterpolator | None
 
     @classmethod
-    def fit(cls, embedding: npt.ArrayLike, exemplars: npt.ArrayLike,
-            max_dims: int = 3, smoothing: float = 1e-6) -> PrimitiveInterpolator:
+    def from_exemplars(cls, embedding: npt.ArrayLike, exemplars: npt.ArrayLike,
+                       max_dims: int = 3, smoothing: float = 1e-6) -> PrimitiveInterpolator:
         """Args: embedding (m, k) members' coordinates; exemplars (m, n, d)."""
         e = np.asarray(embedding, dtype=np.float64)
         y = np.asarray(exemplars, dtype=np.float64)
@@ -90,7 +90,8 @@ class PrimitiveInterpolator:
             pts = np.asarray(points, dtype=np.float64).reshape(-1, max(self.n_dims, 1))
             return np.repeat(self.exemplars.mean(axis=0)[None], len(pts), axis=0)
         out = self.rbf(np.asarray(points, dtype=np.float64).reshape(-1, self.n_dims))
-        return out.reshape(-1, n, d)
+        ret: npt.NDArray[np.float64] = out.reshape(-1, n, d)
+        return ret
 
     def sample(self, count: int, rng: np.random.Generator) -> npt.NDArray[np.float64]:
         """(count + m, n, d): the exemplars and ``count`` trajectories from inside the
