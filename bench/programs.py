@@ -107,7 +107,7 @@ def main() -> None:
     unreachable = []
     for seq in programs:
         text = "; ".join(vocab.primitive_names[p] for p in seq)
-        for name in stats:
+        for name, by_len in stats.items():
             t = time.perf_counter()
             try:
                 done, ratio, local = program_run(text, models) if name == "program" else \
@@ -115,8 +115,8 @@ def main() -> None:
             except UnreachableStep as e:
                 unreachable.append(str(e))
                 done, ratio, local = False, float("nan"), float("nan")
-            stats[name].setdefault(len(seq), []).append((done, ratio, local,
-                                                         time.perf_counter() - t))
+            by_len.setdefault(len(seq), []).append((done, ratio, local,
+                                                    time.perf_counter() - t))
     rows = []
     for name, by_len in stats.items():
         for n in sorted(by_len) + [0]:

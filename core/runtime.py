@@ -38,6 +38,7 @@ import json
 import os
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import numpy.typing as npt
@@ -222,9 +223,9 @@ class SkillLibrary:
     fps: float
     """[Hz] rate of the skills' steps."""
     skills: tuple[Skill, ...]
-    behaviors: tuple[dict, ...]
+    behaviors: tuple[dict[str, Any], ...]
     """``{"id", "name", "primitives": [ids]}`` per behaviour."""
-    manifest: dict
+    manifest: dict[str, Any]
 
     @classmethod
     def load(cls, folder: str | os.PathLike[str]) -> SkillLibrary:

@@ -74,7 +74,7 @@ def run_adverbs(viewer: Any, state: ClientState, args: dict[str, Any]) -> None:
     if viewer.synthesis is None or state.session is None or not choice.startswith("P"):
         return
     try:
-        p = int(choice[1:].split()[0])
+        p = int(choice[1:].split(maxsplit=1)[0])
         vocab, models = viewer.synthesis.models(state.session)
         space = AdverbSpace.from_models(models, p)
         sliders = state.gui["adv_sliders"]

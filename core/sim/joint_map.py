@@ -160,9 +160,8 @@ def joint_map(model: Any, channels: Sequence[str],
     if not rows:
         raise SimError(f"no joint of the model matches a channel by name ({names[:6]}... vs "
                        f"{list(channels)[:6]}...): give a map, JOINT=CHANNEL.")
-    j, c, s, o = zip(*rows, strict=True)
-    return JointMap(tuple(j), tuple(c), tuple(float(x) for x in s),
-                    tuple(float(x) for x in o))
+    return JointMap(tuple(r[0] for r in rows), tuple(r[1] for r in rows),
+                    tuple(float(r[2]) for r in rows), tuple(float(r[3]) for r in rows))
 
 
 def resample(values: npt.ArrayLike, fps: float, rate: float

@@ -30,7 +30,7 @@ from core.errors import ParameterError
 from core.vocab.interpolate import PrimitiveInterpolator
 
 if TYPE_CHECKING:
-    from core.vocab.forward import ForwardModels
+    from core.vocab.forward import ForwardModels, Synthesis
 
 __all__ = ["AdverbSpace", "parse_coordinates", "synthesize_at", "ADVERB_LIMIT"]
 
@@ -55,7 +55,9 @@ def _resample(traj: npt.NDArray[np.float64], length: int) -> npt.NDArray[np.floa
     n = traj.shape[1]
     if n == length:
         return traj
-    return CubicSpline(np.linspace(0, 1, n), traj, axis=1)(np.linspace(0, 1, length))
+    out: npt.NDArray[np.float64] = CubicSpline(np.linspace(0, 1, n), traj, axis=1)(
+        np.linspace(0, 1, length))
+    return out
 
 
 @dataclass(frozen=True, eq=False)
@@ -128,7 +130,8 @@ class AdverbSpace:
     def trajectory(self, coordinates: Sequence[float] | npt.ArrayLike
                    ) -> npt.NDArray[np.float64]:
         """(length, d) the primitive performed at ``coordinates`` (r,), radians."""
-        return self.trajectories(self.check(coordinates)[None])[0]
+        out: npt.NDArray[np.float64] = self.trajectories(self.check(coordinates)[None])[0]
+        return out
 
     def neighbourhood(self, coordinates: Sequence[float] | npt.ArrayLike, *,
                       radius: float = 0.15, count: int = 8) -> npt.NDArray[np.float64]:
@@ -162,7 +165,8 @@ class AdverbSpace:
 
 def synthesize_at(models: ForwardModels, primitive: int,
                   coordinates: Sequence[float] | npt.ArrayLike,
-                  start: npt.ArrayLike | None = None, max_frames: int | None = None):
+                  start: npt.ArrayLike | None = None, max_frames: int | None = None
+                  ) -> Synthesis:
     """The primitive performed at adverb ``coordinates`` by a flow field over trajectories
     around them (:meth:`AdverbSpace.neighbourhood`), from ``start`` (d,) when given (a
     transition as between the steps of a skill program, :func:`core.vocab.program.perform`)

@@ -216,7 +216,7 @@ class _Parser:
         return None
 
     def program(self) -> list[StepSpec]:
-        steps = []
+        steps: list[StepSpec] = []
         while True:
             while self.take("sep"):
                 pass

@@ -32,7 +32,7 @@ RUNTIME_VERSION = 1
 
 def _npz(arrays: dict[str, npt.NDArray[Any]]) -> bytes:
     buf = io.BytesIO()
-    np.savez(buf, **{k: np.ascontiguousarray(v) for k, v in arrays.items()})
+    np.savez(buf, **{k: np.ascontiguousarray(v) for k, v in arrays.items()})  # type: ignore[arg-type]
     return buf.getvalue()
 
 
@@ -75,7 +75,7 @@ def export_skills(models: ForwardModels, folder: str | os.PathLike[str], *,
                        "trajectories": int(len(f.lengths)),
                        "end_radius": float(m.end_radius), "phase_weight": float(f.phase_weight),
                        "n_neighbors": int(f.n_neighbors)})
-    doc = {"schema": RUNTIME_SCHEMA, "version": RUNTIME_VERSION,
+    doc: dict[str, Any] = {"schema": RUNTIME_SCHEMA, "version": RUNTIME_VERSION,
            "channels": list(vocab.channels),
            "units": {"angles": "rad", "steps": "rad per frame", "rate": "Hz"},
            "fps": float(vocab.fps), "pull": float(models.pull), "pull_cap": float(PULL_CAP),

@@ -89,7 +89,7 @@ def test_the_library_runs_in_a_fresh_interpreter_without_p2v(library, tmp_path):
         "assert 'core' not in mods and 'app' not in mods, mods\n"
         "print(float(np.abs(got - want).max()))\n")
     out = subprocess.run([sys.executable, "-I", "-c", script], capture_output=True,
-                         text=True, cwd=tmp_path, timeout=120)
+                         text=True, cwd=tmp_path, timeout=120, check=False)
     assert out.returncode == 0, out.stderr
     assert float(out.stdout) <= 1e-9
 
