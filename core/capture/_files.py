@@ -15,6 +15,7 @@ from __future__ import annotations
 import os
 from dataclasses import dataclass
 from pathlib import Path, PurePosixPath, PureWindowsPath
+from typing import cast
 
 import cv2
 import numpy as np
@@ -156,7 +157,7 @@ def read_image(path: Path, flags: int, shown: str, error: type[CoreError]
     img = cv2.imread(str(path), flags)
     if img is None:
         raise fail(error, shown, _UNREADABLE)
-    return img
+    return cast(npt.NDArray[np.uint8], img)  # imread's flags give uint8
 
 
 def check_video(path: Path, shown: str, error: type[CoreError]) -> None:

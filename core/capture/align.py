@@ -33,6 +33,7 @@ from __future__ import annotations
 
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from typing import cast
 
 import numpy as np
 import numpy.typing as npt
@@ -235,6 +236,7 @@ def align_frames(models: Sequence[FrameModel | None], *, n_samples: int = 41,
         lens = {c: float(np.sum(np.linalg.norm(np.diff(p, axis=0), axis=1)))
                 for c, p in m.chains.items()}
         jts = dict(m.joints)
+        pair: tuple[str, str]
         for pair in (("leg1", "leg2"), ("arm1", "arm2")):
             found = [c for c in pair if c in res]
             order = _match(found, pair, res, last)
@@ -253,12 +255,12 @@ def align_frames(models: Sequence[FrameModel | None], *, n_samples: int = 41,
             last[c] = r
         per_frame[t] = jts
     valid = np.isfinite(lengths)
-    for c in range(len(names)):
-        if valid[:, c].any():
-            med = float(np.median(lengths[valid[:, c], c]))
-            dev = lengths[:, c] / med - 1.0
-            low = short if names[c] in LIMBS else length_tolerance
-            valid[:, c] &= (dev <= length_tolerance) & (-dev <= low)
+    for ci in range(len(names)):
+        if valid[:, ci].any():
+            med = float(np.median(lengths[valid[:, ci], ci]))
+            dev = lengths[:, ci] / med - 1.0
+            low = short if names[ci] in LIMBS else length_tolerance
+            valid[:, ci] &= (dev <= length_tolerance) & (-dev <= low)
     tracked = np.zeros_like(valid)
     if trees is not None:
         if len(trees) != n:
@@ -276,15 +278,27 @@ def align_frames(models: Sequence[FrameModel | None], *, n_samples: int = 41,
     centre[~valid[:, col["torso"]] | tracked[:, col["torso"]]] = np.nan
     _interpolate(samples, valid)
     if median > 1:
-        for c in range(len(names)):
-            if valid[:, c].any():
-                samples[:, c] = median_filter(samples[:, c], size=(median, 1, 1), mode="nearest")
+        for ci in range(len(names)):
+            if valid[:, ci].any():
+                samples[:, ci] = median_filter(samples[:, ci], size=(median, 1, 1),
+                                               mode="nearest")
     joints = tuple(np.concatenate(j) if j else np.zeros(0) for j in joint_lists)
     return AlignedChains(names, frac, samples, valid, lengths, joints, tuple(frame_joints),
                          centre, tracked)
 
 
-def _track(trees, samples, lengths, valid, tracked, per_frame, frac, names, chain_joints,
+_Tree = tuple[npt.NDArray[np.float64], npt.NDArray[np.int64]]
+"""A skeleton curve: nodes (M, 3) [m], edges (E, 2) node indices."""
+
+
+def _track(trees: Sequence[_Tree | None],
+           samples: npt.NDArray[np.float64], lengths: npt.NDArray[np.float64],
+           valid: npt.NDArray[np.bool_], tracked: npt.NDArray[np.bool_],
+           per_frame: list[dict[str, npt.NDArray[np.float64]]], frac: npt.NDArray[np.float64],
+           names: Sequence[str],
+           chain_joints: Callable[[str, npt.NDArray[np.float64]],
+                                  tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]]]
+           | None,
            tolerance: float) -> None:
     """Follow each chain into the frames where it is invalid, forwards then backwards from
     the frames where it is valid, in place (see :func:`align_frames`)."""
@@ -300,7 +314,7 @@ def _track(trees, samples, lengths, valid, tracked, per_frame, frac, names, chai
                     prev = samples[t, c]
                     continue
                 poly = None if prev is None or trees[t] is None else \
-                    follow(trees[t], prev, frac)
+                    follow(cast(_Tree, trees[t]), prev, frac)  # not None: tested above
                 length = float(arc_length(poly)[-1]) if poly is not None else np.nan
                 if poly is None or abs(length / typical - 1) > tolerance:
                     prev = None  # the track is lost until the chain is seen again
@@ -330,7 +344,7 @@ def _by_side(found: list[str], order: list[str], res: dict[str, npt.NDArray[np.f
     if not found or any(c not in res for c in need):
         return order
     torso = res["torso"]
-    up = torso[-1] - torso[0]
+    up: npt.NDArray[np.float64] = torso[-1] - torso[0]
     up = up / (np.linalg.norm(up) or 1.0)
 
     def flat(v: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:

@@ -11,8 +11,10 @@ from __future__ import annotations
 
 import os
 import tomllib
+from collections.abc import Iterable
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any, cast
 
 import cv2
 import numpy as np
@@ -70,17 +72,19 @@ class Camera:
 
     @property
     def R_cam_world(self) -> npt.NDArray[np.float64]:  # noqa: N802 - the house convention
-        return cv2.Rodrigues(self.rotation)[0]
+        return cast(npt.NDArray[np.float64], cv2.Rodrigues(self.rotation)[0])
 
     @property
     def centre(self) -> npt.NDArray[np.float64]:
         """(3,) camera centre in the world, metres."""
-        return -self.R_cam_world.T @ self.translation
+        out: npt.NDArray[np.float64] = -self.R_cam_world.T @ self.translation
+        return out
 
     def depth(self, points: npt.ArrayLike) -> npt.NDArray[np.float64]:
         """(N,) z of world points in the camera frame, metres (positive in front)."""
         p = np.asarray(points, dtype=np.float64).reshape(-1, 3)
-        return p @ self.R_cam_world[2] + self.translation[2]
+        out: npt.NDArray[np.float64] = p @ self.R_cam_world[2] + self.translation[2]
+        return out
 
     def project(self, points: npt.ArrayLike) -> npt.NDArray[np.float64]:
         """(N, 2) pixel coordinates (x right, y down) of (N, 3) world points."""
@@ -92,7 +96,7 @@ class Camera:
                 return uvw[:, :2] / uvw[:, 2:3]
         uv, _ = cv2.projectPoints(p, self.rotation, self.translation, self.matrix,
                                   self.distortions)
-        return uv.reshape(-1, 2)
+        return cast(npt.NDArray[np.float64], uv).reshape(-1, 2)
 
     def pixel_index(self, points: npt.ArrayLike) -> npt.NDArray[np.int64]:
         """(N,) flat pixel index ``y * width + x`` of each point, -1 outside the image or
@@ -108,7 +112,7 @@ class Camera:
         return idx
 
 
-def _get(table: dict, key: str, cam: str, path: str | os.PathLike[str]):
+def _get(table: dict[str, Any], key: str, cam: str, path: str | os.PathLike[str]) -> Any:
     if key not in table:
         raise CalibrationError(f"[{cam}] has no {key!r}; each camera needs name, size, matrix, "
                                "distortions, rotation and translation", path=path)
@@ -171,7 +175,7 @@ def read_calibration(path: str | os.PathLike[str], *, shown: str | None = None
     return cams
 
 
-def _fmt(values) -> str:
+def _fmt(values: Iterable[float]) -> str:
     return "[" + ", ".join(f"{float(v):.10g}" for v in values) + "]"
 
 

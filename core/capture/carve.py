@@ -12,8 +12,9 @@ understanding", IEEE TPAMI 16(2), 1994.
 
 from __future__ import annotations
 
-from collections.abc import Iterable
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
+from typing import cast
 
 import cv2
 import numpy as np
@@ -144,7 +145,9 @@ class Carver:
         self.coarse = VoxelGrid(self.fine.origin - self.fine.voxel_size / 2
                                 + self.fine.voxel_size * self.factor / 2,
                                 self.fine.voxel_size * self.factor,
-                                tuple(int(np.ceil(s / self.factor)) for s in self.fine.shape))
+                                cast(tuple[int, int, int],
+                                     tuple(int(np.ceil(s / self.factor))
+                                           for s in self.fine.shape)))
         self.fine = self.coarse.refined(self.factor)
         self.bounds = np.asarray(bounds, dtype=np.float64).reshape(2, 3)
         centres = self.fine.centres()
@@ -175,7 +178,7 @@ class Carver:
             out.append(int(np.ceil(focal * grid.voxel_size * share / depth - 0.25)))
         return out
 
-    def _check(self, masks: list[npt.NDArray]) -> list[npt.NDArray[np.bool_]]:
+    def _check(self, masks: list[npt.ArrayLike]) -> list[npt.NDArray[np.bool_]]:
         if len(masks) != len(self.cameras):
             raise CaptureError(f"{len(masks)} masks for {len(self.cameras)} cameras.")
         out = []
@@ -187,7 +190,7 @@ class Carver:
             out.append(m.astype(bool, copy=False))
         return out
 
-    def carve(self, masks: list[npt.ArrayLike]) -> Volume:
+    def carve(self, masks: Sequence[npt.ArrayLike]) -> Volume:
         """The visual hull of one frame's masks (one (H, W) bool mask per camera)."""
         ms = self._check(list(masks))
         if self.margin > 0:
@@ -207,7 +210,7 @@ class Carver:
         return Volume(self.fine.centres(keep), self.fine.voxel_size, self.fine, keep)
 
 
-def hull_bounds(cameras: list[Camera], frames: Iterable[list[npt.ArrayLike]],
+def hull_bounds(cameras: list[Camera], frames: Iterable[Sequence[npt.ArrayLike]],
                 bounds: npt.ArrayLike, *, resolution: int = 64, pad: float = 2.0
                 ) -> npt.NDArray[np.float64]:
     """(2, 3) box around the hull of some frames' masks, metres, inside ``bounds``.

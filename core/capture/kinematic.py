@@ -499,7 +499,7 @@ class FrameKinematics:
         are left."""
         adj = [list(a) for a in adj]
 
-        def branches() -> list[tuple[float, list[int]]]:
+        def branches() -> list[tuple[float, float, list[int]]]:
             out = []
             for leaf in (i for i, a in enumerate(adj) if len(a) == 1):
                 path, prev, cur, total = [leaf], -1, leaf, 0.0

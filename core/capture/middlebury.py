@@ -4,9 +4,11 @@ from __future__ import annotations
 
 import os
 from pathlib import Path
+from typing import cast
 
 import cv2
 import numpy as np
+import numpy.typing as npt
 
 from core.capture._files import SessionFolder, image_size, read_text
 from core.capture.cameras import Camera
@@ -93,7 +95,7 @@ def read_par(path: str | os.PathLike[str], *, root: str | os.PathLike[str] | Non
                                    "identity, det R must be +1)", path=shown, line=i)
         try:
             cam = Camera(Path(tok[0]).stem, (w, h), nums[:9].reshape(3, 3), np.zeros(5),
-                         cv2.Rodrigues(r)[0].ravel(), nums[18:21])
+                         cast(npt.NDArray[np.float64], cv2.Rodrigues(r)[0]).ravel(), nums[18:21])
         except CalibrationError as e:
             raise CalibrationError(e.message, path=shown, line=i) from None
         # The path as the par file spells it (its name matches the good-images lists).

@@ -123,7 +123,8 @@ def joint_density(fractions: npt.ArrayLike, n_frames: int, bandwidth: float,
     if not len(f) or n_frames <= 0:
         return np.zeros(len(g))
     k = np.exp(-0.5 * ((g[:, None] - f[None, :]) / bandwidth) ** 2)
-    return k.sum(axis=1) / n_frames
+    out: npt.NDArray[np.float64] = k.sum(axis=1) / n_frames
+    return out
 
 
 class CommonModeller:
@@ -225,12 +226,13 @@ class CommonModeller:
             f = np.concatenate([aligned.joints[aligned.index(c)] for c in pool])
             n = int(sum(aligned.valid[:, aligned.index(c)].sum() for c in pool))
             d = joint_density(f, n, self.bandwidth, grid)
-            top = np.flatnonzero((d[1:-1] >= d[:-2]) & (d[1:-1] > d[2:])) + 1
+            top: npt.NDArray[np.intp] | list[np.intp] = \
+                np.flatnonzero((d[1:-1] >= d[:-2]) & (d[1:-1] > d[2:])) + 1
             top = [i for i in top if d[i] >= self.min_peak
                    and self.margin < grid[i] < 1 - self.margin]
             # Peaks nearer than 3 kernel widths, or than min_gap, are one joint: the higher.
             gap = max(3 * self.bandwidth, self.min_gap)
-            kept: list[int] = []
+            kept: list[np.intp] = []
             for i in sorted(top, key=lambda i: -d[i]):
                 if all(abs(grid[i] - grid[k]) >= gap for k in kept):
                     kept.append(i)

@@ -30,6 +30,7 @@ against 15 of 30 with adjacent-shell links, node-count pruning and random landma
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import cast
 
 import numpy as np
 import numpy.typing as npt
@@ -114,8 +115,9 @@ class NonlinearSphericalShells:
         while len(pts) > self.max_points:
             # Merge 2x2x2 voxels: the curve needs the shape, not every voxel of it.
             voxel_size *= 2
-            pts = np.unique(np.floor(pts / voxel_size).astype(np.int64), axis=0) \
-                * voxel_size + voxel_size / 2
+            pts = cast(npt.NDArray[np.float64],
+                       np.unique(np.floor(pts / voxel_size).astype(np.int64), axis=0)
+                       * voxel_size + voxel_size / 2)
         # Voxel adjacency (26-neighbourhood); keep the largest connected piece.
         tree = cKDTree(pts)
         pairs = tree.query_pairs(voxel_size * 1.75, output_type="ndarray")

@@ -130,7 +130,8 @@ def _at_edge(points: npt.NDArray[np.float64], bounds: npt.NDArray[np.float64],
              reach: float) -> npt.NDArray[np.bool_]:
     """(N,) points within ``reach`` [m] of a side or the top of the volume (not the floor)."""
     near_lo = np.any(points[:, :2] < bounds[0, :2] + reach, axis=1)
-    return near_lo | np.any(points > bounds[1] - reach, axis=1)
+    out: npt.NDArray[np.bool_] = near_lo | np.any(points > bounds[1] - reach, axis=1)
+    return out
 
 
 def frame_outcome(volume: Volume | None, bounds: npt.ArrayLike | None,

@@ -64,7 +64,9 @@ root's lateral axis; the next pair is tried."""
 
 
 def _unit(v: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
-    return v / np.maximum(np.linalg.norm(v, axis=-1, keepdims=True), _EPS)
+    out: npt.NDArray[np.float64] = v / np.maximum(np.linalg.norm(v, axis=-1, keepdims=True),
+                                                  _EPS)
+    return out
 
 
 def _swing(v: npt.NDArray[np.float64], u: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
@@ -76,7 +78,8 @@ def _swing(v: npt.NDArray[np.float64], u: npt.NDArray[np.float64]) -> npt.NDArra
     alt = np.cross(v, np.where(np.abs(v[:, :1]) < 0.9, [[1.0, 0, 0]], [[0, 1.0, 0]]))
     axis = np.where((s < 1e-8)[:, None], _unit(alt), axis / np.maximum(s, _EPS)[:, None])
     angle = np.arctan2(s, c)
-    return Rotation.from_rotvec(axis * angle[:, None]).as_matrix()
+    out: npt.NDArray[np.float64] = Rotation.from_rotvec(axis * angle[:, None]).as_matrix()
+    return out
 
 
 def _kabsch(rest: npt.NDArray[np.float64], seen: npt.NDArray[np.float64]
@@ -88,7 +91,8 @@ def _kabsch(rest: npt.NDArray[np.float64], seen: npt.NDArray[np.float64]
     d = np.sign(np.linalg.det(np.einsum("tij,tjk->tik", u, vt)))
     fix = np.broadcast_to(np.eye(3), h.shape).copy()
     fix[:, 2, 2] = d
-    return np.einsum("tji,tjk,tlk->til", vt, fix, u)
+    out: npt.NDArray[np.float64] = np.einsum("tji,tjk,tlk->til", vt, fix, u)
+    return out
 
 
 def torso_frames(model: CommonModel, positions: npt.NDArray[np.float64]

@@ -44,7 +44,7 @@ from __future__ import annotations
 import multiprocessing as mp
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 import numpy.typing as npt
@@ -90,7 +90,7 @@ def cloud_of(volume: Volume, max_points: int = 1000, seed: int = 0) -> Cloud:
     size = float(volume.voxel_size)
     lo_m = volume.points.min(axis=0)
     ijk = np.rint((volume.points - lo_m) / size).astype(np.int64)
-    shape = tuple(int(x) for x in ijk.max(axis=0) + 1)
+    shape = cast(tuple[int, int, int], tuple(int(x) for x in ijk.max(axis=0) + 1))
     occ = np.zeros(shape, dtype=bool)
     occ[tuple(ijk.T)] = True
     # Pad so voxels on the box's faces count as surface.
@@ -392,7 +392,8 @@ class _Frame:
         ok = np.all((ijk >= 0) & (ijk < self._shape), axis=1)
         flat = np.ravel_multi_index(tuple(np.clip(ijk, 0, self._shape - 1).T),
                                     tuple(self._shape))
-        return ok & self._bits[flat]
+        out: npt.NDArray[np.bool_] = ok & self._bits[flat]
+        return out
 
 
 def _segments(p: npt.NDArray[np.float64], a: npt.NDArray[np.float64],

@@ -12,6 +12,7 @@ import tomllib
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import cast
 
 import cv2
 import numpy as np
@@ -101,8 +102,9 @@ class CaptureSession:
         """One (H, W) bool silhouette per camera for ``frame``."""
         if not 0 <= frame < self.n_frames:
             raise CaptureError(f"frame {frame} is outside the session (0 to {self.n_frames - 1}).")
-        out = []
+        out: list[npt.NDArray[np.bool_]] = []
         for i, (cam, src) in enumerate(zip(self.cameras, self._sources, strict=True)):
+            m: npt.NDArray[np.uint8] | npt.NDArray[np.bool_]
             if src.kind == "masks":
                 path = src.paths[frame]
                 m = read_image(path, cv2.IMREAD_GRAYSCALE, self._shown(path), CaptureError)
@@ -173,12 +175,12 @@ def _read_video(path: Path, shown: str, limit: int) -> list[npt.NDArray[np.uint8
                                f"{MAX_VIDEO_BYTES / 2**30:.0f} GiB a camera's video may take; "
                                "capture fewer frames (frames in session.toml) or give the "
                                "frames as images.")
-        frames = []
+        frames: list[npt.NDArray[np.uint8]] = []
         while len(frames) < limit:
             ok, img = cap.read()
             if not ok:
                 break
-            frames.append(img)
+            frames.append(cast(npt.NDArray[np.uint8], img))  # BGR uint8
     finally:
         cap.release()
     if not frames:

@@ -31,12 +31,16 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import TYPE_CHECKING, cast
 
 import cv2
 import numpy as np
 import numpy.typing as npt
 
 from core.capture.errors import CaptureError
+
+if TYPE_CHECKING:
+    from core.capture.cameras import Camera
 
 __all__ = ["threshold_mask", "background_mask", "plate_mask", "plate_statistics", "clean_mask",
            "PlateStatistics", "Mog2Masks", "CameraCheck", "check_silhouettes"]
@@ -80,7 +84,8 @@ def background_mask(image: npt.ArrayLike, background: npt.ArrayLike, threshold: 
         mask = cv2.morphologyEx(mask, cv2.MORPH_OPEN, _disk(open_px))
     if close_px:
         mask = cv2.morphologyEx(mask, cv2.MORPH_CLOSE, _disk(close_px))
-    return mask.astype(bool)
+    out: npt.NDArray[np.bool_] = mask.astype(bool)
+    return out
 
 
 @dataclass(frozen=True)
@@ -117,7 +122,8 @@ def _prepare(image: npt.ArrayLike, plate: npt.ArrayLike, smooth: float
         # blur of about a pixel, which the thresholds below place symmetrically.
         a = cv2.GaussianBlur(a, (0, 0), smooth)
         b = cv2.GaussianBlur(b, (0, 0), smooth)
-    return a, b
+    # cv2's stubs drop the dtype; GaussianBlur keeps float32.
+    return cast(npt.NDArray[np.float32], a), cast(npt.NDArray[np.float32], b)
 
 
 def _chroma_distance(a: npt.NDArray[np.float32], b: npt.NDArray[np.float32]
@@ -141,8 +147,10 @@ def _statistics(a: npt.NDArray[np.float32], b: npt.NDArray[np.float32], chroma: 
     # that the noise measured on the pixels themselves is not cut to the selection's window;
     # one sample per block also makes the medians ten times cheaper.
     h, w = (a.shape[0] // 3) * 3, (a.shape[1] // 3) * 3
-    ma = cv2.resize(a[:h, :w], (w // 3, h // 3), interpolation=cv2.INTER_AREA).reshape(-1, 3)
-    mb = cv2.resize(b[:h, :w], (w // 3, h // 3), interpolation=cv2.INTER_AREA).reshape(-1, 3)
+    ma = cast(npt.NDArray[np.float32], cv2.resize(a[:h, :w], (w // 3, h // 3),
+                                                  interpolation=cv2.INTER_AREA)).reshape(-1, 3)
+    mb = cast(npt.NDArray[np.float32], cv2.resize(b[:h, :w], (w // 3, h // 3),
+                                                  interpolation=cv2.INTER_AREA)).reshape(-1, 3)
     d_c = _chroma_distance(ma[:, None], mb[:, None]).ravel()
     a, b = a[1:h:3, 1:w:3].reshape(-1, 3), b[1:h:3, 1:w:3].reshape(-1, 3)
     sa, sb = ma.sum(axis=1), mb.sum(axis=1)
@@ -234,12 +242,16 @@ def clean_mask(mask: npt.ArrayLike, *, close_px: int = 1, min_area: float = 2e-4
     if close_px:
         m = cv2.morphologyEx(m, cv2.MORPH_CLOSE, _disk(close_px))
     h, w = m.shape
-    n, labels, st, _ = cv2.connectedComponentsWithStats((m > 0).astype(np.uint8), 8)
+    # cv2 reads a 2nd positional argument as ``labels`` (an output array), not as the
+    # connectivity: both calls run with the default, 8 (the holes' 4 is not applied).
+    n, labels, st, _ = cv2.connectedComponentsWithStats(  # type: ignore[call-overload]
+        (m > 0).astype(np.uint8), 8)
     keep = np.flatnonzero(st[:, cv2.CC_STAT_AREA] >= max(8.0, min_area * h * w))
     keep = keep[keep > 0]
     fg = np.isin(labels, keep)
     # Holes: background components off the border, small enough to be noise.
-    n, labels, st, _ = cv2.connectedComponentsWithStats((~fg).astype(np.uint8), 4)
+    n, labels, st, _ = cv2.connectedComponentsWithStats(  # type: ignore[call-overload]
+        (~fg).astype(np.uint8), 4)
     border = np.unique(np.concatenate([labels[0], labels[-1], labels[:, 0], labels[:, -1]]))
     small = np.flatnonzero(st[:, cv2.CC_STAT_AREA] <= max(4.0, max_hole * h * w))
     holes = np.setdiff1d(small, border)
@@ -280,7 +292,7 @@ class CameraCheck:
     cameras; 1 for a camera like the others, NaN when unknown."""
 
 
-def check_silhouettes(masks: Sequence[Sequence[npt.ArrayLike]], cameras: Sequence,
+def check_silhouettes(masks: Sequence[Sequence[npt.ArrayLike]], cameras: Sequence[Camera],
                       centre: npt.ArrayLike | None = None, *, max_area: float = 0.5,
                       max_ratio: float = 3.0, min_frames: float = 0.5
                       ) -> list[CameraCheck]:

@@ -14,10 +14,10 @@ from __future__ import annotations
 
 import copy
 import os
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, fields
 from pathlib import Path
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 import numpy.typing as npt
@@ -153,7 +153,7 @@ class SessionOptions:
         return "\n".join(lines) + "\n"
 
 
-def _subtree(body) -> list:
+def _subtree(body: Any) -> list[Any]:
     out = [body]
     for child in body.bodies:
         out += _subtree(child)
@@ -161,7 +161,7 @@ def _subtree(body) -> list:
 
 
 def subject_spec(options: SessionOptions | None = None,
-                 xml: str | os.PathLike[str] = HUMANOID_XML, *, stick: bool = True):
+                 xml: str | os.PathLike[str] = HUMANOID_XML, *, stick: bool = True) -> Any:
     """An editable ``mujoco.MjSpec`` of the humanoid as ``options`` change it.
 
     Args:
@@ -238,8 +238,8 @@ def subject_spec(options: SessionOptions | None = None,
     return spec
 
 
-def load_humanoid(cameras: list[Camera] = (), xml: str | os.PathLike[str] = HUMANOID_XML,
-                  options: SessionOptions | None = None, *, stick: bool = True):
+def load_humanoid(cameras: Sequence[Camera] = (), xml: str | os.PathLike[str] = HUMANOID_XML,
+                  options: SessionOptions | None = None, *, stick: bool = True) -> Any:
     """The MuJoCo model (:func:`subject_spec`) with a fixed camera for each of ``cameras``."""
     spec = subject_spec(options, xml, stick=stick)
     for c in cameras:
@@ -255,7 +255,7 @@ def load_humanoid(cameras: list[Camera] = (), xml: str | os.PathLike[str] = HUMA
     return spec.compile()
 
 
-def humanoid_qpos(model, motion: Motion, root_scale: float = 1.0) -> npt.NDArray[np.float64]:
+def humanoid_qpos(model: Any, motion: Motion, root_scale: float = 1.0) -> npt.NDArray[np.float64]:
     """(T, nq) humanoid joint positions from an ASF/AMC motion (radians, metres).
 
     The direct retargeting of :func:`core.sim.retarget_direct`: angles clipped to the joint
@@ -277,7 +277,8 @@ def _sensor(image: npt.NDArray[np.uint8], gain: float, noise: float,
     out = image.astype(np.float32) * gain
     if noise > 0:
         out += rng.normal(0.0, noise, image.shape).astype(np.float32)
-    return np.clip(np.rint(out), 0, 255).astype(np.uint8)
+    clipped: npt.NDArray[np.uint8] = np.clip(np.rint(out), 0, 255).astype(np.uint8)
+    return clipped
 
 
 _CUBE = np.array([[i >> 2 & 1, i >> 1 & 1, i & 1] for i in range(8)], dtype=np.float64)
@@ -288,7 +289,7 @@ WINDOW_MARGIN = 4
 about one pixel past the geometry they come from."""
 
 
-def _geom_corners(model, data, geoms: npt.NDArray[np.int64]) -> npt.NDArray[np.float64]:
+def _geom_corners(model: Any, data: Any, geoms: npt.NDArray[np.int64]) -> npt.NDArray[np.float64]:
     """(G * 8, 3) corners of each geom's world-aligned bounding box [m]: a capsule's or a
     cylinder's from its axis and radius, any other geom's from its bounding sphere."""
     pos = data.geom_xpos[geoms]  # (G, 3)
@@ -299,7 +300,9 @@ def _geom_corners(model, data, geoms: npt.NDArray[np.int64]) -> npt.NDArray[np.f
         axis = data.geom_xmat[geoms[long]].reshape(-1, 3, 3)[:, :, 2]  # (L, 3) local z
         ext[long] = np.abs(axis) * size[long, 1:2] + size[long, 0:1]
     lo = pos - ext
-    return (lo[:, None, :] + 2 * ext[:, None, :] * _CUBE[None]).reshape(-1, 3)
+    corners: npt.NDArray[np.float64] = (lo[:, None, :] + 2 * ext[:, None, :] * _CUBE[None]
+                                        ).reshape(-1, 3)
+    return corners
 
 
 def _window(camera: Camera, points: npt.NDArray[np.float64]
@@ -346,7 +349,7 @@ class _Renderer:
     same pixels), in colour or as the subject's mask (segmentation: flat colours, no
     lights, shadows, reflections or antialiasing)."""
 
-    def __init__(self, model) -> None:
+    def __init__(self, model: Any) -> None:
         mujoco = _mujoco()
         self._mujoco = mujoco
         self._model = model
@@ -379,7 +382,7 @@ class _Renderer:
         if self._camera.fixedcamid < 0:
             raise CaptureError(f"camera {camera!r} is not in the model.")
 
-    def _draw(self, scene, data, size: tuple[int, int],
+    def _draw(self, scene: Any, data: Any, size: tuple[int, int],
               window: tuple[int, int, int, int] | None,
               hide: frozenset[int] = frozenset()) -> npt.NDArray[np.uint8]:
         """(h, w, 3) uint8 pixels (top row first) of ``window`` (x0, y0, x1, y1) of the
@@ -416,12 +419,12 @@ class _Renderer:
         mujoco.mjr_readPixels(out, None, rect, con)
         return out[::-1]
 
-    def colour(self, data, size: tuple[int, int],
+    def colour(self, data: Any, size: tuple[int, int],
                window: tuple[int, int, int, int] | None = None) -> npt.NDArray[np.uint8]:
         """(h, w, 3) uint8 RGB of the view or of ``window`` of it."""
         return self._draw(self._scene, data, size, window)
 
-    def mask(self, data, size: tuple[int, int], geoms: npt.NDArray[np.int64],
+    def mask(self, data: Any, size: tuple[int, int], geoms: npt.NDArray[np.int64],
              window: tuple[int, int, int, int] | None = None,
              hide: frozenset[int] = frozenset()) -> npt.NDArray[np.bool_]:
         """(h, w) bool: the pixels of the view (or of ``window``) where one of ``geoms``
@@ -430,7 +433,7 @@ class _Renderer:
         rgb = self._draw(self._seg, data, size, window, hide)
         scene = self._seg
         if scene.ngeom < 255:  # segid + 1 fits the red channel; the others are 0
-            seg = rgb[:, :, 0]
+            seg: npt.NDArray[np.integer[Any]] = rgb[:, :, 0]
         else:
             ids = rgb.astype(np.int32)
             seg = ids[:, :, 0] | ids[:, :, 1] << 8 | ids[:, :, 2] << 16  # segid + 1; 0: none
@@ -469,7 +472,7 @@ class _CameraJob:
     """Seed of this camera's sensor noise."""
 
 
-def _render_camera(renderer: _Renderer, model, job: _CameraJob,
+def _render_camera(renderer: _Renderer, model: Any, job: _CameraJob,
                    report: Callable[[int], None] | None = None) -> None:
     """Render one camera's plate, frames and masks into ``job.folder`` with ``renderer``
     (made for ``model``); ``report(t)`` after frame ``t``.
@@ -540,7 +543,7 @@ process costs about 2 s to start (Python, MuJoCo, the model, a GL context), a fe
 of 150 images' rendering."""
 
 
-def _session_model(cameras: list[Camera], options: SessionOptions):
+def _session_model(cameras: list[Camera], options: SessionOptions) -> Any:
     """The model a session renders: the subject of ``options`` and a model camera for each
     of ``cameras``, its offscreen buffer as large as their images."""
     model = load_humanoid(cameras, options=options)
@@ -557,7 +560,7 @@ _WORKER: dict[str, Any] = {}
 """A render worker's model, progress queue and renderer (see :func:`_worker_init`)."""
 
 
-def _worker_init(cameras: list[Camera], options: SessionOptions, queue) -> None:
+def _worker_init(cameras: list[Camera], options: SessionOptions, queue: Any) -> None:
     # The model is built again here (a fifth of a second) rather than sent (12 MB).
     _WORKER.update(model=_session_model(cameras, options), queue=queue, renderer=None)
 
@@ -569,7 +572,7 @@ def _worker_render(job: _CameraJob) -> None:
     _render_camera(_WORKER["renderer"], _WORKER["model"], job, lambda t: queue.put(1))
 
 
-def _render_cameras(model, cameras: list[Camera], options: SessionOptions,
+def _render_cameras(model: Any, cameras: list[Camera], options: SessionOptions,
                     jobs: list[_CameraJob], processes: int, done: Callable[[int], None]) -> None:
     """Run every job, in ``processes`` worker processes (a camera at a time each, one
     renderer each, ``model`` made again from ``cameras`` and ``options``) or in this one
@@ -652,7 +655,8 @@ def make_session(motion: Motion, out: str | os.PathLike[str], *, cameras: int = 
         CaptureError: ``out`` is not empty, ``frames`` are outside the motion, or an option
             is invalid (the message says which and what it takes).
     """
-    opt = SessionOptions(light=light, scale=scale, thickness=thickness, remove=remove,
+    opt = SessionOptions(light=light, scale=scale, thickness=thickness,
+                         remove=cast(tuple[str, ...], remove),  # a tuple after __post_init__
                          holding=holding, masks=masks, noise=noise, jpeg=jpeg, drift=drift,
                          seed=seed, antialias=antialias)
     if not isinstance(jobs, int) or not (jobs >= 1 or jobs == -1):
@@ -726,7 +730,8 @@ def make_session(motion: Motion, out: str | os.PathLike[str], *, cameras: int = 
     extra = {"stick_ends": stick_ends} if stick >= 0 else {}
     np.savez_compressed(tmp / "ground_truth.npz", joint_positions=joints,
                         joint_names=np.array([model.body(i).name for i in range(1, model.nbody)]),
-                        qpos=qpos, fps=np.array(motion.fps), first_frame=np.array(a), **extra)
+                        qpos=qpos, fps=np.array(motion.fps), first_frame=np.array(a),
+                        **extra)  # type: ignore[arg-type]  # numpy's stub: allow_pickle
     # The capture volume: where the subject went, with a 10 cm margin (floor at 0).
     lo, hi = lo - 0.1, hi + 0.1
     lo[2] = max(lo[2], 0.0)

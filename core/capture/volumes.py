@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import io
 import os
+from typing import cast
 
 import numpy as np
 
@@ -40,7 +41,8 @@ def load_volumes(path: str | os.PathLike[str]) -> tuple[list[int], list[Volume]]
         raise FormatError(f"not a volumes file ({e})", path=path) from None
     if "p2v_volumes" not in d:
         raise FormatError("not a p2v volumes file (no 'p2v_volumes' array)", path=path)
-    grid = VoxelGrid(d["origin"], float(d["voxel_size"]), tuple(int(x) for x in d["shape"]))
+    grid = VoxelGrid(d["origin"], float(d["voxel_size"]),
+                     cast(tuple[int, int, int], tuple(int(x) for x in d["shape"])))
     out = []
     for a, b in zip(d["offsets"][:-1], d["offsets"][1:], strict=True):
         out.append(Volume(d["points"][a:b].astype(np.float64), grid.voxel_size, grid,
