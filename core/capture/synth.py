@@ -370,6 +370,11 @@ class _Renderer:
         self._option = mujoco.MjvOption()
         self._camera = mujoco.MjvCamera()
         self._camera.type = mujoco.mjtCamera.mjCAMERA_FIXED
+        self._floor = frozenset(
+            int(g) for g in np.flatnonzero(model.geom_bodyid == 0)
+            if model.geom_type[g] == int(mujoco.mjtGeom.mjGEOM_PLANE)
+            and abs(model.geom_pos[g][2]) < 1e-9 and model.geom_quat[g][0] == 1.0)
+        self._above = False  # the camera in use is above the floor
 
     def use(self, camera: str) -> None:
         """Render from the model camera named ``camera`` from now on."""
@@ -378,23 +383,40 @@ class _Renderer:
                                                     camera)
         if self._camera.fixedcamid < 0:
             raise CaptureError(f"camera {camera!r} is not in the model.")
+        self._above = bool(self._model.cam_pos[self._camera.fixedcamid][2] > 0.0)
+
+    @property
+    def floor(self) -> frozenset[int]:
+        """Model ids of the floor geoms (static planes at z = 0, facing up)."""
+        return self._floor
 
     def _draw(self, scene, data, size: tuple[int, int],
               window: tuple[int, int, int, int] | None,
-              hide: frozenset[int] = frozenset()) -> npt.NDArray[np.uint8]:
+              hide: frozenset[int] = frozenset(),
+              read: tuple[int, int, int, int] | None = None) -> npt.NDArray[np.uint8]:
         """(h, w, 3) uint8 pixels (top row first) of ``window`` (x0, y0, x1, y1) of the
         camera's ``size`` (W, H) image, or of all of it when None; in segmentation, the
-        model geoms ``hide`` are left out."""
+        model geoms ``hide`` are left out. ``read``: only this part (x0, y0, x1, y1) of the
+        whole view (``window`` None) is read back, the same pixels as in the whole."""
         mujoco = self._mujoco
         self._gl.make_current()
         mujoco.mjv_updateScene(self._model, data, self._option, None, self._camera,
                                mujoco.mjtCatBit.mjCAT_ALL, scene)
+        geom_type = int(mujoco.mjtObj.mjOBJ_GEOM)
         if hide:
-            geom_type = int(mujoco.mjtObj.mjOBJ_GEOM)
             for i in range(scene.ngeom):
                 g = scene.geoms[i]
                 if g.objtype == geom_type and g.objid in hide:
                     g.segid = -1  # segmentation draws only geoms with a segid
+        elif scene is self._scene and self._above and self._floor:
+            # Seen from above, the floor shadows nothing that can be seen (only what is
+            # below it), so it need not be drawn into the shadow map (the whole map: the
+            # most costly part of a window's render). MuJoCo leaves decoration out of it.
+            decor = int(mujoco.mjtCatBit.mjCAT_DECOR)
+            for i in range(scene.ngeom):
+                g = scene.geoms[i]
+                if g.objtype == geom_type and g.objid in self._floor:
+                    g.category = decor
         w, h = size
         x0, y0, x1, y1 = window if window is not None else (0, 0, w, h)
         if window is not None and (x0, y0, x1, y1) != (0, 0, w, h):
@@ -412,7 +434,11 @@ class _Renderer:
         mujoco.mjr_setBuffer(mujoco.mjtFramebuffer.mjFB_OFFSCREEN, con)
         rect = mujoco.MjrRect(0, 0, x1 - x0, y1 - y0)
         mujoco.mjr_render(rect, scene, con)
-        out = np.empty((y1 - y0, x1 - x0, 3), dtype=np.uint8)
+        if read is not None and window is None:
+            # OpenGL's rows count from the bottom.
+            rx0, ry0, rx1, ry1 = read
+            rect = mujoco.MjrRect(rx0, h - ry1, rx1 - rx0, ry1 - ry0)
+        out = np.empty((rect.height, rect.width, 3), dtype=np.uint8)
         mujoco.mjr_readPixels(out, None, rect, con)
         return out[::-1]
 
@@ -423,11 +449,13 @@ class _Renderer:
 
     def mask(self, data, size: tuple[int, int], geoms: npt.NDArray[np.int64],
              window: tuple[int, int, int, int] | None = None,
-             hide: frozenset[int] = frozenset()) -> npt.NDArray[np.bool_]:
+             hide: frozenset[int] = frozenset(),
+             read: tuple[int, int, int, int] | None = None) -> npt.NDArray[np.bool_]:
         """(h, w) bool: the pixels of the view (or of ``window``) where one of ``geoms``
         (model geom ids) is the nearest surface; ``hide``: other geoms that cannot be in
-        front of them, left out to save their drawing."""
-        rgb = self._draw(self._seg, data, size, window, hide)
+        front of them, left out to save their drawing; ``read``: only that part (x0, y0,
+        x1, y1) of the whole view is read back and returned."""
+        rgb = self._draw(self._seg, data, size, window, hide, read)
         scene = self._seg
         if scene.ngeom < 255:  # segid + 1 fits the red channel; the others are 0
             seg = rgb[:, :, 0]
@@ -449,6 +477,41 @@ class _Renderer:
             self._flat_con.free()
         self._con.free()
         self._gl.free()
+
+
+def _imwrite(path: Path, image: npt.NDArray[np.uint8], params: list[int]) -> None:
+    import cv2
+
+    if not cv2.imwrite(str(path), image, params):
+        raise CaptureError(f"could not write {path}; is the disk full or the folder gone?")
+
+
+class _Writer:
+    """Encodes and writes a camera's images on one thread, in order, while the next ones
+    render (OpenCV lets go of the GIL while it encodes); at most ``pending`` images wait.
+    A failed write raises on a later :meth:`put` or on :meth:`close`."""
+
+    def __init__(self, pending: int = 4) -> None:
+        from collections import deque
+        from concurrent.futures import ThreadPoolExecutor
+
+        self._pool = ThreadPoolExecutor(1, thread_name_prefix="make-session-writer")
+        self._futures: deque = deque()
+        self._pending = pending
+
+    def put(self, path: Path, image: npt.NDArray[np.uint8], params: list[int] = ()) -> None:
+        """Write ``image`` (H, W, 3) BGR or (H, W) uint8, not changed afterwards, to ``path``."""
+        while len(self._futures) >= self._pending:
+            self._futures.popleft().result()
+        self._futures.append(self._pool.submit(_imwrite, path, image, list(params)))
+
+    def close(self) -> None:
+        """Wait for every write; raise the first that failed."""
+        try:
+            while self._futures:
+                self._futures.popleft().result()
+        finally:
+            self._pool.shutdown(wait=True, cancel_futures=True)
 
 
 @dataclass(frozen=True)
@@ -478,28 +541,41 @@ def _render_camera(renderer: _Renderer, model, job: _CameraJob,
     where the subject, its shadow and its mirror image in the floor are: only that window
     is rendered and set into the plate (the same pixels as a whole render, within a grey
     level where a window's projection rounds differently). 'tracking' relights the whole
-    floor, so those frames render whole. The masks are segmentation renders of the view.
+    floor, so those frames render whole. The masks are segmentation renders of the view,
+    read back only where the subject's boxes project. Images are encoded and written on a
+    thread (:class:`_Writer`) while the next ones render.
     """
+    mujoco = _mujoco()
+    size = job.camera.size
+    data = mujoco.MjData(model)
+    rng = np.random.default_rng(job.seed)
+    renderer.use(job.camera.name)
+    data.qpos[:] = job.plate_qpos
+    mujoco.mj_forward(model, data)
+    clean = renderer.colour(data, size)  # (H, W, 3) the plate without sensor noise
+    plate = _sensor(clean, 1.0, job.options.noise, rng)
+    writer = _Writer()
+    try:
+        writer.put(job.folder / f"{job.camera.name}_background.png", plate[:, :, ::-1])
+        _render_frames(renderer, model, data, job, clean, rng, writer, report)
+    finally:
+        writer.close()
+
+
+def _render_frames(renderer: _Renderer, model, data, job: _CameraJob,
+                   clean: npt.NDArray[np.uint8], rng: np.random.Generator, writer: _Writer,
+                   report: Callable[[int], None] | None) -> None:
+    """The frames and masks of :func:`_render_camera`, onto the plate ``clean`` (H, W, 3)."""
     import cv2
 
     mujoco = _mujoco()
     opt, cam = job.options, job.camera
     size = cam.size
-    data = mujoco.MjData(model)
-    rng = np.random.default_rng(job.seed)
     suffix = ".png" if opt.jpeg is None else ".jpg"
     params = [] if opt.jpeg is None else [int(cv2.IMWRITE_JPEG_QUALITY), int(opt.jpeg)]
     shadow_light = FIXED_LIGHT_POS if opt.light == "fixed" else None
-    renderer.use(cam.name)
-    floor = frozenset(int(g) for g in np.flatnonzero(model.geom_bodyid == 0)
-                      if model.geom_type[g] == int(mujoco.mjtGeom.mjGEOM_PLANE)
-                      and abs(model.geom_pos[g][2]) < 1e-9 and model.geom_quat[g][0] == 1.0)
+    floor = renderer.floor
     above = bool(cam.centre[2] > 0.0)
-    data.qpos[:] = job.plate_qpos
-    mujoco.mj_forward(model, data)
-    clean = renderer.colour(data, size)  # (H, W, 3) the plate without sensor noise
-    plate = _sensor(clean, 1.0, opt.noise, rng)
-    cv2.imwrite(str(job.folder / f"{cam.name}_background.png"), plate[:, :, ::-1])
     n = len(job.qpos)
     for t in range(n):
         data.qpos[:] = job.qpos[t]
@@ -518,8 +594,7 @@ def _render_camera(renderer: _Renderer, model, job: _CameraJob,
                 frame[y0:y1, x0:x1] = renderer.colour(data, size, window)
         gain = 1.0 + opt.drift * np.sin(2 * np.pi * t / n)
         img = _sensor(frame, gain, opt.noise, rng)
-        cv2.imwrite(str(job.folder / cam.name / f"{t + 1:06d}{suffix}"), img[:, :, ::-1],
-                    params)
+        writer.put(job.folder / cam.name / f"{t + 1:06d}{suffix}", img[:, :, ::-1], params)
         if opt.masks:
             mask = np.zeros((size[1], size[0]), dtype=np.uint8)
             # The whole view (a window's projection rounds differently at a few edge
@@ -527,9 +602,14 @@ def _render_camera(renderer: _Renderer, model, job: _CameraJob,
             # is, it costs nothing to draw.
             hide = floor if above and corners[:, 2].min() >= 0.0 else frozenset()
             sub = _window(cam, corners)
-            if sub is None or sub[2] > sub[0]:  # else the subject is out of view
+            if sub is None:  # a corner behind the camera: read it all
                 mask[renderer.mask(data, size, job.geoms, hide=hide)] = 255
-            cv2.imwrite(str(job.folder / f"{cam.name}_masks" / f"{t + 1:06d}.png"), mask)
+            elif sub[2] > sub[0]:  # else the subject is out of view
+                # Rendered whole, read back only where the subject's boxes project.
+                x0, y0, x1, y1 = sub
+                mask[y0:y1, x0:x1][renderer.mask(data, size, job.geoms, hide=hide,
+                                                 read=sub)] = 255
+            writer.put(job.folder / f"{cam.name}_masks" / f"{t + 1:06d}.png", mask)
         if report is not None:
             report(t)
 
@@ -571,9 +651,14 @@ def _worker_render(job: _CameraJob) -> None:
 
 def _render_cameras(model, cameras: list[Camera], options: SessionOptions,
                     jobs: list[_CameraJob], processes: int, done: Callable[[int], None]) -> None:
-    """Run every job, in ``processes`` worker processes (a camera at a time each, one
-    renderer each, ``model`` made again from ``cameras`` and ``options``) or in this one
-    (one renderer); ``done(k)`` after each k images."""
+    """Run every job in this process and ``processes - 1`` worker processes (a camera at a
+    time each, one renderer each; a worker makes ``model`` again from ``cameras`` and
+    ``options``); ``done(k)`` after each k images.
+
+    The workers take the jobs from the front of the list, this process from the back
+    (those no worker has started), so this process renders too instead of waiting, and
+    one process fewer is started.
+    """
     if processes <= 1 or len(jobs) <= 1:
         renderer = _Renderer(model)
         try:
@@ -587,37 +672,61 @@ def _render_cameras(model, cameras: list[Camera], options: SessionOptions,
     from concurrent.futures import ProcessPoolExecutor
     from concurrent.futures.process import BrokenProcessPool
 
+    def drain() -> None:
+        while True:
+            try:
+                done(progress.get_nowait())
+            except queues.Empty:
+                return
+
+    def check(finished) -> None:
+        for f in finished:
+            pending.discard(f)
+            error = None if f.cancelled() else f.exception()
+            if error is None:
+                continue
+            for other in pending:
+                other.cancel()
+            if isinstance(error, BrokenProcessPool):
+                raise CaptureError(
+                    "a render process ended before its camera was done (out of memory? "
+                    "or started from a script whose top-level code is not under "
+                    "`if __name__ == '__main__':`, which a new process runs again); "
+                    "guard the script, or render in this process with jobs=1."
+                ) from error
+            raise error
+
+    def here(t: int) -> None:  # after each frame this process renders
+        done(1)
+        drain()
+        check([f for f in pending if f.done()])
+
     # spawn: a forked child would inherit this process's GL state.
     ctx = multiprocessing.get_context("spawn")
     progress = ctx.Queue()
-    with ProcessPoolExecutor(processes, mp_context=ctx, initializer=_worker_init,
+    with ProcessPoolExecutor(processes - 1, mp_context=ctx, initializer=_worker_init,
                              initargs=(cameras, options, progress)) as pool:
         futures = [pool.submit(_worker_render, job) for job in jobs]
         pending = set(futures)
+        renderer = None
+        try:
+            for job, future in zip(reversed(jobs), reversed(futures), strict=True):
+                if not future.cancel():  # a worker has it (and all before it)
+                    break
+                pending.discard(future)
+                if renderer is None:
+                    renderer = _Renderer(model)
+                _render_camera(renderer, model, job, here)
+        finally:
+            if renderer is not None:
+                renderer.close()
         while pending:
             try:
                 done(progress.get(timeout=0.2))
             except queues.Empty:
                 pass
-            for f in [f for f in pending if f.done()]:
-                pending.discard(f)
-                error = f.exception()
-                if error is not None:
-                    for other in pending:
-                        other.cancel()
-                    if isinstance(error, BrokenProcessPool):
-                        raise CaptureError(
-                            "a render process ended before its camera was done (out of memory? "
-                            "or started from a script whose top-level code is not under "
-                            "`if __name__ == '__main__':`, which a new process runs again); "
-                            "guard the script, or render in this process with jobs=1."
-                        ) from error
-                    raise error
-        while True:
-            try:
-                done(progress.get_nowait())
-            except queues.Empty:
-                break
+            check([f for f in pending if f.done()])
+        drain()
 
 
 def make_session(motion: Motion, out: str | os.PathLike[str], *, cameras: int = 8,

@@ -176,8 +176,9 @@ def test_make_session_flags_parse_and_a_bad_body_exits_2(tmp_path, amc_01, capsy
 def test_a_window_of_the_view_renders_the_same_pixels(motion_01):
     """Only the window the subject, its shadow and its reflection fall in is rendered into
     the plate: outside it the whole view equals the plate, inside within rounding; a whole
-    view and the masks (segmentation of the whole view) are what MuJoCo's own renderer
-    gives."""
+    view is what MuJoCo's own renderer gives but for a few specks of the floor shadowing
+    itself (shadow acne: the floor is left out of the shadow map), the masks (segmentation
+    of the whole view, read whole or in part) are exactly its."""
     from core.capture.synth import (
         FIXED_LIGHT_POS,
         SessionOptions,
@@ -209,7 +210,10 @@ def test_a_window_of_the_view_renders_the_same_pixels(motion_01):
             plates.append(ours.colour(data, c.size))
             theirs.disable_segmentation_rendering()
             theirs.update_scene(data, camera=c.name)
-            np.testing.assert_array_equal(plates[-1], theirs.render())  # the same renderer
+            reference = theirs.render().astype(int)  # the same renderer
+            specks = (plates[-1] != reference).any(axis=2)  # (H, W)
+            assert specks.mean() < 0.002
+            assert (plates[-1][specks] > reference[specks]).all()  # acne, lit in ours
             theirs.enable_segmentation_rendering()
         differ = total = hidden = 0
         for t in (0, 50, 99):
@@ -233,6 +237,10 @@ def test_a_window_of_the_view_renders_the_same_pixels(motion_01):
                 mask = (ids[:, :, 1] == int(mujoco.mjtObj.mjOBJ_GEOM)) & np.isin(ids[:, :, 0],
                                                                                  geoms)
                 np.testing.assert_array_equal(ours.mask(data, c.size, geoms), mask)
+                sub = _window(c, corners)
+                np.testing.assert_array_equal(ours.mask(data, c.size, geoms, read=sub),
+                                              mask[sub[1]:sub[3], sub[0]:sub[2]])
+                assert mask[sub[1]:sub[3], sub[0]:sub[2]].sum() == mask.sum()
                 if corners[:, 2].min() >= 0:  # nothing below the floor: it hides nothing
                     hidden += 1
                     np.testing.assert_array_equal(ours.mask(data, c.size, geoms,
