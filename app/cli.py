@@ -674,12 +674,15 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--drift", type=float, default=0.0,
                    help="slow global light change: gain 1 +- drift over the session")
     p.add_argument("--seed", type=int, default=0, help="seed of the sensor noise")
+    p.add_argument("--antialias", dest="antialias", action="store_true", default=False,
+                   help="multisample frames and plates (smooth edges, about twice the "
+                        "time); the masks are the same")
     p.add_argument("--no-antialias", dest="antialias", action="store_false",
-                   help="render frames and plates without multisampling: jagged edges, in "
-                        "about half the time; the masks are the same")
+                   help="one sample a pixel (the default): each pixel the surface at its "
+                        "centre, as in the masks")
     p.add_argument("--jobs", type=int, default=-1,
                    help="processes rendering cameras at once (default -1: one per core, "
-                        "given 150 images or more each)")
+                        "given 80 images or more each)")
     add_motion_options(p)
     p.set_defaults(func=cmd_make_session)
 

@@ -1,20 +1,24 @@
 """Time per rendered image of ``make_session``: this checkout against an earlier revision's
-renderer, in the same run, and check that they write the same session.
+renderer, in the same run, and how their sessions differ.
 
 Each run renders two sessions of CMU 86_01 (``--frames`` frames and three times as many,
 from ``--cameras`` cameras at ``--size``) in their own processes: with the baseline's
-``core`` (``--baseline``, default the revision before the renderer was reworked, unpacked
-with ``git archive``), then with this checkout in one process, in one process per core, and
-in one process per core with ``antialias=False``. Runs alternate so that a change in the
-machine's load falls on every path alike. Prints medians over ``--runs`` of the wall and CPU
-time (this process and its workers, GL threads included) per image (a frame and its mask):
-for the longer session, start-up included, and per further image (the difference between
-the two sessions over the images it adds: what a long session costs an image). Then how the
-sessions differ from the baseline's: masks must be identical, frames may differ by rounding
-where only a window of the view is rendered (and at every edge without antialiasing).
+``core`` (``--baseline``, default the renderer before session 10's rework, "0.47 s per
+image", unpacked with ``git archive``) in one process, then with this checkout's defaults
+in one process, with its defaults and the default ``jobs=-1`` (the CLI's: one process per
+core, at most one per ``IMAGES_PER_PROCESS`` images; the processes it picks are in the
+table), and with ``antialias=True`` (the previous look: 4 samples a pixel) and ``jobs=-1``.
+Runs alternate so that a change in the machine's load falls on every path alike. Prints
+medians over ``--runs`` of the wall and CPU time (this process and its workers, GL threads
+included) per image (a frame and its mask): for the longer session, start-up included, and
+per further image (the difference between the two sessions over the images it adds: what a
+long session costs an image; only where both sessions ran in as many processes), the
+speed-up over the baseline, and the machine's load average. Then how the sessions differ
+from the baseline's: mask IoU (the round geoms are drawn with fewer triangles) and the
+frame pixels that differ by more than 8 grey levels (edges without antialiasing).
 
-Run: MUJOCO_GL=egl python bench/make_session.py [--runs 3] [--frames 4] [--cameras 4]
-     [--size 640x480] [--light fixed] [--baseline 37013c8]   (about 2-3 minutes)
+Run: MUJOCO_GL=egl python bench/make_session.py [--runs 3] [--frames 8] [--cameras 8]
+     [--size 640x480] [--light fixed] [--baseline 37013c8]   (about 6 minutes)
 """
 
 from __future__ import annotations
@@ -44,16 +48,24 @@ from core.io import load_motion
 amc, asf, out, a, b, cams, w, h, light, jobs, antialias = sys.argv[1:]
 motion = load_motion(amc, asf=asf)
 kw = {} if jobs == "" else {"jobs": int(jobs)}
-if antialias == "0":
-    kw["antialias"] = False
+if antialias != "":
+    kw["antialias"] = antialias == "1"
 wall, cpu = time.perf_counter(), time.process_time()
+said = []
 make_session(motion, out, cameras=int(cams), size=(int(w), int(h)), frames=(int(a), int(b)),
-             light=light, **kw)
+             light=light, progress=lambda f, m: said.append(m), **kw)
 wall = time.perf_counter() - wall
 child = resource.getrusage(resource.RUSAGE_CHILDREN)
 cpu = time.process_time() - cpu + child.ru_utime + child.ru_stime
-print(json.dumps({"wall": wall, "cpu": cpu}))
+procs = next((int(m.split(" in ")[1].split()[0]) for m in said if " processes" in m), 1)
+print(json.dumps({"wall": wall, "cpu": cpu, "processes": procs}))
 """
+
+PATHS = [("baseline (1 process)", "", ""),
+         ("this checkout, defaults, jobs=1", "1", ""),
+         ("this checkout, defaults (jobs=-1)", "-1", ""),
+         ("this checkout, antialias=True, jobs=-1", "-1", "1")]
+"""(name, jobs, antialias) of each path; '' leaves the keyword out (the default)."""
 
 
 def run(code_root: Path, out: Path, args: argparse.Namespace, frames: int, jobs: str,
@@ -69,84 +81,86 @@ def run(code_root: Path, out: Path, args: argparse.Namespace, frames: int, jobs:
 
 
 def compare(old: Path, new: Path) -> dict:
-    """How two sessions' images differ: mask pixels, and frame pixels by how much."""
+    """How two sessions' images differ: mask IoU, and frame pixels by how much."""
     import cv2
 
-    masks = frames = big = total = 0
-    worst = 0
+    ious, big, total = [], 0, 0
     for f in sorted(old.rglob("*.png")):
         a = cv2.imread(str(f)).astype(np.int16)
         b = cv2.imread(str(new / f.relative_to(old))).astype(np.int16)
-        d = np.abs(a - b).max(axis=2)
         if f.parent.name.endswith("_masks"):
-            masks += int((d > 0).sum())
+            ma, mb = a[:, :, 0] > 127, b[:, :, 0] > 127
+            ious.append((ma & mb).sum() / max(int((ma | mb).sum()), 1))
         else:
-            frames += int((d > 0).sum())
-            big += int((d > 8).sum())
-            worst = max(worst, int(d.max()))
-            total += d.size
-    return {"mask_px": masks, "frame_px": frames / total, "frame_px_over_8": big / total,
-            "max": worst}
+            big += int((np.abs(a - b).max(axis=2) > 8).sum())
+            total += a.shape[0] * a.shape[1]
+    return {"iou_min": float(min(ious)), "iou_median": float(np.median(ious)),
+            "frame_px_over_8": big / total}
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--runs", type=int, default=3)
-    ap.add_argument("--frames", type=int, default=4,
+    ap.add_argument("--frames", type=int, default=8,
                     help="frames of the shorter session (the longer has three times as many)")
     ap.add_argument("--start", type=int, default=600, help="first frame of 86_01")
-    ap.add_argument("--cameras", type=int, default=4)
+    ap.add_argument("--cameras", type=int, default=8)
     ap.add_argument("--size", default="640x480")
     ap.add_argument("--light", default="fixed", choices=("fixed", "tracking", "shadowless"))
     ap.add_argument("--baseline", default="37013c8", help="revision to compare with")
     args = ap.parse_args()
     lengths = (args.frames, 3 * args.frames)
     images = [n * args.cameras for n in lengths]
-    cores = str(min(os.cpu_count() or 1, args.cameras))
-    paths = [("baseline", "1", "", "1"), ("this checkout", "1", "1", "1"),
-             ("this checkout", cores, cores, "1"),
-             ("this checkout, antialias=False", cores, cores, "0")]
     times: dict[tuple[int, int], list[dict]] = {}
+    loads = []
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
         old = unpack_revision(args.baseline, tmp / "baseline")
         for r in range(args.runs):
             for k, n in enumerate(lengths):
-                for i, (_, _, jobs, antialias) in enumerate(paths):
+                for i, (_, jobs, antialias) in enumerate(PATHS):
                     out = tmp / f"s{i}_{k}_{r}"
                     times.setdefault((i, k), []).append(
                         run(old if i == 0 else ROOT, out, args, n, jobs, antialias))
+                    loads.append(os.getloadavg()[0])
         last = f"1_{args.runs - 1}"
         diffs = [compare(tmp / f"s0_{last}", tmp / f"s{i}_{last}") for i in (1, 2, 3)]
 
     def med(i: int, k: int, key: str) -> float:
         return statistics.median(t[key] for t in times[(i, k)])
 
-    def per_image(i: int, key: str) -> tuple[float, float]:
+    def per_image(i: int, key: str) -> tuple[float, float | None]:
         whole = med(i, 1, key) / images[1]
-        further = (med(i, 1, key) - med(i, 0, key)) / (images[1] - images[0])
-        return whole, further
+        if {t["processes"] for t in times[(i, 0)]} != {t["processes"] for t in times[(i, 1)]}:
+            return whole, None
+        return whole, (med(i, 1, key) - med(i, 0, key)) / (images[1] - images[0])
 
     base = {key: per_image(0, key) for key in ("wall", "cpu")}
     rows = []
-    for i, (name, procs, _, _) in enumerate(paths):
+    for i, (name, _, _) in enumerate(PATHS):
         (wall, wall_more), (cpu, cpu_more) = per_image(i, "wall"), per_image(i, "cpu")
-        rows.append([name, procs, wall, wall_more, cpu, cpu_more,
-                     f"{base['wall'][0] / wall:.2f}x", f"{base['wall'][1] / wall_more:.2f}x",
-                     f"{base['cpu'][1] / cpu_more:.2f}x"])
+        procs = "/".join(str(p) for p in sorted({t["processes"] for k in (0, 1)
+                                                 for t in times[(i, k)]}))
+        rows.append([name, procs, wall, "-" if wall_more is None else wall_more, cpu,
+                     "-" if cpu_more is None else cpu_more, f"{base['wall'][0] / wall:.2f}x",
+                     "-" if wall_more is None else f"{base['wall'][1] / wall_more:.2f}x",
+                     f"{base['cpu'][0] / cpu:.2f}x"])
     print(f"make_session: 86_01 frames {args.start}+{lengths[0]} and +{lengths[1]} x "
           f"{args.cameras} cameras = {images[0]} and {images[1]} images at {args.size}, light "
           f"{args.light}; median of {args.runs} runs; baseline = core at {args.baseline}, same "
           "machine, same run. 'per image': the longer session's time over its images, "
-          "start-up included; 'further': per image it adds to the shorter one")
+          "start-up included; 'further': per image it adds to the shorter one; processes: "
+          "shorter/longer session if they differ")
     print(table(["renderer", "processes", "wall/image [s]", "wall/further [s]",
                  "CPU/image [s]", "CPU/further [s]", "speed-up wall", "wall further",
-                 "CPU further"], rows))
-    print("\nthe same session as the baseline's?")
-    for (name, procs, _, _), diff in zip(paths[1:], diffs, strict=True):
-        print(f"  {name}, {procs} process(es): mask pixels that differ: {diff['mask_px']}; "
-              f"frame pixels that differ: {diff['frame_px']:.4%} (by more than 8 grey "
-              f"levels: {diff['frame_px_over_8']:.4%}, at most {diff['max']})")
+                 "speed-up CPU"], rows))
+    print(f"load average (1 min) during the runs: median {statistics.median(loads):.1f}, "
+          f"{min(loads):.1f} to {max(loads):.1f}, on {os.cpu_count()} cores")
+    print("\nhow the sessions differ from the baseline's (last run, longer session):")
+    for (name, _, _), diff in zip(PATHS[1:], diffs, strict=True):
+        print(f"  {name}: mask IoU median {diff['iou_median']:.4f}, min {diff['iou_min']:.4f}; "
+              f"frame pixels that differ by more than 8 grey levels: "
+              f"{diff['frame_px_over_8']:.3%}")
     print(f"\nfinished {time.strftime('%H:%M:%S')}")
 
 

@@ -105,9 +105,11 @@ class SessionOptions:
     """Global light drift: the frames' gain is ``1 + drift sin(2 pi t / T)`` (0 to 0.5)."""
     seed: int = 0
     """Seed of the sensor noise."""
-    antialias: bool = True
-    """Multisample the frames and plates (the model's 4 samples a pixel); False renders
-    them aliased (jagged edges) in about half the time. The masks do not change."""
+    antialias: bool = False
+    """Multisample the frames and plates (the model's 4 samples a pixel: smooth edges, in
+    about twice the time); False (the default) renders them aliased, each pixel the surface
+    at its centre, as the masks are. Silhouettes from the frames are as good either way
+    (``bench/silhouettes.py``). The masks do not change."""
 
     def __post_init__(self) -> None:
         remove = (self.remove,) if isinstance(self.remove, str) else tuple(self.remove)
@@ -614,20 +616,48 @@ def _render_frames(renderer: _Renderer, model, data, job: _CameraJob,
             report(t)
 
 
-IMAGES_PER_PROCESS = 150
+IMAGES_PER_PROCESS = 80
 """With ``jobs=-1``, a render process for each this many images, up to one per core: a
-process costs about 2 s to start (Python, MuJoCo, the model, a GL context), a few percent
-of 150 images' rendering."""
+worker costs about 2 s to start (Python, MuJoCo, the model, a GL context) while this
+process renders, the time of about 40 images."""
+
+FLOOR_HALF_SIZE = 30.0
+"""Half the side [m] of the floor as rendered (the model's is 100): its triangles are the
+most of a frame's and are drawn three times. Within it the same grid and texture, so the
+same pixels; beyond it, a band of sky some 20 pixels high under the horizon of a 640x480
+view (2.5% of its pixels) where the floor ran on from 30 to 100 m."""
+
+BODY_SLICES = 20
+"""Slices around a sphere, capsule or cylinder as rendered (the model's 28): a 20-gon is
+within 1.2% of its circle's radius, a tenth of a pixel on a 10-pixel limb; the masks of
+86_01 differ from 28's in 0.4% of their area (IoU 0.996). Fewer triangles to shade."""
+BODY_STACKS = 10
+"""Stacks along a sphere or a capsule's caps as rendered (the model's 16)."""
 
 
 def _session_model(cameras: list[Camera], options: SessionOptions):
     """The model a session renders: the subject of ``options`` and a model camera for each
-    of ``cameras``, its offscreen buffer as large as their images."""
+    of ``cameras``, its offscreen buffer as large as their images, its round geoms in
+    :data:`BODY_SLICES` x :data:`BODY_STACKS`, its floor :data:`FLOOR_HALF_SIZE` and,
+    without ``options.antialias``, one sample a pixel."""
     model = load_humanoid(cameras, options=options)
     model.vis.global_.offwidth = max(int(model.vis.global_.offwidth),
                                      *(int(c.size[0]) for c in cameras))
     model.vis.global_.offheight = max(int(model.vis.global_.offheight),
                                       *(int(c.size[1]) for c in cameras))
+    model.vis.quality.numslices = BODY_SLICES
+    model.vis.quality.numstacks = BODY_STACKS
+    for g in np.flatnonzero((model.geom_type == int(_mujoco().mjtGeom.mjGEOM_PLANE))
+                            & (model.geom_bodyid == 0)):
+        sx, sy, spacing = model.geom_size[g]
+        if sx != sy or sx <= FLOOR_HALF_SIZE:
+            continue
+        # MuJoCo draws a plane as a grid centred on it, its lines mjMAXPLANEGRID - 2 = 198
+        # half-sizes apart at most: keep the line spacing, so the vertices (and the lit
+        # colours between them) stay where they were; the checker texture starts at a
+        # corner, so the side shrinks by whole 2 m periods.
+        model.geom_size[g][2] = max(spacing, sx / 198)
+        model.geom_size[g][:2] = sx - 2 * np.floor((sx - FLOOR_HALF_SIZE) / 2)
     if not options.antialias:
         model.vis.quality.offsamples = 0
     return model
@@ -738,7 +768,7 @@ def make_session(motion: Motion, out: str | os.PathLike[str], *, cameras: int = 
                  thickness: float = 1.0, remove: tuple[str, ...] | list[str] = (),
                  holding: str | None = None, masks: bool = True, noise: float = 0.0,
                  jpeg: int | None = None, drift: float = 0.0, seed: int = 0,
-                 antialias: bool = True, jobs: int = 1) -> Path:
+                 antialias: bool = False, jobs: int = 1) -> Path:
     """Render a synthetic session of ``motion`` into the folder ``out`` (made new).
 
     ``radius``, ``height``, ``target`` and ``fovy_deg`` place the camera ring (see
@@ -750,10 +780,10 @@ def make_session(motion: Motion, out: str | os.PathLike[str], *, cameras: int = 
     with ``holding`` it adds ``stick_ends`` (T, 2, 3) [m], the held stick's two ends (not
     a joint).
 
-    ``jobs`` processes render cameras at once (-1: one per core, but no more than one for
-    each :data:`IMAGES_PER_PROCESS` images), each with one renderer for all its images;
-    with a light that does not move, a frame renders only the window the subject changes
-    (see :func:`_render_camera`). Each camera draws its sensor noise from its own stream
+    ``jobs`` processes render cameras at once, this one among them (-1: one per core, but
+    no more than one for each :data:`IMAGES_PER_PROCESS` images), each with one renderer
+    for all its images; with a light that does not move, a frame renders only the window
+    the subject changes (see :func:`_render_camera`). Each camera draws its sensor noise from its own stream
     of ``seed``, so the files do not depend on ``jobs``. ``progress(fraction, message)``
     says what is being done.
 

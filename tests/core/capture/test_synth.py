@@ -164,7 +164,9 @@ def test_make_session_flags_parse_and_a_bad_body_exits_2(tmp_path, amc_01, capsy
         ("tracking", 0.9, 1.5, ["lradius", "ltibia"], "rhand", False, 3.0, 70, 0.2, False, 2)
     defaults = build_parser().parse_args(["make-session", str(amc_01), "-o", "x"])
     assert (defaults.light, defaults.masks, defaults.remove, defaults.jpeg,
-            defaults.antialias, defaults.jobs) == ("fixed", True, [], None, True, -1)
+            defaults.antialias, defaults.jobs) == ("fixed", True, [], None, False, -1)
+    assert build_parser().parse_args(["make-session", str(amc_01), "-o", "x",
+                                      "--antialias"]).antialias is True
     code = main(["make-session", str(amc_01), "-o", str(tmp_path / "s"), "--cameras", "2",
                  "--size", "64x48", "--frames", "0:1", "--remove", "lforearm"])
     err = capsys.readouterr().err
@@ -185,6 +187,7 @@ def test_a_window_of_the_view_renders_the_same_pixels(motion_01):
         _changed_points,
         _geom_corners,
         _Renderer,
+        _session_model,
         _window,
         humanoid_qpos,
         load_humanoid,
@@ -193,7 +196,7 @@ def test_a_window_of_the_view_renders_the_same_pixels(motion_01):
 
     opt = SessionOptions()
     cams = ring_cameras(3, (160, 120))
-    model = load_humanoid(cams, options=opt)
+    model = _session_model(cams, opt)  # as make_session renders: fewer triangles, 1 sample
     qpos = humanoid_qpos(load_humanoid(options=opt, stick=False), motion_01.frames(600, 700))
     data = mujoco.MjData(model)
     geoms = np.flatnonzero(model.geom_bodyid > 0)
@@ -252,35 +255,48 @@ def test_a_window_of_the_view_renders_the_same_pixels(motion_01):
 
 
 def test_processes_antialiasing_and_progress(tmp_path, motion_01):
-    """One process or two write the same files (each camera has its own noise stream);
-    antialias=False changes the frames' edges, not the masks; progress says what is being
-    done, up to 1."""
+    """One process or two or three (this one rendering some cameras too) write the same
+    files (each camera has its own noise stream); antialias=True changes the frames'
+    edges, not the masks; progress says what is being done, up to 1."""
     import cv2
 
     from core.capture.synth import make_session
 
-    common = {"cameras": 2, "size": (64, 48), "frames": (600, 602), "noise": 2.0}
-    calls = []
+    common = {"cameras": 3, "size": (64, 48), "frames": (600, 602), "noise": 2.0}
+    calls, calls3 = [], []
     one = make_session(motion_01, tmp_path / "one", **common, jobs=1,
                        progress=lambda f, m: calls.append((f, m)))
     two = make_session(motion_01, tmp_path / "two", **common, jobs=2)
+    three = make_session(motion_01, tmp_path / "three", **common, jobs=3,
+                         progress=lambda f, m: calls3.append((f, m)))
     files = sorted(p.relative_to(one) for p in one.rglob("*") if p.is_file())
-    assert files == sorted(p.relative_to(two) for p in two.rglob("*") if p.is_file())
-    for f in files:
-        if f.suffix == ".png":
-            np.testing.assert_array_equal(cv2.imread(str(one / f)), cv2.imread(str(two / f)))
-    fractions = [f for f, _ in calls]
-    assert fractions == sorted(fractions) and fractions[-1] == 1.0
+    assert len(files) == 3 * (1 + 2 + 2) + 3  # plates, frames, masks; toml, npz, toml
+    for other in (two, three):
+        assert files == sorted(p.relative_to(other) for p in other.rglob("*") if p.is_file())
+        for f in files:
+            if f.suffix == ".png":
+                np.testing.assert_array_equal(cv2.imread(str(one / f)),
+                                              cv2.imread(str(other / f)))
+    for said in (calls, calls3):
+        fractions = [f for f, _ in said]
+        assert fractions == sorted(fractions) and fractions[-1] == 1.0
     said = " | ".join(m for _, m in calls)
-    assert "building the humanoid and 2 cameras" in said and "retargeting 2 frames" in said
-    assert "rendering 2 cameras x 2 frames: 4 of 4 images" in said
-    rough = make_session(motion_01, tmp_path / "rough", **common, antialias=False)
-    for cam in ("cam1", "cam2"):
+    assert "building the humanoid and 3 cameras" in said and "retargeting 2 frames" in said
+    assert "rendering 3 cameras x 2 frames: 6 of 6 images" in said
+    assert "rendering 3 cameras x 2 frames in 3 processes: 6 of 6 images" in \
+        " | ".join(m for _, m in calls3)
+    smooth = make_session(motion_01, tmp_path / "smooth", **common, antialias=True)
+    edges = 0
+    for cam in ("cam1", "cam2", "cam3"):
         for i in (1, 2):
             name = f"{i:06d}.png"
             np.testing.assert_array_equal(cv2.imread(str(one / f"{cam}_masks" / name)),
-                                          cv2.imread(str(rough / f"{cam}_masks" / name)))
-    assert "antialias = false" in (rough / "session.toml").read_text()
+                                          cv2.imread(str(smooth / f"{cam}_masks" / name)))
+            edges += int((cv2.imread(str(one / cam / name)) !=
+                          cv2.imread(str(smooth / cam / name))).any(axis=2).sum())
+    assert edges > 0
+    assert "antialias = true" in (smooth / "session.toml").read_text()
+    assert "antialias = false" in (one / "session.toml").read_text()
 
 
 def test_jobs_must_be_a_number_of_processes(tmp_path, motion_01):
@@ -291,3 +307,40 @@ def test_jobs_must_be_a_number_of_processes(tmp_path, motion_01):
                                            r"-1 \(one per core\); got 0"):
         make_session(motion_01, tmp_path / "x", cameras=2, size=(64, 48), frames=(0, 1),
                      jobs=0)
+
+
+def test_the_smaller_floor_changes_only_a_band_under_the_horizon():
+    """The session's floor ends 30 m away (the model's 100 m): the same grid and texture,
+    so the plate is the model's but for a band where the far floor was (sky now)."""
+    from core.capture.synth import (
+        FLOOR_HALF_SIZE,
+        SessionOptions,
+        _Renderer,
+        _session_model,
+        load_humanoid,
+        ring_cameras,
+    )
+
+    cams = ring_cameras(2, (160, 120))
+    ours = _session_model(cams, SessionOptions())
+    full = load_humanoid(cams, options=SessionOptions())
+    full.vis.quality.offsamples = 0
+    floor = full.geom("floor").id
+    assert ours.geom_size[floor][0] == FLOOR_HALF_SIZE < full.geom_size[floor][0]
+    plates = []
+    for model in (ours, full):
+        data = mujoco.MjData(model)
+        data.qpos[2] = -100.0  # the subject below the floor: a plate
+        mujoco.mj_forward(model, data)
+        renderer = _Renderer(model)
+        try:
+            for c in cams:
+                renderer.use(c.name)
+                plates.append(renderer.colour(data, c.size).astype(int))
+        finally:
+            renderer.close()
+    for a, b in zip(plates[:2], plates[2:], strict=True):
+        d = np.abs(a - b).max(axis=2)  # (H, W)
+        rows = np.flatnonzero((d > 2).any(axis=1))
+        assert 0 < len(rows) and rows.max() - rows.min() < 15  # one band
+        assert (d > 2).mean() < 0.05 and (d[rows.max() + 1:] <= 2).all()
