@@ -783,9 +783,9 @@ def make_session(motion: Motion, out: str | os.PathLike[str], *, cameras: int = 
     ``jobs`` processes render cameras at once, this one among them (-1: one per core, but
     no more than one for each :data:`IMAGES_PER_PROCESS` images), each with one renderer
     for all its images; with a light that does not move, a frame renders only the window
-    the subject changes (see :func:`_render_camera`). Each camera draws its sensor noise from its own stream
-    of ``seed``, so the files do not depend on ``jobs``. ``progress(fraction, message)``
-    says what is being done.
+    the subject changes (see :func:`_render_camera`). Each camera draws its sensor noise
+    from its own stream of ``seed``, so the files do not depend on ``jobs``.
+    ``progress(fraction, message)`` says what is being done.
 
     Raises:
         CaptureError: ``out`` is not empty, ``frames`` are outside the motion, or an option
