@@ -18,7 +18,7 @@ from the baseline's: mask IoU (the round geoms are drawn with fewer triangles) a
 frame pixels that differ by more than 8 grey levels (edges without antialiasing).
 
 Run: MUJOCO_GL=egl python bench/make_session.py [--runs 3] [--frames 8] [--cameras 8]
-     [--size 640x480] [--light fixed] [--baseline 37013c8]   (about 6 minutes)
+     [--size 640x480] [--light fixed] [--baseline 37013c8]   (8 to 10 minutes)
 """
 
 from __future__ import annotations
