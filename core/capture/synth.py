@@ -14,7 +14,8 @@ from __future__ import annotations
 
 import copy
 import os
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterable, Sequence
+from concurrent.futures import Future
 from dataclasses import dataclass, fields
 from pathlib import Path
 from typing import Any, cast
@@ -501,10 +502,11 @@ class _Writer:
         from concurrent.futures import ThreadPoolExecutor
 
         self._pool = ThreadPoolExecutor(1, thread_name_prefix="make-session-writer")
-        self._futures: deque = deque()
+        self._futures: deque[Future[Any]] = deque()
         self._pending = pending
 
-    def put(self, path: Path, image: npt.NDArray[np.uint8], params: list[int] = ()) -> None:
+    def put(self, path: Path, image: npt.NDArray[np.uint8], params: Sequence[int] = ()
+            ) -> None:
         """Write ``image`` (H, W, 3) BGR or (H, W) uint8, not changed afterwards, to ``path``."""
         while len(self._futures) >= self._pending:
             self._futures.popleft().result()
@@ -567,7 +569,7 @@ def _render_camera(renderer: _Renderer, model: Any, job: _CameraJob,
         writer.close()
 
 
-def _render_frames(renderer: _Renderer, model, data, job: _CameraJob,
+def _render_frames(renderer: _Renderer, model: Any, data: Any, job: _CameraJob,
                    clean: npt.NDArray[np.uint8], rng: np.random.Generator, writer: _Writer,
                    report: Callable[[int], None] | None) -> None:
     """The frames and masks of :func:`_render_camera`, onto the plate ``clean`` (H, W, 3)."""
@@ -692,6 +694,7 @@ def _render_cameras(model: Any, cameras: list[Camera], options: SessionOptions,
     (those no worker has started), so this process renders too instead of waiting, and
     one process fewer is started.
     """
+    renderer: _Renderer | None
     if processes <= 1 or len(jobs) <= 1:
         renderer = _Renderer(model)
         try:
@@ -712,7 +715,7 @@ def _render_cameras(model: Any, cameras: list[Camera], options: SessionOptions,
             except queues.Empty:
                 return
 
-    def check(finished) -> None:
+    def check(finished: Iterable[Future[Any]]) -> None:
         for f in finished:
             pending.discard(f)
             error = None if f.cancelled() else f.exception()
