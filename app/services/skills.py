@@ -3,19 +3,12 @@ models, saved beside the session's other syntheses."""
 
 from __future__ import annotations
 
-import json
-import os
-import secrets
-import time
 from typing import Any
 
 import numpy as np
 
 from app.services.synthesis import SynthesisService
 from core.errors import DataError
-from core.io import save_motion
-from core.io._text import atomic_write_text
-from core.vocab.export import to_motion
 from core.vocab.program import Performance, parse_program, perform, resolve_program
 from core.vocab.vocabulary import Vocabulary
 
@@ -52,22 +45,10 @@ def save_performance(synthesis: SynthesisService, sid: str, v: Vocabulary,
     Returns:
         The file's name and the API's answer.
     """
-    motion = to_motion(perf.values, v)
-    folder = synthesis.folder(sid)
-    folder.mkdir(exist_ok=True)
-    suffix = ".bvh" if motion.skeleton is not None else ".csv"
-    name = f"program-{secrets.token_hex(4)}{suffix}"
-    part = folder / f".{name}"
-    try:
-        save_motion(motion, part)
-        os.replace(part, folder / name)
-    finally:
-        part.unlink(missing_ok=True)
-    label = "; ".join(perf.labels)
-    meta = {"name": name, "primitive": None, "behavior": None, "label": label,
-            "program": program, "frames": int(len(perf.values)), "fps": float(v.fps),
-            "reached_end": bool(perf.reached_end), "created": time.time()}
-    atomic_write_text(folder / f"{name}.json", json.dumps(meta) + "\n")
+    name = synthesis.write(sid, v, perf.values, "program",
+                           {"primitive": None, "behavior": None,
+                            "label": "; ".join(perf.labels), "program": program,
+                            "reached_end": bool(perf.reached_end)})
     body = {"channels": list(v.channels), "fps": v.fps,
             "values": np.round(perf.values, 6).tolist(),
             "primitives": perf.primitives.tolist(), "steps": perf.steps.tolist(),

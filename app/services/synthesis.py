@@ -11,6 +11,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+import numpy.typing as npt
 
 from app.services.store import SYNTHESIZED, SessionNotFound
 from app.services.vocab_service import VocabularyService
@@ -80,12 +81,27 @@ class SynthesisService:
             The file's name and the API's answer (channels, fps, values per frame, the
             primitive of each frame, whether the end region was reached).
         """
-        motion = to_motion(synth.values, v)
+        label = v.primitive_names[primitive] if primitive is not None else \
+            v.behavior_names[behavior]  # type: ignore[index]
+        name = self.write(sid, v, synth.values,
+                          f"P{primitive}" if primitive is not None else f"B{behavior}",
+                          {"primitive": primitive, "behavior": behavior, "label": label,
+                           "seed": seed, "reached_end": bool(synth.reached_end)})
+        body = {"channels": list(v.channels), "fps": v.fps,
+                "values": np.round(synth.values, 6).tolist(),
+                "primitives": synth.primitives.tolist(), "reached_end": synth.reached_end}
+        return name, body
+
+    def write(self, sid: str, v: Vocabulary, values: npt.NDArray[np.float64], stem: str,
+              note: dict[str, Any]) -> str:
+        """Write (T, D) ``values`` of vocabulary ``v`` in the session's ``synthesized/``
+        folder as ``STEM-XXXXXXXX.bvh`` (``.csv`` without a skeleton) with ``note`` (plus
+        name, frames, fps, created) in a ``.json`` beside it; returns the file's name."""
+        motion = to_motion(values, v)
         folder = self.folder(sid)
         folder.mkdir(exist_ok=True)
-        what = f"P{primitive}" if primitive is not None else f"B{behavior}"
         suffix = ".bvh" if motion.skeleton is not None else ".csv"
-        name = f"{what}-{secrets.token_hex(4)}{suffix}"
+        name = f"{stem}-{secrets.token_hex(4)}{suffix}"
         # The motion under a hidden name first: a listing never offers a half-written file.
         part = folder / f".{name}"
         try:
@@ -93,16 +109,10 @@ class SynthesisService:
             os.replace(part, folder / name)
         finally:
             part.unlink(missing_ok=True)
-        label = v.primitive_names[primitive] if primitive is not None else \
-            v.behavior_names[behavior]  # type: ignore[index]
-        meta = {"name": name, "primitive": primitive, "behavior": behavior, "label": label,
-                "seed": seed, "frames": int(len(synth.values)), "fps": float(v.fps),
-                "reached_end": bool(synth.reached_end), "created": time.time()}
+        meta = {"name": name, **note, "frames": int(len(values)), "fps": float(v.fps),
+                "created": time.time()}
         atomic_write_text(folder / f"{name}.json", json.dumps(meta) + "\n")
-        body = {"channels": list(v.channels), "fps": v.fps,
-                "values": np.round(synth.values, 6).tolist(),
-                "primitives": synth.primitives.tolist(), "reached_end": synth.reached_end}
-        return name, body
+        return name
 
     def folder(self, sid: str) -> Path:
         return self.vocab.store.folder(sid) / SYNTHESIZED

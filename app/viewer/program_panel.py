@@ -38,7 +38,8 @@ def populate_program_tab(state: ClientState,
 def show_synthesis(viewer: Any, state: ClientState, values: np.ndarray, vocab: Vocabulary,
                    label: str, *, physics: bool = True) -> str:
     """Play ``values`` (F, d) on the synthesis humanoid (or as the stick figure beside the
-    exemplar), as the Synthesize button does; what was shown, for the panel's note. Runs on
+    exemplar), for the Synthesize button and the skill panels; what was shown, for the
+    panel's note. Runs on
     the viewer's worker thread. ``physics``: follow the preview's physics setting (off for
     re-synthesis while a slider is dragged)."""
     if viewer._humanoid_on(state):
@@ -48,7 +49,8 @@ def show_synthesis(viewer: Any, state: ClientState, values: np.ndarray, vocab: V
             q = None
         if q is not None:
             state.gui["synth_frames"] = None
-            # A new figure each time, as the synthesis panel does (reused handles die).
+            # A new figure each time: removing "/synth" leaves the old figure's handles
+            # dead, and reusing them failed every second synthesis in a tab.
             viewer._hide_humanoid(state, "synth")
             state.client.scene.remove_by_name("/synth")
             q = segment_qpos(q, 0, len(q))

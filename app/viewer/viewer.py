@@ -34,13 +34,11 @@ from app.viewer.humanoid_panel import (
 )
 from app.viewer.markup import text
 from app.viewer.playback_panel import bones, draw_figure, figure_frames
-from app.viewer.program_panel import populate_program_tab, run_program
+from app.viewer.program_panel import populate_program_tab, run_program, show_synthesis
 from app.viewer.state import FIGURE_OFFSET, ClientState, label_colours
 from app.viewer.synthesis_panel import (
-    SYNTH_SHIFT,
     fill_synthesis_choices,
     populate_synthesis_tab,
-    synthesised_figure,
 )
 from app.viewer.timeline_panel import (
     SPEEDS,
@@ -48,7 +46,6 @@ from app.viewer.timeline_panel import (
     segment_edit_at,
     update_timeline,
 )
-from core.vocab.export import to_motion
 
 __all__ = ["Viewer", "ViewerError"]
 
@@ -516,34 +513,13 @@ class Viewer:
             return
         if self._humanoid_on(state):
             state.gui["synth_info"].content = "retargeting to the humanoid…"
-            try:
-                q = motion_qpos(self.geometry().model, to_motion(synth.values, vocab))
-            except P2V_ERRORS:
-                q = None
-            if q is not None:
-                state.gui["synth_frames"] = None
-                # A new figure each time: removing "/synth" leaves the old figure's handles
-                # dead, and reusing them failed every second synthesis in a tab.
-                self._hide_humanoid(state, "synth")
-                state.client.scene.remove_by_name("/synth")
-                q = self._preview(state, segment_qpos(q, 0, len(q)), vocab.fps)
-                state.gui["synth_frame"] = 0
-                self._show_humanoid(state, "synth", q, FIGURE_OFFSET + SYNTH_SHIFT, vocab.fps,
-                                    label=f"synthesis: {choice}")
-                state.gui["synth_info"].content = (
-                    f"Synthesised {text(choice)} on the humanoid: {len(q)} frames, end region "
-                    f"{'reached' if synth.reached_end else 'not reached'}"
-                    + (f", from segment {max(state.selected)}" if state.selected else ""))
-                return
-        self._hide_humanoid(state, "synth")
-        fig = synthesised_figure(synth.values, vocab)
-        if fig is None:
+        where = show_synthesis(self, state, synth.values, vocab, f"synthesis: {choice}")
+        if where.startswith("not shown"):
             state.gui["synth_info"].content = "This vocabulary has no skeleton to show."
             return
-        state.gui["synth_frames"], state.gui["synth_bones"] = fig
-        state.gui["synth_frame"] = 0
         state.gui["synth_info"].content = (
-            f"Synthesised {text(choice)}: {len(synth.values)} frames, end region "
+            f"Synthesised {text(choice)}{' on the humanoid' if where == 'on the humanoid' else ''}"
+            f": {len(synth.values)} frames, end region "
             f"{'reached' if synth.reached_end else 'not reached'}"
             + (f", from segment {max(state.selected)}" if state.selected else ""))
 
