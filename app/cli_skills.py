@@ -92,7 +92,7 @@ def cmd_perform(args: argparse.Namespace) -> int:
 
 def _physics(motion: Any, args: argparse.Namespace, bar: Any) -> str:
     """Track the performance with the MuJoCo humanoid under physics; write its qpos."""
-    from core.io._text import atomic_write_bytes
+    from core.io import atomic_write_bytes
     from core.sim import load_humanoid, retarget, track
 
     bar(0.6, "retargeting to the humanoid")
