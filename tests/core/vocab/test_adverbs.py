@@ -34,8 +34,9 @@ def test_a_held_out_exemplar_is_reproduced_at_its_coordinates():
 
 def test_coordinates_are_in_standard_deviations():
     emb, traj = arc_grid()
-    space = AdverbSpace.from_interpolator(PrimitiveInterpolator.from_exemplars(emb, traj, max_dims=2),
-                                          length=40)
+    space = AdverbSpace.from_interpolator(
+        PrimitiveInterpolator.from_exemplars(emb, traj, max_dims=2),
+        length=40)
     u = space.exemplar_coordinates()
     assert space.n_axes == 2
     np.testing.assert_allclose(u.mean(axis=0), 0, atol=1e-9)
@@ -48,8 +49,9 @@ def test_coordinates_are_in_standard_deviations():
 @pytest.mark.parametrize("axis, channel", [(0, 0), (1, 1)])
 def test_moving_along_an_axis_changes_its_main_joint_monotonically(axis, channel):
     emb, traj = arc_grid()
-    space = AdverbSpace.from_interpolator(PrimitiveInterpolator.from_exemplars(emb, traj, max_dims=2),
-                                          length=40)
+    space = AdverbSpace.from_interpolator(
+        PrimitiveInterpolator.from_exemplars(emb, traj, max_dims=2),
+        length=40)
     assert space.main_channel(axis) == channel
     steps = np.linspace(-2, 2, 9)
     peaks = []
@@ -67,7 +69,8 @@ def test_moving_along_an_axis_changes_its_main_joint_monotonically(axis, channel
 
 def test_bad_coordinates_say_what_was_expected():
     emb, traj = arc_grid()
-    space = AdverbSpace.from_interpolator(PrimitiveInterpolator.from_exemplars(emb, traj, max_dims=2),
+    space = AdverbSpace.from_interpolator(
+        PrimitiveInterpolator.from_exemplars(emb, traj, max_dims=2),
                                           length=40, primitive=3)
     with pytest.raises(ParameterError, match=r"^primitive 3 has 2 adverb axes; got 3 "
                                              r"coordinates \(1,0,2\)\.$"):
@@ -84,7 +87,8 @@ def test_bad_coordinates_say_what_was_expected():
 
 def test_the_neighbourhood_surrounds_the_point():
     emb, traj = arc_grid()
-    space = AdverbSpace.from_interpolator(PrimitiveInterpolator.from_exemplars(emb, traj, max_dims=2),
+    space = AdverbSpace.from_interpolator(
+        PrimitiveInterpolator.from_exemplars(emb, traj, max_dims=2),
                                           length=30)
     ring = space.neighbourhood([0.4, -0.3], radius=0.2, count=8)
     assert ring.shape == (9, 30, 3)
