@@ -258,9 +258,9 @@ class CaptureParams(ParamTable):
                         help="follow a chain a frame lacks from the frames around it into "
                         "that frame's skeleton curve before interpolating it")
     refine: bool = param(True, Options((False, True)),
-                         help="fit the common model to the volume of a frame whose reading "
-                         "failed, tracked from the frame before (off: --no-refine, its "
-                         "chains interpolated from the frames around it)")
+                         help="a frame whose reading failed has the common model fitted to "
+                         "its volume, tracked from the frame before (on by default; off: "
+                         "its chains are interpolated from the frames around it)")
 
 
 @dataclass(frozen=True)
