@@ -25,7 +25,7 @@ from core._validation import check_is_fitted
 from core.errors import DataError, ParameterError
 from core.vocab.flow import FlowField
 from core.vocab.forward import ForwardModels, Synthesis
-from core.vocab.program import END_PHASE
+from core.vocab.synthesis import END_PHASE
 
 __all__ = ["BehaviorFlow", "GLIDE"]
 

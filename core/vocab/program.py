@@ -44,6 +44,7 @@ from core.errors import DataError, ParameterError
 from core.vocab.adverbs import AdverbSpace
 from core.vocab.flow import FlowField
 from core.vocab.forward import ForwardModels
+from core.vocab.synthesis import END_PHASE, run_primitive
 from core.vocab.vocabulary import Vocabulary
 
 __all__ = ["ProgramError", "ProgramSyntaxError", "UnreachableStep", "StepSpec", "Program",
@@ -63,9 +64,6 @@ JOIN_STEPS = 0.5
 of its sampled trajectories (or of the weighted mean of the nearest starts). Approaching
 the primitive's mean start posture instead made transitions longer and the largest switch
 step of 200 programs over the demo vocabulary 5.3 median steps (3.5 with the nearest)."""
-END_PHASE = 0.9
-"""Share of a primitive's time after which arriving in its end region ends it (the value
-:mod:`core.vocab.forward` uses, so a step ends where ``p2v synthesize`` would end it)."""
 MAX_REPEAT = 1000
 """Most repetitions of one step."""
 MAX_STEPS = 1000
@@ -497,18 +495,9 @@ def _approach(f: _Field, x: npt.NDArray[np.float64], speed: float, top: float,
 def _run(f: _Field, x: npt.NDArray[np.float64], pull: float, max_frames: int
          ) -> tuple[list[npt.NDArray[np.float64]], bool]:
     """Postures after ``x`` integrating the field from phase 0 to its end region (the loop
-    of :meth:`ForwardModels.synthesize`)."""
-    out: list[npt.NDArray[np.float64]] = []
-    phase = 0.0
-    for _ in range(max_frames - 1):
-        nxt, dp = f.flow.step(x[None], np.array([phase]), pull)
-        x = nxt[0]
-        phase = min(1.0, phase + float(dp[0]))
-        out.append(x)
-        near_end = phase > END_PHASE and f.end_tree.query(x)[0] <= f.end_radius
-        if phase >= 1.0 - 0.5 / f.length or near_end:
-            return out, True
-    return out, False
+    of :meth:`ForwardModels.synthesize`), and whether it was reached."""
+    out, reached = run_primitive(f, x, 0.0, max_frames, pull)
+    return out[1:], reached
 
 
 def perform(program: Program | str | Sequence[Step], models: ForwardModels,

@@ -14,6 +14,7 @@ trajectories); a behaviour runs its primitives one after another.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Protocol
 
 import numpy as np
 import numpy.typing as npt
@@ -132,7 +133,21 @@ def build_primitive_models(vocab: Vocabulary, use: npt.NDArray[np.int64],
     return models
 
 
-def run_primitive(m: PrimitiveModel, x: npt.NDArray[np.float64], phase: float,
+class Integrable(Protocol):
+    """What :func:`run_primitive` integrates: a flow field and its end region (a
+    :class:`PrimitiveModel`, or a skill program's field around adverb coordinates)."""
+
+    @property
+    def flow(self) -> FlowField: ...
+    @property
+    def end_tree(self) -> cKDTree: ...
+    @property
+    def end_radius(self) -> float: ...
+    @property
+    def length(self) -> int: ...
+
+
+def run_primitive(m: Integrable, x: npt.NDArray[np.float64], phase: float,
                   max_frames: int, pull: float
                   ) -> tuple[list[npt.NDArray[np.float64]], bool]:
     """Postures (each (d,), radians) from ``x`` at ``phase`` along ``m``'s flow, at most
