@@ -137,7 +137,10 @@ def test_a_capture_whose_derive_fails_keeps_derive_viewer_and_bvh(server, tiny_s
         hint = row.locator("[data-field=hint]").inner_text()
         assert hint.startswith("A vocabulary needs at least 6 segments") and "1.2 s" in hint
         assert row.locator("[data-field=motion]").inner_text().endswith("· 4 frames · 10 fps")
-        assert row.locator("button[data-action=derive]").is_enabled()
+        # The session's outcome is written before its job shows as finished, so the row
+        # can read "failed" one refresh before its buttons are free again.
+        playwright.expect(row.locator("button[data-action=derive]")).to_be_enabled(
+            timeout=30_000)
         assert row.locator("button[data-action=capture]").inner_text() == "Capture again"
         sid = row.get_attribute("data-session")
         viewer = row.locator("a[data-action=viewer]")
