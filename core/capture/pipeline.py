@@ -137,7 +137,8 @@ def _at_edge(points: npt.NDArray[np.float64], bounds: npt.NDArray[np.float64],
 def frame_outcome(volume: Volume | None, bounds: npt.ArrayLike | None,
                   nss: NonlinearSphericalShells, kinematics: FrameKinematics,
                   keep: frozenset[str] = frozenset(),
-                  upright: FrameKinematics | None = None) -> FrameOutcome:
+                  upright: FrameKinematics | None = None, cloud: bool = True
+                  ) -> FrameOutcome:
     """The per-frame stages after carving: the curve and the frame model of a volume.
 
     Args:
@@ -145,6 +146,8 @@ def frame_outcome(volume: Volume | None, bounds: npt.ArrayLike | None,
         bounds: (2, 3) capture volume in [m]; a frame with much of its volume on the sides
             or top is bad ("outside"), a chain ending there is left out. None: no test.
         upright: a second reading of the frame (``FrameOutcome.upright``), or None.
+        cloud: keep the volume's surface and occupancy (``FrameOutcome.cloud``), which
+            the refinement of hard frames needs.
     """
     if volume is None:
         return FrameOutcome(None, "empty: no voxel survived carving")
@@ -177,13 +180,13 @@ def frame_outcome(volume: Volume | None, bounds: npt.ArrayLike | None,
     seconds["kinematic"] = time.perf_counter() - t
     model = models[0]
     t = time.perf_counter()
-    cloud = cloud_of(volume)
+    surface = cloud_of(volume) if cloud else None
     seconds["cloud"] = time.perf_counter() - t
     return FrameOutcome(model, "ok" if model.complete else model.note,
                         volume if "volumes" in keep else None,
                         curve if "curves" in keep else None, seconds,
                         (curve.nodes, curve.edges), models[1] if len(models) > 1 else None,
-                        cloud)
+                        surface)
 
 
 def _same_legs(a: FrameModel | None, b: FrameModel | None) -> bool | None:
@@ -262,7 +265,7 @@ def _run(frame: int) -> FrameOutcome:
         volume = None
     t_carve = time.perf_counter() - t
     out = frame_outcome(volume, st["carver"].bounds, st["nss"], st["kinematics"], st["keep"],
-                        st["upright"])
+                        st["upright"], st["refine"])
     out.seconds.update(masks=t_masks, carve=t_carve)
     return out
 
@@ -405,7 +408,8 @@ def capture(session: CaptureSession, frames: Iterable[int] | None = None, resolu
         upright = copy.copy(_kinematics)
         upright.topology = False
     _STATE.update(session=session, carver=carver, nss=nss or NonlinearSphericalShells(),
-                  kinematics=_kinematics, keep=keep, min_views=min_views, upright=upright)
+                  kinematics=_kinematics, keep=keep, min_views=min_views, upright=upright,
+                  refine=refine)
     outcomes: list[FrameOutcome] = []
 
     def tick(out: FrameOutcome) -> None:

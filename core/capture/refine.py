@@ -55,11 +55,10 @@ from threadpoolctl import threadpool_limits
 from core._validation import Interval, check_params
 from core.capture.carve import Volume
 from core.capture.errors import CaptureError
+from core.capture.reapply import MIN_BONE  # a joint this near its parent moves with it
 
 __all__ = ["Cloud", "Refinement", "VolumeRefiner", "cloud_of"]
 
-MIN_BONE = 0.01
-"""A joint closer than this [m] to its parent (the arms' bases at the neck) moves with it."""
 RATE = 30.0
 """Frame rate [Hz] at which ``temporal`` weighs a frame's displacement as given."""
 RADIUS_FRAMES = 12
