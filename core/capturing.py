@@ -113,14 +113,15 @@ def write_session(session: CaptureSession, out: str | os.PathLike[str]) -> Path:
     tmp = dest.parent / f".{dest.name}.partial"
     shutil.rmtree(tmp, ignore_errors=True)
     tmp.mkdir(parents=True)
-    for i, cam in enumerate(session.cameras):
+    for cam in session.cameras:
         (tmp / cam.name).mkdir()
         (tmp / f"{cam.name}_masks").mkdir()
-        for f in range(session.n_frames):
+    for f in range(session.n_frames):
+        masks = session.masks(f)  # every camera's at once: computed once per frame
+        for i, cam in enumerate(session.cameras):
             cv2.imwrite(str(tmp / cam.name / f"{f + 1:06d}.png"), session.image(i, f))
-        for f in range(session.n_frames):
             cv2.imwrite(str(tmp / f"{cam.name}_masks" / f"{f + 1:06d}.png"),
-                        session.masks(f)[i].astype("uint8") * 255)
+                        masks[i].astype("uint8") * 255)
     write_calibration(session.cameras, tmp / "calibration.toml")
     if dest.exists():
         dest.rmdir()
