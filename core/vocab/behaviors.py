@@ -164,8 +164,19 @@ def _neg_loglik(z: npt.NDArray[np.float64], mean: npt.NDArray[np.float64],
     return ret
 
 
+def _file_spans(n: int, starts: npt.ArrayLike | None
+                ) -> tuple[npt.NDArray[np.int64], npt.NDArray[np.int64]]:
+    """(T,) first frame and stop frame of the file each of ``n`` frames lies in (one file
+    when ``starts`` is None)."""
+    s = np.array([0] if starts is None else starts, dtype=np.int64)
+    f = np.searchsorted(s, np.arange(n), side="right") - 1
+    stop = np.r_[s[1:], n]
+    return s[f], stop[f]
+
+
 def refine_boundaries(frame_labels: npt.ArrayLike, features: npt.ArrayLike, fps: float,
-                      window_s: float, entry_s: float = ENTRY_S) -> npt.NDArray[np.int64]:
+                      window_s: float, entry_s: float = ENTRY_S,
+                      starts: npt.ArrayLike | None = None) -> npt.NDArray[np.int64]:
     """Move each behaviour boundary to the best frame within ``window_s`` of it.
 
     Segment edges are only as fine as the segmentation; each boundary between behaviours X
@@ -179,6 +190,9 @@ def refine_boundaries(frame_labels: npt.ArrayLike, features: npt.ArrayLike, fps:
     standing): the split gives it to the side it is less unlike, usually X. When the frames
     around a boundary that lie outside both behaviours (:func:`_entries`) span at least
     ``entry_s`` seconds, the boundary moves back to where they begin; 0 turns this off.
+
+    ``starts`` (F,) first frame of each file of a collection: a file's end is no boundary
+    to move, and no window reaches into another file.
     """
     fl = np.asarray(frame_labels, dtype=np.int64)
     f = np.asarray(features, dtype=np.float64)
@@ -192,13 +206,15 @@ def refine_boundaries(frame_labels: npt.ArrayLike, features: npt.ArrayLike, fps:
     typical = {int(b): float(np.quantile(_neg_loglik(z[fl == b], means[b], spread[b]),
                                          _TYPICAL)) for b in ids}
     w = max(1, int(window_s * fps))
-    cuts = np.flatnonzero((fl[1:] != fl[:-1]) & (fl[1:] >= 0) & (fl[:-1] >= 0)) + 1
+    first, stop = _file_spans(len(fl), starts)
+    cuts = np.flatnonzero((fl[1:] != fl[:-1]) & (fl[1:] >= 0) & (fl[:-1] >= 0)
+                          & (first[1:] == first[:-1])) + 1
     out = fl.copy()
     for k, e in enumerate(cuts):
         x, y = int(fl[e - 1]), int(fl[e])
         # The window stays clear of the neighbouring boundaries so runs keep their order.
-        lo = (cuts[k - 1] + e) // 2 if k > 0 else 0
-        hi = (e + cuts[k + 1]) // 2 if k + 1 < len(cuts) else len(fl)
+        lo = max((cuts[k - 1] + e) // 2 if k > 0 else 0, int(first[e]))
+        hi = min((e + cuts[k + 1]) // 2 if k + 1 < len(cuts) else len(fl), int(stop[e]))
         a, b = max(lo, e - w), min(hi, e + w)
         dx = _neg_loglik(z[a:b], means[x], spread[x])
         dy = _neg_loglik(z[a:b], means[y], spread[y])
@@ -210,7 +226,7 @@ def refine_boundaries(frame_labels: npt.ArrayLike, features: npt.ArrayLike, fps:
         out[a:c] = x
         out[c:b] = y
     if entry_s > 0 and len(cuts):
-        out = _entries(out, z, entry_s * fps)
+        out = _entries(out, z, entry_s * fps, starts)
     return out
 
 
@@ -226,21 +242,22 @@ def _robust_model(z: npt.NDArray[np.float64]) -> tuple[npt.NDArray[np.float64],
     return med, sd, float(q3 + _FENCE * (q3 - q1))
 
 
-def _entries(labels: npt.NDArray[np.int64], z: npt.NDArray[np.float64], min_frames: float
-             ) -> npt.NDArray[np.int64]:
+def _entries(labels: npt.NDArray[np.int64], z: npt.NDArray[np.float64], min_frames: float,
+             starts: npt.ArrayLike | None = None) -> npt.NDArray[np.int64]:
     """``labels`` with each boundary X -> Y moved back to the start of the frames around it
     that lie outside both X and Y (beyond each one's fence), when those frames span at least
     ``min_frames``: a movement of its own at the hand-over is the entry into Y. Shorter
     stretches are hand-overs and keep the boundary where the likelihoods put it."""
     ids = np.unique(labels[labels >= 0])
     models = {int(b): _robust_model(z[labels == b]) for b in ids}
+    first, stop = _file_spans(len(labels), starts)
     cuts = np.flatnonzero((labels[1:] != labels[:-1]) & (labels[1:] >= 0)
-                          & (labels[:-1] >= 0)) + 1
+                          & (labels[:-1] >= 0) & (first[1:] == first[:-1])) + 1
     out = labels.copy()
     for k, e in enumerate(cuts):
         x, y = int(labels[e - 1]), int(labels[e])
-        lo = (cuts[k - 1] + e) // 2 if k > 0 else 0
-        hi = (e + cuts[k + 1]) // 2 if k + 1 < len(cuts) else len(labels)
+        lo = max((cuts[k - 1] + e) // 2 if k > 0 else 0, int(first[e]))
+        hi = min((e + cuts[k + 1]) // 2 if k + 1 < len(cuts) else len(labels), int(stop[e]))
         mx, sx, fx = models[x]
         my, sy, fy = models[y]
         # Going back from the boundary: frames of X outside X; going on: frames of Y
@@ -305,7 +322,8 @@ def _recurring(labels: npt.NDArray[np.int64], embedding: npt.NDArray[np.float64]
 def derive_behaviors(primitives: npt.ArrayLike, embedding: npt.ArrayLike, bounds: npt.ArrayLike,
                      features: npt.ArrayLike, fps: float, *, c_ctn: float, c_atn: float,
                      c_offset: float, n_components: int, min_run_s: float, refine_s: float,
-                     max_levels: int = 5, entry_s: float = ENTRY_S) -> BehaviorResult:
+                     max_levels: int = 5, entry_s: float = ENTRY_S,
+                     starts: npt.ArrayLike | None = None) -> BehaviorResult:
     """Behaviours, refined frame labels and the higher meta levels.
 
     Args:
@@ -315,6 +333,8 @@ def derive_behaviors(primitives: npt.ArrayLike, embedding: npt.ArrayLike, bounds
         features: (T, D) the vocabulary's channels per frame (for boundary refinement).
         fps: frame rate in [Hz].
         entry_s: see :func:`refine_boundaries`.
+        starts: (F,) first frame of each file of a collection (None: one motion): no
+            segment of one file is the temporal neighbour of one in the next.
     """
     prim = np.asarray(primitives, dtype=np.int64)
     emb = np.asarray(embedding, dtype=np.float64)
@@ -323,6 +343,10 @@ def derive_behaviors(primitives: npt.ArrayLike, embedding: npt.ArrayLike, bounds
     dur = (b[:, 1] - b[:, 0]) / fps
     kw: dict[str, Any] = dict(c_ctn=c_ctn, c_atn=c_atn, c_offset=c_offset,
                               n_components=n_components)
+    fs = None if starts is None else np.asarray(starts, dtype=np.int64)
+    if fs is not None and len(fs) > 1:
+        f = np.searchsorted(fs, b[:, 0], side="right") - 1
+        kw["breaks"] = np.r_[f[1:] != f[:-1], True]
     beh, st = meta_level(_recurring(prim, emb), emb, **kw)
     beh = absorb_short_runs(beh, dur, min_run_s)
     meta_emb = st.embedding_ if st is not None else np.zeros((len(prim), n_components))
@@ -331,7 +355,7 @@ def derive_behaviors(primitives: npt.ArrayLike, embedding: npt.ArrayLike, bounds
         frames[a:e] = beh[s]
     if refine_s > 0 and beh.max() > 0:
         outside = frames < 0  # frames between given segments (bounds edited by hand)
-        frames = refine_boundaries(frames, feats, fps, refine_s, entry_s)
+        frames = refine_boundaries(frames, feats, fps, refine_s, entry_s, starts)
         frames[outside] = -1
     levels: list[npt.NDArray[np.int64]] = []
     cur = beh

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import time
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
@@ -26,6 +26,13 @@ from core.vocab.features import extent_weights, repair_nans, up_axis, vocabulary
 from core.vocab.normalize import time_normalise
 from core.vocab.primitives import cluster_primitives, renumber, unassign_rare
 from core.vocab.segment import Segmentation, Segmenter, check_bounds, min_segment_frames
+from core.vocab.sources import (
+    SourceFile,
+    check_files,
+    check_within_files,
+    file_starts,
+    segment_breaks,
+)
 from core.vocab.vocabulary import Vocabulary, default_names
 from core.vocab.windows import WindowBehaviors
 
@@ -73,8 +80,8 @@ def sharing_groups(labels: np.ndarray, primitives: np.ndarray, share: float, *,
 
 
 def recurring_groups(labels: np.ndarray, durations: np.ndarray, *, n_labels: int,
-                     min_count: int = MIN_RECURRENCE, max_phase_s: float = MAX_PHASE_S
-                     ) -> np.ndarray:
+                     min_count: int = MIN_RECURRENCE, max_phase_s: float = MAX_PHASE_S,
+                     breaks: np.ndarray | None = None) -> np.ndarray:
     """(n_labels,) int64 group of each behaviour label: two labels that hand over to each
     other at least ``min_count`` times in runs shorter than ``max_phase_s`` are phases of
     one behaviour, as the meta level's recurring transitions are: a cycle of three
@@ -85,15 +92,19 @@ def recurring_groups(labels: np.ndarray, durations: np.ndarray, *, n_labels: int
     Args:
         labels: (S,) int behaviour of each segment, in time order.
         durations: (S,) segment durations in [s].
+        breaks: (S,) bool, True where segment i + 1 lies in another file of a collection
+            (a run ends there, and no hand-over is counted across it).
     """
     group = np.arange(n_labels)
+    cut = np.zeros(len(labels), dtype=bool) if breaks is None else \
+        np.asarray(breaks, dtype=bool)
     while True:
         lab = group[labels]
-        starts = np.flatnonzero(np.r_[True, lab[1:] != lab[:-1]])
+        starts = np.flatnonzero(np.r_[True, (lab[1:] != lab[:-1]) | cut[:-1]])
         runs = lab[starts]
         length = np.add.reduceat(durations, starts) if len(starts) else np.zeros(0)
         short = length < max_phase_s
-        both = short[:-1] & short[1:]
+        both = short[:-1] & short[1:] & ~cut[starts[1:] - 1]
         counts = np.zeros((n_labels, n_labels), dtype=np.int64)
         np.add.at(counts, (runs[:-1][both], runs[1:][both]), 1)
         join = counts >= min_count
@@ -108,7 +119,8 @@ def window_behaviors(features: np.ndarray, bounds: np.ndarray, fps: float, *, wi
                      parsimony: float, k_max: int, min_run_s: float, n_components: int,
                      primitives: np.ndarray | None = None, share: float = 1.0,
                      refine_s: float = 0.0, weights: np.ndarray | None = None,
-                     entry_s: float = ENTRY_S) -> BehaviorResult:
+                     entry_s: float = ENTRY_S, starts: np.ndarray | None = None
+                     ) -> BehaviorResult:
     """Behaviours of :class:`~core.vocab.windows.WindowBehaviors` as a
     :class:`~core.vocab.behaviors.BehaviorResult`.
 
@@ -123,16 +135,21 @@ def window_behaviors(features: np.ndarray, bounds: np.ndarray, fps: float, *, wi
     segments fall into the few coarse primitives of a recombined performance (0.91 against
     0.99 without); weighting the channels by the body beyond their joint joins the walks
     without it, so ``share`` is 1 by default.
+
+    ``starts`` (F,) first frame of each file of a collection (None: one motion): windows,
+    runs and boundaries stay within a file.
     """
     wb = WindowBehaviors(width_s=width_s, parsimony=parsimony, k_max=k_max,
-                         min_run_s=min_run_s).fit(features, fps=fps, weights=weights)
+                         min_run_s=min_run_s).fit(features, fps=fps, weights=weights,
+                                                  starts=starts)
     frames = wb.labels_
     seg = np.array([np.bincount(frames[a:b]).argmax() for a, b in bounds], dtype=np.int64)
     if primitives is not None and share < 1.0:
         to = sharing_groups(seg, primitives, share, n_labels=int(frames.max()) + 1)
         seg, frames = to[seg], to[frames]
     to = recurring_groups(seg, (bounds[:, 1] - bounds[:, 0]) / fps,
-                          n_labels=int(frames.max()) + 1)
+                          n_labels=int(frames.max()) + 1,
+                          breaks=None if starts is None else segment_breaks(bounds, starts))
     seg, frames = to[seg], to[frames]
     seg_r = renumber(seg)
     # Frames keep their own (finer) boundaries; a behaviour that is the majority of no
@@ -146,7 +163,7 @@ def window_behaviors(features: np.ndarray, bounds: np.ndarray, fps: float, *, wi
     if refine_s > 0 and frames.max() > 0:
         # A window straddling a hand-over describes neither side: move each boundary to
         # the frame that best splits its neighbourhood (as the meta level does).
-        frames = refine_boundaries(frames, features, fps, refine_s, entry_s)
+        frames = refine_boundaries(frames, features, fps, refine_s, entry_s, starts)
         frames = np.where(of_segment >= 0, frames, -1)  # gaps stay outside every behaviour
     mid = np.minimum((bounds[:, 0] + bounds[:, 1]) // 2 // wb.step_, len(wb.descriptors_) - 1)
     d = wb.descriptors_[mid] - wb.descriptors_[mid].mean(axis=0)
@@ -248,8 +265,8 @@ class VocabularyLearner:
         return DeriveParams(**self.get_params())
 
     def fit(self, motion: Motion, y: object = None, *, bounds: npt.ArrayLike | None = None,
-            progress: Progress | None = None, source: dict[str, Any] | None = None
-            ) -> VocabularyLearner:
+            progress: Progress | None = None, source: dict[str, Any] | None = None,
+            files: Sequence[SourceFile] | None = None) -> VocabularyLearner:
         """Derive the vocabulary of ``motion``.
 
         Args:
@@ -261,8 +278,14 @@ class VocabularyLearner:
                 by hand may be long). Gaps belong to no segment.
             progress: called with the fraction done and what is happening.
             source: where the motion came from, kept in the vocabulary.
+            files: the files of a collection, one after another in ``motion``
+                (:func:`core.vocab.collection.collect`); each is segmented on its own,
+                and no segment, temporal neighbour, transition or window runs across the
+                end of one. None (or one file): ``motion`` is one performance.
         """
         p = self.check_params()
+        parts = check_files(files or (), motion.n_frames)
+        starts = file_starts(parts) if len(parts) > 1 else None
         report = progress or (lambda f, m: None)
         timings: dict[str, float] = {}
         t0 = time.perf_counter()
@@ -279,9 +302,10 @@ class VocabularyLearner:
         report(0.05, "segmenting")
         t = time.perf_counter()
         if bounds is None:
-            segmentation = Segmenter(method=p.method, min_len_s=p.min_len_s,
-                                     max_len_s=p.max_len_s,
-                                     smooth_s=p.smooth_s).fit(motion).segmentation_
+            segmenter = Segmenter(method=p.method, min_len_s=p.min_len_s,
+                                  max_len_s=p.max_len_s, smooth_s=p.smooth_s)
+            segmentation = segmenter.fit(motion).segmentation_ if starts is None else \
+                _segment_files(segmenter, motion, parts)
             bounds = segmentation.bounds
             if len(bounds) < MIN_SEGMENTS:
                 raise DataError(f"the motion ({motion.duration:.1f} s) splits into only "
@@ -292,6 +316,7 @@ class VocabularyLearner:
                 bounds, motion.n_frames, min_len=min_segment_frames(p.min_len_s,
                                                                     motion.fps)), "given")
             bounds = segmentation.bounds
+            check_within_files(bounds, parts)
             if len(bounds) < MIN_SEGMENTS:
                 raise DataError(f"{len(bounds)} segments given; a vocabulary needs at least "
                                 f"{MIN_SEGMENTS}: split some, or join fewer.")
@@ -303,8 +328,12 @@ class VocabularyLearner:
         if p.max_shift_s > 0:
             # Distances that boundary jitter does not change, as points (core.vocab.distance).
             shifts = boundary_shifts(p.max_shift_s, motion.fps)
+            limits = None
+            if starts is not None:  # an end moves within its own file
+                f = np.searchsorted(starts, bounds[:, 0], side="right") - 1
+                limits = np.stack([starts[f], np.r_[starts[1:], motion.n_frames][f]], axis=1)
             points = distance_points(segment_distances(feats.values, bounds, p.n_samples,
-                                                       shifts))
+                                                       shifts, limits))
         else:
             points = exemplars.reshape(len(exemplars), -1)
         timings["normalisation"] = time.perf_counter() - t
@@ -315,7 +344,9 @@ class VocabularyLearner:
                                            c_ctn=p.c_ctn, c_offset=p.c_offset,
                                            ctn_support=p.ctn_support,
                                            n_components=p.n_components, gap=p.gap,
-                                           threshold=p.threshold, n_jobs=p.n_jobs)
+                                           threshold=p.threshold, n_jobs=p.n_jobs,
+                                           breaks=None if starts is None else
+                                           segment_breaks(bounds, starts))
         clusters = prim  # sweep-and-prune's groups, before rare ones are dissolved
         if p.behaviors == "windows" and p.min_instances > 1:
             # The meta level needs every segment labelled; the windows do not.
@@ -335,12 +366,12 @@ class VocabularyLearner:
                                    primitives=clusters, share=p.share,
                                    refine_s=p.refine_s, entry_s=p.entry_s,
                                    weights=extent_weights(motion.skeleton, feats.channels,
-                                                          p.extent_weight))
+                                                          p.extent_weight), starts=starts)
         else:
             res = derive_behaviors(prim, st.embedding_, bounds, feats.values, motion.fps,
                                    c_ctn=p.c_ctn, c_atn=p.c_atn, c_offset=p.c_offset,
                                    n_components=p.n_components, min_run_s=p.min_run_s,
-                                   refine_s=p.refine_s, entry_s=p.entry_s)
+                                   refine_s=p.refine_s, entry_s=p.entry_s, starts=starts)
         timings["behaviors"] = time.perf_counter() - t
         n_p = max(int(prim.max()) + 1, 0)
         n_b = int(res.segment_labels.max()) + 1
@@ -352,13 +383,29 @@ class VocabularyLearner:
             behavior_embedding=res.embedding,
             behavior_names=default_names("behaviour", n_b), levels=res.levels,
             params=params, source=dict(source or {}, frames=motion.n_frames, fps=motion.fps),
-            skeleton=motion.skeleton, root_position=_root_position(motion, up))
+            skeleton=motion.skeleton, root_position=_root_position(motion, up),
+            files=parts if len(parts) > 1 else ())
         self.segmentation_ = segmentation
         self.st_isomap_ = st
         timings["total"] = time.perf_counter() - t0
         self.timings_ = timings
         report(1.0, "done")
         return self
+
+
+def _segment_files(segmenter: Segmenter, motion: Motion, files: Sequence[SourceFile]
+                   ) -> Segmentation:
+    """Each file of a collection segmented on its own, the bounds in the concatenation."""
+    out, methods = [], []
+    for f in files:
+        try:
+            seg = segmenter.fit(motion.frames(f.start, f.stop)).segmentation_
+        except DataError as e:
+            raise DataError(f"{f.name}: {e}") from None
+        out.append(seg.bounds + f.start)
+        methods.append(seg.method)
+    method = methods[0] if len(set(methods)) == 1 else "+".join(dict.fromkeys(methods))
+    return Segmentation(np.concatenate(out, axis=0), method)
 
 
 def learner_from_params(params: Mapping[str, Any], *, n_jobs: int = 1) -> VocabularyLearner:

@@ -41,7 +41,8 @@ def boundary_shifts(max_shift_s: float, fps: float, n_shifts: int = 5) -> npt.ND
 
 
 def segment_distances(values: npt.ArrayLike, bounds: npt.ArrayLike, n_samples: int,
-                      shifts: npt.ArrayLike) -> npt.NDArray[np.float64]:
+                      shifts: npt.ArrayLike, limits: npt.ArrayLike | None = None
+                      ) -> npt.NDArray[np.float64]:
     """(S, S) boundary-tolerant distances between the segments of a motion.
 
     Args:
@@ -50,6 +51,8 @@ def segment_distances(values: npt.ArrayLike, bounds: npt.ArrayLike, n_samples: i
         n_samples: frames per time-normalised segment.
         shifts: (V,) whole-frame moves tried at each end (:func:`boundary_shifts`); an end
             moves at most a quarter of its segment, and never past the motion's ends.
+        limits: (S, 2) [first, stop) frames each segment's ends may reach (the file it
+            lies in, in a collection, :mod:`core.vocab.sources`); None: the motion's.
 
     Returns:
         Symmetric, zero on the diagonal, at most the plain distance between the exemplars.
@@ -62,13 +65,16 @@ def segment_distances(values: npt.ArrayLike, bounds: npt.ArrayLike, n_samples: i
         raise DataError("segment distances need at least one segment and one shift.")
     base = time_normalise(v, b, n_samples).reshape(n_seg, -1)  # (S, F)
     quarter = np.maximum((b[:, 1] - b[:, 0]) // 4, 0)
+    lim = np.array([[0, n_t]] * n_seg, dtype=np.int64).reshape(-1, 2) if limits is None \
+        else np.asarray(limits, dtype=np.int64).reshape(-1, 2)
     variants = []
     for du in sh:
         for dv in sh:
             u = np.clip(du, -quarter, quarter)
             w = np.clip(dv, -quarter, quarter)
-            cut = np.stack([np.clip(b[:, 0] + u, 0, n_t - 2), b[:, 1] + w], axis=1)
-            cut[:, 1] = np.clip(cut[:, 1], cut[:, 0] + 2, n_t)
+            cut = np.stack([np.clip(b[:, 0] + u, lim[:, 0], lim[:, 1] - 2), b[:, 1] + w],
+                           axis=1)
+            cut[:, 1] = np.clip(cut[:, 1], cut[:, 0] + 2, lim[:, 1])
             variants.append(time_normalise(v, cut, n_samples).reshape(n_seg, -1))
     var = np.stack(variants, axis=1)  # (S, V^2, F)
     # |x_i - y_jk|^2 by one matrix product (BLAS) instead of S * S * V^2 subtractions.

@@ -77,7 +77,8 @@ def unassign_rare(labels: npt.ArrayLike, points: npt.ArrayLike, *, min_instances
 
 def cluster_primitives(points: npt.NDArray[np.float64], *, n_neighbors: int, c_ctn: float,
                        c_offset: float, n_components: int, gap: float,
-                       threshold: float | None, ctn_support: int = 0, n_jobs: int = 1
+                       threshold: float | None, ctn_support: int = 0, n_jobs: int = 1,
+                       breaks: npt.ArrayLike | None = None
                        ) -> tuple[npt.NDArray[np.int64], StIsomap, float]:
     """Primitive label of every segment.
 
@@ -88,12 +89,15 @@ def cluster_primitives(points: npt.NDArray[np.float64], *, n_neighbors: int, c_c
             of half of it separates groups and nothing inside one).
         threshold: an absolute threshold instead, in embedding units.
         ctn_support: spatial neighbours a CTN pair must share (``StIsomap``).
+        breaks: (S,) bool, True where segment i + 1 does not follow segment i (another
+            file of a collection); None: each follows the one before.
 
     Returns:
         (S,) int64 labels numbered by first appearance, the fitted ST-Isomap, the threshold.
     """
     st = StIsomap(n_neighbors=n_neighbors, n_components=n_components, c_ctn=c_ctn, c_atn=1.0,
-                  c_offset=c_offset, ctn_support=ctn_support, n_jobs=n_jobs).fit(points)
+                  c_offset=c_offset, ctn_support=ctn_support, n_jobs=n_jobs).fit(points,
+                                                                                breaks=breaks)
     thr = gap * st.scale_ if threshold is None else threshold
     labels = SweepAndPrune(threshold=thr).fit_predict(st.embedding_)
     geo = getattr(st, "geodesic_dist_", None)

@@ -35,6 +35,14 @@ from core.vocab.behaviors import derive_behaviors, primitive_sequence
 from core.vocab.features import extent_weights
 from core.vocab.primitives import transition_matrix
 from core.vocab.segment import min_segment_frames
+from core.vocab.sources import (
+    SourceFile,
+    check_files,
+    file_starts,
+    frame_files,
+    segment_breaks,
+    segment_files,
+)
 from core.vocab.windows import WindowClassifier
 
 if TYPE_CHECKING:
@@ -209,6 +217,10 @@ class Vocabulary:
     """The source motion's skeleton, so synthesised motion can be written as BVH."""
     root_position: tuple[float, float, float] | None = None
     """Median root position of the source motion in [m] (where synthesis stands)."""
+    files: tuple[SourceFile, ...] = ()
+    """The motion files of a collection, one after another in the frames (every frame
+    index above is one of their concatenation, :mod:`core.vocab.sources`); empty for a
+    vocabulary of one motion (:attr:`sources` names it)."""
 
     def __post_init__(self) -> None:
         for name, dtype in (("bounds", np.int64), ("exemplars", np.float64),
@@ -217,6 +229,7 @@ class Vocabulary:
                             ("frame_behaviors", np.int64), ("behavior_embedding", np.float64)):
             object.__setattr__(self, name, _ro(getattr(self, name), dtype))
         object.__setattr__(self, "levels", tuple(_ro(x, np.int64) for x in self.levels))
+        object.__setattr__(self, "files", check_files(self.files, self.n_frames))
         s = len(self.bounds)
         if not (len(self.exemplars) == len(self.embedding) == len(self.primitive_labels)
                 == len(self.behavior_labels) == s):
@@ -232,6 +245,38 @@ class Vocabulary:
     @property
     def n_segments(self) -> int:
         return int(len(self.bounds))
+
+    @property
+    def sources(self) -> tuple[SourceFile, ...]:
+        """The motion files the vocabulary was derived from: :attr:`files`, or the one
+        motion (named by ``source["file"]``) spanning every frame."""
+        if self.files:
+            return self.files
+        name = str(self.source.get("file", "motion"))
+        return (SourceFile(name, 0, max(self.n_frames, 1),
+                           float(self.source.get("fps", self.fps))),)
+
+    @property
+    def segment_file(self) -> npt.NDArray[np.int64]:
+        """(S,) int64 index in :attr:`sources` of the file each segment came from."""
+        return segment_files(self.bounds, file_starts(self.files))
+
+    @property
+    def breaks(self) -> npt.NDArray[np.bool_]:
+        """(S,) bool, True where segment i + 1 is not the one performed after segment i
+        (another file of a collection, and after the last segment)."""
+        return segment_breaks(self.bounds, file_starts(self.files))
+
+    def file_index(self, file: int | str) -> int:
+        """The index in :attr:`sources` of a file given by index or by name."""
+        names = [f.name for f in self.sources]
+        if isinstance(file, str) and file in names:
+            return names.index(file)
+        if isinstance(file, (int, np.integer)) and not isinstance(file, bool) and \
+                0 <= int(file) < len(names):
+            return int(file)
+        raise EditError(f"no file {file!r} in this vocabulary; its files are "
+                        f"{list(enumerate(names))}.")
 
     @property
     def n_primitives(self) -> int:
@@ -262,7 +307,9 @@ class Vocabulary:
     @property
     def transitions(self) -> npt.NDArray[np.float64]:
         """(P, P) float64 probability that primitive j follows primitive i."""
-        return transition_matrix(self.primitive_labels, self.n_primitives)
+        # Counted within each file: a collection's files were not performed in a row.
+        return transition_matrix(self.primitive_labels, self.n_primitives,
+                                 self.breaks if self.files else None)
 
     def classify_behaviors(self, values: npt.ArrayLike, fps: float | None = None
                            ) -> npt.NDArray[np.int64] | None:
@@ -280,23 +327,46 @@ class Vocabulary:
         clf.fit(self.features, self.frame_behaviors, fps=self.fps, weights=weights)
         return clf.predict(values, fps=self.fps if fps is None else fps)
 
-    def frame_table(self) -> npt.NDArray[np.int64]:
-        """(T, 4) int64 rows ``frame, segment, primitive, behavior`` (-1 outside segments)."""
+    def frame_table(self, file: int | str | None = None) -> npt.NDArray[np.int64]:
+        """(T, 4) int64 rows ``frame, segment, primitive, behavior`` (-1 outside segments).
+
+        With ``file`` (an index in :attr:`sources` or a name), that file's rows only, its
+        frames numbered from 0 in the file (segment ids stay the vocabulary's)."""
         seg = np.full(self.n_frames, -1, dtype=np.int64)
         for s, (a, b) in enumerate(self.bounds):
             seg[a:b] = s
         prim = np.where(seg >= 0, self.primitive_labels[np.maximum(seg, 0)], -1)
-        return np.stack([np.arange(self.n_frames), seg, prim, self.frame_behaviors], axis=1)
+        table = np.stack([np.arange(self.n_frames), seg, prim, self.frame_behaviors], axis=1)
+        if file is None:
+            return table
+        f = self.sources[self.file_index(file)]
+        part = table[f.start:f.stop].copy()
+        part[:, 0] -= f.start
+        return part
 
-    def labels_csv(self) -> str:
+    def labels_csv(self, file: int | str | None = None) -> str:
         """The labels CSV of :meth:`frame_table` (:func:`labels_csv`)."""
-        return labels_csv(self.frame_table())
+        return labels_csv(self.frame_table(file))
 
-    def segment_table(self) -> list[dict[str, int]]:
-        return [{"id": s, "start": int(a), "end": int(b),
-                 "primitive": int(self.primitive_labels[s]),
-                 "behavior": int(self.behavior_labels[s])}
-                for s, (a, b) in enumerate(self.bounds)]
+    def segment_table(self) -> list[dict[str, Any]]:
+        """A row per segment: id, [start, end) frames, primitive, behaviour; for a
+        collection also its file (index in :attr:`sources`, and name) and its [start, end)
+        frames in that file."""
+        rows: list[dict[str, Any]] = [
+            {"id": s, "start": int(a), "end": int(b),
+             "primitive": int(self.primitive_labels[s]),
+             "behavior": int(self.behavior_labels[s])}
+            for s, (a, b) in enumerate(self.bounds)]
+        if self.files:
+            for row, f in zip(rows, self.segment_file.tolist(), strict=True):
+                src = self.files[f]
+                row.update(file=f, file_name=src.name, file_start=row["start"] - src.start,
+                           file_end=row["end"] - src.start)
+        return rows
+
+    def file_frames(self) -> npt.NDArray[np.int64]:
+        """(T,) int64 index in :attr:`sources` of the file of every frame."""
+        return frame_files(file_starts(self.files), self.n_frames)
 
     # -- edits -----------------------------------------------------------------------------
     @property
@@ -548,7 +618,7 @@ class Vocabulary:
                             f"the vocabulary was derived from {self.n_frames} frames at "
                             f"{self.fps:g} Hz ({file}). Give that motion.")
         fresh = learner_from_params(self.params).fit(
-            motion, bounds=bounds, source=dict(self.source)).vocabulary_
+            motion, bounds=bounds, source=dict(self.source), files=self.files).vocabulary_
         if fresh.channels != self.channels or not np.allclose(fresh.features, self.features,
                                                                rtol=0, atol=1e-6):
             raise EditError("this motion's channels differ from those the vocabulary was "
@@ -596,6 +666,7 @@ class Vocabulary:
         return {
             "schema": SCHEMA, "version": SCHEMA_VERSION,
             "source": dict(self.source), "fps": self.fps, "frames": self.n_frames,
+            "files": [f.to_dict() for f in self.files],
             "channels": list(self.channels), "parameters": dict(self.params),
             "primitives": [{"id": p.id, "name": p.name, "segments": list(p.segments),
                             "count": len(p.segments)} for p in self.primitives],
@@ -741,7 +812,9 @@ def load_vocabulary(path: str | os.PathLike[str]) -> Vocabulary:
             history=edits("history"), redo_stack=edits("redo"),
             skeleton=skeleton_from_arrays(arr),
             root_position=None if doc.get("root_position") is None
-            else _xyz(doc["root_position"]))
+            else _xyz(doc["root_position"]),
+            # A vocabulary saved before collections is of one motion.
+            files=tuple(SourceFile.from_dict(f) for f in doc.get("files") or ()))
     except FormatError as e:
         raise FormatError(e.message, path=p) from None
     except (KeyError, ValueError, TypeError, OSError) as e:

@@ -43,16 +43,23 @@ from core.vocab.primitives import renumber
 __all__ = ["window_descriptors", "silhouette", "WindowBehaviors", "WindowClassifier"]
 
 
-def window_descriptors(values: npt.ArrayLike, fps: float, width_s: float
-                       ) -> npt.NDArray[np.float64]:
+def window_descriptors(values: npt.ArrayLike, fps: float, width_s: float,
+                       starts: npt.ArrayLike | None = None) -> npt.NDArray[np.float64]:
     """(T, 2D) mean and standard deviation of every channel over a centred window.
 
     Args:
         values: (T, D) channels per frame (radians).
         fps: frame rate in [Hz].
         width_s: half-width of the window in [s].
+        starts: (F,) first frame of each file of a collection: no window runs across the
+            end of a file (each file's end frames are repeated, as the motion's are).
     """
     x = np.asarray(values, dtype=np.float64)
+    fs = None if starts is None else np.asarray(starts, dtype=np.int64)
+    if fs is not None and len(fs) > 1:
+        edges = [*fs.tolist(), len(x)]
+        return np.concatenate([window_descriptors(x[a:b], fps, width_s)
+                               for a, b in zip(edges[:-1], edges[1:], strict=True)], axis=0)
     size = max(1, int(round(2 * width_s * fps)) | 1)
     mean = uniform_filter1d(x, size, axis=0, mode="nearest")
     sq = uniform_filter1d(x * x, size, axis=0, mode="nearest")
@@ -97,6 +104,17 @@ def _mode_filter(labels: npt.NDArray[np.int64], width: int) -> npt.NDArray[np.in
 def _absorb_short(labels: npt.NDArray[np.int64], min_len: int) -> npt.NDArray[np.int64]:
     """Runs shorter than ``min_len`` samples take the label of their longer neighbour."""
     return join_short_runs(labels, np.ones(len(labels)), min_len)
+
+
+def _smooth(labels: npt.NDArray[np.int64], run: int,
+            pieces: npt.NDArray[np.int64] | None = None) -> npt.NDArray[np.int64]:
+    """Majority over ``run | 1`` samples, then runs shorter than ``run`` absorbed; each
+    piece (a file of a collection, from its first sample in ``pieces``) on its own."""
+    if pieces is None or len(pieces) < 2:
+        return _absorb_short(_mode_filter(labels, run | 1), run)
+    edges = [*pieces.tolist(), len(labels)]
+    return np.concatenate([_absorb_short(_mode_filter(labels[a:b], run | 1), run)
+                           for a, b in zip(edges[:-1], edges[1:], strict=True) if b > a])
 
 
 def _weighted(x: npt.NDArray[np.float64], weights: npt.ArrayLike | None, what: str
@@ -187,9 +205,11 @@ class WindowBehaviors:
         self.max_points = max_points
         self.seed = seed
 
-    def _best_split(self, desc: npt.NDArray[np.float64], run: int, rng: np.random.Generator
+    def _best_split(self, desc: npt.NDArray[np.float64], run: int, rng: np.random.Generator,
+                    pieces: npt.NDArray[np.int64] | None = None
                     ) -> tuple[_Candidate, list[_Candidate]]:
-        """The chosen labelling of ``desc`` (N, F), in time order, and every candidate."""
+        """The chosen labelling of ``desc`` (N, F), in time order, and every candidate;
+        ``pieces`` (F,) first sample of each file of a collection, smoothed on its own."""
         n = len(desc)
         probe = np.unique(np.linspace(0, n - 1, min(n, self.max_points)).astype(np.int64))
         candidates = [_Candidate(1, 1, np.zeros(n, dtype=np.int64), 0.0)]
@@ -201,7 +221,7 @@ class WindowBehaviors:
                 if cost < best_cost:
                     best_lab, best_cost = lab.astype(np.int64), cost
             assert best_lab is not None
-            lab = renumber(_absorb_short(_mode_filter(best_lab, run | 1), run))
+            lab = renumber(_smooth(best_lab, run, pieces))
             if lab.max() + 1 < 2 or any(c.k == lab.max() + 1 and np.array_equal(c.labels, lab)
                                         for c in candidates):
                 continue
@@ -216,10 +236,12 @@ class WindowBehaviors:
         return chosen, candidates
 
     def fit(self, values: npt.ArrayLike, y: object = None, *, fps: float,
-            weights: npt.ArrayLike | None = None) -> WindowBehaviors:
+            weights: npt.ArrayLike | None = None, starts: npt.ArrayLike | None = None
+            ) -> WindowBehaviors:
         """Label the frames of ``values`` (T, D) recorded at ``fps`` [Hz], each channel
         counted with its ``weights`` (D,) (:func:`core.vocab.features.extent_weights`;
-        None: all alike)."""
+        None: all alike). ``starts`` (F,): first frame of each file of a collection
+        (:mod:`core.vocab.sources`); windows and smoothing stay within a file."""
         check_params(self)
         x = np.asarray(values, dtype=np.float64)
         if x.ndim != 2 or len(x) < 2:
@@ -228,14 +250,22 @@ class WindowBehaviors:
         x = _weighted(x, weights, "behaviours")
         n_frames = len(x)
         step = max(1, int(round(fps / self.rate)))
-        desc, _, _ = _standardise(window_descriptors(x, fps, self.width_s)[::step])  # (N, 2D)
-        n = len(desc)
+        fs = None if starts is None else np.asarray(starts, dtype=np.int64)
+        fs = None if fs is None or len(fs) < 2 else fs
+        desc, _, _ = _standardise(window_descriptors(x, fps, self.width_s, fs)[::step])
+        n = len(desc)  # (N, 2D) descriptors
         run = max(1, int(round(self.min_run_s * fps / step)))
         rng = np.random.default_rng(self.seed)
-        chosen, candidates = self._best_split(desc, run, rng)
+        pieces = None if fs is None else -(-fs // step)  # first sample in each file
+        chosen, candidates = self._best_split(desc, run, rng, pieces)
         labels = chosen.labels
         # Sample i stands at frame i * step: every frame takes its nearest sample's label.
         nearest = np.minimum(np.round(np.arange(n_frames) / step).astype(np.int64), n - 1)
+        if fs is not None and pieces is not None:  # ... in its own file
+            file = np.searchsorted(fs, np.arange(n_frames), side="right") - 1
+            last = np.r_[pieces[1:] - 1, n - 1]
+            nearest = np.clip(nearest, pieces[file], np.maximum(last[file], pieces[file]))
+            nearest = np.minimum(nearest, n - 1)
         self.labels_ = renumber(labels[nearest])
         self.n_behaviors_ = int(self.labels_.max()) + 1
         self.scores_ = {c.tried: c.score for c in candidates}
