@@ -72,27 +72,100 @@ def cmd_convert(args: argparse.Namespace) -> int:
     return 0
 
 
+def motion_files(paths: Sequence[str]) -> list[str]:
+    """The motion files ``p2v derive`` reads: each path a file, or a folder standing for
+    every motion file in it (:data:`core.io.MOTION_SUFFIXES`; no skeleton ``.asf``, no
+    vocabulary ``.npz``), sorted by name."""
+    from core.errors import DataError
+    from core.io import MOTION_SUFFIXES
+
+    out: list[str] = []
+    for p in paths:
+        path = Path(p)
+        if not path.is_dir():
+            out.append(p)
+            continue
+        found = sorted(str(f) for f in path.iterdir() if f.is_file()
+                       and f.suffix.lower() in MOTION_SUFFIXES and not is_vocabulary(str(f)))
+        if not found:
+            raise DataError(f"{p} holds no motion file ({' '.join(MOTION_SUFFIXES)}).")
+        out.extend(found)
+    return out
+
+
+def file_names(paths: Sequence[str]) -> list[str]:
+    """Each file's name, or its path as given where two files share a name."""
+    names = [Path(p).name for p in paths]
+    return [n if names.count(n) == 1 else p for n, p in zip(names, paths, strict=True)]
+
+
+def labels_paths(target: str, names: Sequence[str]) -> list[Path]:
+    """Where ``--labels-out`` writes each file's labels: ``target`` with ``{name}``
+    replaced by the file's name without its extension, else the folder ``target`` with
+    NAME.labels.csv in it."""
+    from core.errors import DataError
+
+    stems = [Path(n).stem for n in names]
+    stems = [s if stems.count(s) == 1 else Path(n).name for s, n in zip(stems, names,
+                                                                      strict=True)]
+    if "{name}" in target:
+        return [Path(target.replace("{name}", s)) for s in stems]
+    if target.lower().endswith(".csv"):
+        raise DataError(f"--labels-out {target}: a collection writes one labels file per "
+                        "motion; give a folder (DIR/NAME.labels.csv) or a pattern with "
+                        "{name} (labels/{name}.csv).")
+    return [Path(target) / f"{s}.labels.csv" for s in stems]
+
+
 def cmd_derive(args: argparse.Namespace) -> int:
     import time
 
+    import numpy as np
+
     from core.params import DeriveParams
+    from core.vocab.collection import derive_collection
     from core.vocab.derive import derive
 
     t0 = time.perf_counter()
     params = from_args(DeriveParams, args)
-    motion = read_motion(args, args.motion)
+    paths = motion_files(args.motion)
+    names = file_names(paths)
+    targets = labels_paths(args.labels_out, names) if args.labels_out and \
+        (len(paths) > 1 or "{name}" in args.labels_out) else None
+    motions = [read_motion(args, p) for p in paths]
     with Progress("derive") as bar:
-        result = derive(motion, params, progress=bar, source={"file": Path(args.motion).name})
+        if len(motions) == 1:
+            result = derive(motions[0], params, progress=bar, source={"file": names[0]})
+        else:
+            result = derive_collection(motions, params, names=names, progress=bar)
     vocab = result.vocabulary
     vocab.save(args.output)
-    if args.labels_out:
+    written = ""
+    if targets is not None:
+        for i, path in enumerate(targets):
+            write_labels(vocab.frame_table(i), str(path))
+        written = " and " + (str(targets[0]) if len(targets) == 1 else
+                             f"{len(targets)} labels files ({targets[0].parent}/)")
+    elif args.labels_out:
         write_labels(vocab.frame_table(), args.labels_out)
+        written = f" and {args.labels_out}"
     elapsed = time.perf_counter() - t0
-    _out(f"{args.motion}: {motion.n_frames} frames, {vocab.n_segments} segments "
-         f"({result.segmentation.method})")
+    for note in vocab.source.get("notes", []):
+        _out(f"note: {note}")
+    for f in vocab.sources:
+        n_seg = int((vocab.segment_file == vocab.file_index(f.name)).sum())
+        _out(f"{f.name}: {f.n_frames} frames, {n_seg} segments")
+    _out(f"{len(vocab.sources)} motion(s): {vocab.n_frames} frames, {vocab.n_segments} "
+         f"segments ({result.segmentation.method})")
     _out(f"{vocab.n_primitives} primitives:")
+    per_file = vocab.segment_file
     for p in vocab.primitives:
-        _out(f"  {p.id:3d}  {p.name:<16} {len(p.segments):3d} segments")
+        split = ""
+        if vocab.files:  # how many from each file: a shared primitive is in several
+            counts = np.bincount(per_file[list(p.segments)], minlength=len(vocab.files))
+            split = "  (" + ", ".join(f"{f.name} {int(c)}" for f, c in
+                                      zip(vocab.files, counts, strict=True) if c) + ")"
+        _out(f"  {p.id:3d}  {p.name:<16} {len(p.segments):3d} segments{split}")
     if vocab.unassigned:
         _out(f"  {len(vocab.unassigned)} segments fit no primitive (unassigned)")
     _out(f"{vocab.n_behaviors} behaviours:")
@@ -101,8 +174,7 @@ def cmd_derive(args: argparse.Namespace) -> int:
         _out(f"  {b.id:3d}  {b.name:<16} {len(b.segments):3d} segments  primitives {seq}")
     if vocab.levels:
         _out(f"higher levels: {[int(lv.max()) + 1 for lv in vocab.levels]} groups")
-    _out(f"wrote {args.output}" + (f" and {args.labels_out}" if args.labels_out else "")
-         + f" in {elapsed:.2f} s")
+    _out(f"wrote {args.output}{written} in {elapsed:.2f} s")
     return 0
 
 
@@ -492,12 +564,27 @@ def build_parser() -> argparse.ArgumentParser:
     add_motion_options(p)
     p.set_defaults(func=cmd_convert)
 
-    p = sub.add_parser("derive", help="derive a behaviour vocabulary from one long motion")
-    p.add_argument("motion", help="motion file: .amc .bvh .csv .npz")
+    p = sub.add_parser(
+        "derive", help="derive a behaviour vocabulary from one long motion, or one "
+        "vocabulary from several", formatter_class=argparse.RawDescriptionHelpFormatter,
+        epilog="Several motions (or a folder: every motion file in it, sorted) give one "
+        "vocabulary:\nprimitives and behaviours shared across files, each file segmented "
+        "on its own;\nno segment, temporal neighbour or transition runs from one file into "
+        "the next.\nThe motions must be of one skeleton: channels are matched by name "
+        "(another order is\nfine; when one motion's channels are a subset of the others', "
+        "the vocabulary uses\nthose, with a note); otherwise derive refuses, naming the "
+        "files and what differs.\nMotions at another frame rate are resampled to the "
+        "first's, with a note.\nThe vocabulary's frames are those of the files one after "
+        "another; its segment table\ngives each segment's file and frames in that file.")
+    p.add_argument("motion", nargs="+", metavar="MOTION|DIR",
+                   help="motion files (.amc .bvh .csv .npz), or folders of them")
     p.add_argument("-o", "--output", required=True, metavar="VOCAB.json",
                    help="vocabulary to write (its arrays go beside it as .npz)")
-    p.add_argument("--labels-out", metavar="LABELS.csv",
-                   help="per-frame table frame,segment,primitive,behavior")
+    p.add_argument("--labels-out", metavar="LABELS",
+                   help="per-frame table frame,segment,primitive,behavior: for one motion "
+                   "the file LABELS.csv; for several, one file per motion, frames counted "
+                   "from 0 in each: the folder LABELS/NAME.labels.csv, or a pattern such "
+                   "as labels/{name}.csv (NAME: the motion file's name without extension)")
     g = p.add_argument_group("derivation parameters (defaults work across inputs)")
     add_options(g, DeriveParams)
     add_motion_options(p)
