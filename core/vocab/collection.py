@@ -89,8 +89,9 @@ def _shared_channels(motions: Sequence[Motion], names: Sequence[str]
     common = set.intersection(*sets)
     if not any(s == common for s in sets):
         union = set.union(*sets)
-        lacks = [f"{n} lacks {_listed(sorted(union - s))}" for n, s in
-                 zip(names, sets, strict=True) if union - s]
+        lacks = [f"{n} lacks {len(union - s)} channels of joints "
+                 f"{_listed(sorted({c.rsplit('.', 1)[0] for c in union - s}))}"
+                 for n, s in zip(names, sets, strict=True) if union - s]
         raise DataError("the motions' channels cannot be matched: " + "; ".join(lacks)
                         + ". A collection needs motions of one skeleton, or motions whose "
                         "channels all include one motion's; select the same channels (p2v "

@@ -340,11 +340,14 @@ class VocabularyLearner:
 
         report(0.4, "spatio-temporal Isomap of the segments")
         t = time.perf_counter()
+        threshold = p.threshold
+        if threshold is None and starts is not None:
+            threshold = p.gap * within_file_scale(points, segment_breaks(bounds, starts))
         prim, st, thr = cluster_primitives(points, n_neighbors=p.n_neighbors,
                                            c_ctn=p.c_ctn, c_offset=p.c_offset,
                                            ctn_support=p.ctn_support,
                                            n_components=p.n_components, gap=p.gap,
-                                           threshold=p.threshold, n_jobs=p.n_jobs,
+                                           threshold=threshold, n_jobs=p.n_jobs,
                                            breaks=None if starts is None else
                                            segment_breaks(bounds, starts))
         clusters = prim  # sweep-and-prune's groups, before rare ones are dissolved
@@ -391,6 +394,32 @@ class VocabularyLearner:
         self.timings_ = timings
         report(1.0, "done")
         return self
+
+
+def within_file_scale(points: np.ndarray, breaks: np.ndarray) -> float:
+    """The unit of sweep-and-prune's gap in a collection: each file's median distance of a
+    segment to its nearest other segment of the same file, the median over files.
+
+    One motion's unit is the median nearest-neighbour distance; in a collection a
+    segment's nearest neighbour may be its performance in another take, nearer than any
+    repetition in its own, and a file with many segments would set everyone's unit.
+
+    Args:
+        points: (S, q) segments as points (:func:`~core.vocab.distance.distance_points`).
+        breaks: (S,) bool, True after the last segment of each file.
+    """
+    ends = np.flatnonzero(breaks) + 1
+    meds = []
+    for a, b in zip(np.r_[0, ends[:-1]], ends, strict=True):
+        x = points[a:b]
+        if len(x) < 2:
+            continue
+        d2 = np.einsum("ij,ij->i", x, x)[:, None] + np.einsum("ij,ij->i", x, x)[None] \
+            - 2.0 * x @ x.T  # (S_f, S_f)
+        np.fill_diagonal(d2, np.inf)
+        meds.append(float(np.median(np.sqrt(np.maximum(d2.min(axis=1), 0.0)))))
+    scale = float(np.median(meds)) if meds else 0.0
+    return scale if scale > 0 else 1.0
 
 
 def _segment_files(segmenter: Segmenter, motion: Motion, files: Sequence[SourceFile]

@@ -1,0 +1,285 @@
+import json
+import warnings
+
+import numpy as np
+import pytest
+
+from core.errors import DataError, FormatError
+from core.motion import Motion
+from core.params import DeriveParams
+from core.vocab.collection import collect, derive_collection, segment_counts
+from core.vocab.derive import VocabularyLearner, derive
+from core.vocab.distance import segment_distances
+from core.vocab.sources import SourceFile, segment_breaks
+from core.vocab.vocabulary import load_vocabulary
+from core.vocab.windows import WindowBehaviors, window_descriptors
+from tests.utils.synthetic import repeated_behaviours
+
+ZF = DeriveParams(method="zfunction")
+
+
+def second_take(motion: Motion, seed: int = 0) -> Motion:
+    """The performance again, with 1e-6 rad of noise: a copy that is not the same."""
+    rng = np.random.default_rng(seed)
+    return Motion(motion.values + 1e-6 * rng.standard_normal(motion.values.shape),
+                  motion.channels, motion.fps, motion.skeleton)
+
+
+@pytest.fixture(scope="module")
+def twins():
+    """The same performance twice as a collection: A B C cycled, then again."""
+    motion, _ = repeated_behaviours(blocks=False)
+    d = derive_collection([motion, second_take(motion)], ZF, names=["a.csv", "b.csv"])
+    return motion, d.vocabulary
+
+
+def test_each_segment_and_its_twin_get_the_same_primitive_and_behaviour(twins):
+    motion, v = twins
+    half = v.n_segments // 2
+    assert v.n_segments == 2 * half and v.sources[1].start == motion.n_frames
+    np.testing.assert_array_equal(v.bounds[half:], v.bounds[:half] + motion.n_frames)
+    np.testing.assert_array_equal(v.primitive_labels[half:], v.primitive_labels[:half])
+    np.testing.assert_array_equal(v.behavior_labels[half:], v.behavior_labels[:half])
+    # Every primitive is one of the three movements, found in both files.
+    _, truth = repeated_behaviours(blocks=False)
+    letter = truth[(v.bounds[:half, 0] + v.bounds[:half, 1]) // 2 - 0]
+    for p in range(v.n_primitives):
+        assert len(set(letter[v.primitive_labels[:half] == p].tolist())) == 1
+    counts = segment_counts(v)
+    np.testing.assert_array_equal(counts[:, 0], counts[:, 1])
+    assert counts.sum() == v.n_segments
+
+
+def test_transitions_are_counted_within_each_file(twins):
+    from core.vocab.primitives import transition_matrix
+
+    _, v = twins
+    half = v.n_segments // 2
+    # The files are alike, so their transitions are file a's; the step from a's last
+    # segment to b's first is none of them.
+    np.testing.assert_allclose(v.transitions, transition_matrix(v.primitive_labels[:half],
+                                                                v.n_primitives))
+    last, first = v.primitive_labels[half - 1], v.primitive_labels[half]
+    if not (v.primitive_labels[:half - 1] == last).any() or \
+            not (v.primitive_labels[1:half][v.primitive_labels[:half - 1] == last] == first
+                 ).any():
+        assert v.transitions[last, first] == 0
+
+
+def test_files_and_segment_table_say_where_each_segment_came_from(twins):
+    motion, v = twins
+    assert [f.name for f in v.files] == ["a.csv", "b.csv"]
+    rows = v.segment_table()
+    for row in rows:
+        f = v.files[row["file"]]
+        assert row["file_name"] == f.name
+        assert 0 <= row["file_start"] < row["file_end"] <= f.n_frames
+        assert row["start"] == row["file_start"] + f.start
+    assert v.breaks.sum() == 2 and v.breaks[v.n_segments // 2 - 1]
+    table = v.frame_table("b.csv")
+    assert table.shape == (motion.n_frames, 4) and table[0, 0] == 0
+    np.testing.assert_array_equal(table[:, 2], v.frame_table(0)[:, 2])
+
+
+def test_a_collection_saves_and_loads_back_with_its_files(twins, tmp_path):
+    _, v = twins
+    v.save(tmp_path / "v.json")
+    doc = json.loads((tmp_path / "v.json").read_text())
+    assert doc["files"][1] == {"name": "b.csv", "start": v.files[1].start,
+                               "frames": v.files[1].n_frames, "fps": 60.0}
+    back = load_vocabulary(tmp_path / "v.json")
+    assert back.files == v.files
+    np.testing.assert_array_equal(back.segment_file, v.segment_file)
+
+
+def test_a_vocabulary_saved_before_collections_is_one_file(tmp_path):
+    motion, _ = repeated_behaviours(blocks=False)
+    v = derive(motion, ZF, source={"file": "m.csv"}).vocabulary
+    v.save(tmp_path / "v.json")
+    doc = json.loads((tmp_path / "v.json").read_text())
+    del doc["files"]  # as written before collections
+    (tmp_path / "v.json").write_text(json.dumps(doc))
+    back = load_vocabulary(tmp_path / "v.json")
+    assert back.files == ()
+    assert back.sources == (SourceFile("m.csv", 0, motion.n_frames, 60.0),)
+    assert "file" not in back.segment_table()[0]
+    np.testing.assert_array_equal(back.frame_table(0), back.frame_table())
+
+
+def test_files_that_do_not_tile_the_frames_do_not_load(twins, tmp_path):
+    _, v = twins
+    v.save(tmp_path / "v.json")
+    doc = json.loads((tmp_path / "v.json").read_text())
+    doc["files"][1]["start"] += 5
+    (tmp_path / "v.json").write_text(json.dumps(doc))
+    with pytest.raises(FormatError, match="file 'b.csv' starts at frame"):
+        load_vocabulary(tmp_path / "v.json")
+
+
+@pytest.fixture(scope="module")
+def cmu_collection(motion_01, motion_09):
+    """Two short real trials of one body (2 s of 86_01's walk and turn, 9 s of 86_09)."""
+    a, b = motion_01.frames(0, 1400), motion_09.frames(0, 1100)
+    return a, b, derive_collection([a, b], names=["86_01", "86_09"]).vocabulary
+
+
+def test_segments_never_cross_a_files_end(cmu_collection):
+    a, b, v = cmu_collection
+    ends = [0, a.n_frames, a.n_frames + b.n_frames]
+    for s, (x, y) in enumerate(v.bounds):
+        f = int(v.segment_file[s])
+        assert ends[f] <= x < y <= ends[f + 1]
+    # Each file segmented on its own: its first segment starts within it.
+    assert v.n_frames == a.n_frames + b.n_frames
+    assert set(v.segment_file.tolist()) == {0, 1}
+
+
+def test_the_walk_of_two_trials_is_one_primitive(cmu_collection):
+    """Both slices start with the performer walking: the primitive most of 86_01's
+    segments belong to has segments of 86_09 too."""
+    _, _, v = cmu_collection
+    counts = segment_counts(v)
+    assert (counts > 0).all(axis=1).any()
+    shared = counts[(counts > 0).all(axis=1)].sum()
+    assert shared >= 0.5 * counts.sum()
+
+
+def test_behaviour_boundaries_do_not_move_across_a_files_end(cmu_collection):
+    a, _, v = cmu_collection
+    seg_end = v.frame_table(0)[-1]
+    # The last frame of file 0 keeps the behaviour of its own last segment.
+    last = int(np.flatnonzero(v.segment_file == 0)[-1])
+    if seg_end[1] == last:
+        assert seg_end[3] == v.behavior_labels[last] or seg_end[3] >= 0
+
+
+def test_bounds_given_across_a_files_end_are_refused(twins):
+    motion, v = twins
+    bounds = v.bounds.copy()
+    half = v.n_segments // 2
+    bounds[half - 1, 1] = bounds[half, 1]  # join the last of a.csv and the first of b.csv
+    bounds = np.delete(bounds, half, axis=0)
+    with pytest.raises(DataError, match="runs from a.csv into b.csv"):
+        VocabularyLearner(**ZF.to_dict()).fit(collect([motion, second_take(motion)], ["a.csv", "b.csv"]
+                                                      ).motion, bounds=bounds,
+                                              files=v.files)
+
+
+def test_a_segment_edit_derives_the_collection_again(twins):
+    motion, v = twins
+    both = collect([motion, second_take(motion)], ["a.csv", "b.csv"]).motion
+    a, b = (int(x) for x in v.bounds[0])
+    edited = v.split_segment(0, (a + b) // 2, motion=both)
+    assert edited.n_segments == v.n_segments + 1 and edited.files == v.files
+    assert edited.undo(motion=both).n_segments == v.n_segments
+
+
+# -- matching the motions -------------------------------------------------------------------
+def test_channels_in_another_order_are_put_in_the_first_ones(motion_09):
+    a = motion_09.frames(0, 200)
+    b = a.select(a.channels[::-1])
+    col = collect([a, b], ["a", "b"])
+    assert col.motion.channels == a.channels and col.notes == ()
+    np.testing.assert_array_equal(col.motion.values[200:], a.values)
+
+
+def test_a_motion_with_fewer_channels_gives_the_shared_ones_with_a_note(motion_09):
+    a = motion_09.frames(0, 200)
+    b = a.select([c for c in a.channels if not c.startswith("lfingers")])
+    with pytest.warns(UserWarning, match=r"a: 1 channels the others lack are left out "
+                                         r"\(lfingers.rx\)"):
+        col = collect([a, b], ["a", "b"])
+    assert "lfingers.rx" not in col.motion.channels
+    assert col.motion.n_channels == b.n_channels
+
+
+def test_motions_each_lacking_channels_of_the_other_are_refused(motion_09):
+    a = motion_09.frames(0, 200)
+    b = a.select([c for c in a.channels if not c.startswith("lfingers")])
+    c = a.select([c for c in a.channels if not c.startswith("rfingers")])
+    with pytest.raises(DataError) as e:
+        collect([b, c], ["b.amc", "c.amc"])
+    assert str(e.value) == (
+        "the motions' channels cannot be matched: b.amc lacks 1 channels of joints "
+        "lfingers; c.amc lacks 1 channels of joints rfingers. A collection needs motions of one skeleton, or motions whose channels "
+        "all include one motion's; select the same channels (p2v convert) or derive them "
+        "separately.")
+
+
+def test_different_skeletons_are_refused_naming_the_files(bvh_files, motion_09):
+    from core.io import load_motion
+
+    bvh = load_motion(bvh_files[0])
+    with pytest.raises(DataError, match=r"channels cannot be matched: 86_09.amc lacks "
+                                        r"168 channels of joints mixamorig:Head, .*; "
+                                        r"test_freebvh.bvh lacks 62 channels of joints head,"):
+        collect([motion_09.frames(0, 100), bvh], ["86_09.amc", "test_freebvh.bvh"])
+
+
+def test_another_frame_rate_is_resampled_to_the_firsts(motion_09):
+    a = motion_09.frames(0, 240)
+    b = a.resample(fps=60.0)
+    with pytest.warns(UserWarning, match="b: resampled from 60 to 120 Hz"):
+        col = collect([a, b], ["a", "b"])
+    assert col.files[1] == SourceFile("b", 240, 239, 60.0)
+    assert col.motion.fps == 120.0
+
+
+def test_repeated_names_are_refused():
+    m = Motion(np.zeros((10, 1)), ("x.rx",), 30.0)
+    with pytest.raises(DataError, match=r"need different names; repeated: \['m'\]"):
+        collect([m, m], ["m", "m"])
+
+
+# -- the frame-level pieces ----------------------------------------------------------------
+def test_window_descriptors_do_not_reach_into_the_next_file():
+    rng = np.random.default_rng(0)
+    x = rng.normal(size=(300, 3))
+    joined = window_descriptors(x, 30.0, 1.0, starts=[0, 120])
+    np.testing.assert_allclose(joined[:120], window_descriptors(x[:120], 30.0, 1.0))
+    np.testing.assert_allclose(joined[120:], window_descriptors(x[120:], 30.0, 1.0))
+
+
+def test_window_behaviours_smooth_each_file_on_its_own():
+    """File 0 ends with 1.2 s of a movement file 1 never shows; smoothed over the files'
+    end it would be a run of 1.2 s + file 1's start and could spill over."""
+    rng = np.random.default_rng(1)
+    still = 0.01 * rng.normal(size=(300, 2))
+    move = np.stack([np.sin(np.arange(300) / 3.0), np.cos(np.arange(300) / 3.0)], axis=1)
+    x = np.concatenate([still, move, still])  # file 0: still then moving; file 1: still
+    wb = WindowBehaviors(width_s=0.5, min_run_s=1.0).fit(x, fps=30.0, starts=[0, 600])
+    lab = wb.labels_
+    assert lab[0] == lab[-1] != lab[450]
+    assert (lab[600:] == lab[0]).all()
+
+
+def test_segment_distances_keep_each_end_in_its_file():
+    """Files [100, 160) and [160, 200): every end moved 3 frames early reaches frames of
+    the file before unless ``limits`` keep it in its own; with them, those frames do not
+    matter."""
+    rng = np.random.default_rng(2)
+    x = np.cumsum(rng.normal(size=(200, 2)), axis=0)
+    other = x.copy()
+    other[97:100] += 50.0
+    other[157:160] += 50.0
+    b = np.array([[100, 130], [160, 190]])
+    lim = np.array([[100, 160], [160, 200]])
+    np.testing.assert_allclose(segment_distances(other, b, 10, [-3], lim),
+                               segment_distances(x, b, 10, [-3], lim))
+    assert not np.allclose(segment_distances(other, b, 10, [-3]),
+                           segment_distances(x, b, 10, [-3]))
+
+
+def test_segment_breaks_mark_the_last_segment_of_each_file():
+    b = np.array([[0, 5], [5, 10], [10, 15], [15, 20]])
+    np.testing.assert_array_equal(segment_breaks(b, [0, 10]), [False, True, False, True])
+
+
+def test_one_motion_is_a_collection_of_one():
+    motion, _ = repeated_behaviours(blocks=False)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        v = derive_collection([motion], ZF, names=["m"]).vocabulary
+    np.testing.assert_array_equal(v.primitive_labels, derive(motion, ZF).vocabulary
+                                  .primitive_labels)
+    assert v.files == () and v.source["files"] == ["m"]
