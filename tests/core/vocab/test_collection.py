@@ -160,9 +160,8 @@ def test_bounds_given_across_a_files_end_are_refused(twins):
     bounds[half - 1, 1] = bounds[half, 1]  # join the last of a.csv and the first of b.csv
     bounds = np.delete(bounds, half, axis=0)
     with pytest.raises(DataError, match="runs from a.csv into b.csv"):
-        VocabularyLearner(**ZF.to_dict()).fit(collect([motion, second_take(motion)], ["a.csv", "b.csv"]
-                                                      ).motion, bounds=bounds,
-                                              files=v.files)
+        both = collect([motion, second_take(motion)], ["a.csv", "b.csv"]).motion
+        VocabularyLearner(**ZF.to_dict()).fit(both, bounds=bounds, files=v.files)
 
 
 def test_a_segment_edit_derives_the_collection_again(twins):
@@ -201,9 +200,9 @@ def test_motions_each_lacking_channels_of_the_other_are_refused(motion_09):
         collect([b, c], ["b.amc", "c.amc"])
     assert str(e.value) == (
         "the motions' channels cannot be matched: b.amc lacks 1 channels of joints "
-        "lfingers; c.amc lacks 1 channels of joints rfingers. A collection needs motions of one skeleton, or motions whose channels "
-        "all include one motion's; select the same channels (p2v convert) or derive them "
-        "separately.")
+        "lfingers; c.amc lacks 1 channels of joints rfingers. A collection needs motions "
+        "of one skeleton, or motions whose channels all include one motion's; select the "
+        "same channels (p2v convert) or derive them separately.")
 
 
 def test_different_skeletons_are_refused_naming_the_files(bvh_files, motion_09):
