@@ -45,6 +45,11 @@ class SessionPublic(BaseModel):
     """Frame rate of the motion [frames/s]."""
     duration: float | None = None
     """Length of the motion [s]."""
+    motions: list[dict[str, Any]] = []
+    """Of a session with several motions (a collection, one vocabulary): each one's
+    ``name``, ``frames``, ``fps``, ``duration`` [s] and ``start``, its first frame in the
+    collection (whose rate is the first motion's); ``frames`` and ``duration`` above are
+    then the collection's. Empty for one motion."""
     primitives: int | None = None
     """Primitives of the vocabulary; None before derivation."""
     behaviors: int | None = None

@@ -38,12 +38,63 @@ function link(url, text, kind) {
                    "data-download": kind }, text);
 }
 
+const vocabularies = new Map();  // session id -> [version key, promise of its vocabulary]
+
+function vocabularyOf(s) {
+  // Fetched once per derivation (the job list changes when it is derived again).
+  const key = JSON.stringify(s.jobs.map((j) => [j.id, j.state]));
+  const hit = vocabularies.get(s.id);
+  if (hit && hit[0] === key) return hit[1];
+  const p = api(`/api/sessions/${s.id}/vocabulary`);
+  vocabularies.set(s.id, [key, p]);
+  return p;
+}
+
+const colour = (b) => b < 0 ? "#d6dae3" : `hsl(${(b * 137.5) % 360} 55% 55%)`;
+
+function timeline(s, m, index) {
+  // One motion of a collection as a strip, each segment coloured by its behaviour.
+  const strip = el("div", { class: "timeline", "data-timeline": m.name,
+                            title: `${m.name}: ${m.frames} frames` });
+  if (!s.has_vocabulary) return strip;
+  vocabularyOf(s).then((v) => {
+    const segs = v.segments.filter((g) => g.file === index);
+    strip.replaceChildren(...segs.map((g) => el("span", {
+      class: "segment", "data-behavior": String(g.behavior),
+      title: `segment ${g.id}: frames ${g.file_start}–${g.file_end} · P${g.primitive} · ` +
+             `B${g.behavior}`,
+      style: `left:${100 * g.file_start / m.frames}%;` +
+             `width:${100 * (g.file_end - g.file_start) / m.frames}%;` +
+             `background:${colour(g.behavior)}` })));
+  }).catch(() => { /* the session's own row says what is wrong */ });
+  return strip;
+}
+
+function describeMotions(s, cell) {
+  // A collection: its motions as a list, each with its timeline and its labels.
+  const list = el("ol", { class: "motions", "data-field": "motions" });
+  s.motions.forEach((m, i) => {
+    const labels = s.downloads && s.downloads.labels ?
+      link(`${s.downloads.labels}?file=${encodeURIComponent(m.name)}`, "Labels",
+           "labels-file") : "";
+    list.append(el("li", { "data-motion": m.name },
+      el("div", { class: "motion-head" }, el("span", { class: "motion-name" }, m.name),
+         el("span", { class: "facts" },
+            ` ${fmt(m.duration, 1)} s · ${m.frames} frames · ${fmt(m.fps, 2)} fps `), labels),
+      timeline(s, m, i)));
+  });
+  cell.append(list);
+}
+
 function describeMotion(s) {
   const cell = el("td", { class: "motion" });
   cell.append(el("div", { class: "inputs" }, s.inputs.join(", ")));
   if (s.frames != null) {
+    const many = s.motions && s.motions.length > 1;
     cell.append(el("div", { class: "facts", "data-field": "motion" },
+      (many ? `${s.motions.length} motions · ` : "") +
       `${fmt(s.duration, 1)} s · ${s.frames} frames · ${fmt(s.fps, 2)} fps`));
+    if (many) describeMotions(s, cell);
   } else if (s.kind === "capture") {
     cell.append(el("div", { class: "facts" }, "multi-camera session, not captured yet"));
   }

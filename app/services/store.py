@@ -21,6 +21,7 @@ import numpy as np
 from app.errors import P2V_ERRORS, AppError
 from core.io import MOTION_SUFFIXES, atomic_write_text, load_motion, save_motion
 from core.motion import Motion
+from core.vocab.collection import Collection, collect
 
 __all__ = ["SessionStore", "SessionNotFound", "UploadRejected", "Session", "STAGING", "MAX_NAME",
            "session_name", "CAPTURE_RECORD", "SYNTHESIZED"]
@@ -75,7 +76,12 @@ class Session:
     """created | deriving | derived | failed"""
     jobs: list[dict[str, Any]] = field(default_factory=list)
     motion: str | None = None
-    """The input derivation reads (a motion file, not a skeleton)."""
+    """The input derivation reads (a motion file, not a skeleton); the first of
+    :attr:`motions`."""
+    motions: list[str] = field(default_factory=list)
+    """Every motion file of the session, in upload order, when it has several: a
+    collection, one vocabulary derived from them all
+    (:func:`core.vocab.collection.derive_collection`). Empty for one motion."""
     asf: str | None = None
     error: str | None = None
     kind: str = "motion"
@@ -84,17 +90,30 @@ class Session:
     """What :meth:`SessionStore.motion_info` read of ``motion`` (frames, rate, skeleton),
     kept so a listing does not read every motion again."""
 
+    @property
+    def motion_files(self) -> list[str]:
+        """The session's motion files: :attr:`motions`, or the one :attr:`motion` (a
+        session saved before collections, or a captured motion)."""
+        return list(self.motions) if self.motions else \
+            ([self.motion] if self.motion else [])
+
+    @property
+    def is_collection(self) -> bool:
+        return len(self.motion_files) > 1
+
     def to_dict(self) -> dict[str, Any]:
         return {"id": self.id, "name": self.name, "created": self.created,
                 "inputs": list(self.inputs), "state": self.state, "jobs": list(self.jobs),
-                "motion": self.motion, "asf": self.asf, "error": self.error,
+                "motion": self.motion, "motions": list(self.motions),
+                "asf": self.asf, "error": self.error,
                 "kind": self.kind, "info": self.info}
 
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> Session:
         return cls(id=d["id"], name=d["name"], created=float(d["created"]),
                    inputs=list(d.get("inputs", [])), state=d.get("state", "created"),
-                   jobs=list(d.get("jobs", [])), motion=d.get("motion"), asf=d.get("asf"),
+                   jobs=list(d.get("jobs", [])), motion=d.get("motion"),
+                   motions=[str(m) for m in d.get("motions") or []], asf=d.get("asf"),
                    error=d.get("error"), kind=d.get("kind", "motion"),
                    info=d.get("info") if isinstance(d.get("info"), dict) else None)
 
@@ -128,6 +147,26 @@ def _motion_info(name: str, path: Path, motion: Motion) -> dict[str, Any]:
     return {"motion": name, "stamp": _stamp(path), "frames": int(motion.n_frames),
             "fps": float(motion.fps), "duration": round(float(motion.duration), 3),
             "skeleton": motion.skeleton is not None}
+
+
+def _collection_info(names: list[str], motions: list[Motion], first: dict[str, Any]
+                     ) -> dict[str, Any]:
+    """What a session shows of its collection: the total (frames at the first motion's
+    rate), and ``motions``: each file's name, frames, rate, duration and first frame in
+    the collection. Refused (422) when the motions cannot be one collection."""
+    import warnings
+
+    try:
+        with warnings.catch_warnings(record=True):
+            warnings.simplefilter("always")
+            col = collect(motions, names)
+    except P2V_ERRORS as e:
+        raise UploadRejected(f"these motions cannot make one vocabulary: {e}") from None
+    return {**first, "frames": int(col.motion.n_frames),
+            "duration": round(float(col.motion.duration), 3), "notes": list(col.notes),
+            "motions": [{"name": f.name, "start": f.start, "frames": f.n_frames,
+                         "fps": m.fps, "duration": round(float(m.duration), 3)}
+                        for f, m in zip(col.files, motions, strict=True)]}
 
 
 def _short(text: str, n: int = 40) -> str:
@@ -208,11 +247,30 @@ class SessionStore:
         return self.folder(sid) / CAPTURE_RECORD
 
     def load_motion(self, sid: str) -> Motion:
+        """The session's motion; of a collection, its motions one after another
+        (:func:`core.vocab.collection.collect`), as its vocabulary's frames count them."""
         s = self.get(sid)
         if s.motion is None:
             raise UploadRejected("this session has no motion file")
+        if s.is_collection:
+            return self.load_collection(sid).motion
         asf = self.input_path(sid, s.asf) if s.asf else None
         return load_motion(self.input_path(sid, s.motion), asf=asf)
+
+    def load_motions(self, sid: str) -> list[Motion]:
+        """Each of the session's motion files, read."""
+        s = self.get(sid)
+        asf = self.input_path(sid, s.asf) if s.asf else None
+        return [load_motion(self.input_path(sid, f), asf=asf) for f in s.motion_files]
+
+    def load_collection(self, sid: str) -> Collection:
+        """The session's motions made one (:func:`core.vocab.collection.collect`)."""
+        import warnings
+
+        s = self.get(sid)
+        with warnings.catch_warnings():  # the notes were shown when the session was made
+            warnings.simplefilter("ignore")
+            return collect(self.load_motions(sid), s.motion_files)
 
     def motion_info(self, sid: str) -> dict[str, Any] | None:
         """``frames``, ``fps``, ``duration`` [s] and ``skeleton`` (bool) of the session's
@@ -230,8 +288,9 @@ class SessionStore:
             stamp = _stamp(path)
         except OSError:
             return None
-        if s.info is not None and s.info.get("motion") == s.motion and \
-                s.info.get("stamp") == stamp:
+        # A collection's info was written when the session was made (its inputs stay).
+        if s.info is not None and (s.is_collection or (s.info.get("motion") == s.motion
+                                                       and s.info.get("stamp") == stamp)):
             return s.info
         if (sid, s.motion, tuple(stamp)) in self._unreadable:
             return None  # a listing every few seconds must not read a bad file every time
@@ -259,9 +318,11 @@ class SessionStore:
             raise UploadRejected("this multi-camera session has no motion yet: capture it "
                                  f"first (POST /api/sessions/{sid}/capture).", 409)
         src = self.input_path(sid, s.motion)
-        if src.suffix.lower() == ".bvh":
+        if src.suffix.lower() == ".bvh" and not s.is_collection:
             return src
-        out = self.folder(sid) / EXPORTS / f"{Path(s.motion).stem}.bvh"
+        # A collection's motion is its files one after another, as its vocabulary sees it.
+        stem = "collection" if s.is_collection else Path(s.motion).stem
+        out = self.folder(sid) / EXPORTS / f"{stem}.bvh"
         if out.is_file() and out.stat().st_mtime_ns >= src.stat().st_mtime_ns:
             return out
         motion = self.load_motion(sid)
@@ -326,10 +387,11 @@ class SessionStore:
             files = list(files)
             if any(f.lower().endswith(".zip") for f in files):
                 return self._create_capture(staged, files, name, sid, max_unpacked)
-            motion, asf, info = self._validate(staged, files, max_unpacked)
+            motions, asf, info = self._validate(staged, files, max_unpacked)
             sid = sid or secrets.token_hex(6)
-            s = Session(id=sid, name=session_name(name) or Path(motion).stem,
-                        created=time.time(), inputs=files, motion=motion, asf=asf, info=info)
+            s = Session(id=sid, name=session_name(name) or Path(motions[0]).stem,
+                        created=time.time(), inputs=files, motion=motions[0],
+                        motions=motions if len(motions) > 1 else [], asf=asf, info=info)
             final = self.folder(sid)
             (staged / "session.json").write_text(json.dumps(s.to_dict(), indent=1) + "\n")
             inputs = staged / "inputs"
@@ -399,9 +461,11 @@ class SessionStore:
         return s
 
     def _validate(self, staged: Path, files: list[str], max_unpacked: int = MAX_UNPACKED
-                  ) -> tuple[str, str | None, dict[str, Any]]:
-        """The session's motion, its skeleton file, and :func:`_motion_info` of the motion
-        (read here anyway, so a listing never reads it again)."""
+                  ) -> tuple[list[str], str | None, dict[str, Any]]:
+        """The session's motions, its skeleton file, and :func:`_motion_info` of the motion
+        (read here anyway, so a listing never reads it again). Several motions must make
+        a collection (:func:`core.vocab.collection.collect`: one skeleton); the info then
+        gives their total and each one's frames (``motions``)."""
         if not files:
             raise UploadRejected("no files uploaded; send one or more motion files in the "
                                  "'files' field (.bvh, .amc with its .asf, .csv, .npz).")
@@ -421,6 +485,7 @@ class SessionStore:
                                  f"it; got {len(asfs)}.")
         asf = asfs[0] if asfs else None
         info: dict[str, Any] = {}
+        read: list[Motion] = []
         for f in motions:
             if f.lower().endswith(".npz"):
                 _check_npz(staged / f, f, max_unpacked)
@@ -431,7 +496,10 @@ class SessionStore:
                 raise UploadRejected(msg) from None
             if f == motions[0]:
                 info = _motion_info(f, staged / f, m)
-        return motions[0], asf, info
+            read.append(m)
+        if len(motions) > 1:
+            info = _collection_info(motions, read, info)
+        return motions, asf, info
 
     def delete(self, sid: str) -> None:
         with self._lock:

@@ -21,18 +21,30 @@ def capture_options(options: dict[str, Any]) -> dict[str, Any]:
 
 
 def _derive(folder: Path, options: dict[str, Any], send) -> dict[str, Any]:
+    import warnings
+
     from core.io import load_motion
     from core.params import DeriveParams
+    from core.vocab.collection import derive_collection
     from core.vocab.derive import derive
 
     params = DeriveParams.from_options(options)
     meta = json.loads((folder / "session.json").read_text(encoding="utf-8"))
     inputs = folder / "inputs"
     asf = inputs / meta["asf"] if meta.get("asf") else None
-    send("progress", 0.01, "reading the motion")
-    motion = load_motion(inputs / meta["motion"], asf=asf)
-    result = derive(motion, params, progress=lambda f, m: send("progress", 0.02 + 0.93 * f, m),
-                    source={"file": meta["motion"]})
+    names = list(meta.get("motions") or [meta["motion"]])
+    send("progress", 0.01, f"reading the motion{'s' if len(names) > 1 else ''}")
+    motions = [load_motion(inputs / n, asf=asf) for n in names]
+
+    def report(f: float, m: str) -> None:
+        send("progress", 0.02 + 0.93 * f, m)
+
+    if len(motions) == 1:
+        result = derive(motions[0], params, progress=report, source={"file": names[0]})
+    else:
+        with warnings.catch_warnings():  # the notes are kept in the vocabulary's source
+            warnings.simplefilter("ignore")
+            result = derive_collection(motions, params, names=names, progress=report)
     send("progress", 0.96, "saving the vocabulary")
     v = result.vocabulary
     v.save(folder / "vocabulary.json")

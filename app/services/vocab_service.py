@@ -31,7 +31,7 @@ def vocabulary_public(v: Vocabulary) -> dict[str, Any]:
     edit changed the number of behaviours, and ``resegmented``)."""
     doc = v.to_dict()
     out = {k: doc[k] for k in ("primitives", "unassigned", "behaviors", "transitions",
-                               "segments",
+                               "segments", "files",
                                "channels", "fps", "frames", "history", "redo", "meta_levels")}
     # The shortest segment an edit of the segmentation may leave, in frames.
     out["min_segment_frames"] = v.min_segment_frames
@@ -132,9 +132,10 @@ class VocabularyService:
         if s.motion is None:
             raise EditError(f"session {sid} has no motion file yet (a capture session gets "
                             "one when its capture has run).")
-        path = self.store.input_path(sid, s.motion)
-        st = path.stat()
-        key = (str(path), st.st_size, st.st_mtime_ns)
+        # Of a collection: its files one after another (what its vocabulary's frames count).
+        stats = [self.store.input_path(sid, f).stat() for f in s.motion_files]
+        key = (",".join(s.motion_files), sum(st.st_size for st in stats),
+               max(st.st_mtime_ns for st in stats))
         with self._guard:
             hit = self._motions.get(sid)
         if hit is not None and hit[0] == key:

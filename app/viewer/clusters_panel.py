@@ -6,7 +6,7 @@ from collections.abc import Callable
 from typing import Any
 
 from app.viewer.markup import text
-from app.viewer.state import ClientState
+from app.viewer.state import COLOUR_BY, ClientState
 from core.vocab.vocabulary import Vocabulary
 
 __all__ = ["populate_clusters_tab", "fill_primitives"]
@@ -22,7 +22,8 @@ def populate_clusters_tab(state: ClientState, sessions: list[tuple[str, str]],
     options = [f"{name} [{sid}]" for sid, name in sessions] or ["(no derived session)"]
     g["session"] = gui.add_dropdown("Session", options=options,
                                     initial_value=_option(sessions, state.session) or options[0])
-    g["color"] = gui.add_dropdown("Colour by", options=["primitive", "behaviour"],
+    # "motion": the file each segment came from (a vocabulary of several motions).
+    g["color"] = gui.add_dropdown("Colour by", options=list(COLOUR_BY),
                                   initial_value="primitive")
     g["flat"] = gui.add_checkbox("Flat embedding (2D)", initial_value=False)
     g["status"] = gui.add_markdown("Loading…")

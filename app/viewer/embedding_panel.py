@@ -35,6 +35,8 @@ def embedding_positions(vocab: Vocabulary, flat: bool = False) -> npt.NDArray[np
 
 
 def _colours(vocab: Vocabulary, color_by: str) -> npt.NDArray[np.uint8]:
+    if color_by == "motion":  # the file each segment came from
+        return label_colours(vocab.segment_file, len(vocab.sources))
     labels = vocab.primitive_labels if color_by == "primitive" else vocab.behavior_labels
     return label_colours(labels, int(labels.max()) + 1)
 
@@ -106,7 +108,11 @@ def legend(vocab: Vocabulary, color_by: str) -> str:
     points and the timeline show them, and grey for unassigned segments."""
     from app.viewer.markup import text
 
-    if color_by == "primitive":
+    if color_by == "motion":
+        per_file = np.bincount(vocab.segment_file, minlength=len(vocab.sources))
+        names, counts, tag = tuple(f.name for f in vocab.sources), \
+            [int(c) for c in per_file], "M"
+    elif color_by == "primitive":
         names, counts, tag = vocab.primitive_names, [len(p.segments) for p in vocab.primitives], \
             "P"
     else:

@@ -11,7 +11,7 @@ import numpy as np
 import numpy.typing as npt
 
 __all__ = ["ClientState", "palette", "EMBEDDING_SIZE", "EMBEDDING_CENTRE", "FIGURE_OFFSET",
-           "GRAPH_OFFSET"]
+           "GRAPH_OFFSET", "COLOUR_BY"]
 
 EMBEDDING_SIZE = 1.6
 """Edge of the cube the embedding is scaled into, in viewer metres."""
@@ -34,6 +34,9 @@ def palette(n: int) -> npt.NDArray[np.uint8]:
 
 
 UNASSIGNED_COLOUR = (150, 150, 150)
+COLOUR_BY = ("primitive", "behaviour", "motion")
+"""What the embedding's points can be coloured by; "motion": the file of each segment (a
+vocabulary of several motions)."""
 """Grey of segments that fit no primitive."""
 
 
@@ -54,6 +57,7 @@ class ClientState:
     client: Any
     session: str | None = None
     color_by: str = "primitive"
+    """What the embedding's points are coloured by: one of :data:`COLOUR_BY`."""
     selected: set[int] = field(default_factory=set)
     """Selected segments."""
     checked: set[int] = field(default_factory=set)

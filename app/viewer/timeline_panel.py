@@ -166,6 +166,10 @@ def update_timeline(state: ClientState, vocab: Vocabulary, frame: int,
     g["timeline"].value = int(frame)
     seg = int(cached[2][min(frame, vocab.n_frames - 1)])
     where = f"segment {seg}" if seg >= 0 else "between segments"
+    if vocab.files:  # a collection: the file the playhead is in, and its frame there
+        starts = [x.start for x in vocab.files]
+        f = vocab.files[int(np.searchsorted(starts, frame, side="right")) - 1]
+        where += f", {f.name} frame {frame - f.start} of {f.n_frames}"
     g["tl_info"].content = (f"frame {frame} of {vocab.n_frames} "
                             f"({frame / vocab.fps:.2f} s of {vocab.n_frames / vocab.fps:.1f} s), "
                             f"{where}")

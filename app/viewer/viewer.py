@@ -35,7 +35,7 @@ from app.viewer.humanoid_panel import (
 from app.viewer.markup import text
 from app.viewer.playback_panel import bones, draw_figure, figure_frames
 from app.viewer.program_panel import populate_program_tab, run_program, show_synthesis
-from app.viewer.state import FIGURE_OFFSET, ClientState, label_colours
+from app.viewer.state import COLOUR_BY, FIGURE_OFFSET, ClientState, label_colours
 from app.viewer.synthesis_panel import (
     fill_synthesis_choices,
     populate_synthesis_tab,
@@ -371,7 +371,8 @@ class Viewer:
 
     def _on_color(self, state: ClientState, args: dict[str, Any]) -> None:
         with state.lock:
-            state.color_by = "primitive" if args["value"] == "primitive" else "behaviour"
+            value = str(args["value"])
+            state.color_by = value if value in COLOUR_BY else "behaviour"
         self.redraw(state)
 
     def _on_pick(self, state: ClientState, args: dict[str, Any]) -> None:

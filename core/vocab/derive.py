@@ -23,6 +23,7 @@ from core.vocab.behaviors import (
 )
 from core.vocab.distance import boundary_shifts, distance_points, segment_distances
 from core.vocab.features import extent_weights, repair_nans, up_axis, vocabulary_features
+from core.vocab.file_behaviors import join_across_files
 from core.vocab.normalize import time_normalise
 from core.vocab.primitives import cluster_primitives, renumber, unassign_rare
 from core.vocab.segment import Segmentation, Segmenter, check_bounds, min_segment_frames
@@ -31,10 +32,11 @@ from core.vocab.sources import (
     check_files,
     check_within_files,
     file_starts,
+    frame_files,
     segment_breaks,
 )
 from core.vocab.vocabulary import Vocabulary, default_names
-from core.vocab.windows import WindowBehaviors
+from core.vocab.windows import WindowBehaviors, window_descriptors
 
 __all__ = ["VocabularyLearner", "Progress", "learner_from_params", "derive",
            "Derivation"]
@@ -80,8 +82,8 @@ def sharing_groups(labels: np.ndarray, primitives: np.ndarray, share: float, *,
 
 
 def recurring_groups(labels: np.ndarray, durations: np.ndarray, *, n_labels: int,
-                     min_count: int = MIN_RECURRENCE, max_phase_s: float = MAX_PHASE_S,
-                     breaks: np.ndarray | None = None) -> np.ndarray:
+                     min_count: int = MIN_RECURRENCE, max_phase_s: float = MAX_PHASE_S
+                     ) -> np.ndarray:
     """(n_labels,) int64 group of each behaviour label: two labels that hand over to each
     other at least ``min_count`` times in runs shorter than ``max_phase_s`` are phases of
     one behaviour, as the meta level's recurring transitions are: a cycle of three
@@ -92,19 +94,15 @@ def recurring_groups(labels: np.ndarray, durations: np.ndarray, *, n_labels: int
     Args:
         labels: (S,) int behaviour of each segment, in time order.
         durations: (S,) segment durations in [s].
-        breaks: (S,) bool, True where segment i + 1 lies in another file of a collection
-            (a run ends there, and no hand-over is counted across it).
     """
     group = np.arange(n_labels)
-    cut = np.zeros(len(labels), dtype=bool) if breaks is None else \
-        np.asarray(breaks, dtype=bool)
     while True:
         lab = group[labels]
-        starts = np.flatnonzero(np.r_[True, (lab[1:] != lab[:-1]) | cut[:-1]])
+        starts = np.flatnonzero(np.r_[True, lab[1:] != lab[:-1]])
         runs = lab[starts]
         length = np.add.reduceat(durations, starts) if len(starts) else np.zeros(0)
         short = length < max_phase_s
-        both = short[:-1] & short[1:] & ~cut[starts[1:] - 1]
+        both = short[:-1] & short[1:]
         counts = np.zeros((n_labels, n_labels), dtype=np.int64)
         np.add.at(counts, (runs[:-1][both], runs[1:][both]), 1)
         join = counts >= min_count
@@ -119,8 +117,7 @@ def window_behaviors(features: np.ndarray, bounds: np.ndarray, fps: float, *, wi
                      parsimony: float, k_max: int, min_run_s: float, n_components: int,
                      primitives: np.ndarray | None = None, share: float = 1.0,
                      refine_s: float = 0.0, weights: np.ndarray | None = None,
-                     entry_s: float = ENTRY_S, starts: np.ndarray | None = None
-                     ) -> BehaviorResult:
+                     entry_s: float = ENTRY_S) -> BehaviorResult:
     """Behaviours of :class:`~core.vocab.windows.WindowBehaviors` as a
     :class:`~core.vocab.behaviors.BehaviorResult`.
 
@@ -134,22 +131,18 @@ def window_behaviors(features: np.ndarray, bounds: np.ndarray, fps: float, *, wi
     walks, which only its right toe's drift told apart, but also distinct behaviours whose
     segments fall into the few coarse primitives of a recombined performance (0.91 against
     0.99 without); weighting the channels by the body beyond their joint joins the walks
-    without it, so ``share`` is 1 by default.
-
-    ``starts`` (F,) first frame of each file of a collection (None: one motion): windows,
-    runs and boundaries stay within a file.
+    without it, so ``share`` is 1 by default. A collection's files each take this on
+    their own (:func:`collection_window_behaviors`).
     """
     wb = WindowBehaviors(width_s=width_s, parsimony=parsimony, k_max=k_max,
-                         min_run_s=min_run_s).fit(features, fps=fps, weights=weights,
-                                                  starts=starts)
+                         min_run_s=min_run_s).fit(features, fps=fps, weights=weights)
     frames = wb.labels_
     seg = np.array([np.bincount(frames[a:b]).argmax() for a, b in bounds], dtype=np.int64)
     if primitives is not None and share < 1.0:
         to = sharing_groups(seg, primitives, share, n_labels=int(frames.max()) + 1)
         seg, frames = to[seg], to[frames]
     to = recurring_groups(seg, (bounds[:, 1] - bounds[:, 0]) / fps,
-                          n_labels=int(frames.max()) + 1,
-                          breaks=None if starts is None else segment_breaks(bounds, starts))
+                          n_labels=int(frames.max()) + 1)
     seg, frames = to[seg], to[frames]
     seg_r = renumber(seg)
     # Frames keep their own (finer) boundaries; a behaviour that is the majority of no
@@ -163,7 +156,7 @@ def window_behaviors(features: np.ndarray, bounds: np.ndarray, fps: float, *, wi
     if refine_s > 0 and frames.max() > 0:
         # A window straddling a hand-over describes neither side: move each boundary to
         # the frame that best splits its neighbourhood (as the meta level does).
-        frames = refine_boundaries(frames, features, fps, refine_s, entry_s, starts)
+        frames = refine_boundaries(frames, features, fps, refine_s, entry_s)
         frames = np.where(of_segment >= 0, frames, -1)  # gaps stay outside every behaviour
     mid = np.minimum((bounds[:, 0] + bounds[:, 1]) // 2 // wb.step_, len(wb.descriptors_) - 1)
     d = wb.descriptors_[mid] - wb.descriptors_[mid].mean(axis=0)
@@ -171,6 +164,55 @@ def window_behaviors(features: np.ndarray, bounds: np.ndarray, fps: float, *, wi
     emb = (u * sv)[:, :n_components]
     emb = np.pad(emb, ((0, 0), (0, n_components - emb.shape[1])))
     return BehaviorResult(seg_r, frames.astype(np.int64), emb, ())
+
+
+def collection_window_behaviors(features: np.ndarray, bounds: np.ndarray, fps: float,
+                                files: Sequence[SourceFile], *, n_components: int,
+                                weights: np.ndarray | None, width_s: float,
+                                primitives: np.ndarray | None = None, **kw: Any
+                                ) -> BehaviorResult:
+    """:func:`window_behaviors` of a collection: each file's behaviours found as if it
+    were derived alone, then the same behaviour in two files joined
+    (:func:`~core.vocab.file_behaviors.join_across_files`); the behaviour embedding is the
+    leading principal components of the descriptors at each segment's middle, over all
+    files.
+
+    Args:
+        features: (T, D) the collection's channels per frame, radians.
+        bounds: (S, 2) [start, stop) frames of the segments, none across a file's end.
+        files: the files, one after another.
+        kw: the other arguments of :func:`window_behaviors`.
+    """
+    starts = file_starts(files)
+    seg_file = np.searchsorted(starts, bounds[:, 0], side="right") - 1
+    seg = np.zeros(len(bounds), dtype=np.int64)
+    frames = np.full(len(features), -1, dtype=np.int64)
+    offset = 0
+    for i, f in enumerate(files):
+        mine = seg_file == i
+        if not mine.any():
+            continue  # a file too short for a segment has no behaviour
+        r = window_behaviors(features[f.start:f.stop], bounds[mine] - f.start, fps,
+                             width_s=width_s, n_components=n_components,
+                             primitives=None if primitives is None else primitives[mine],
+                             weights=weights, **kw)
+        seg[mine] = r.segment_labels + offset
+        frames[f.start:f.stop] = np.where(r.frame_labels >= 0, r.frame_labels + offset, -1)
+        offset += int(max(r.segment_labels.max(), r.frame_labels.max())) + 1
+    x = features if weights is None else features * weights[None, :]
+    desc = window_descriptors(x, fps, width_s, starts)  # (T, 2D)
+    desc = (desc - desc.mean(axis=0)) / (float(desc.std(axis=0).mean()) or 1.0)
+    group = join_across_files(desc, frames, frame_files(starts, len(features)))
+    seg_r = renumber(group[seg])
+    ids = dict(zip(group[seg].tolist(), seg_r.tolist(), strict=True))
+    frames = np.array([ids.get(int(group[b]), -1) if b >= 0 else -1 for b in frames],
+                      dtype=np.int64)
+    mid = desc[(bounds[:, 0] + bounds[:, 1]) // 2]
+    d = mid - mid.mean(axis=0)
+    u, sv, _ = np.linalg.svd(d, full_matrices=False)
+    emb = (u * sv)[:, :n_components]
+    emb = np.pad(emb, ((0, 0), (0, n_components - emb.shape[1])))
+    return BehaviorResult(seg_r, frames, emb, ())
 
 
 class VocabularyLearner:
@@ -362,14 +404,20 @@ class VocabularyLearner:
         params["channels"] = None if p.channels is None else list(p.channels)
         params["threshold_used"] = thr
         params["up_axis"] = up
-        if p.behaviors == "windows":
+        weights = extent_weights(motion.skeleton, feats.channels, p.extent_weight)
+        if p.behaviors == "windows" and starts is not None:
+            res = collection_window_behaviors(
+                feats.values, bounds, motion.fps, parts, width_s=p.window_s,
+                parsimony=p.parsimony, k_max=p.max_behaviors, min_run_s=p.min_run_s,
+                n_components=p.n_components, primitives=clusters, share=p.share,
+                refine_s=p.refine_s, entry_s=p.entry_s, weights=weights)
+        elif p.behaviors == "windows":
             res = window_behaviors(feats.values, bounds, motion.fps, width_s=p.window_s,
                                    parsimony=p.parsimony, k_max=p.max_behaviors,
                                    min_run_s=p.min_run_s, n_components=p.n_components,
                                    primitives=clusters, share=p.share,
                                    refine_s=p.refine_s, entry_s=p.entry_s,
-                                   weights=extent_weights(motion.skeleton, feats.channels,
-                                                          p.extent_weight), starts=starts)
+                                   weights=weights)
         else:
             res = derive_behaviors(prim, st.embedding_, bounds, feats.values, motion.fps,
                                    c_ctn=p.c_ctn, c_atn=p.c_atn, c_offset=p.c_offset,

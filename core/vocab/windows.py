@@ -106,17 +106,6 @@ def _absorb_short(labels: npt.NDArray[np.int64], min_len: int) -> npt.NDArray[np
     return join_short_runs(labels, np.ones(len(labels)), min_len)
 
 
-def _smooth(labels: npt.NDArray[np.int64], run: int,
-            pieces: npt.NDArray[np.int64] | None = None) -> npt.NDArray[np.int64]:
-    """Majority over ``run | 1`` samples, then runs shorter than ``run`` absorbed; each
-    piece (a file of a collection, from its first sample in ``pieces``) on its own."""
-    if pieces is None or len(pieces) < 2:
-        return _absorb_short(_mode_filter(labels, run | 1), run)
-    edges = [*pieces.tolist(), len(labels)]
-    return np.concatenate([_absorb_short(_mode_filter(labels[a:b], run | 1), run)
-                           for a, b in zip(edges[:-1], edges[1:], strict=True) if b > a])
-
-
 def _weighted(x: npt.NDArray[np.float64], weights: npt.ArrayLike | None, what: str
               ) -> npt.NDArray[np.float64]:
     """``x`` (T, D) with each channel scaled by its weight (a window's mean and spread
@@ -205,11 +194,9 @@ class WindowBehaviors:
         self.max_points = max_points
         self.seed = seed
 
-    def _best_split(self, desc: npt.NDArray[np.float64], run: int, rng: np.random.Generator,
-                    pieces: npt.NDArray[np.int64] | None = None
+    def _best_split(self, desc: npt.NDArray[np.float64], run: int, rng: np.random.Generator
                     ) -> tuple[_Candidate, list[_Candidate]]:
-        """The chosen labelling of ``desc`` (N, F), in time order, and every candidate;
-        ``pieces`` (F,) first sample of each file of a collection, smoothed on its own."""
+        """The chosen labelling of ``desc`` (N, F), in time order, and every candidate."""
         n = len(desc)
         probe = np.unique(np.linspace(0, n - 1, min(n, self.max_points)).astype(np.int64))
         candidates = [_Candidate(1, 1, np.zeros(n, dtype=np.int64), 0.0)]
@@ -221,7 +208,7 @@ class WindowBehaviors:
                 if cost < best_cost:
                     best_lab, best_cost = lab.astype(np.int64), cost
             assert best_lab is not None
-            lab = renumber(_smooth(best_lab, run, pieces))
+            lab = renumber(_absorb_short(_mode_filter(best_lab, run | 1), run))
             if lab.max() + 1 < 2 or any(c.k == lab.max() + 1 and np.array_equal(c.labels, lab)
                                         for c in candidates):
                 continue
@@ -236,12 +223,10 @@ class WindowBehaviors:
         return chosen, candidates
 
     def fit(self, values: npt.ArrayLike, y: object = None, *, fps: float,
-            weights: npt.ArrayLike | None = None, starts: npt.ArrayLike | None = None
-            ) -> WindowBehaviors:
+            weights: npt.ArrayLike | None = None) -> WindowBehaviors:
         """Label the frames of ``values`` (T, D) recorded at ``fps`` [Hz], each channel
         counted with its ``weights`` (D,) (:func:`core.vocab.features.extent_weights`;
-        None: all alike). ``starts`` (F,): first frame of each file of a collection
-        (:mod:`core.vocab.sources`); windows and smoothing stay within a file."""
+        None: all alike)."""
         check_params(self)
         x = np.asarray(values, dtype=np.float64)
         if x.ndim != 2 or len(x) < 2:
@@ -250,22 +235,14 @@ class WindowBehaviors:
         x = _weighted(x, weights, "behaviours")
         n_frames = len(x)
         step = max(1, int(round(fps / self.rate)))
-        fs = None if starts is None else np.asarray(starts, dtype=np.int64)
-        fs = None if fs is None or len(fs) < 2 else fs
-        desc, _, _ = _standardise(window_descriptors(x, fps, self.width_s, fs)[::step])
-        n = len(desc)  # (N, 2D) descriptors
+        desc, _, _ = _standardise(window_descriptors(x, fps, self.width_s)[::step])  # (N, 2D)
+        n = len(desc)
         run = max(1, int(round(self.min_run_s * fps / step)))
         rng = np.random.default_rng(self.seed)
-        pieces = None if fs is None else -(-fs // step)  # first sample in each file
-        chosen, candidates = self._best_split(desc, run, rng, pieces)
+        chosen, candidates = self._best_split(desc, run, rng)
         labels = chosen.labels
         # Sample i stands at frame i * step: every frame takes its nearest sample's label.
         nearest = np.minimum(np.round(np.arange(n_frames) / step).astype(np.int64), n - 1)
-        if fs is not None and pieces is not None:  # ... in its own file
-            file = np.searchsorted(fs, np.arange(n_frames), side="right") - 1
-            last = np.r_[pieces[1:] - 1, n - 1]
-            nearest = np.clip(nearest, pieces[file], np.maximum(last[file], pieces[file]))
-            nearest = np.minimum(nearest, n - 1)
         self.labels_ = renumber(labels[nearest])
         self.n_behaviors_ = int(self.labels_.max()) + 1
         self.scores_ = {c.tried: c.score for c in candidates}

@@ -4,6 +4,7 @@ download."""
 from __future__ import annotations
 
 import json
+from pathlib import PurePath
 from typing import Any
 
 from fastapi import APIRouter
@@ -103,9 +104,16 @@ def download_arrays(session: CurrentSessionDep, vocab: VocabDep) -> Response:
 
 
 @router.get("/download/labels", response_class=FileResponse)
-def download_labels(session: CurrentSessionDep, vocab: VocabDep) -> Response:
+def download_labels(session: CurrentSessionDep, vocab: VocabDep,
+                    file: str | None = None) -> Response:
     """``NAME-labels.csv``: ``frame,segment,primitive,behavior`` for every frame of the
     motion (segment -1 outside segments, primitive -1 for a segment no primitive holds),
-    as ``p2v derive --labels-out`` writes."""
-    return send_text(vocab.get(session.id).labels_csv(),
-                     download_name(session.name, "-labels.csv"), "text/csv")
+    as ``p2v derive --labels-out`` writes. Of a session with several motions, ``?file=``
+    one of them gives that motion's frames, counted from 0 (``FILE.labels.csv``, as
+    ``--labels-out`` writes for a collection); without it, the collection's."""
+    v = vocab.get(session.id)
+    if file is None:
+        return send_text(v.labels_csv(), download_name(session.name, "-labels.csv"),
+                         "text/csv")
+    text = v.labels_csv(v.file_index(file))  # EditError (422) names the files
+    return send_text(text, download_name(PurePath(file).stem, ".labels.csv"), "text/csv")

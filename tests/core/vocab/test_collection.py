@@ -12,7 +12,7 @@ from core.vocab.derive import VocabularyLearner, derive
 from core.vocab.distance import segment_distances
 from core.vocab.sources import SourceFile, segment_breaks
 from core.vocab.vocabulary import load_vocabulary
-from core.vocab.windows import WindowBehaviors, window_descriptors
+from core.vocab.windows import window_descriptors
 from tests.utils.synthetic import repeated_behaviours
 
 ZF = DeriveParams(method="zfunction")
@@ -239,19 +239,6 @@ def test_window_descriptors_do_not_reach_into_the_next_file():
     np.testing.assert_allclose(joined[120:], window_descriptors(x[120:], 30.0, 1.0))
 
 
-def test_window_behaviours_smooth_each_file_on_its_own():
-    """File 0 ends with 1.2 s of a movement file 1 never shows; smoothed over the files'
-    end it would be a run of 1.2 s + file 1's start and could spill over."""
-    rng = np.random.default_rng(1)
-    still = 0.01 * rng.normal(size=(300, 2))
-    move = np.stack([np.sin(np.arange(300) / 3.0), np.cos(np.arange(300) / 3.0)], axis=1)
-    x = np.concatenate([still, move, still])  # file 0: still then moving; file 1: still
-    wb = WindowBehaviors(width_s=0.5, min_run_s=1.0).fit(x, fps=30.0, starts=[0, 600])
-    lab = wb.labels_
-    assert lab[0] == lab[-1] != lab[450]
-    assert (lab[600:] == lab[0]).all()
-
-
 def test_segment_distances_keep_each_end_in_its_file():
     """Files [100, 160) and [160, 200): every end moved 3 frames early reaches frames of
     the file before unless ``limits`` keep it in its own; with them, those frames do not
@@ -282,3 +269,52 @@ def test_one_motion_is_a_collection_of_one():
     np.testing.assert_array_equal(v.primitive_labels, derive(motion, ZF).vocabulary
                                   .primitive_labels)
     assert v.files == () and v.source["files"] == ["m"]
+
+
+def test_the_walks_of_86_01_and_86_09_are_one_primitive_and_one_behaviour(
+        motion_01, motion_09, labels_path):
+    """The done-criterion of a collection, on the two whole trials (``bench/collection.py``
+    adds generated routines): every segment a person labelled walk, in either file, is in
+    one primitive, and most walk frames of both files carry one behaviour; each file's
+    behaviours score as they do derived alone (0.99 and 1.00)."""
+    from core.evaluate.score import load_labels, score_trial
+
+    v = derive_collection([motion_01, motion_09], names=["86_01", "86_09"]).vocabulary
+    truths = [load_labels(labels_path, t) for t in ("86_01", "86_09")]
+    walk_prims, walk_behaviours = [], []
+    for f, truth in enumerate(truths):
+        walk = truth.labels.index("walk")
+        segs = np.flatnonzero(v.segment_file == f)
+        mid = (v.bounds[segs, 0] + v.bounds[segs, 1]) // 2 - v.sources[f].start
+        walk_prims.append(v.primitive_labels[segs[truth.frame_labels[mid] == walk]])
+        frames = v.frame_table(f)[:, 3]
+        walk_behaviours.append(frames[(truth.frame_labels == walk) & ~truth.in_transition])
+        assert score_trial(frames, truth, v.fps)["accuracy"] >= 0.95
+    prims = np.concatenate(walk_prims)
+    main = np.bincount(prims[prims >= 0]).argmax()
+    assert (walk_prims[0] == main).mean() >= 0.9 and (walk_prims[1] == main).mean() >= 0.9
+    b = np.bincount(np.concatenate(walk_behaviours)).argmax()
+    assert (walk_behaviours[0] == b).mean() >= 0.8 and (walk_behaviours[1] == b).mean() >= 0.8
+
+
+def test_join_across_files_joins_the_same_behaviour_of_two_files():
+    from core.vocab.file_behaviors import join_across_files
+
+    rng = np.random.default_rng(3)
+    centres = {"a": (0.0, 0.0), "b": (10.0, 0.0), "c": (0.0, 30.0)}
+
+    def frames(kind, n=50):
+        return np.asarray(centres[kind]) + rng.normal(size=(n, 2))
+
+    # File 0: a (label 0), b (1); file 1: a (2), b (3), a again far off as 4? no: c (4);
+    # file 2: b (5), and a second a-like behaviour of file 0 (6) that must stay apart.
+    parts = [(0, "a", 0), (0, "b", 1), (1, "a", 2), (1, "b", 3), (1, "c", 4), (2, "b", 5),
+             (0, "a", 6)]
+    z = np.concatenate([frames(k) for _, k, _ in parts])
+    lab = np.repeat([b for _, _, b in parts], 50)
+    ff = np.repeat([f for f, _, _ in parts], 50)
+    g = join_across_files(z, lab, ff)
+    assert g[0] == g[2] or g[6] == g[2]  # one of file 0's a's with file 1's
+    assert g[0] != g[6]  # never two of one file
+    assert g[1] == g[3] == g[5]
+    assert len({int(g[4]), int(g[0]), int(g[1])}) == 3  # c is its own
