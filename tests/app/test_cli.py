@@ -310,3 +310,52 @@ def test_a_vocabulary_npz_alone_works_wherever_a_vocabulary_goes(tmp_path, capsy
     assert main(["classify", str(motion_npz), str(src), "-o", str(tmp_path / "l.csv")]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "m.npz is not a vocabulary" in err
+
+
+def test_derive_a_folder_of_motions_writes_one_labels_file_each(tmp_path, capsys):
+    import numpy as np
+
+    from core.io import save_motion
+    from core.motion import Motion
+    from core.vocab.vocabulary import load_vocabulary
+    from tests.utils.synthetic import repeated_behaviours
+
+    motion, _ = repeated_behaviours(blocks=False)
+    rng = np.random.default_rng(0)
+    folder = tmp_path / "takes"
+    folder.mkdir()
+    save_motion(motion, folder / "take1.csv")
+    save_motion(Motion(motion.values + 1e-6 * rng.standard_normal(motion.values.shape),
+                       motion.channels, motion.fps), folder / "take2.csv")
+    out = folder / "v.json"  # the vocabulary in the folder is no motion of it next time
+    assert main(["derive", str(folder), "--fps", "60", "-o", str(out), "--method",
+                 "zfunction", "--labels-out", str(tmp_path / "labels")]) == 0
+    text = capsys.readouterr().out
+    assert "take1.csv: 1170 frames, 18 segments" in text
+    assert "2 motion(s): 2340 frames, 36 segments (zfunction)" in text
+    assert "(take1.csv 6, take2.csv 6)" in text  # a primitive of both takes
+    for name in ("take1", "take2"):
+        rows = (tmp_path / "labels" / f"{name}.labels.csv").read_text().splitlines()
+        assert rows[0] == "frame,segment,primitive,behavior" and len(rows) == 1171
+        assert rows[1].startswith("0,")
+    v = load_vocabulary(out)
+    assert [f.name for f in v.files] == ["take1.csv", "take2.csv"]
+    # Again, over the files by name and with a pattern; the folder now holds v.npz too.
+    assert main(["derive", str(folder), "--fps", "60", "-o", str(tmp_path / "w.json"),
+                 "--method", "zfunction", "--labels-out", str(tmp_path / "{name}.csv")]) == 0
+    assert (tmp_path / "take2.csv").read_text().count("\n") == 1171
+
+
+def test_derive_several_motions_refuses_one_labels_csv(tmp_path, capsys):
+    from core.io import save_motion
+    from tests.utils.synthetic import repeated_behaviours
+
+    motion, _ = repeated_behaviours(blocks=False)
+    for n in ("a", "b"):
+        save_motion(motion, tmp_path / f"{n}.csv")
+    code = main(["derive", str(tmp_path / "a.csv"), str(tmp_path / "b.csv"), "-o",
+                 str(tmp_path / "v.json"), "--labels-out", str(tmp_path / "l.csv")])
+    assert code == 2
+    err = capsys.readouterr().err
+    assert "a collection writes one labels file per motion; give a folder" in err
+    assert not (tmp_path / "v.json").exists()
