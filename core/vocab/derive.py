@@ -12,6 +12,7 @@ import numpy.typing as npt
 from scipy.sparse.csgraph import connected_components
 
 from core.errors import DataError
+from core.manifold import knn
 from core.motion import Motion
 from core.params import DeriveParams
 from core.vocab.behaviors import (
@@ -459,13 +460,10 @@ def within_file_scale(points: np.ndarray, breaks: np.ndarray) -> float:
     ends = np.flatnonzero(breaks) + 1
     meds = []
     for a, b in zip(np.r_[0, ends[:-1]], ends, strict=True):
-        x = points[a:b]
-        if len(x) < 2:
+        if b - a < 2:
             continue
-        d2 = np.einsum("ij,ij->i", x, x)[:, None] + np.einsum("ij,ij->i", x, x)[None] \
-            - 2.0 * x @ x.T  # (S_f, S_f)
-        np.fill_diagonal(d2, np.inf)
-        meds.append(float(np.median(np.sqrt(np.maximum(d2.min(axis=1), 0.0)))))
+        d, _ = knn(np.ascontiguousarray(points[a:b], dtype=np.float64), 1)  # (S_f, 1)
+        meds.append(float(np.median(d[:, 0])))
     scale = float(np.median(meds)) if meds else 0.0
     return scale if scale > 0 else 1.0
 
