@@ -449,7 +449,8 @@ class Vocabulary:
                                    c_offset=p["c_offset"], n_components=p["n_components"],
                                    min_run_s=p["min_run_s"], refine_s=p["refine_s"],
                                    # Vocabularies from before entry_s refined without it.
-                                   entry_s=p.get("entry_s", 0.0))
+                                   entry_s=p.get("entry_s", 0.0),
+                                   starts=file_starts(self.files) if self.files else None)
             # Behaviours that survive (most segments shared) keep their names.
             names_b = _carry_names(self.behavior_labels, res.segment_labels,
                                    self.behavior_names, int(res.segment_labels.max()) + 1,

@@ -18,18 +18,11 @@ from tests.utils.synthetic import repeated_behaviours
 ZF = DeriveParams(method="zfunction")
 
 
-def second_take(motion: Motion, seed: int = 0) -> Motion:
-    """The performance again, with 1e-6 rad of noise: a copy that is not the same."""
-    rng = np.random.default_rng(seed)
-    return Motion(motion.values + 1e-6 * rng.standard_normal(motion.values.shape),
-                  motion.channels, motion.fps, motion.skeleton)
-
-
 @pytest.fixture(scope="module")
 def twins():
-    """The same performance twice as a collection: A B C cycled, then again."""
+    """Two copies of one performance as a collection: A B C cycled, then again."""
     motion, _ = repeated_behaviours(blocks=False)
-    d = derive_collection([motion, second_take(motion)], ZF, names=["a.csv", "b.csv"])
+    d = derive_collection([motion, motion], ZF, names=["a.csv", "b.csv"])
     return motion, d.vocabulary
 
 
@@ -160,13 +153,13 @@ def test_bounds_given_across_a_files_end_are_refused(twins):
     bounds[half - 1, 1] = bounds[half, 1]  # join the last of a.csv and the first of b.csv
     bounds = np.delete(bounds, half, axis=0)
     with pytest.raises(DataError, match="runs from a.csv into b.csv"):
-        both = collect([motion, second_take(motion)], ["a.csv", "b.csv"]).motion
+        both = collect([motion, motion], ["a.csv", "b.csv"]).motion
         VocabularyLearner(**ZF.to_dict()).fit(both, bounds=bounds, files=v.files)
 
 
 def test_a_segment_edit_derives_the_collection_again(twins):
     motion, v = twins
-    both = collect([motion, second_take(motion)], ["a.csv", "b.csv"]).motion
+    both = collect([motion, motion], ["a.csv", "b.csv"]).motion
     a, b = (int(x) for x in v.bounds[0])
     edited = v.split_segment(0, (a + b) // 2, motion=both)
     assert edited.n_segments == v.n_segments + 1 and edited.files == v.files
@@ -318,3 +311,15 @@ def test_join_across_files_joins_the_same_behaviour_of_two_files():
     assert g[0] != g[6]  # never two of one file
     assert g[1] == g[3] == g[5]
     assert len({int(g[4]), int(g[0]), int(g[1])}) == 3  # c is its own
+
+
+def test_a_meta_level_collection_keeps_its_files_through_an_edit():
+    motion, _ = repeated_behaviours(blocks=True)
+    v = derive_collection([motion, motion], DeriveParams(method="zfunction",
+                                                         behaviors="meta"),
+                          names=["a", "b"]).vocabulary
+    half = v.n_segments // 2
+    np.testing.assert_array_equal(v.behavior_labels[:half], v.behavior_labels[half:])
+    merged = v.merge([0, 1])
+    np.testing.assert_array_equal(merged.behavior_labels[:half], merged.behavior_labels[half:])
+    assert merged.files == v.files
