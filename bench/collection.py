@@ -99,6 +99,20 @@ def main(argv: list[str] | None = None) -> None:
     print()
 
     rows = []
+    for b in range(vocab.n_behaviors):
+        cells = []
+        for f, truth in enumerate(truths):
+            frames = vocab.frame_table(f)[:, 3] == b
+            if not frames.any():
+                cells.append("")
+                continue
+            lab = truth.labels[int(np.bincount(truth.frame_labels[frames]).argmax())]
+            cells.append(f"{int(frames.sum())} {lab}")
+        rows.append([f"B{b}", *cells, sum(c != "" for c in cells)])
+    print("frames of each behaviour in each file, with the human label most of them carry")
+    print(table(["behaviour", *names, "files"], rows))
+    print()
+    rows = []
     joint_pred, joint_true, joint_mask = [], [], []
     label_ids: dict[str, int] = {}
     for f, (name, truth) in enumerate(zip(names, truths, strict=True)):
