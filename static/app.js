@@ -53,9 +53,12 @@ function vocabularyOf(s) {
 const colour = (b) => b < 0 ? "#d6dae3" : `hsl(${(b * 137.5) % 360} 55% 55%)`;
 
 function timeline(s, m, index) {
-  // One motion of a collection as a strip, each segment coloured by its behaviour.
+  // One motion of a collection as a strip, each segment coloured by its behaviour; the
+  // strips' lengths are in proportion to the motions' durations.
+  const longest = Math.max(...s.motions.map((x) => x.duration));
   const strip = el("div", { class: "timeline", "data-timeline": m.name,
-                            title: `${m.name}: ${m.frames} frames` });
+                            title: `${m.name}: ${m.frames} frames`,
+                            style: `width:${100 * m.duration / longest}%` });
   if (!s.has_vocabulary) return strip;
   vocabularyOf(s).then((v) => {
     const segs = v.segments.filter((g) => g.file === index);

@@ -16,6 +16,7 @@ from tests.app.browser import (  # skips this module without Chromium
     ARGS,
     CHROMIUM,
     DEMO,
+    ROOT,
     get_json,
     playwright,
     start_server,
@@ -347,4 +348,47 @@ def test_a_boundary_moved_in_the_viewer_rederives_and_undoes(server, derived):
         while httpx.get(url, timeout=30).json()["segments"] != before:
             assert time.monotonic() < deadline, "undo did not restore the segmentation"
             time.sleep(0.3)
+        browser.close()
+
+
+def test_a_session_of_two_motions_shows_each_with_its_timeline(server, tmp_path):
+    """86_01 and 86_09 uploaded together: one session, its motions listed, each with a
+    timeline of its segments once derived, its own labels, and the viewer can colour the
+    embedding by motion."""
+    shots = os.environ.get("P2V_SCREENSHOTS")
+    data = ROOT / "tests" / "data" / "cmu86"
+    with playwright.sync_playwright() as p:
+        browser = p.chromium.launch(executable_path=CHROMIUM, args=ARGS)
+        page = browser.new_page(viewport={"width": 1400, "height": 700})
+        page.goto(server + "/")
+        page.set_input_files("#files", [str(DEMO / "86_01.amc"), str(data / "86_09.amc"),
+                                        str(DEMO / "86.asf")])
+        page.fill("#name", "two CMU trials")
+        page.click("#upload-button")
+        row = page.locator("tr[data-session]", has_text="two CMU trials")
+        row.wait_for(timeout=30_000)
+        items = row.locator("ol.motions li")
+        assert items.count() == 2
+        assert items.nth(1).get_attribute("data-motion") == "86_09.amc"
+        assert "2 motions" in row.locator("[data-field=motion]").inner_text()
+        row.locator("button[data-action=derive]").click()
+        row.locator("[data-state=derived]").wait_for(timeout=180_000)
+        sid = row.get_attribute("data-session")
+        v = get_json(f"{server}/api/sessions/{sid}/vocabulary")
+        per_file = [sum(g["file"] == f for g in v["segments"]) for f in (0, 1)]
+        for i in (0, 1):  # drawn when the vocabulary has arrived
+            strip = row.locator(f"[data-timeline='{v['files'][i]['name']}'] .segment")
+            strip.first.wait_for(timeout=30_000)
+            assert strip.count() == per_file[i]
+        link = items.nth(1).locator("a[data-download=labels-file]")
+        assert "file=86_09.amc" in link.get_attribute("href")
+        if shots:
+            page.screenshot(path=str(Path(shots) / "collection-session.png"))
+        with page.expect_popup() as popup:
+            row.locator("a[data-action=viewer]").click()
+        viewer = popup.value
+        viewer.get_by_text(re.compile(r"^P0 ")).first.wait_for(timeout=60_000)
+        viewer.get_by_label("Colour by").click()
+        viewer.get_by_role("option", name="motion").click()
+        viewer.get_by_text(re.compile(r"M1 86_09\.amc")).first.wait_for(timeout=30_000)
         browser.close()
