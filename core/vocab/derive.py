@@ -205,9 +205,9 @@ def collection_window_behaviors(features: np.ndarray, bounds: np.ndarray, fps: f
     desc = (desc - desc.mean(axis=0)) / (float(desc.std(axis=0).mean()) or 1.0)
     group = join_across_files(desc, frames, frame_files(starts, len(features)))
     seg_r = renumber(group[seg])
-    ids = dict(zip(group[seg].tolist(), seg_r.tolist(), strict=True))
-    frames = np.array([ids.get(int(group[b]), -1) if b >= 0 else -1 for b in frames],
-                      dtype=np.int64)
+    lut = np.full(int(group.max()) + 1 if len(group) else 1, -1, dtype=np.int64)
+    lut[group[seg]] = seg_r  # a group's number, by its segments
+    frames = np.where(frames >= 0, lut[group[np.maximum(frames, 0)]], -1)
     mid = desc[(bounds[:, 0] + bounds[:, 1]) // 2]
     d = mid - mid.mean(axis=0)
     u, sv, _ = np.linalg.svd(d, full_matrices=False)
