@@ -50,6 +50,8 @@ class SessionPublic(BaseModel):
     ``name``, ``frames``, ``fps``, ``duration`` [s] and ``start``, its first frame in the
     collection (whose rate is the first motion's); ``frames`` and ``duration`` above are
     then the collection's. Empty for one motion."""
+    notes: list[str] = []
+    """What was done to make a session's motions one (channels left out, rates changed)."""
     primitives: int | None = None
     """Primitives of the vocabulary; None before derivation."""
     behaviors: int | None = None

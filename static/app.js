@@ -87,6 +87,7 @@ function describeMotions(s, cell) {
       timeline(s, m, i)));
   });
   cell.append(list);
+  for (const note of s.notes || []) cell.append(el("div", { class: "hint" }, note));
 }
 
 function describeMotion(s) {

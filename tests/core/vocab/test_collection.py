@@ -3,6 +3,8 @@ import warnings
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from core.errors import DataError, FormatError
 from core.motion import Motion
@@ -10,7 +12,7 @@ from core.params import DeriveParams
 from core.vocab.collection import collect, derive_collection, segment_counts
 from core.vocab.derive import VocabularyLearner, derive
 from core.vocab.distance import segment_distances
-from core.vocab.sources import SourceFile, segment_breaks
+from core.vocab.sources import SourceFile, check_within_files, segment_breaks, segment_files
 from core.vocab.vocabulary import load_vocabulary
 from core.vocab.windows import window_descriptors
 from tests.utils.synthetic import repeated_behaviours
@@ -323,3 +325,26 @@ def test_a_meta_level_collection_keeps_its_files_through_an_edit():
     merged = v.merge([0, 1])
     np.testing.assert_array_equal(merged.behavior_labels[:half], merged.behavior_labels[half:])
     assert merged.files == v.files
+
+
+@given(st.lists(st.integers(1, 40), min_size=1, max_size=5), st.data())
+@settings(max_examples=60, deadline=None)
+def test_segment_files_and_breaks_follow_the_files(lengths, data):
+    """Any segmentation within files: each segment's file holds it, and a break follows
+    exactly the last segment of each file that has segments."""
+    files, at, bounds = [], 0, []
+    for i, n in enumerate(lengths):
+        files.append(SourceFile(f"f{i}", at, n, 30.0))
+        cuts = sorted(data.draw(st.sets(st.integers(at + 1, at + n - 1), max_size=3))) \
+            if n > 1 else []
+        edges = [at, *cuts, at + n]
+        bounds += [[a, b] for a, b in zip(edges[:-1], edges[1:], strict=True)]
+        at += n
+    b = np.array(bounds)
+    starts = np.array([f.start for f in files])
+    check_within_files(b, files)
+    f = segment_files(b, starts)
+    for (x, y), k in zip(b, f, strict=True):
+        assert files[k].start <= x < y <= files[k].stop
+    brk = segment_breaks(b, starts)
+    np.testing.assert_array_equal(brk, np.r_[f[1:] != f[:-1], True])
