@@ -1,4 +1,5 @@
-"""Derive a behaviour vocabulary from one long motion (Jenkins and Mataric's PDBV)."""
+"""Derive a behaviour vocabulary from one long motion (Jenkins and Mataric's PDBV), or from
+the files of a collection one after another (:mod:`core.vocab.collection`)."""
 
 from __future__ import annotations
 
