@@ -1,5 +1,4 @@
-"""Derive a behaviour vocabulary from one long motion (Jenkins and Mataric's PDBV), or from
-the files of a collection one after another (:mod:`core.vocab.collection`)."""
+"""Derive a behaviour vocabulary from one long motion or a collection (Jenkins and Mataric)."""
 
 from __future__ import annotations
 
