@@ -9,6 +9,7 @@ import zipfile
 from collections.abc import Callable, Sequence
 from pathlib import Path
 
+from app.cluster import cluster_executor
 from app.errors import P2V_ERRORS
 from app.parameters import add_options, from_args
 from app.progress import Progress
@@ -81,8 +82,9 @@ def cmd_derive(args: argparse.Namespace) -> int:
     t0 = time.perf_counter()
     params = from_args(DeriveParams, args)
     motion = read_motion(args, args.motion)
-    with Progress("derive") as bar:
-        result = derive(motion, params, progress=bar, source={"file": Path(args.motion).name})
+    with cluster_executor(args.cluster) as executor, Progress("derive") as bar:
+        result = derive(motion, params, progress=bar, source={"file": Path(args.motion).name},
+                        executor=executor)
     vocab = result.vocabulary
     vocab.save(args.output)
     if args.labels_out:
@@ -125,6 +127,7 @@ def cmd_serve(args: argparse.Namespace) -> int:
         sessions=Path(args.sessions or os.environ.get("P2V_SESSIONS", "sessions")),
         host=args.host, port=args.port, viewer_port=args.viewer_port,
         token=args.token or os.environ.get("P2V_TOKEN") or None, workers=args.workers,
+        cluster=args.cluster or os.environ.get("P2V_CLUSTER") or None,
         **({} if args.max_upload is None else {"max_upload": args.max_upload}))
     return serve(settings, demo=args.command == "demo")
 
@@ -412,9 +415,9 @@ def cmd_capture(args: argparse.Namespace) -> int:
     params = from_args(CaptureParams, args)
     session = open_session(args.session)
     a, b = _frame_range(args.frames, session.n_frames)
-    with Progress("capture") as bar:
+    with cluster_executor(args.cluster) as executor, Progress("capture") as bar:
         result = capture(session, params, frames=range(a, b), progress=bar,
-                         keep_intermediate=bool(args.keep_intermediate))
+                         keep_intermediate=bool(args.keep_intermediate), executor=executor)
     save_motion(result.motion, args.output, units=args.out_units or "m")
     model = result.model
     chains = sorted(set(model.chains))
@@ -449,6 +452,13 @@ VOCAB_HELP = "vocabulary: the VOCAB.json derive wrote, or the VOCAB.npz beside i
 """Help of the commands' vocabulary argument (see :func:`is_vocabulary`)."""
 
 
+def add_cluster_option(p: argparse.ArgumentParser, what: str) -> None:
+    """``--cluster local:N | tcp://HOST:8786`` (the optional Dask extra, app.cluster)."""
+    p.add_argument("--cluster", metavar="local:N|tcp://HOST:8786",
+                   help=f"a Dask cluster: N worker processes here, or a running scheduler; "
+                        f"{what} (needs pip install -e '.[cluster]')")
+
+
 def _server_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--host", default="127.0.0.1", help="address to bind (default 127.0.0.1; "
                    "any other needs --token)")
@@ -457,6 +467,7 @@ def _server_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--sessions", help="sessions folder (default sessions/, or P2V_SESSIONS)")
     p.add_argument("--token", help="bearer token every API call must carry (or P2V_TOKEN)")
     p.add_argument("--workers", type=int, default=1, help="jobs running at once")
+    add_cluster_option(p, "jobs run their frames and blocks there (or P2V_CLUSTER)")
     p.add_argument("--max-upload", type=int, default=None,
                    help="largest upload in bytes (default 128 MB: reading a motion file "
                         "takes up to ~30x its size in memory)")
@@ -500,6 +511,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="per-frame table frame,segment,primitive,behavior")
     g = p.add_argument_group("derivation parameters (defaults work across inputs)")
     add_options(g, DeriveParams)
+    add_cluster_option(p, "blocks of distances and geodesic searches run there")
     add_motion_options(p)
     p.set_defaults(func=cmd_derive)
 
@@ -624,6 +636,7 @@ def build_parser() -> argparse.ArgumentParser:
     add_options(p, CaptureParams)
     p.add_argument("--keep-intermediate", action="store_true",
                    help="also write OUT.capture.npz: voxels, curves and model per frame")
+    add_cluster_option(p, "frames run there, read from the session folder (shared storage)")
     p.add_argument("--units", dest="out_units", choices=tuple(UNITS),
                    help="length unit of the .bvh (default m; cm for tools that expect it)")
     p.set_defaults(func=cmd_capture)

@@ -22,6 +22,9 @@ class Settings(BaseSettings):
     viewer_port: int = 8080
     token: str | None = None
     workers: int = 1
+    cluster: str | None = None
+    """``local:N`` or a Dask scheduler's ``tcp://HOST:8786``: jobs run their frames and
+    blocks there (:mod:`app.cluster`); None: in the job's own process."""
     max_upload: int = 128 * 1024**2
     """Largest upload in [bytes] (default 128 MB). Checking an upload reads it, which takes up
     to 32 bytes of memory per byte: the server's peak RSS over 48 MB uploads grew by 32x for a

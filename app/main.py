@@ -56,7 +56,7 @@ def create_app(settings: Settings | None = None, *, viewer=None) -> FastAPI:
         vocab.forget(sid)
         vocab.notify(sid)
 
-    runner = JobRunner(store, settings.workers, on_finish=finished)
+    runner = JobRunner(store, settings.workers, on_finish=finished, cluster=settings.cluster)
 
     @asynccontextmanager
     async def lifespan(app: FastAPI):

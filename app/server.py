@@ -44,6 +44,14 @@ def serve(settings: Settings, *, demo: bool = False) -> int:
     if settings.needs_token and not settings.token:
         raise ServeError(f"binding to {settings.host} exposes p2v beyond this machine; give "
                          "--token (or P2V_TOKEN) so every API call must carry it.")
+    cluster = None
+    if settings.cluster:
+        from app.cluster import Cluster, parse_cluster
+
+        spec = parse_cluster(settings.cluster)
+        if spec.address is None:  # one local cluster for the server's life, not one a job
+            cluster = Cluster(spec).start()
+            settings = settings.model_copy(update={"cluster": cluster.address})
     viewer = Viewer(host=settings.host if settings.needs_token else "127.0.0.1",
                     port=settings.viewer_port, token=settings.token)
     app = create_app(settings, viewer=viewer)
@@ -57,10 +65,14 @@ def serve(settings: Settings, *, demo: bool = False) -> int:
                      f"  viewer         {viewer.url}\n  API docs       {base}/docs\n")
     if demo:
         sys.stdout.write(f"  demo session   {base}/api/sessions/{DEMO_ID}/viewer{token}\n")
+    if settings.cluster:
+        sys.stdout.write(f"  jobs run on    {settings.cluster}\n")
     sys.stdout.write("Press Ctrl+C to stop.\n")
     sys.stdout.flush()
     try:
         server.run()
     finally:
         viewer.stop()
+        if cluster is not None:
+            cluster.close()
     return 0

@@ -18,6 +18,7 @@ from core.capture.pipeline import CaptureResult, session_bounds
 from core.capture.pipeline import capture as _capture
 from core.capture.session import CaptureSession
 from core.errors import DataError
+from core.parallel import Executor
 from core.params import CaptureParams, CarveParams
 
 __all__ = ["capture", "carve", "Carving", "write_session"]
@@ -28,14 +29,16 @@ Progress = Callable[[float, str], None]
 
 def capture(session: CaptureSession, params: CaptureParams | None = None, *,
             frames: Sequence[int] | None = None, progress: Progress | None = None,
-            keep_intermediate: bool = False) -> CaptureResult:
+            keep_intermediate: bool = False, executor: Executor | None = None
+            ) -> CaptureResult:
     """Capture ``frames`` of ``session`` (all when None) with ``params`` (defaults when
     None): carving, skeleton curves, a common model, its joint angles
-    (:func:`core.capture.pipeline.capture`)."""
+    (:func:`core.capture.pipeline.capture`). ``executor``: runs the frames there
+    instead of ``params.jobs`` processes (a cluster's, :mod:`core.parallel`)."""
     p = params or CaptureParams()
     return _capture(session, frames=frames, resolution=p.resolution, jobs=p.jobs,
                     progress=progress, keep_intermediate=keep_intermediate, track=p.track,
-                    smooth_s=p.smooth_s, refine=p.refine)
+                    smooth_s=p.smooth_s, refine=p.refine, executor=executor)
 
 
 @dataclass(frozen=True, eq=False)

@@ -30,6 +30,7 @@ from scipy.spatial import cKDTree
 
 from core._validation import Interval, Options, check_params
 from core.errors import DataError
+from core.parallel import Executor, blocks, current, run_all
 
 __all__ = ["Isomap", "StIsomap", "classical_mds", "landmark_mds", "knn", "geodesic_distances",
            "common_temporal_neighbours", "connect_components", "MdsResult"]
@@ -189,8 +190,13 @@ def _dijkstra_rows(graph: sp.csr_matrix, sources: npt.NDArray[np.int64]
     return ret
 
 
+GEODESIC_BLOCK = 250
+"""Sources per cluster task of :func:`geodesic_distances`."""
+
+
 def geodesic_distances(graph: sp.csr_matrix, sources: npt.ArrayLike | None = None,
-                       *, n_jobs: int = 1) -> npt.NDArray[np.float64]:
+                       *, n_jobs: int = 1, executor: Executor | None = None
+                       ) -> npt.NDArray[np.float64]:
     """Dijkstra shortest paths on a symmetric weighted graph; (S, N) or (N, N).
 
     Args:
@@ -198,9 +204,17 @@ def geodesic_distances(graph: sp.csr_matrix, sources: npt.ArrayLike | None = Non
         sources: indices to search from; all points when None.
         n_jobs: worker processes for many sources (scipy's Dijkstra holds the GIL, so
             threads would not help); -1 for one per core.
+        executor: runs the searches in blocks of sources instead (a cluster's; default
+            :func:`core.parallel.current`); each row is the same search, so the result is
+            the same bit for bit.
     """
     n = graph.shape[0]
     src = np.arange(n) if sources is None else np.asarray(sources, dtype=np.int64)
+    executor = current() if executor is None else executor
+    if executor is not None and len(src) >= 500:
+        parts = run_all(executor, _dijkstra_rows,
+                        [(graph, src[a:b]) for a, b in blocks(len(src), GEODESIC_BLOCK)])
+        return np.concatenate(parts, axis=0)
     jobs = (os.cpu_count() or 1) if n_jobs == -1 else max(1, int(n_jobs))
     if jobs == 1 or len(src) < 500 or mp.get_start_method(allow_none=True) not in (None, "fork"):
         return _dijkstra_rows(graph, src)

@@ -1,4 +1,5 @@
-"""Jobs in worker processes: one at a time per session, at most ``workers`` at once."""
+"""Jobs in worker processes: one at a time per session, at most ``workers`` at once; a
+job's frames or blocks run on a Dask cluster when the runner has one (``cluster``)."""
 
 from __future__ import annotations
 
@@ -62,9 +63,12 @@ class JobRunner:
 
     def __init__(self, store: SessionStore, workers: int = 1,
                  on_finish: Callable[[str, dict[str, Any]], None] | None = None,
-                 poll_s: float = 0.05) -> None:
+                 poll_s: float = 0.05, cluster: str | None = None) -> None:
         self.store = store
         self.workers = max(1, int(workers))
+        self.cluster = cluster
+        """Where jobs run their frames and blocks: a Dask scheduler's address (or local:N,
+        a cluster per job); None: in the worker process (:mod:`app.cluster`)."""
         self.on_finish = on_finish
         self._ctx = mp.get_context("spawn")
         self._lock = threading.Lock()
@@ -159,7 +163,7 @@ class JobRunner:
                 job = self._jobs[job_id]
                 w = self._worker()
                 w.inbox.put((job_id, job["kind"], str(self.store.folder(job["session"])),
-                             job["options"]))
+                             job["options"], self.cluster))
                 w.job = job_id
                 self._running[job_id] = w
                 job.update(state="running", started=time.time(), message="starting")

@@ -20,7 +20,7 @@ def capture_options(options: dict[str, Any]) -> dict[str, Any]:
     return {k: v for k, v in options.items() if k not in CAPTURE_INPUTS}
 
 
-def _derive(folder: Path, options: dict[str, Any], send) -> dict[str, Any]:
+def _derive(folder: Path, options: dict[str, Any], send, executor=None) -> dict[str, Any]:
     from core.io import load_motion
     from core.params import DeriveParams
     from core.vocab.derive import derive
@@ -32,7 +32,7 @@ def _derive(folder: Path, options: dict[str, Any], send) -> dict[str, Any]:
     send("progress", 0.01, "reading the motion")
     motion = load_motion(inputs / meta["motion"], asf=asf)
     result = derive(motion, params, progress=lambda f, m: send("progress", 0.02 + 0.93 * f, m),
-                    source={"file": meta["motion"]})
+                    source={"file": meta["motion"]}, executor=executor)
     send("progress", 0.96, "saving the vocabulary")
     v = result.vocabulary
     v.save(folder / "vocabulary.json")
@@ -44,7 +44,7 @@ CAPTURED = "captured.bvh"
 """The motion a capture job writes into the session's inputs."""
 
 
-def _capture(folder: Path, options: dict[str, Any], send) -> dict[str, Any]:
+def _capture(folder: Path, options: dict[str, Any], send, executor=None) -> dict[str, Any]:
     from core.capture.record import record_capture, save_record
     from core.capture.session import open_session
     from core.capturing import capture
@@ -56,7 +56,7 @@ def _capture(folder: Path, options: dict[str, Any], send) -> dict[str, Any]:
     frames = options.get("frames")
     result = capture(session, params, frames=range(*frames) if frames else None,
                      progress=lambda f, m: send("progress", 0.95 * f, m),
-                     keep_intermediate=True)
+                     keep_intermediate=True, executor=executor)
     send("progress", 0.96, "saving the captured motion")
     save_record(record_capture(result), folder / "capture_out" / "capture.npz")
     save_motion(result.motion, folder / "inputs" / CAPTURED)
@@ -109,13 +109,17 @@ def worker_main(inbox, outbox, parent: int | None = None) -> None:
             continue
         if item is None:
             return
-        job_id, kind, folder, options = item
-        run_job(kind, folder, options, _Tagged(outbox, job_id), background=False)
+        job_id, kind, folder, options, cluster = item
+        run_job(kind, folder, options, _Tagged(outbox, job_id), background=False,
+                cluster=cluster)
 
 
 def run_job(kind: str, folder: str, options: dict[str, Any], queue, *,
-            background: bool = True) -> None:
-    """Run one job, sending ("progress", f, msg), ("done", result) or ("error", msg, tb)."""
+            background: bool = True, cluster: str | None = None) -> None:
+    """Run one job, sending ("progress", f, msg), ("done", result) or ("error", msg, tb).
+
+    ``cluster``: a Dask scheduler's address (or ``local:N``) the job's frames and blocks
+    run on (:mod:`app.cluster`); None runs them here."""
     if background:
         _be_a_background_process()
 
@@ -123,12 +127,13 @@ def run_job(kind: str, folder: str, options: dict[str, Any], queue, *,
         queue.put(msg)
 
     try:
-        if kind == "derive":
-            result = _derive(Path(folder), options, send)
-        elif kind == "capture":
-            result = _capture(Path(folder), options, send)
-        else:
+        from app.cluster import cluster_executor
+
+        if kind not in ("derive", "capture"):
             raise ValueError(f"unknown job kind {kind!r}")
+        with cluster_executor(cluster) as executor:
+            run = _derive if kind == "derive" else _capture
+            result = run(Path(folder), options, send, executor)
         send("done", result)
     except Exception as e:  # every failure goes back to the server as a message
         from app.errors import P2V_ERRORS

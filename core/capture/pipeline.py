@@ -35,6 +35,7 @@ from __future__ import annotations
 
 import copy
 import multiprocessing as mp
+import secrets
 import time
 from collections.abc import Callable, Iterable
 from concurrent.futures import ProcessPoolExecutor
@@ -55,6 +56,7 @@ from core.capture.reapply import SMOOTH_S, reapply
 from core.capture.refine import Cloud, VolumeRefiner, cloud_of
 from core.capture.session import CaptureSession
 from core.motion import Motion
+from core.parallel import Executor, cached, current, run_all
 
 __all__ = ["CaptureResult", "FrameOutcome", "capture", "frame_outcome", "session_bounds",
            "INTERMEDIATES"]
@@ -245,8 +247,8 @@ def _on_border(mask: npt.NDArray[np.bool_]) -> bool:
     return bool(mask[0].any() or mask[-1].any() or mask[:, 0].any() or mask[:, -1].any())
 
 
-def _run(frame: int) -> FrameOutcome:
-    st = _STATE
+def _run(frame: int, state: dict[str, Any] | None = None) -> FrameOutcome:
+    st = _STATE if state is None else state
     t = time.perf_counter()
     masks = st["session"].masks(frame)
     t_masks = time.perf_counter() - t
@@ -268,6 +270,41 @@ def _run(frame: int) -> FrameOutcome:
                         st["upright"], st["refine"])
     out.seconds.update(masks=t_masks, carve=t_carve)
     return out
+
+
+@dataclass(frozen=True, eq=False)
+class _Recipe:
+    """What a cluster worker needs to run frames, small enough to ship with each task: the
+    carver (its lookup tables are tens of MB) is built from it once per worker
+    (:func:`core.parallel.cached`), exactly as this process builds its own."""
+
+    token: str
+    session: CaptureSession
+    bounds: npt.NDArray[np.float64]
+    """(2, 3) capture volume in [m]."""
+    carving: dict[str, Any]
+    """The carver's keywords (resolution, margin, tolerance)."""
+    state: dict[str, Any]
+    """The rest of ``_STATE``: estimators and settings."""
+
+
+def _built(recipe: _Recipe) -> dict[str, Any]:
+    carver = Carver(recipe.session.cameras, recipe.bounds, **recipe.carving)
+    return {**recipe.state, "session": recipe.session, "carver": carver}
+
+
+def _run_frames(recipe: _Recipe, frames: list[int]) -> list[FrameOutcome]:
+    """A cluster task: some frames of a capture (:func:`_run` on the worker's state)."""
+    state = cached(recipe.token, lambda: _built(recipe))
+    return [_run(f, state) for f in frames]
+
+
+def _shippable(session: CaptureSession) -> CaptureSession:
+    """The session without what it loaded (decoded video, background models): a worker
+    reads its frames from the session folder itself."""
+    sources = [replace(s, frames=None) if s.frames is not None else s
+               for s in session._sources]
+    return replace(session, _sources=sources, _mog=None)
 
 
 def _spread(frames: list[int], n: int) -> list[int]:
@@ -340,7 +377,8 @@ def capture(session: CaptureSession, frames: Iterable[int] | None = None, resolu
             nss: NonlinearSphericalShells | None = None,
             kinematics: FrameKinematics | None = None,
             modeller: CommonModeller | None = None, refine: bool = True,
-            refiner: VolumeRefiner | None = None) -> CaptureResult:
+            refiner: VolumeRefiner | None = None,
+            executor: Executor | None = None) -> CaptureResult:
     """Capture a session's frames: carving, skeleton curves, a common model, its motion.
 
     Args:
@@ -377,6 +415,13 @@ def capture(session: CaptureSession, frames: Iterable[int] | None = None, resolu
             "fitted ..."), instead of its chains interpolated from the frames around it
             (False).
         nss, kinematics, modeller, refiner: the stages' estimators, defaults when None.
+        executor: runs the per-frame stages and the refinement's runs instead of ``jobs``
+            processes (a cluster's, :mod:`core.parallel`; default
+            :func:`core.parallel.current`). Its workers read the frames from the session
+            folder, which they must see at the same path (shared storage); the result is
+            the one this process would give, bit for bit, for sessions whose masks do not
+            depend on the frames before (exact masks, plates, stills; not MOG2 on frames
+            without a plate, as with ``jobs`` > 1).
 
     Returns:
         The capture; raises :class:`CaptureError` when no frame gives a torso.
@@ -410,6 +455,8 @@ def capture(session: CaptureSession, frames: Iterable[int] | None = None, resolu
     _STATE.update(session=session, carver=carver, nss=nss or NonlinearSphericalShells(),
                   kinematics=_kinematics, keep=keep, min_views=min_views, upright=upright,
                   refine=refine)
+    if executor is None:
+        executor = current()
     outcomes: list[FrameOutcome] = []
 
     def tick(out: FrameOutcome) -> None:
@@ -418,7 +465,22 @@ def capture(session: CaptureSession, frames: Iterable[int] | None = None, resolu
             progress(len(outcomes) / len(todo), f"frame {len(outcomes)} of {len(todo)}")
 
     try:
-        if jobs == 1 or len(todo) == 1:
+        if executor is not None:
+            recipe = _Recipe(secrets.token_hex(8), _shippable(session), box,
+                             {"resolution": resolution, "margin": margin,
+                              "tolerance": tolerance},
+                             {k: v for k, v in _STATE.items() if k not in ("session", "carver")})
+            # Tasks of a few frames: few enough that shipping them costs little, many
+            # enough that the workers finish together.
+            size = max(1, min(8, len(todo) // 32))
+            parts = [todo[a:a + size] for a in range(0, len(todo), size)]
+
+            def ticks(_: int, outs: list[FrameOutcome]) -> None:
+                for out in outs:
+                    tick(out)
+
+            run_all(executor, _run_frames, [(recipe, part) for part in parts], ticks)
+        elif jobs == 1 or len(todo) == 1:
             for f in todo:
                 tick(_run(f))
         else:
@@ -448,7 +510,7 @@ def capture(session: CaptureSession, frames: Iterable[int] | None = None, resolu
     if refine and hard.any():
         refined = (refiner or VolumeRefiner()).refine(
             model.parents, model.positions(aligned, SNAP), [o.cloud for o in outcomes], hard,
-            fps=session.fps, jobs=jobs)
+            fps=session.fps, jobs=jobs, executor=executor)
     t_refine = time.perf_counter() - t
     t = time.perf_counter()
     motion, positions = reapply(model, aligned, session.fps, snap=SNAP, smooth_s=smooth_s,

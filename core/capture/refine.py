@@ -56,6 +56,7 @@ from core._validation import Interval, check_params
 from core.capture.carve import Volume
 from core.capture.errors import CaptureError
 from core.capture.reapply import MIN_BONE  # a joint this near its parent moves with it
+from core.parallel import Executor, run_all
 
 __all__ = ["Cloud", "Refinement", "VolumeRefiner", "cloud_of"]
 
@@ -150,14 +151,15 @@ class VolumeRefiner:
 
     def refine(self, parents: tuple[int, ...], positions: npt.ArrayLike,
                clouds: list[Cloud | None], hard: npt.ArrayLike, fps: float = 30.0,
-               jobs: int = 1) -> Refinement:
+               jobs: int = 1, executor: Executor | None = None) -> Refinement:
         """Refine the hard frames of (T, J, 3) initial ``positions`` [m] of a tree given by
         ``parents`` (-1 for the root) against the frames' ``clouds`` (None: no volume).
 
         ``hard`` (T,) bool: the frames to fit (their reading failed somewhere); the others
         keep their positions and anchor the track. ``fps``: frame rate [Hz] (the
         temporal term weighs speed). ``jobs``: processes (fork) that share the runs of
-        hard frames.
+        hard frames; ``executor``: runs them instead (a cluster's, :mod:`core.parallel`),
+        each run shipped with the clouds it reads, for the same result bit for bit.
         """
         check_params(self)
         x0 = np.asarray(positions, dtype=np.float64)
@@ -205,7 +207,13 @@ class VolumeRefiner:
         _WORK.update(refiner=self, rate=fps / RATE, clouds=clouds, y0=y0, ends=ends,
                      lengths=lengths, radii=radii)
         try:
-            if jobs == 1 or len(runs) == 1:
+            if executor is not None and len(runs) > 1:
+                # Each run reads the clouds of its frames and of the frame before it.
+                done = run_all(executor, _run, [
+                    (r, {**_WORK, "clouds": {t: clouds[t] for t in range(max(r[0] - 1, 0),
+                                                                         r[1])}})
+                    for r in runs])
+            elif jobs == 1 or len(runs) == 1:
                 done = [_run(r) for r in runs]
             else:
                 with ProcessPoolExecutor(min(jobs, len(runs)),
@@ -344,12 +352,13 @@ _WORK: dict[str, Any] = {}
 """What forked workers inherit: the refiner, the clouds and the model's arrays."""
 
 
-def _run(run: tuple[int, int]) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.int8],
-                                        npt.NDArray[np.float64]]:
+def _run(run: tuple[int, int], work: dict[str, Any] | None = None
+         ) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.int8], npt.NDArray[np.float64]]:
     """Fit the hard frames ``run`` = (first, end) in order, each solved from its reading
     and from the previous frame's fit; returns their (n, K, 3) node positions, the start
-    that won (0, 1, or -1 where a frame has no volume) and the energy."""
-    w = _WORK
+    that won (0, 1, or -1 where a frame has no volume) and the energy. ``work``: what
+    ``_WORK`` holds, given to a task that did not fork from this process."""
+    w = _WORK if work is None else work
     me: VolumeRefiner = w["refiner"]
     a, b = run
     y0 = w["y0"]

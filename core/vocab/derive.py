@@ -13,6 +13,7 @@ from scipy.sparse.csgraph import connected_components
 
 from core.errors import DataError
 from core.motion import Motion
+from core.parallel import Executor, current, using
 from core.params import DeriveParams
 from core.vocab.behaviors import (
     ENTRY_S,
@@ -384,8 +385,8 @@ class Derivation:
 
 
 def derive(motion: Motion, params: DeriveParams | None = None, *,
-           progress: Progress | None = None, source: dict[str, Any] | None = None
-           ) -> Derivation:
+           progress: Progress | None = None, source: dict[str, Any] | None = None,
+           executor: Executor | None = None) -> Derivation:
     """Derive the behaviour vocabulary of ``motion`` with ``params`` (defaults when None):
     the one use case behind ``p2v derive``, the derivation jobs and the benches.
 
@@ -395,7 +396,12 @@ def derive(motion: Motion, params: DeriveParams | None = None, *,
             is made).
         progress: called with the fraction done and what is happening.
         source: where the motion came from, kept in the vocabulary.
+        executor: runs the independent pieces (blocks of segment distances, geodesic
+            searches) there, a cluster's say (:mod:`core.parallel`); the vocabulary is the
+            same bit for bit. Default :func:`core.parallel.current`.
     """
     p = params or DeriveParams()
-    learner = VocabularyLearner(**p.to_dict()).fit(motion, progress=progress, source=source)
+    with using(current() if executor is None else executor):
+        learner = VocabularyLearner(**p.to_dict()).fit(motion, progress=progress,
+                                                       source=source)
     return Derivation(learner.vocabulary_, learner.segmentation_, learner.timings_)

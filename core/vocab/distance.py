@@ -29,6 +29,7 @@ import numpy.typing as npt
 
 from core.errors import DataError
 from core.manifold import classical_mds
+from core.parallel import Executor, blocks, current, run_all
 from core.vocab.normalize import time_normalise
 
 __all__ = ["boundary_shifts", "segment_distances", "distance_points"]
@@ -40,8 +41,21 @@ def boundary_shifts(max_shift_s: float, fps: float, n_shifts: int = 5) -> npt.ND
     return np.unique(np.r_[s, 0.0]).astype(np.int64)
 
 
+DISTANCE_BLOCKS = 16
+"""Tasks the re-cut exemplars of :func:`segment_distances` are split into on an executor."""
+
+
+def _variants(values: npt.NDArray[np.float64], cuts: npt.NDArray[np.int64], n_samples: int
+              ) -> npt.NDArray[np.float64]:
+    """(S, V^2, F) exemplars of (S, V^2, 2) [start, stop) cuts of (T, d) ``values``."""
+    out = [time_normalise(values, cuts[:, k], n_samples).reshape(len(cuts), -1)
+           for k in range(cuts.shape[1])]
+    return np.stack(out, axis=1)
+
+
 def segment_distances(values: npt.ArrayLike, bounds: npt.ArrayLike, n_samples: int,
-                      shifts: npt.ArrayLike) -> npt.NDArray[np.float64]:
+                      shifts: npt.ArrayLike, *, executor: Executor | None = None
+                      ) -> npt.NDArray[np.float64]:
     """(S, S) boundary-tolerant distances between the segments of a motion.
 
     Args:
@@ -50,6 +64,9 @@ def segment_distances(values: npt.ArrayLike, bounds: npt.ArrayLike, n_samples: i
         n_samples: frames per time-normalised segment.
         shifts: (V,) whole-frame moves tried at each end (:func:`boundary_shifts`); an end
             moves at most a quarter of its segment, and never past the motion's ends.
+        executor: re-cuts the exemplars in blocks of segments there (a cluster's; default
+            :func:`core.parallel.current`); each is cut as here, so the distances are the
+            same bit for bit.
 
     Returns:
         Symmetric, zero on the diagonal, at most the plain distance between the exemplars.
@@ -62,15 +79,24 @@ def segment_distances(values: npt.ArrayLike, bounds: npt.ArrayLike, n_samples: i
         raise DataError("segment distances need at least one segment and one shift.")
     base = time_normalise(v, b, n_samples).reshape(n_seg, -1)  # (S, F)
     quarter = np.maximum((b[:, 1] - b[:, 0]) // 4, 0)
-    variants = []
+    cuts = []
     for du in sh:
         for dv in sh:
             u = np.clip(du, -quarter, quarter)
             w = np.clip(dv, -quarter, quarter)
             cut = np.stack([np.clip(b[:, 0] + u, 0, n_t - 2), b[:, 1] + w], axis=1)
             cut[:, 1] = np.clip(cut[:, 1], cut[:, 0] + 2, n_t)
-            variants.append(time_normalise(v, cut, n_samples).reshape(n_seg, -1))
-    var = np.stack(variants, axis=1)  # (S, V^2, F)
+            cuts.append(cut)
+    cut_all = np.stack(cuts, axis=1)  # (S, V^2, 2) frames
+    pool = current() if executor is None else executor
+    if pool is None:
+        var = _variants(v, cut_all, n_samples)  # (S, V^2, F)
+    else:  # blocks of segments, each with the frames its cuts read
+        tasks = []
+        for a, e in blocks(n_seg, -(-n_seg // DISTANCE_BLOCKS)):
+            lo, hi = int(cut_all[a:e, :, 0].min()), int(cut_all[a:e, :, 1].max())
+            tasks.append((v[lo:hi], cut_all[a:e] - lo, n_samples))
+        var = np.concatenate(run_all(pool, _variants, tasks), axis=0)
     # |x_i - y_jk|^2 by one matrix product (BLAS) instead of S * S * V^2 subtractions.
     flat = var.reshape(-1, var.shape[2])
     d2 = (np.einsum("if,if->i", base, base)[:, None] + np.einsum("kf,kf->k", flat, flat)[None]

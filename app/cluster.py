@@ -1,0 +1,162 @@
+"""Jobs on a Dask cluster: ``--cluster local:N`` (N worker processes on this machine) or
+``--cluster tcp://HOST:8786`` (a running scheduler), from the optional extra
+``pip install -e '.[cluster]'``.
+
+The core library takes any :class:`concurrent.futures.Executor` (:mod:`core.parallel`);
+this module starts or reaches the cluster and hands core ``Client.get_executor()``. Dask
+is imported only here, and only when a cluster is asked for: the default install runs its
+work in local processes and has no Dask at all.
+
+Workers read sessions and motions where the job names them: the sessions folder must be
+at the same path on every worker (shared storage: NFS, a cluster file system) unless all
+the workers run on this machine. Small inputs (a motion's channels) travel with the tasks.
+"""
+
+from __future__ import annotations
+
+import concurrent.futures as cf
+import re
+from collections.abc import Iterator
+from contextlib import contextmanager
+from dataclasses import dataclass
+from typing import Any
+
+from app.errors import AppError
+
+__all__ = ["ClusterError", "ClusterSpec", "Cluster", "parse_cluster", "cluster_executor",
+           "RETRIES", "INSTALL_HINT"]
+
+RETRIES = 2
+"""Times a task that raised is run again (a worker lost mid-task is rescheduled by the
+scheduler anyway, up to ``distributed.scheduler.allowed-failures`` times)."""
+
+CONNECT_S = 10.0
+"""Seconds to reach a scheduler before giving up."""
+
+INSTALL_HINT = "install the cluster extra: pip install -e '.[cluster]'"
+
+_ADDRESS = re.compile(r"^(tcp|tls|inproc|ucx)://[^\s/]+$")
+
+
+class ClusterError(AppError):
+    """The cluster cannot be started or reached, or went away during a job."""
+
+
+@dataclass(frozen=True)
+class ClusterSpec:
+    """What ``--cluster`` asked for."""
+
+    address: str | None
+    """A running scheduler's address (``tcp://HOST:8786``); None for a local cluster."""
+    workers: int = 0
+    """Worker processes of a local cluster (one thread each)."""
+
+    def __str__(self) -> str:
+        return self.address if self.address is not None else f"local:{self.workers}"
+
+
+def parse_cluster(text: str) -> ClusterSpec:
+    """``local:N`` or a scheduler address ``tcp://HOST:PORT``."""
+    t = text.strip()
+    if t.startswith("local:"):
+        n = t[len("local:"):]
+        if not n.isdigit() or not 1 <= int(n) <= 256:
+            raise ClusterError(f"--cluster {text!r}: local:N takes N worker processes, 1 to "
+                               "256 (local:2, say).")
+        return ClusterSpec(None, int(n))
+    if _ADDRESS.match(t):
+        return ClusterSpec(t)
+    raise ClusterError(f"--cluster {text!r} is neither local:N (N worker processes here) nor "
+                       "a scheduler address such as tcp://HOST:8786.")
+
+
+def _distributed() -> Any:
+    try:
+        import distributed
+    except ImportError as e:
+        raise ClusterError(f"--cluster needs Dask, which is not installed; {INSTALL_HINT}"
+                           ) from e
+    return distributed
+
+
+def _lost(e: BaseException) -> bool:
+    """Whether ``e`` says the cluster (scheduler, connection, all workers) went away."""
+    from distributed import TimeoutError as DaskTimeout
+    from distributed.comm.core import CommClosedError
+
+    return isinstance(e, (cf.CancelledError, CommClosedError, DaskTimeout, OSError,
+                          cf.TimeoutError))
+
+
+class Cluster:
+    """A cluster for the duration of a ``with`` block: started (``local:N``) or reached
+    (an address); :attr:`executor` runs core's tasks there.
+
+    Errors raised in the block that mean the cluster went away become a
+    :class:`ClusterError` that says so; the job can simply be run again.
+    """
+
+    def __init__(self, spec: ClusterSpec | str) -> None:
+        self.spec = parse_cluster(spec) if isinstance(spec, str) else spec
+        self._local: Any = None
+        self.client: Any = None
+        self.executor: cf.Executor | None = None
+
+    @property
+    def address(self) -> str:
+        """The scheduler's address (a local cluster's once started)."""
+        if self.client is not None:
+            return str(self.client.scheduler.address)
+        return str(self.spec)
+
+    def start(self) -> Cluster:
+        dist = _distributed()
+        try:
+            if self.spec.address is None:
+                self._local = dist.LocalCluster(n_workers=self.spec.workers,
+                                                threads_per_worker=1, processes=True,
+                                                dashboard_address=":0")  # any free port
+                self.client = dist.Client(self._local)
+            else:
+                self.client = dist.Client(self.spec.address, timeout=CONNECT_S)
+        except (OSError, TimeoutError) as e:
+            self.close()
+            raise ClusterError(f"cannot reach the Dask scheduler at {self.spec} ({e}); start "
+                               "it (dask scheduler) and its workers (dask worker "
+                               f"{self.spec}), or use --cluster local:N.") from e
+        self.executor = self.client.get_executor(retries=RETRIES, pure=False)
+        return self
+
+    def close(self) -> None:
+        for part in (self.client, self._local):
+            if part is not None:
+                try:
+                    part.close()
+                except Exception:  # closing what is gone already is no error
+                    pass
+        self.client = self._local = self.executor = None
+
+    def __enter__(self) -> Cluster:
+        return self.start()
+
+    def __exit__(self, kind: Any, error: BaseException | None, tb: Any) -> None:
+        try:
+            if error is not None and not isinstance(error, ClusterError) and \
+                    self.client is not None and _lost(error):
+                raise ClusterError(f"the Dask cluster at {self.address} went away during the "
+                                   f"job ({type(error).__name__}: {error}); check that its "
+                                   "scheduler and workers are running, then run the job "
+                                   "again.") from error
+        finally:
+            self.close()
+
+
+@contextmanager
+def cluster_executor(spec: str | None) -> Iterator[cf.Executor | None]:
+    """The executor of ``--cluster spec`` for the block, or None (local processes) when
+    ``spec`` is None or empty."""
+    if not spec:
+        yield None
+        return
+    with Cluster(spec) as cluster:
+        yield cluster.executor
