@@ -19,7 +19,8 @@ def test_core_never_imports_app():
         assert "import app" not in text and "from app" not in text, path
 
 
-@pytest.mark.parametrize("name", ["core.params", "core.capturing", "core.vocab.usecases",
+@pytest.mark.parametrize("name", ["core.params", "core.capturing", "core.parallel",
+                                  "core.vocab.usecases",
                                   "core.vocab.synthesis", "core.vocab.prediction",
                                   "core.vocab.classification"])
 def test_new_modules_declare_what_they_export(name):
@@ -39,6 +40,7 @@ def test_app_imports_no_private_core_module():
 
 def test_app_errors_are_not_core_errors():
     """The core library's hierarchy is its own; the app's errors sit beside it."""
+    from app.cluster import ClusterError
     from app.errors import P2V_ERRORS, AppError
     from app.server import ServeError
     from app.services.jobs import JobConflict, JobNotFound
@@ -48,6 +50,6 @@ def test_app_errors_are_not_core_errors():
     from core.errors import CoreError
 
     for err in (ServeError, JobConflict, JobNotFound, SessionNotFound, UploadRejected,
-                NoVocabulary, ViewerError):
+                NoVocabulary, ViewerError, ClusterError):
         assert issubclass(err, AppError) and not issubclass(err, CoreError), err
     assert set(P2V_ERRORS) == {CoreError, AppError}

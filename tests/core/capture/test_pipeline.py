@@ -161,3 +161,16 @@ def test_the_session_reads_its_legs_one_way():
     out, share = _legs_reading(mostly_not)
     assert share == pytest.approx(0.1) and out[0].model is other
     assert np.isnan(_legs_reading([FrameOutcome(same, "ok")])[1])
+
+
+def test_a_capture_on_an_executor_is_the_one_in_process_bit_for_bit(session):
+    import multiprocessing as mp
+    from concurrent.futures import ProcessPoolExecutor
+
+    here = capture(session, resolution=64, smooth_s=0.0)
+    with ProcessPoolExecutor(2, mp_context=mp.get_context("spawn")) as ex:
+        # Spawned: the workers inherit nothing and build their state from the tasks.
+        there = capture(session, resolution=64, smooth_s=0.0, executor=ex)
+    assert np.array_equal(here.motion.values, there.motion.values)
+    assert np.array_equal(here.positions, there.positions)
+    assert here.status == there.status and np.array_equal(here.fitted, there.fitted)

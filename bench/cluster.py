@@ -1,0 +1,149 @@
+"""A Dask LocalCluster of 1 worker against 2 (issue #21, item 3): wall time of a capture of
+300 frames and of a derivation, median over runs, the two interleaved run by run so load
+from elsewhere falls on both alike; and whether each result is bit for bit the one this
+process gives without a cluster.
+
+- capture: 86_01 rendered by :func:`core.capture.synth.make_session` (8 cameras, 640x480,
+  every 3rd frame, 40 fps; cached in ``bench/.cache/cluster/``), 300 frames at 128^3;
+- derive: 86_01 and 86_09 concatenated (9373 frames at 120 fps), default parameters.
+  (A collection derivation, one vocabulary over several files, fans out per motion as
+  well once it lands; this is today's single-motion derivation on their concatenation.)
+
+Workers have one thread each (and one BLAS thread, Dask's default); this process is held
+to one BLAS thread too, so "local" is the same work on one core. The machine's load
+average is printed before and after: on a shared machine the ratio is only as good as
+the quiet it had.
+
+Run: MUJOCO_GL=egl python bench/cluster.py [--runs 3] [--frames 300] [--only capture,derive]
+     (needs pip install -e '.[cluster]')
+"""
+
+from __future__ import annotations
+
+import os
+
+for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_var, "1")  # before numpy: one core per process, as the workers
+os.environ.setdefault("MUJOCO_GL", "egl")
+
+import argparse
+import dataclasses
+import importlib
+import statistics
+import sys
+import time
+import warnings
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from bench._common import ROOT, load_trial, table
+
+CACHE = ROOT / "bench" / ".cache" / "cluster"
+TARGET = 1.6
+"""Issue #21: 2 workers at least this much faster than 1."""
+
+
+def session_dir(frames: int) -> Path:
+    from bench.capture import render
+
+    return render(CACHE / f"86_01x{frames}", frames, step=3)
+
+
+def capture_task(frames: int) -> Callable[[object], object]:
+    from core.capture.pipeline import capture
+    from core.capture.session import open_session
+
+    folder = session_dir(frames)
+
+    def run(executor: object) -> object:
+        return capture(open_session(folder), resolution=128, executor=executor)
+
+    return run
+
+
+def derive_task() -> Callable[[object], object]:
+    from core.vocab.derive import derive
+
+    a, b = load_trial("86_01"), load_trial("86_09")
+    motion = dataclasses.replace(a, values=np.concatenate([a.values, b.values]))
+
+    def run(executor: object) -> object:
+        return derive(motion, executor=executor)
+
+    return run
+
+
+def same(kind: str, a: object, b: object) -> bool:
+    """Whether two results are equal bit for bit (every array the result is read by)."""
+    if kind == "capture":
+        return bool(np.array_equal(a.motion.values, b.motion.values)
+                    and np.array_equal(a.positions, b.positions) and a.status == b.status
+                    and np.array_equal(a.fitted, b.fitted))
+    va, vb = a.vocabulary, b.vocabulary
+    return bool(np.array_equal(va.bounds, vb.bounds)
+                and np.array_equal(va.embedding, vb.embedding)
+                and np.array_equal(va.primitive_labels, vb.primitive_labels)
+                and np.array_equal(va.behavior_labels, vb.behavior_labels)
+                and np.array_equal(va.frame_behaviors, vb.frame_behaviors))
+
+
+def timed(fn: Callable[[], object]) -> tuple[float, object]:
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        t = time.perf_counter()
+        out = fn()
+        return time.perf_counter() - t, out
+
+
+def load() -> str:
+    return " ".join(f"{x:.2f}" for x in os.getloadavg())
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--runs", type=int, default=3, help="runs per cluster size (median)")
+    ap.add_argument("--frames", type=int, default=300, help="frames of the capture")
+    ap.add_argument("--only", default="capture,derive", help="capture, derive or both")
+    args = ap.parse_args()
+    from app.cluster import Cluster
+
+    kinds = [k for k in args.only.split(",") if k]
+    tasks = {"capture": lambda: capture_task(args.frames), "derive": derive_task}
+    print(f"load average before: {load()} (1, 5, 15 min) on {os.cpu_count()} cores",
+          flush=True)
+    rows = []
+    with Cluster("local:1") as one, Cluster("local:2") as two:
+        for c in (one, two):  # workers import p2v before the clock starts
+            c.client.run(importlib.import_module, "core.capture.pipeline")
+            c.client.run(importlib.import_module, "core.vocab.derive")
+        for kind in kinds:
+            run = tasks[kind]()
+            t_local, ref = timed(lambda run=run: run(None))
+            stages = ", ".join(f"{k} {v:.1f}" for k, v in ref.timings.items())
+            print(f"{kind}: local {t_local:.1f} s ({stages})", flush=True)
+            times: dict[int, list[float]] = {1: [], 2: []}
+            ok = {1: True, 2: True}
+            for r in range(args.runs):
+                for n, c in ((1, one), (2, two)) if r % 2 == 0 else ((2, two), (1, one)):
+                    t, out = timed(lambda run=run, c=c: run(c.executor))
+                    times[n].append(t)
+                    ok[n] = ok[n] and same(kind, ref, out)
+                    print(f"{kind}: run {r + 1}, {n} worker(s) {t:.1f} s", flush=True)
+            m1, m2 = statistics.median(times[1]), statistics.median(times[2])
+            what = f"capture {args.frames} frames" if kind == "capture" else \
+                "derive 86_01+86_09"
+            rows.append([what, t_local, m1, m2, m1 / m2, f">= {TARGET}",
+                         "yes" if ok[1] and ok[2] else "NO"])
+    print(f"load average after: {load()}\n")
+    print(table(["workload", "local [s]", "1 worker [s]", "2 workers [s]", "ratio 1/2",
+                 "target", "identical"], rows))
+    print(f"\nmedian of {args.runs} runs per cluster size, interleaved; identical: every "
+          "run's result equals the local one bit for bit")
+
+
+if __name__ == "__main__":
+    main()
