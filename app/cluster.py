@@ -101,13 +101,12 @@ class Cluster:
         self._local: Any = None
         self.client: Any = None
         self.executor: cf.Executor | None = None
+        self._address: str | None = None
 
     @property
     def address(self) -> str:
         """The scheduler's address (a local cluster's once started)."""
-        if self.client is not None:
-            return str(self.client.scheduler.address)
-        return str(self.spec)
+        return self._address or str(self.spec)
 
     def start(self) -> Cluster:
         dist = _distributed()
@@ -124,6 +123,7 @@ class Cluster:
             raise ClusterError(f"cannot reach the Dask scheduler at {self.spec} ({e}); start "
                                "it (dask scheduler) and its workers (dask worker "
                                f"{self.spec}), or use --cluster local:N.") from e
+        self._address = str(self.client.scheduler.address)  # kept: the client may lose it
         self.executor = self.client.get_executor(retries=RETRIES, pure=False)
         return self
 
@@ -142,7 +142,7 @@ class Cluster:
     def __exit__(self, kind: Any, error: BaseException | None, tb: Any) -> None:
         try:
             if error is not None and not isinstance(error, ClusterError) and \
-                    self.client is not None and _lost(error):
+                    self._address is not None and _lost(error):
                 raise ClusterError(f"the Dask cluster at {self.address} went away during the "
                                    f"job ({type(error).__name__}: {error}); check that its "
                                    "scheduler and workers are running, then run the job "

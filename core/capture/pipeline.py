@@ -441,9 +441,13 @@ def capture(session: CaptureSession, frames: Iterable[int] | None = None, resolu
         session, dropped = _drop_implausible(session, todo)
     if box is None:  # no session.toml bounds: the hull's box over some of the frames
         box = session_bounds(session, todo)
+    if executor is None:
+        executor = current()
     t = time.perf_counter()
-    carver = Carver(session.cameras, box, resolution=resolution, margin=margin,
-                    tolerance=tolerance)
+    carving: dict[str, Any] = {"resolution": resolution, "margin": margin,
+                               "tolerance": tolerance}
+    # On an executor each worker builds its own carver (_Recipe); one here would idle.
+    carver = Carver(session.cameras, box, **carving) if executor is None else None
     t_lut = time.perf_counter() - t
     if min_views is None:
         min_views = max(3, len(session.cameras) - 2)
@@ -455,8 +459,6 @@ def capture(session: CaptureSession, frames: Iterable[int] | None = None, resolu
     _STATE.update(session=session, carver=carver, nss=nss or NonlinearSphericalShells(),
                   kinematics=_kinematics, keep=keep, min_views=min_views, upright=upright,
                   refine=refine)
-    if executor is None:
-        executor = current()
     outcomes: list[FrameOutcome] = []
 
     def tick(out: FrameOutcome) -> None:
@@ -466,13 +468,11 @@ def capture(session: CaptureSession, frames: Iterable[int] | None = None, resolu
 
     try:
         if executor is not None:
-            recipe = _Recipe(secrets.token_hex(8), _shippable(session), box,
-                             {"resolution": resolution, "margin": margin,
-                              "tolerance": tolerance},
+            recipe = _Recipe(secrets.token_hex(8), _shippable(session), box, carving,
                              {k: v for k, v in _STATE.items() if k not in ("session", "carver")})
             # Tasks of a few frames: few enough that shipping them costs little, many
             # enough that the workers finish together.
-            size = max(1, min(8, len(todo) // 32))
+            size = max(1, min(4, len(todo) // 32))
             parts = [todo[a:a + size] for a in range(0, len(todo), size)]
 
             def ticks(_: int, outs: list[FrameOutcome]) -> None:
