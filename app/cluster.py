@@ -30,6 +30,14 @@ RETRIES = 2
 """Times a task that raised is run again (a worker lost mid-task is rescheduled by the
 scheduler anyway, up to ``distributed.scheduler.allowed-failures`` times)."""
 
+WORKER_CONFIG = {"distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_": None}
+"""Dask configuration of the workers a local cluster starts. Dask sets glibc's
+MALLOC_TRIM_THRESHOLD_ in its workers by default, which also fixes the size above which
+every allocation is a fresh mmap: a capture's frames (many large numpy temporaries) then
+ran 1.8x slower than in a plain process. Left unset, as in any Python process. Workers on
+other machines take it from the environment of ``dask worker``:
+``DASK_DISTRIBUTED__NANNY__PRE_SPAWN_ENVIRON__MALLOC_TRIM_THRESHOLD_=None``."""
+
 CONNECT_S = 10.0
 """Seconds to reach a scheduler before giving up."""
 
@@ -80,12 +88,18 @@ def _distributed() -> Any:
 
 
 def _lost(e: BaseException) -> bool:
-    """Whether ``e`` says the cluster (scheduler, connection, all workers) went away."""
-    from distributed import TimeoutError as DaskTimeout
+    """Whether ``e`` says the cluster (scheduler, connection) went away. (Not any OSError:
+    a job's own file errors are its own.)"""
     from distributed.comm.core import CommClosedError
 
-    return isinstance(e, (cf.CancelledError, CommClosedError, DaskTimeout, OSError,
-                          cf.TimeoutError))
+    return isinstance(e, (cf.CancelledError, CommClosedError))
+
+
+def _killed(e: BaseException) -> bool:
+    """Whether ``e`` says one task took down worker after worker."""
+    from distributed.scheduler import KilledWorker
+
+    return isinstance(e, KilledWorker)
 
 
 class Cluster:
@@ -112,9 +126,12 @@ class Cluster:
         dist = _distributed()
         try:
             if self.spec.address is None:
-                self._local = dist.LocalCluster(n_workers=self.spec.workers,
-                                                threads_per_worker=1, processes=True,
-                                                dashboard_address=":0")  # any free port
+                import dask
+
+                with dask.config.set(WORKER_CONFIG):
+                    self._local = dist.LocalCluster(n_workers=self.spec.workers,
+                                                    threads_per_worker=1, processes=True,
+                                                    dashboard_address=":0")  # any free port
                 self.client = dist.Client(self._local)
             else:
                 self.client = dist.Client(self.spec.address, timeout=CONNECT_S)
@@ -141,12 +158,19 @@ class Cluster:
 
     def __exit__(self, kind: Any, error: BaseException | None, tb: Any) -> None:
         try:
-            if error is not None and not isinstance(error, ClusterError) and \
-                    self._address is not None and _lost(error):
+            if error is None or isinstance(error, ClusterError) or self._address is None:
+                return
+            if _lost(error):
                 raise ClusterError(f"the Dask cluster at {self.address} went away during the "
                                    f"job ({type(error).__name__}: {error}); check that its "
                                    "scheduler and workers are running, then run the job "
                                    "again.") from error
+            if _killed(error):
+                raise ClusterError(f"workers of the Dask cluster at {self.address} died "
+                                   f"running one task, again and again ({error}); they may "
+                                   "be short of memory: give them more (dask worker "
+                                   "--memory-limit) or fewer at once per machine, then run "
+                                   "the job again.") from error
         finally:
             self.close()
 

@@ -12,7 +12,8 @@ process gives without a cluster.
 Workers have one thread each (and one BLAS thread, Dask's default); this process is held
 to one BLAS thread too, so "local" is the same work on one core. The machine's load
 average is printed before and after: on a shared machine the ratio is only as good as
-the quiet it had.
+the quiet it had, and the "busy" columns (CPU seconds per wall second) say how many cores
+the runs actually got.
 
 Run: MUJOCO_GL=egl python bench/cluster.py [--runs 3] [--frames 300] [--only capture,derive]
      (needs pip install -e '.[cluster]')
@@ -99,6 +100,18 @@ def timed(fn: Callable[[], object]) -> tuple[float, object]:
         return time.perf_counter() - t, out
 
 
+def _cpu() -> float:
+    import resource
+
+    r = resource.getrusage(resource.RUSAGE_SELF)
+    return r.ru_utime + r.ru_stime
+
+
+def cpu_now(cluster) -> float:
+    """CPU seconds (user + system) used so far by this process and the cluster's workers."""
+    return time.process_time() + sum(cluster.client.run(_cpu).values())
+
+
 def load() -> str:
     return " ".join(f"{x:.2f}" for x in os.getloadavg())
 
@@ -126,22 +139,29 @@ def main() -> None:
             stages = ", ".join(f"{k} {v:.1f}" for k, v in ref.timings.items())
             print(f"{kind}: local {t_local:.1f} s ({stages})", flush=True)
             times: dict[int, list[float]] = {1: [], 2: []}
+            busy: dict[int, list[float]] = {1: [], 2: []}
             ok = {1: True, 2: True}
             for r in range(args.runs):
                 for n, c in ((1, one), (2, two)) if r % 2 == 0 else ((2, two), (1, one)):
+                    cpu = cpu_now(c)
                     t, out = timed(lambda run=run, c=c: run(c.executor))
+                    busy[n].append((cpu_now(c) - cpu) / t)
                     times[n].append(t)
                     ok[n] = ok[n] and same(kind, ref, out)
-                    print(f"{kind}: run {r + 1}, {n} worker(s) {t:.1f} s", flush=True)
+                    print(f"{kind}: run {r + 1}, {n} worker(s) {t:.1f} s, "
+                          f"{busy[n][-1]:.2f} cores busy", flush=True)
             m1, m2 = statistics.median(times[1]), statistics.median(times[2])
             what = f"capture {args.frames} frames" if kind == "capture" else \
                 "derive 86_01+86_09"
             rows.append([what, t_local, m1, m2, m1 / m2, f">= {TARGET}",
+                         statistics.median(busy[1]), statistics.median(busy[2]),
                          "yes" if ok[1] and ok[2] else "NO"])
     print(f"load average after: {load()}\n")
     print(table(["workload", "local [s]", "1 worker [s]", "2 workers [s]", "ratio 1/2",
-                 "target", "identical"], rows))
-    print(f"\nmedian of {args.runs} runs per cluster size, interleaved; identical: every "
+                 "target", "busy 1w", "busy 2w", "identical"], rows))
+    print(f"\nmedian of {args.runs} runs per cluster size, interleaved; busy: CPU seconds "
+          "of this process and the workers per wall second (2 workers on 2 free cores "
+          "approach 2; less means the cores were taken, or serial work); identical: every "
           "run's result equals the local one bit for bit")
 
 
