@@ -20,7 +20,7 @@ def capture_options(options: dict[str, Any]) -> dict[str, Any]:
     return {k: v for k, v in options.items() if k not in CAPTURE_INPUTS}
 
 
-def _derive(folder: Path, options: dict[str, Any], send) -> dict[str, Any]:
+def _derive(folder: Path, options: dict[str, Any], send, executor=None) -> dict[str, Any]:
     import warnings
 
     from core.io import load_motion
@@ -40,11 +40,13 @@ def _derive(folder: Path, options: dict[str, Any], send) -> dict[str, Any]:
         send("progress", 0.02 + 0.93 * f, m)
 
     if len(motions) == 1:
-        result = derive(motions[0], params, progress=report, source={"file": names[0]})
+        result = derive(motions[0], params, progress=report, source={"file": names[0]},
+                        executor=executor)
     else:
         with warnings.catch_warnings():  # the notes are kept in the vocabulary's source
             warnings.simplefilter("ignore")
-            result = derive_collection(motions, params, names=names, progress=report)
+            result = derive_collection(motions, params, names=names, progress=report,
+                                       executor=executor)
     send("progress", 0.96, "saving the vocabulary")
     v = result.vocabulary
     v.save(folder / "vocabulary.json")
@@ -56,7 +58,7 @@ CAPTURED = "captured.bvh"
 """The motion a capture job writes into the session's inputs."""
 
 
-def _capture(folder: Path, options: dict[str, Any], send) -> dict[str, Any]:
+def _capture(folder: Path, options: dict[str, Any], send, executor=None) -> dict[str, Any]:
     from core.capture.record import record_capture, save_record
     from core.capture.session import open_session
     from core.capturing import capture
@@ -68,7 +70,7 @@ def _capture(folder: Path, options: dict[str, Any], send) -> dict[str, Any]:
     frames = options.get("frames")
     result = capture(session, params, frames=range(*frames) if frames else None,
                      progress=lambda f, m: send("progress", 0.95 * f, m),
-                     keep_intermediate=True)
+                     keep_intermediate=True, executor=executor)
     send("progress", 0.96, "saving the captured motion")
     save_record(record_capture(result), folder / "capture_out" / "capture.npz")
     save_motion(result.motion, folder / "inputs" / CAPTURED)
@@ -121,13 +123,17 @@ def worker_main(inbox, outbox, parent: int | None = None) -> None:
             continue
         if item is None:
             return
-        job_id, kind, folder, options = item
-        run_job(kind, folder, options, _Tagged(outbox, job_id), background=False)
+        job_id, kind, folder, options, cluster = item
+        run_job(kind, folder, options, _Tagged(outbox, job_id), background=False,
+                cluster=cluster)
 
 
 def run_job(kind: str, folder: str, options: dict[str, Any], queue, *,
-            background: bool = True) -> None:
-    """Run one job, sending ("progress", f, msg), ("done", result) or ("error", msg, tb)."""
+            background: bool = True, cluster: str | None = None) -> None:
+    """Run one job, sending ("progress", f, msg), ("done", result) or ("error", msg, tb).
+
+    ``cluster``: a Dask scheduler's address (or ``local:N``) the job's frames and blocks
+    run on (:mod:`app.cluster`); None runs them here."""
     if background:
         _be_a_background_process()
 
@@ -135,12 +141,13 @@ def run_job(kind: str, folder: str, options: dict[str, Any], queue, *,
         queue.put(msg)
 
     try:
-        if kind == "derive":
-            result = _derive(Path(folder), options, send)
-        elif kind == "capture":
-            result = _capture(Path(folder), options, send)
-        else:
+        from app.cluster import cluster_executor
+
+        if kind not in ("derive", "capture"):
             raise ValueError(f"unknown job kind {kind!r}")
+        with cluster_executor(cluster) as executor:
+            run = _derive if kind == "derive" else _capture
+            result = run(Path(folder), options, send, executor)
         send("done", result)
     except Exception as e:  # every failure goes back to the server as a message
         from app.errors import P2V_ERRORS

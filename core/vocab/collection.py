@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import warnings
 from collections.abc import Sequence
+from concurrent.futures import Executor
 from dataclasses import dataclass
 from typing import Any
 
@@ -32,6 +33,7 @@ import numpy.typing as npt
 
 from core.errors import DataError
 from core.motion import Motion
+from core.parallel import current, using
 from core.params import DeriveParams
 from core.vocab.derive import Derivation, Progress, VocabularyLearner
 from core.vocab.sources import SourceFile
@@ -148,7 +150,8 @@ def collect(motions: Sequence[Motion], names: Sequence[str] | None = None) -> Co
 
 def derive_collection(motions: Sequence[Motion], params: DeriveParams | None = None, *,
                       names: Sequence[str] | None = None, progress: Progress | None = None,
-                      source: dict[str, Any] | None = None) -> Derivation:
+                      source: dict[str, Any] | None = None,
+                      executor: Executor | None = None) -> Derivation:
     """One vocabulary of several motions (``p2v derive A B C``, a session's derivation
     job over its motions): the use case behind both.
 
@@ -158,6 +161,7 @@ def derive_collection(motions: Sequence[Motion], params: DeriveParams | None = N
         names: each motion's file name, kept in the vocabulary's :attr:`files`.
         progress: called with the fraction done and what is happening.
         source: kept in the vocabulary (``files`` lists the names).
+        executor: runs the independent pieces there (as :func:`~core.vocab.derive.derive`).
 
     Returns:
         A :class:`~core.vocab.derive.Derivation` whose vocabulary's frames are those of
@@ -169,8 +173,9 @@ def derive_collection(motions: Sequence[Motion], params: DeriveParams | None = N
     src = dict(source or {}, files=[f.name for f in col.files])
     if col.notes:
         src["notes"] = list(col.notes)
-    learner = VocabularyLearner(**p.to_dict()).fit(col.motion, progress=progress,
-                                                   source=src, files=col.files)
+    with using(current() if executor is None else executor):
+        learner = VocabularyLearner(**p.to_dict()).fit(col.motion, progress=progress,
+                                                       source=src, files=col.files)
     return Derivation(learner.vocabulary_, learner.segmentation_, learner.timings_)
 
 
