@@ -32,7 +32,7 @@ from core._validation import Interval, Options, check_params
 from core.errors import DataError
 
 __all__ = ["Isomap", "StIsomap", "classical_mds", "landmark_mds", "knn", "geodesic_distances",
-           "common_temporal_neighbours", "connect_components", "MdsResult"]
+           "common_temporal_neighbours", "connect_components", "MdsResult", "sparse_knn"]
 
 _EPS_EDGE = 1e-12
 """Weight given to zero-length edges: csgraph reads an explicit 0 as 'no edge'."""
@@ -59,6 +59,20 @@ def _check_points(x: npt.ArrayLike, what: str = "X") -> npt.NDArray[np.float64]:
     if not np.all(np.isfinite(arr)):
         raise DataError(f"{what} holds NaN or infinite values; remove or interpolate them.")
     return arr
+
+
+def _check_distances(x: Any) -> sp.csr_matrix:
+    if not sp.issparse(x):
+        raise DataError("metric='precomputed' takes a sparse (N, N) matrix of the distances "
+                        "of candidate neighbours (scipy.sparse); give one, or points with "
+                        "metric='euclidean'.")
+    g = sp.csr_matrix(x, dtype=np.float64)
+    if g.shape[0] != g.shape[1]:
+        raise DataError(f"precomputed distances must be square; got shape {g.shape}.")
+    if not np.all(np.isfinite(g.data)) or np.any(g.data < 0):
+        raise DataError("precomputed distances must be finite and not negative.")
+    g.eliminate_zeros()
+    return g
 
 
 def knn(x: npt.NDArray[np.float64], k: int) -> tuple[npt.NDArray[np.float64],
@@ -93,6 +107,45 @@ def knn(x: npt.NDArray[np.float64], k: int) -> tuple[npt.NDArray[np.float64],
         out_i[a:b] = np.take_along_axis(idx, order, axis=1)
         out_d[a:b] = np.sqrt(np.maximum(np.take_along_axis(dd, order, axis=1), 0.0))
     return out_d, out_i
+
+
+def sparse_knn(distances: sp.csr_matrix, k: int) -> tuple[npt.NDArray[np.float64],
+                                                          npt.NDArray[np.int64]]:
+    """The k nearest other points of every point among the stored entries of a sparse
+    (N, N) distance matrix (``metric="precomputed"``).
+
+    Returns:
+        distances (N, k) and indices (N, k), nearest first; a row with fewer than k stored
+        entries repeats its farthest one (each point needs k candidates to be exact).
+    """
+    g = sp.csr_matrix(distances)
+    g.sort_indices()
+    n = g.shape[0]
+    coo = g.tocoo()
+    off = coo.row != coo.col
+    r, c, w = coo.row[off], coo.col[off], coo.data[off]
+    order = np.lexsort((c, w, r))  # by row, then distance (ties: lower index, as a tree)
+    r, c, w = r[order], c[order], w[order]
+    counts = np.bincount(r, minlength=n)
+    if np.any(counts == 0):
+        raise DataError(f"{int(np.sum(counts == 0))} points have no stored distance to "
+                        "another point; give each point its candidate neighbours.")
+    first = np.r_[0, np.cumsum(counts)[:-1]]
+    take = first[:, None] + np.minimum(np.arange(k)[None, :], counts[:, None] - 1)
+    return w[take], c[take].astype(np.int64)
+
+
+def _lookup(distances: sp.csr_matrix, a: npt.NDArray[np.int64], b: npt.NDArray[np.int64]
+            ) -> npt.NDArray[np.float64]:
+    """Stored distances of the pairs (a, b); DataError naming a pair that has none."""
+    out = np.asarray(distances[a, b], dtype=np.float64).ravel()
+    missing = np.flatnonzero(out <= 0)
+    if len(missing):
+        i = int(missing[0])
+        raise DataError(f"the precomputed distances have no entry for points {int(a[i])} and "
+                        f"{int(b[i])} ({len(missing)} pairs in all); store the distance of "
+                        "every pair of neighbours and of consecutive points.")
+    return out
 
 
 def classical_mds(distances: npt.ArrayLike, n_components: int) -> MdsResult:
@@ -151,9 +204,13 @@ def landmark_mds(landmark_distances: npt.ArrayLike, landmarks: npt.ArrayLike,
     return MdsResult(y, base.eigenvalues)
 
 
-def connect_components(graph: sp.csr_matrix, x: npt.NDArray[np.float64] | None,
+def connect_components(graph: sp.csr_matrix,
+                       x: npt.NDArray[np.float64] | sp.csr_matrix | None,
                        owner: str) -> sp.csr_matrix:
-    """Join a disconnected graph by the shortest links between its components, with a warning."""
+    """Join a disconnected graph by the shortest links between its components, with a warning.
+
+    ``x`` is the points (N, F), or a sparse (N, N) matrix of stored distances (the links
+    are then the shortest stored entries)."""
     n_comp, labels = connected_components(graph, directed=False)
     if n_comp == 1:
         return graph
@@ -164,6 +221,8 @@ def connect_components(graph: sp.csr_matrix, x: npt.NDArray[np.float64] | None,
     if x is None:
         raise DataError(f"{owner}: the graph is disconnected and no coordinates were given "
                         "to join it.")
+    if sp.issparse(x):
+        return _connect_by_entries(g, sp.coo_matrix(x), labels, n_comp, owner)
     for c in range(1, n_comp):
         a = np.flatnonzero(labels < c)
         b = np.flatnonzero(labels == c)
@@ -179,6 +238,23 @@ def connect_components(graph: sp.csr_matrix, x: npt.NDArray[np.float64] | None,
         g[b[j], a[idx[j]]] = w
         g[a[idx[j]], b[j]] = w
     return g.tocsr()
+
+
+def _connect_by_entries(g: Any, entries: sp.coo_matrix, labels: npt.NDArray[np.int32],
+                        n_comp: int, owner: str) -> sp.csr_matrix:
+    """Join components by the shortest stored distance between them (precomputed input)."""
+    r, c, w = entries.row, entries.col, entries.data
+    for comp in range(1, n_comp):
+        across = ((labels[r] < comp) & (labels[c] == comp)) & (r != c)
+        if not across.any():
+            raise DataError(f"{owner}: the graph is disconnected and no stored distance "
+                            "joins its parts; give more candidate neighbours.")
+        j = np.flatnonzero(across)[np.argmin(w[across])]
+        weight = max(float(w[j]), _EPS_EDGE)
+        g[r[j], c[j]] = weight
+        g[c[j], r[j]] = weight
+    ret: sp.csr_matrix = g.tocsr()
+    return ret
 
 
 def _dijkstra_rows(graph: sp.csr_matrix, sources: npt.NDArray[np.int64]
@@ -416,6 +492,9 @@ class StIsomap(_IsomapBase):
         landmarks: as in :class:`Isomap`.
         random_state: seed of the landmark choice.
         n_jobs: processes for the geodesic searches (-1: one per core).
+        metric: ``"euclidean"`` (``fit`` takes points) or ``"precomputed"`` (``fit`` takes
+            a sparse matrix of the distances of candidate neighbours,
+            :func:`core.vocab.neighbours.segment_neighbours`).
 
     Attributes:
         embedding_: (N, n_components) float64.
@@ -447,6 +526,7 @@ class StIsomap(_IsomapBase):
         "landmarks": [None, Options(("auto",)), Interval("int", 2, None)],
         "random_state": [None, Interval("int", 0, None)],
         "n_jobs": [Interval("int", -1, None)],
+        "metric": [Options(("euclidean", "precomputed"))],
     }
 
     def __init__(self, *, n_neighbors: int = 8, n_components: int = 3, c_ctn: float = 10.0,
@@ -454,7 +534,7 @@ class StIsomap(_IsomapBase):
                  ctn: str = "forward", ctn_support: int = 0,
                  landmarks: int | str | None = "auto",
                  random_state: int | None = 0,
-                 n_jobs: int = 1) -> None:
+                 n_jobs: int = 1, metric: str = "euclidean") -> None:
         self.n_neighbors = n_neighbors
         self.n_components = n_components
         self.c_ctn = c_ctn
@@ -466,19 +546,32 @@ class StIsomap(_IsomapBase):
         self.landmarks = landmarks
         self.random_state = random_state
         self.n_jobs = n_jobs
+        self.metric = metric
 
     def fit(self, x: npt.ArrayLike, y: object = None, *,
             breaks: npt.ArrayLike | None = None) -> StIsomap:
         """Fit on time-ordered points.
 
         Args:
-            x: (N, F) points in time order.
+            x: (N, F) points in time order; with ``metric="precomputed"`` a sparse (N, N)
+                symmetric matrix of distances instead, holding each point's candidate
+                neighbours (at least ``n_neighbors``) and its neighbours in time (absent
+                entries are unknown, not 0: store identical points' distance as a tiny
+                positive number).
             breaks: optional (N,) bool, True where point i+1 does not follow point i (the
                 end of one recording and the start of another).
         """
         self._validate()
-        pts = _check_points(x)
-        n = len(pts)
+        pts: npt.NDArray[np.float64] | sp.csr_matrix
+        if self.metric == "precomputed":
+            pts = _check_distances(x)
+            if self.radius is not None:
+                raise DataError("StIsomap: radius needs points; with metric='precomputed' "
+                                "the neighbourhoods are the n_neighbors nearest stored "
+                                "entries. Leave radius unset.")
+        else:
+            pts = _check_points(x)
+        n = pts.shape[0]
         if n < 3:
             raise DataError(f"StIsomap needs at least 3 points; got {n}.")
         brk = np.zeros(n, dtype=bool) if breaks is None else np.asarray(breaks, dtype=bool)
@@ -486,7 +579,10 @@ class StIsomap(_IsomapBase):
             raise DataError(f"breaks must have shape ({n},); got {brk.shape}.")
         brk = brk.copy()
         brk[-1] = True
-        d, nbr = knn(pts, self.n_neighbors if self.radius is None else 1)
+        if sp.issparse(pts):
+            d, nbr = sparse_knn(pts, min(self.n_neighbors, n - 1))
+        else:
+            d, nbr = knn(pts, self.n_neighbors if self.radius is None else 1)
         scale = float(np.median(d[:, 0])) if d.size else 1.0
         scale = scale if scale > 0 else float(np.mean(d)) or 1.0
         self.scale_ = scale
@@ -514,6 +610,8 @@ class StIsomap(_IsomapBase):
                                                                             directed=False)
 
         def dist(a: npt.NDArray[np.int64], b: npt.NDArray[np.int64]) -> npt.NDArray[np.float64]:
+            if sp.issparse(pts):
+                return _lookup(pts, a, b)
             ret: npt.NDArray[np.float64] = np.linalg.norm(pts[a] - pts[b], axis=1)
             return ret
 

@@ -238,6 +238,12 @@ class DeriveParams(ParamTable):
                                "rarer groups join the nearest primitive or stay unassigned")
     n_jobs: int = param(1, Interval("int", -1, None), aliases=("jobs",), doors=(CLI,),
                         help="processes for geodesic searches (-1: one per core)")
+    # 1 GB holds the all-pairs distances of about 1000 segments (ten minutes of motion);
+    # longer motions take the index (core.vocab.neighbours), whose blocks it also bounds.
+    memory_mb: float = param(1024.0, Interval("real", 16, None), unit="MB",
+                             help="memory for the segment distances: all pairs when they "
+                             "fit, else each segment's nearest ones found by an index, in "
+                             "blocks of this size")
 
 
 @dataclass(frozen=True)

@@ -21,8 +21,14 @@ from core.vocab.behaviors import (
     derive_behaviors,
     refine_boundaries,
 )
-from core.vocab.distance import boundary_shifts, distance_points, segment_distances
+from core.vocab.distance import (
+    boundary_shifts,
+    distance_points,
+    exact_distance_bytes,
+    segment_distances,
+)
 from core.vocab.features import extent_weights, repair_nans, up_axis, vocabulary_features
+from core.vocab.neighbours import segment_neighbours
 from core.vocab.normalize import time_normalise
 from core.vocab.primitives import cluster_primitives, renumber, unassign_rare
 from core.vocab.segment import Segmentation, Segmenter, check_bounds, min_segment_frames
@@ -216,6 +222,9 @@ class VocabularyLearner:
             segments of rarer groups join the nearest primitive when they are as close to
             it as its instances are to each other, and are otherwise unassigned (-1).
         n_jobs: processes for geodesic searches.
+        memory_mb: memory for the segment distances [MB]: all pairs
+            (:func:`~core.vocab.distance.segment_distances`) when they fit, else each
+            segment's nearest ones by an index (:mod:`core.vocab.neighbours`).
 
     Attributes:
         vocabulary_: the :class:`Vocabulary`.
@@ -300,9 +309,15 @@ class VocabularyLearner:
         report(0.3, f"normalising {len(bounds)} segments")
         t = time.perf_counter()
         exemplars = time_normalise(feats.values, bounds, p.n_samples)  # (S, n, d)
-        if p.max_shift_s > 0:
+        shifts = boundary_shifts(p.max_shift_s, motion.fps)
+        if exact_distance_bytes(len(bounds), len(shifts), exemplars[0].size) > \
+                p.memory_mb * 2**20:
+            # Too many segments for all pairs: each one's nearest, by an index (a sparse
+            # matrix of distances, core.vocab.neighbours).
+            points = segment_neighbours(feats.values, bounds, p.n_samples, shifts,
+                                        exemplars=exemplars, memory_mb=p.memory_mb)
+        elif p.max_shift_s > 0:
             # Distances that boundary jitter does not change, as points (core.vocab.distance).
-            shifts = boundary_shifts(p.max_shift_s, motion.fps)
             points = distance_points(segment_distances(feats.values, bounds, p.n_samples,
                                                        shifts))
         else:
@@ -324,7 +339,9 @@ class VocabularyLearner:
 
         report(0.7, f"{int(prim.max()) + 1} primitives; finding behaviours")
         t = time.perf_counter()
-        params = {k: v for k, v in p.to_dict().items() if k != "n_jobs"}
+        # Resources, not results (memory_mb picks the exact or the indexed distances, which
+        # agree; a saved vocabulary keeps the parameters it had before it existed).
+        params = {k: v for k, v in p.to_dict().items() if k not in ("n_jobs", "memory_mb")}
         params["channels"] = None if p.channels is None else list(p.channels)
         params["threshold_used"] = thr
         params["up_axis"] = up

@@ -31,7 +31,8 @@ from core.errors import DataError
 from core.manifold import classical_mds
 from core.vocab.normalize import time_normalise
 
-__all__ = ["boundary_shifts", "segment_distances", "distance_points"]
+__all__ = ["boundary_shifts", "shifted_cuts", "shifted_exemplars", "segment_distances",
+           "distance_points", "exact_distance_bytes"]
 
 
 def boundary_shifts(max_shift_s: float, fps: float, n_shifts: int = 5) -> npt.NDArray[np.int64]:
@@ -39,6 +40,45 @@ def boundary_shifts(max_shift_s: float, fps: float, n_shifts: int = 5) -> npt.ND
     s = np.round(np.linspace(-max_shift_s, max_shift_s, max(1, n_shifts)) * fps)
     return np.unique(np.r_[s, 0.0]).astype(np.int64)
 
+
+
+def shifted_cuts(bounds: npt.ArrayLike, n_frames: int, shifts: npt.ArrayLike
+                 ) -> npt.NDArray[np.int64]:
+    """(V^2, S, 2) int64 [start, stop) frames of every segment re-cut with its start moved
+    by each shift and its end by each shift (start shift major): an end moves at most a
+    quarter of its segment, never past the motion's ends, and a cut keeps 2 frames."""
+    b = np.asarray(bounds, dtype=np.int64).reshape(-1, 2)
+    sh = np.asarray(shifts, dtype=np.int64).ravel()
+    quarter = np.maximum((b[:, 1] - b[:, 0]) // 4, 0)
+    out = np.empty((len(sh) ** 2, len(b), 2), dtype=np.int64)
+    for k, (du, dv) in enumerate((du, dv) for du in sh for dv in sh):
+        u = np.clip(du, -quarter, quarter)
+        w = np.clip(dv, -quarter, quarter)
+        cut = np.stack([np.clip(b[:, 0] + u, 0, n_frames - 2), b[:, 1] + w], axis=1)
+        cut[:, 1] = np.clip(cut[:, 1], cut[:, 0] + 2, n_frames)
+        out[k] = cut
+    return out
+
+
+def shifted_exemplars(values: npt.NDArray[np.float64], bounds: npt.ArrayLike,
+                      n_samples: int, shifts: npt.ArrayLike) -> npt.NDArray[np.float64]:
+    """(S, V^2, n * d) float64 time-normalised exemplars of every re-cut of
+    :func:`shifted_cuts`, flattened; ``values`` (T, d) the channels per frame."""
+    cuts = shifted_cuts(bounds, len(values), shifts)
+    n_seg = cuts.shape[1]
+    out = np.empty((n_seg, len(cuts), n_samples * values.shape[1]))
+    for k, c in enumerate(cuts):
+        out[:, k] = time_normalise(values, c, n_samples).reshape(n_seg, -1)
+    return out
+
+
+def exact_distance_bytes(n_segments: int, n_shifts: int, n_features: int) -> int:
+    """Bytes :func:`segment_distances` holds at its peak for ``n_segments`` segments,
+    ``n_shifts`` moves of each end and exemplars of ``n_features`` (n * d) numbers: the
+    (S, S, V^2) squared distances twice over (the product and the sum) and the re-cut
+    exemplars."""
+    v2 = n_shifts * n_shifts
+    return 8 * (2 * n_segments * n_segments * v2 + n_segments * v2 * n_features)
 
 def segment_distances(values: npt.ArrayLike, bounds: npt.ArrayLike, n_samples: int,
                       shifts: npt.ArrayLike) -> npt.NDArray[np.float64]:
@@ -57,20 +97,11 @@ def segment_distances(values: npt.ArrayLike, bounds: npt.ArrayLike, n_samples: i
     v = np.asarray(values, dtype=np.float64)
     b = np.asarray(bounds, dtype=np.int64).reshape(-1, 2)
     sh = np.asarray(shifts, dtype=np.int64).ravel()
-    n_seg, n_t = len(b), len(v)
+    n_seg = len(b)
     if n_seg < 1 or not len(sh):
         raise DataError("segment distances need at least one segment and one shift.")
     base = time_normalise(v, b, n_samples).reshape(n_seg, -1)  # (S, F)
-    quarter = np.maximum((b[:, 1] - b[:, 0]) // 4, 0)
-    variants = []
-    for du in sh:
-        for dv in sh:
-            u = np.clip(du, -quarter, quarter)
-            w = np.clip(dv, -quarter, quarter)
-            cut = np.stack([np.clip(b[:, 0] + u, 0, n_t - 2), b[:, 1] + w], axis=1)
-            cut[:, 1] = np.clip(cut[:, 1], cut[:, 0] + 2, n_t)
-            variants.append(time_normalise(v, cut, n_samples).reshape(n_seg, -1))
-    var = np.stack(variants, axis=1)  # (S, V^2, F)
+    var = shifted_exemplars(v, b, n_samples, sh)  # (S, V^2, F)
     # |x_i - y_jk|^2 by one matrix product (BLAS) instead of S * S * V^2 subtractions.
     flat = var.reshape(-1, var.shape[2])
     d2 = (np.einsum("if,if->i", base, base)[:, None] + np.einsum("kf,kf->k", flat, flat)[None]

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 import numpy.typing as npt
+import scipy.sparse as sp
+from scipy.sparse.csgraph import dijkstra
 from scipy.spatial import cKDTree
 
 from core.cluster import SweepAndPrune
@@ -40,12 +42,18 @@ def unassign_rare(labels: npt.ArrayLike, points: npt.ArrayLike, *, min_instances
 
     Args:
         labels: (S,) int primitive of each segment.
-        points: (S, F) segments as points whose distances are the segment distances.
+        points: (S, F) segments as points whose distances are the segment distances, or a
+            sparse (S, S) matrix of the distances of candidate neighbours
+            (:func:`core.vocab.neighbours.segment_neighbours`): nearest segments are then
+            looked for among the stored entries.
         min_instances: fewest segments of a primitive; 1 keeps every primitive.
 
     Returns:
         (S,) int64 labels renumbered by first appearance, -1 for unassigned segments.
     """
+    if sp.issparse(points):
+        return _unassign_rare_sparse(np.asarray(labels, dtype=np.int64),
+                                     sp.coo_matrix(points), min_instances, attach)
     lab = np.asarray(labels, dtype=np.int64).copy()
     pts = np.asarray(points, dtype=np.float64)
     sizes = np.bincount(lab[lab >= 0], minlength=1)
@@ -75,6 +83,38 @@ def unassign_rare(labels: npt.ArrayLike, points: npt.ArrayLike, *, min_instances
     return renumber(out)
 
 
+def _unassign_rare_sparse(labels: npt.NDArray[np.int64], dist: sp.coo_matrix,
+                         min_instances: int, attach: float) -> npt.NDArray[np.int64]:
+    lab = labels.copy()
+    sizes = np.bincount(lab[lab >= 0], minlength=1)
+    rare = (lab < 0) | (sizes[np.maximum(lab, 0)] < min_instances)
+    if not rare.any() or rare.all():
+        return renumber(lab)
+    r, c, w = dist.row, dist.col, dist.data
+    off = r != c
+    r, c, w = r[off], c[off], w[off]
+    # Each frequent primitive's scale: median over its instances of the distance to the
+    # nearest other instance among the stored neighbours.
+    same = (lab[r] == lab[c]) & ~rare[r]
+    nearest = np.full(len(lab), np.inf)
+    np.minimum.at(nearest, r[same], w[same])
+    scale = {}
+    for p in np.unique(lab[~rare]):
+        d = nearest[(lab == p) & np.isfinite(nearest)]
+        scale[int(p)] = float(np.median(d)) if len(d) else 0.0
+    out = lab.copy()
+    out[rare] = UNASSIGNED
+    to = rare[r] & ~rare[c]  # a rare segment and a frequent neighbour
+    r, c, w = r[to], c[to], w[to]
+    order = np.lexsort((c, w, r))
+    r, c, w = r[order], c[order], w[order]
+    first = np.r_[True, r[1:] != r[:-1]] if len(r) else np.zeros(0, dtype=bool)
+    for s, j, d in zip(r[first], c[first], w[first], strict=True):
+        p = int(lab[j])
+        out[s] = p if d <= attach * scale[p] else UNASSIGNED
+    return renumber(out)
+
+
 def cluster_primitives(points: npt.NDArray[np.float64], *, n_neighbors: int, c_ctn: float,
                        c_offset: float, n_components: int, gap: float,
                        threshold: float | None, ctn_support: int = 0, n_jobs: int = 1
@@ -93,31 +133,59 @@ def cluster_primitives(points: npt.NDArray[np.float64], *, n_neighbors: int, c_c
         (S,) int64 labels numbered by first appearance, the fitted ST-Isomap, the threshold.
     """
     st = StIsomap(n_neighbors=n_neighbors, n_components=n_components, c_ctn=c_ctn, c_atn=1.0,
-                  c_offset=c_offset, ctn_support=ctn_support, n_jobs=n_jobs).fit(points)
+                  c_offset=c_offset, ctn_support=ctn_support, n_jobs=n_jobs,
+                  metric="precomputed" if sp.issparse(points) else "euclidean").fit(points)
     thr = gap * st.scale_ if threshold is None else threshold
     labels = SweepAndPrune(threshold=thr).fit_predict(st.embedding_)
     geo = getattr(st, "geodesic_dist_", None)
     if geo is not None:
         labels = join_close_clusters(labels, geo, thr)
+    elif sp.issparse(points):
+        # Landmark geodesics: the pairs within the threshold by searches that stop there.
+        labels = join_close_clusters(labels, close_pairs(st.graph_, thr), thr)
     return renumber(labels), st, float(thr)
 
 
-def join_close_clusters(labels: npt.NDArray[np.int64], geodesic: npt.NDArray[np.float64],
+def close_pairs(graph: sp.csr_matrix, threshold: float, block: int = 256) -> sp.csr_matrix:
+    """Sparse (N, N) geodesic distances below ``threshold`` on ``graph`` (the others
+    absent), by Dijkstra searches that stop at the threshold, ``block`` sources at a time."""
+    n = graph.shape[0]
+    rows, cols, vals = [], [], []
+    for a in range(0, n, block):
+        src = np.arange(a, min(n, a + block))
+        d = dijkstra(graph, directed=True, indices=src, limit=threshold)
+        i, j = np.nonzero(d < threshold)
+        rows.append(src[i])
+        cols.append(j)
+        vals.append(np.maximum(d[i, j], 1e-300))
+    return sp.csr_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
+                         shape=(n, n))
+
+
+def join_close_clusters(labels: npt.NDArray[np.int64],
+                        geodesic: npt.NDArray[np.float64] | sp.csr_matrix,
                         threshold: float) -> npt.NDArray[np.int64]:
     """Join clusters that some pair of points connects within ``threshold`` along the graph.
 
     Classical MDS of geodesic distances is not exact (they are not Euclidean), and it can
     spread a collapsed group over an extra axis; a split is kept only where the groups are
-    apart on the graph too.
+    apart on the graph too. ``geodesic`` is (N, N) dense, or sparse holding the pairs
+    within the threshold (:func:`close_pairs`).
     """
     from scipy.sparse.csgraph import connected_components
 
     k = int(labels.max()) + 1
     close = np.zeros((k, k), dtype=bool)
-    near = geodesic < threshold
-    for a in range(k):
-        rows = near[labels == a]
-        close[a] = np.bincount(labels[np.flatnonzero(rows.any(axis=0))], minlength=k) > 0
+    if sp.issparse(geodesic):  # the pairs within the threshold only (close_pairs)
+        g = sp.coo_matrix(geodesic)
+        on = g.data < threshold
+        close[labels[g.row[on]], labels[g.col[on]]] = True
+        close[np.arange(k), np.arange(k)] = True
+    else:
+        near = geodesic < threshold
+        for a in range(k):
+            rows = near[labels == a]
+            close[a] = np.bincount(labels[np.flatnonzero(rows.any(axis=0))], minlength=k) > 0
     _, comp = connected_components(close | close.T, directed=False)
     ret: npt.NDArray[np.int64] = comp[labels]
     return ret
