@@ -1,10 +1,18 @@
-"""Time of spatio-temporal Isomap against the number of points, and scikit-learn's Isomap.
+"""Time of spatio-temporal Isomap against the number of points, and scikit-learn's Isomap;
+time, memory and agreement of the primitives of 1k to 50k segments.
 
 Points are frames of CMU 86_01 and 86_09 (58 joint-angle channels), subsampled evenly.
 Above 3000 points p2v uses landmark MDS (300 landmarks); scikit-learn always solves all
 pairs. scikit-learn is a bench-only dependency (``pip install scikit-learn``).
 
-Run: python bench/manifold_scaling.py [--max 8000]
+The segment table derives the primitives of 1k, 5k, 20k and 50k segments (runs of
+segments of ``bench/long_motion.py`` at 30 fps, resampled and noisy) with the index
+(:mod:`core.vocab.neighbours`), and at 1k and 5k also with the exact method (all-pairs
+distances, classical MDS of them, ST-Isomap of the points: the path below ``memory_mb``),
+each in a process of its own for its peak memory.
+
+Run: python bench/manifold_scaling.py [--max 8000] [--segments 1000 5000 20000 50000]
+     [--skip-frames]
 """
 
 from __future__ import annotations
@@ -29,12 +37,204 @@ def frames() -> np.ndarray:
     return np.concatenate(parts)  # (9373, 58) radians
 
 
+
+# -- segments ------------------------------------------------------------------------------
+
+FPS_SEGMENTS = 30.0
+"""The segment bench works at 30 fps (a quarter of the frames of 120 fps, the same number
+of re-cuts per segment), so that 50k segments fit in memory as one motion."""
+
+
+def segment_source() -> tuple[np.ndarray, np.ndarray]:
+    """(T, d) channels and (S, 2) KCS bounds of ten minutes of ``bench/long_motion.py`` at
+    30 fps: the pieces the bench's motions are made of."""
+    from bench.long_motion import long_motion
+    from core.vocab.segment import Segmenter
+
+    path = CACHE / "source.npz"
+    if path.exists():
+        with np.load(path) as f:
+            return f["values"], f["bounds"]
+    motion = long_motion(10.0).resample(fps=FPS_SEGMENTS)
+    values = vocabulary_features(motion).values
+    bounds = Segmenter().fit(motion).segmentation_.bounds
+    CACHE.mkdir(parents=True, exist_ok=True)
+    tmp = CACHE / "source.tmp.npz"
+    np.savez(tmp, values=values, bounds=bounds)
+    tmp.replace(path)  # atomic: a run stopped half way leaves no half file
+    return values, bounds
+
+
+def make_segments(n_segments: int, seed: int = 0) -> tuple[np.ndarray, np.ndarray]:
+    """(T, d) channels and (n_segments, 2) bounds: runs of 20-60 consecutive source segments
+    in random order, each run played 0.9-1.1 times as fast (linear resampling) with 0.01
+    rad of noise, one after another."""
+    values, bounds = segment_source()
+    rng = np.random.default_rng(seed)
+    parts, out, have, t = [], [], 0, 0
+    while have < n_segments:
+        count = int(rng.integers(20, 61))
+        s0 = int(rng.integers(0, len(bounds) - count))
+        a, e = bounds[s0, 0], bounds[s0 + count - 1, 1]
+        speed = rng.uniform(0.9, 1.1)
+        n_new = int(round((e - a) / speed))
+        src = np.linspace(a, e - 1, n_new)
+        run = np.stack([np.interp(src, np.arange(a, e), values[a:e, c])
+                        for c in range(values.shape[1])], axis=1)
+        run += rng.normal(0, 0.01, run.shape)
+        cuts = np.round((bounds[s0:s0 + count] - a) / speed).astype(np.int64)
+        cuts = np.clip(cuts, 0, n_new)
+        ok = cuts[:, 1] - cuts[:, 0] >= 4
+        parts.append(run)
+        out.append(cuts[ok] + t)
+        t += n_new
+        have += int(ok.sum())
+    return np.concatenate(parts), np.concatenate(out)[:n_segments]
+
+
+def hungarian_agreement(a: np.ndarray, b: np.ndarray) -> float:
+    """Share of segments whose labels agree under the best one-to-one matching (unassigned,
+    -1, is a label like any other)."""
+    from scipy.optimize import linear_sum_assignment
+
+    ia = np.unique(a, return_inverse=True)[1]
+    ib = np.unique(b, return_inverse=True)[1]
+    c = np.zeros((ia.max() + 1, ib.max() + 1))
+    np.add.at(c, (ia, ib), 1)
+    r, k = linear_sum_assignment(-c)
+    return float(c[r, k].sum() / len(a))
+
+
+def all_pair_distances(values: np.ndarray, bounds: np.ndarray, n_samples: int,
+                       shifts: np.ndarray, block: int = 128) -> np.ndarray:
+    """(S, S) :func:`core.vocab.distance.segment_distances` in blocks of rows (the same
+    arithmetic, bounded memory), for the exact method beyond what one matrix holds."""
+    from core.vocab.distance import shifted_exemplars
+    from core.vocab.normalize import time_normalise
+
+    n = len(bounds)
+    base = time_normalise(values, bounds, n_samples).reshape(n, -1)
+    bsq = np.einsum("if,if->i", base, base)
+    d = np.empty((n, n))
+    for a in range(0, n, block):  # columns j: the re-cuts of a block of segments
+        var = shifted_exemplars(values, bounds[a:a + block], n_samples, shifts)
+        flat = var.reshape(-1, var.shape[2])  # (B V^2, F)
+        d2 = bsq[:, None] + np.einsum("kf,kf->k", flat, flat)[None] - 2.0 * base @ flat.T
+        d[:, a:a + block] = np.sqrt(np.maximum(d2.reshape(n, len(var), -1).min(axis=2), 0.0))
+    d = np.minimum(d, d.T)
+    np.fill_diagonal(d, 0.0)
+    return d
+
+
+def segment_child(n_segments: int, mode: str) -> None:
+    """One size, one method, in a process of its own: prints a JSON line."""
+    import json
+    import resource
+    import time
+
+    import scipy.sparse as sp
+
+    from core.params import DeriveParams
+    from core.vocab.distance import boundary_shifts, distance_points
+    from core.vocab.neighbours import segment_neighbours
+    from core.vocab.primitives import cluster_primitives, unassign_rare
+
+    p = DeriveParams()
+    values, bounds = make_segments(n_segments)
+    shifts = boundary_shifts(p.max_shift_s, FPS_SEGMENTS)
+    data_mb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+    t = time.perf_counter()
+    if mode == "index":
+        points = segment_neighbours(values, bounds, p.n_samples, shifts)
+    else:
+        d = all_pair_distances(values, bounds, p.n_samples, shifts)
+        points = sp.csr_matrix(np.where(np.eye(len(d), dtype=bool), 0.0,
+                                        np.maximum(d, 1e-12))) if mode == "exact D" \
+            else distance_points(d)
+        del d
+    t_dist = time.perf_counter() - t
+    prim, st, _ = cluster_primitives(points, n_neighbors=p.n_neighbors, c_ctn=p.c_ctn,
+                                     c_offset=p.c_offset, ctn_support=p.ctn_support,
+                                     n_components=p.n_components, gap=p.gap,
+                                     threshold=p.threshold)
+    prim = unassign_rare(prim, points, min_instances=p.min_instances)
+    total = time.perf_counter() - t
+    np.save(CACHE / f"prim_{n_segments}_{mode.replace(' ', '_')}.npy", prim)
+    print(json.dumps({"distances": t_dist, "total": total, "primitives": int(prim.max()) + 1,
+                      "landmarks": hasattr(st, "landmarks_"), "frames": len(values),
+                      "data_mb": data_mb,
+                      "rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024}))
+
+
+CACHE = Path(__file__).resolve().parent / ".cache" / "manifold_scaling"
+
+
+def segments_table(sizes: list[int], exact_max: int) -> None:
+    import json
+    import os
+    import subprocess
+
+    CACHE.mkdir(parents=True, exist_ok=True)
+    rows, fit = [], []
+    for n in sizes:
+        modes = ["index"] + (["exact", "exact D"] if n <= exact_max else [])
+        res = {}
+        for mode in modes:
+            load = os.getloadavg()[0]
+            out = subprocess.run([sys.executable, __file__, "--segment-child", str(n), mode],
+                                 capture_output=True, text=True, check=True)
+            res[mode] = json.loads(out.stdout.strip().splitlines()[-1])
+            res[mode]["load"] = (load + os.getloadavg()[0]) / 2
+        prim = {m: np.load(CACHE / f"prim_{n}_{m.replace(' ', '_')}.npy") for m in modes}
+        agree = hungarian_agreement(prim["index"], prim["exact"]) if "exact" in prim \
+            else float("nan")
+        agree_d = hungarian_agreement(prim["index"], prim["exact D"]) if "exact D" in prim \
+            else float("nan")
+        for mode in modes:
+            r = res[mode]
+            rows.append([n, mode, r["frames"], r["primitives"], r["distances"], r["total"],
+                         r["rss_mb"] / 1024, (r["rss_mb"] - r["data_mb"]) / 1024,
+                         agree if mode == "index" else float("nan"),
+                         agree_d if mode == "index" else float("nan"), r["load"]])
+        fit.append((n, res["index"]["total"]))
+        print(table(HEAD, rows[-len(modes):]), flush=True)
+    print("\nPrimitives of N segments (30 fps pieces of CMU 86 and generated routines, "
+          "bench/long_motion.py), one process per row: seconds for the distances and in all "
+          "(distances, ST-Isomap, sweep-and-prune, rare primitives), peak resident memory and "
+          "that above the data's making; agreement of the index's primitives with the exact "
+          "method (all-pairs distances as MDS points, today's path) and with ST-Isomap on the "
+          "exact distances themselves (Hungarian matching, unassigned a label); load average "
+          "of the shared 2 cores")
+    print(table(HEAD, rows))
+    if len(fit) >= 2:
+        slope = float(np.polyfit(np.log([a for a, _ in fit]), np.log([b for _, b in fit]),
+                                 1)[0])
+        print(f"\nfitted growth exponent of the index's total time, {fit[0][0]}-{fit[-1][0]} "
+              f"segments: {slope:.2f}")
+
+
+HEAD = ["N", "method", "frames", "prim", "distances [s]", "total [s]", "peak GB",
+        "above data GB", "agree exact", "agree exact D", "load"]
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--max", type=int, default=8000)
     ap.add_argument("--sklearn-max", type=int, default=4000,
                     help="largest N for scikit-learn (all pairs grows as N^2 log N)")
+    ap.add_argument("--segments", type=int, nargs="*", default=[1000, 5000, 20000, 50000],
+                    help="numbers of segments of the segment table (none: skip it)")
+    ap.add_argument("--exact-max", type=int, default=5000,
+                    help="largest number of segments the exact method runs on")
+    ap.add_argument("--skip-frames", action="store_true", help="only the segment table")
+    ap.add_argument("--segment-child", nargs=2, help=argparse.SUPPRESS)
     args = ap.parse_args()
+    if args.segment_child:
+        segment_child(int(args.segment_child[0]), args.segment_child[1])
+        return
+    if args.segments:
+        segments_table(args.segments, args.exact_max)
+    if args.skip_frames:
+        return
     try:
         from sklearn.manifold import Isomap as SkIsomap
     except ImportError:  # pragma: no cover - bench-only dependency

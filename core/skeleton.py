@@ -132,17 +132,20 @@ class Skeleton:
         return [0] if j == -1 and self.n_joints else []
 
     # -- kinematics ----------------------------------------------------------------------
-    def local_transforms(self, values: npt.ArrayLike, channels: Sequence[str]
+    def local_transforms(self, values: npt.ArrayLike, channels: Sequence[str], *,
+                         joints: Sequence[int] | None = None
                          ) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]]:
-        """Local rotations and translations of every joint.
+        """Local rotations and translations of every joint (or of ``joints`` only).
 
         Args:
             values: (T, D) channel values; rotations in radians, translations in metres.
             channels: the D channel names; channels this skeleton lacks are ignored and
                 channels it has but ``channels`` lacks count as 0.
+            joints: indices of the joints wanted, in the order wanted; None for all.
 
         Returns:
-            ``R_parent_joint`` (T, J, 3, 3) and ``t_parent_joint`` (T, J, 3) in metres.
+            ``R_parent_joint`` (T, J, 3, 3) and ``t_parent_joint`` (T, J, 3) in metres, J the
+            joints asked for.
         """
         vals = np.asarray(values, dtype=np.float64)
         if vals.ndim == 1:
@@ -157,20 +160,22 @@ class Skeleton:
             i = col.get(name)
             return vals[:, i] if i is not None else np.zeros(n_frames)
 
-        rot = np.empty((n_frames, self.n_joints, 3, 3))
-        trans = np.broadcast_to(self.offsets, (n_frames, self.n_joints, 3)).copy()
-        for j, name in enumerate(self.names):
+        which = list(range(self.n_joints)) if joints is None else [int(j) for j in joints]
+        rot = np.empty((n_frames, len(which), 3, 3))
+        trans = np.broadcast_to(self.offsets[which], (n_frames, len(which), 3)).copy()
+        for out, j in enumerate(which):
+            name = self.names[j]
             order = self.rotation_orders[j]
             if order:
                 angles = np.stack([get(f"{name}.r{a.lower()}") for a in order], axis=1)
                 m = Rotation.from_euler(order, angles).as_matrix()  # (T, 3, 3)
                 c = self.axes[j]
-                rot[:, j] = c @ m @ c.T
+                rot[:, out] = c @ m @ c.T
             else:
-                rot[:, j] = np.eye(3)
+                rot[:, out] = np.eye(3)
             for k, d in enumerate(TRANSLATION_DOFS):
                 if d in self.channels[j]:
-                    trans[:, j, k] += get(f"{name}.{d}")
+                    trans[:, out, k] += get(f"{name}.{d}")
         return rot, trans
 
     def forward_kinematics(self, values: npt.ArrayLike, channels: Sequence[str],

@@ -96,7 +96,7 @@ def _root_tilt(motion: Motion, up: str | None = None) -> npt.NDArray[np.float64]
     sk = motion.skeleton
     if sk is None or not sk.rotation_orders[0]:
         return None
-    rot, _ = sk.local_transforms(motion.values, motion.channels)
+    rot, _ = sk.local_transforms(motion.values, motion.channels, joints=[0])
     r = Rotation.from_matrix(rot[:, 0])
     # Intrinsic, e.g. Y-X-Z for y-up: heading about the up axis first, then pitch and roll.
     ypr = r.as_euler(TILT_ORDERS[up or up_axis(motion)])
@@ -296,15 +296,24 @@ def find_limbs(source: Motion | Skeleton, min_reach: float = 0.15) -> list[list[
     return limbs
 
 
+FK_BLOCK = 16384
+"""Frames whose joint transforms are held at once (about 0.1 GB for 31 joints)."""
+
+
 def body_frame_positions(motion: Motion) -> npt.NDArray[np.float64]:
     """(T, J, 3) joint positions in the root's frame (metres), so turning and travel vanish."""
     if motion.skeleton is None:
         raise DataError("joint positions need a skeleton; this motion has none.")
-    pos, rot = motion.skeleton.forward_kinematics(motion.values, motion.channels,
-                                                  return_rotations=True)
-    rel = pos - pos[:, :1]
-    ret: npt.NDArray[np.float64] = np.einsum("tba,tjb->tja", rot[:, 0], rel)
-    return ret
+    out = np.empty((motion.n_frames, motion.skeleton.n_joints, 3))
+    # In blocks of frames: the world rotations of every joint, (T, J, 3, 3), took 1 GB an
+    # hour of 120 fps motion; frames do not depend on one another.
+    for a in range(0, motion.n_frames, FK_BLOCK):
+        pos, rot = motion.skeleton.forward_kinematics(motion.values[a:a + FK_BLOCK],
+                                                      motion.channels,
+                                                      return_rotations=True)
+        rel = pos - pos[:, :1]
+        out[a:a + FK_BLOCK] = np.einsum("tba,tjb->tja", rot[:, 0], rel)
+    return out
 
 
 def limb_centroids(motion: Motion, limbs: list[list[int]] | None = None

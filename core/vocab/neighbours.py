@@ -35,8 +35,11 @@ from core.vocab.normalize import time_normalise
 __all__ = ["candidate_pairs", "pair_distances", "segment_neighbours", "principal_scores",
            "N_CANDIDATES", "N_INDEX_COMPONENTS", "STORED_ZERO"]
 
-N_CANDIDATES = 24
-"""Nearest exemplars in the index taken as candidates of each segment."""
+N_CANDIDATES = 64
+"""Nearest exemplars in the index taken as candidates of each segment. The boundary
+tolerance brings neighbours in from further off in the plain distance at low frame rates
+(a 2-frame move of a 20-frame segment): on 1000 segments at 30 fps 24 candidates found
+0.971 of the 5 nearest, 48 found 0.984 and 96 all of them."""
 
 N_INDEX_COMPONENTS = 24
 """Principal components the index keeps (a KD-tree stays quick up to a few dozen)."""

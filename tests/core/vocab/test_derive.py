@@ -254,3 +254,16 @@ def test_vocabulary_files_are_checked(tmp_path, synthetic):
     with pytest.raises(FormatError, match=r"arrays file w\.npz is missing"):
         load_vocabulary(path)
     warnings.simplefilter("default")
+
+
+def test_86_01_derives_alike_from_the_index_of_nearest_segments(motion_01, labels_path):
+    exact = VocabularyLearner().fit(motion_01).vocabulary_
+    # 16 MB cannot hold the all-pairs distances of 48 segments: the index path.
+    indexed = VocabularyLearner(memory_mb=16).fit(motion_01).vocabulary_
+    # Unassigned (-1) is one more label.
+    assert hungarian_accuracy(indexed.primitive_labels + 1, exact.primitive_labels + 1) >= 0.9
+    assert np.array_equal(indexed.frame_behaviors, exact.frame_behaviors)
+    labels = load_labels(labels_path, "86_01")
+    assert score_trial(indexed.frame_behaviors, labels, motion_01.fps)["accuracy"] > 0.95
+    # A resource, not a result: the vocabulary does not keep it.
+    assert "memory_mb" not in indexed.params

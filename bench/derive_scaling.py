@@ -1,0 +1,105 @@
+"""Time and peak memory of a derivation against the length of the motion.
+
+One long 120 fps motion (``bench/long_motion.py``: CMU 86_01 / 86_09 played 0.9-1.1 times
+as fast with 0.01 rad of noise, in turn with generated exercise routines) of 10, 20, 30
+and 60 minutes, derived with the defaults, each size in a process of its own so its peak
+resident memory (``ru_maxrss``, the motion's making included) is its own. Ten minutes is
+derived twice: with the defaults (1 GB holds its all-pairs distances) and with
+``memory_mb=16``, which takes the index (:mod:`core.vocab.neighbours`) as every longer
+motion does; the growth exponent is fitted to the index rows, log time against log
+minutes. The machine may be shared: the load average is printed beside each row.
+
+Run: python bench/derive_scaling.py [--minutes 10 20 30 60] [--jobs 1]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from bench._common import table  # noqa: E402
+
+STEPS = ("features", "segmentation", "normalisation", "primitives", "behaviors", "total")
+
+
+def child(minutes: float, memory_mb: float, jobs: int) -> None:
+    import resource
+    import time
+
+    from bench.long_motion import long_motion
+    from core.params import DeriveParams
+    from core.vocab.derive import derive
+    from core.vocab.distance import boundary_shifts, exact_distance_bytes
+
+    motion = long_motion(minutes)
+    t = time.perf_counter()
+    d = derive(motion, DeriveParams(memory_mb=memory_mb, n_jobs=jobs))
+    wall = time.perf_counter() - t
+    v = d.vocabulary
+    p = DeriveParams(memory_mb=memory_mb)
+    exact = exact_distance_bytes(len(v.bounds), len(boundary_shifts(p.max_shift_s, v.fps)),
+                                 v.exemplars[0].size) <= memory_mb * 2**20
+    print(json.dumps({"timings": d.timings, "path": "all pairs" if exact else "index",
+                      "wall": wall, "segments": len(v.bounds),
+                      "primitives": v.n_primitives, "behaviours": v.n_behaviors,
+                      "rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024}))
+
+
+def run(minutes: float, memory_mb: float, jobs: int) -> dict:
+    load = os.getloadavg()[0]
+    out = subprocess.run([sys.executable, __file__, "--child", str(minutes), str(memory_mb),
+                          str(jobs)], capture_output=True, text=True, check=True, cwd=ROOT)
+    res = json.loads(out.stdout.strip().splitlines()[-1])
+    res["load"] = (load + os.getloadavg()[0]) / 2
+    return res
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--minutes", type=float, nargs="+", default=[10, 20, 30, 60])
+    ap.add_argument("--jobs", type=int, default=1)
+    ap.add_argument("--child", nargs=3, help=argparse.SUPPRESS)
+    args = ap.parse_args()
+    if args.child:
+        child(float(args.child[0]), float(args.child[1]), int(args.child[2]))
+        return
+    rows, index = [], []
+    for i, minutes in enumerate(args.minutes):
+        # The defaults, and at the first size also the index whatever the size.
+        for mem in [1024.0, 16.0] if i == 0 else [1024.0]:
+            r = run(minutes, mem, args.jobs)
+            t = r["timings"]
+            path = r["path"]
+            rows.append([f"{minutes:g}", path, r["segments"], r["primitives"], r["behaviours"],
+                         *[t[s] for s in STEPS], r["rss_mb"] / 1024, r["load"]])
+            if path == "index":
+                index.append((minutes, t["total"]))
+            print(table(["min", "distances", "segments", "prim", "behav", *STEPS,
+                         "peak GB", "load"], rows[-1:]), flush=True)
+    print(f"\nDerivation of one long 120 fps motion, seconds per step (timings_), peak "
+          f"resident memory of the process, load average (2 cores, shared), {args.jobs} "
+          f"process(es) for geodesics")
+    print(table(["min", "distances", "segments", "prim", "behav", *STEPS, "peak GB", "load"],
+                rows))
+    if len(index) >= 2:
+        x = np.log([m for m, _ in index])
+        y = np.log([s for _, s in index])
+        slope = float(np.polyfit(x, y, 1)[0])
+        first, last = index[0], index[-1]
+        pairwise = math.log(last[1] / first[1]) / math.log(last[0] / first[0])
+        print(f"\ngrowth exponent of the total time with the index, {first[0]:g}-{last[0]:g} "
+              f"min: fitted {slope:.2f}, end to end {pairwise:.2f}")
+
+
+if __name__ == "__main__":
+    main()
