@@ -13,7 +13,7 @@ from scipy.spatial.transform import Rotation
 
 from core.errors import DataError
 
-__all__ = ["Skeleton", "DOFS", "TRANSLATION_DOFS", "ROTATION_DOFS"]
+__all__ = ["Skeleton", "DOFS", "TRANSLATION_DOFS", "ROTATION_DOFS", "euler_matrices"]
 
 TRANSLATION_DOFS = ("tx", "ty", "tz")
 ROTATION_DOFS = ("rx", "ry", "rz")
@@ -27,6 +27,37 @@ def _frozen(a: npt.ArrayLike, shape_tail: tuple[int, ...], what: str) -> npt.NDA
                         f"got {arr.shape}.")
     arr.setflags(write=False)
     return arr
+
+
+def euler_matrices(order: str, angles: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
+    """(T, 3, 3) rotation matrices of Euler angles, as ``Rotation.from_euler(order, angles)
+    .as_matrix()`` (to round-off) without its per-rotation quaternions, which made half the
+    time of forward kinematics.
+
+    Args:
+        order: 1-3 axes, upper case intrinsic (``"XYZ"``: about x, then the new y, ...) or
+            lower case extrinsic (``"xyz"``: about the fixed x, then the fixed y, ...).
+        angles: (T, len(order)) radians.
+    """
+    a = np.asarray(angles, dtype=np.float64).reshape(len(angles), len(order))
+    factors = []
+    for q, axis in enumerate(order):
+        i = "xyz".index(axis.lower())
+        j, k = (i + 1) % 3, (i + 2) % 3
+        c, s = np.cos(a[:, q]), np.sin(a[:, q])
+        m = np.zeros((len(a), 3, 3))
+        m[:, i, i] = 1.0
+        m[:, j, j] = c
+        m[:, k, k] = c
+        m[:, j, k] = -s
+        m[:, k, j] = s
+        factors.append(m)
+    if order.islower():  # fixed axes: the first rotation is applied first, on the right
+        factors.reverse()
+    out = factors[0]
+    for m in factors[1:]:
+        out = out @ m
+    return out
 
 
 @dataclass(frozen=True, eq=False)
@@ -168,7 +199,7 @@ class Skeleton:
             order = self.rotation_orders[j]
             if order:
                 angles = np.stack([get(f"{name}.r{a.lower()}") for a in order], axis=1)
-                m = Rotation.from_euler(order, angles).as_matrix()  # (T, 3, 3)
+                m = euler_matrices(order, angles)  # (T, 3, 3)
                 c = self.axes[j]
                 rot[:, out] = c @ m @ c.T
             else:

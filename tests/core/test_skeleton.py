@@ -5,7 +5,7 @@ from hypothesis import strategies as st
 from scipy.spatial.transform import Rotation
 
 from core.errors import DataError
-from core.skeleton import Skeleton
+from core.skeleton import Skeleton, euler_matrices
 
 
 def arm() -> Skeleton:
@@ -69,3 +69,12 @@ def test_bad_parents_are_refused():
 def test_unknown_joint_lists_the_available_ones():
     with pytest.raises(DataError, match=r"Joint 'elbow' not in skeleton. Available: \['root'"):
         arm().index("elbow")
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.sampled_from(["XYZ", "ZYX", "YXZ", "XZ", "Y", "xyz", "zyx", "zx", "ZXZ"]),
+       st.integers(0, 2**31 - 1))
+def test_euler_matrices_are_scipys(order, seed):
+    angles = np.random.default_rng(seed).uniform(-np.pi, np.pi, (7, len(order)))
+    want = Rotation.from_euler(order, angles).as_matrix()
+    assert np.allclose(euler_matrices(order, angles), want, atol=1e-12)
