@@ -147,7 +147,20 @@ def segment_child(n_segments: int, mode: str) -> None:
     if mode == "index":
         points = segment_neighbours(values, bounds, p.n_samples, shifts)
     else:
-        d = all_pair_distances(values, bounds, p.n_samples, shifts)
+        # Both exact rows share one all-pairs matrix (a quarter of an hour at 5k segments):
+        # the second row reads it back and counts the time the first took to make it.
+        cached = CACHE / f"distances_{n_segments}.npy"
+        if cached.exists():
+            d = np.load(cached)
+            t_made = json.loads(cached.with_suffix(".json").read_text())["seconds"]
+        else:
+            d = all_pair_distances(values, bounds, p.n_samples, shifts)
+            t_made = time.perf_counter() - t
+            tmp = CACHE / f"distances_{n_segments}.tmp.npy"
+            np.save(tmp, d)
+            tmp.replace(cached)
+            cached.with_suffix(".json").write_text(json.dumps({"seconds": t_made}))
+        t = time.perf_counter() - t_made
         points = sp.csr_matrix(np.where(np.eye(len(d), dtype=bool), 0.0,
                                         np.maximum(d, 1e-12))) if mode == "exact D" \
             else distance_points(d)
@@ -175,6 +188,8 @@ def segments_table(sizes: list[int], exact_max: int) -> None:
     import subprocess
 
     CACHE.mkdir(parents=True, exist_ok=True)
+    for old in CACHE.glob("distances_*"):  # made by an earlier version, perhaps
+        old.unlink()
     rows, fit = [], []
     for n in sizes:
         modes = ["index"] + (["exact", "exact D"] if n <= exact_max else [])

@@ -17,7 +17,12 @@ from core.vocab.neighbours import (
     segment_neighbours,
 )
 from core.vocab.normalize import time_normalise
-from core.vocab.primitives import close_pairs, cluster_primitives, unassign_rare
+from core.vocab.primitives import (
+    close_pairs,
+    cluster_primitives,
+    join_close_clusters,
+    unassign_rare,
+)
 
 
 def random_segments(seed, n_seg, channels=3):
@@ -195,3 +200,16 @@ def test_primitives_from_neighbours_are_those_of_all_pairs():
 def test_the_exact_path_is_kept_while_its_matrices_fit():
     # Ten minutes of 120 fps motion cut into 842 segments of 50 x 62 numbers fit in 1 GB.
     assert exact_distance_bytes(842, 5, 50 * 62) < 2**30 < exact_distance_bytes(1100, 5, 3100)
+
+
+@settings(max_examples=15, deadline=None)
+@given(st.integers(0, 2**31 - 1), st.floats(0.05, 1.0))
+def test_clusters_join_alike_from_close_pairs_and_from_all_geodesics(seed, threshold):
+    rng = np.random.default_rng(seed)
+    g = sp.random(40, 40, density=0.1, random_state=rng, format="csr")
+    g = (g + g.T).tocsr()
+    labels = rng.integers(0, 6, 40)
+    labels[:6] = np.arange(6)
+    dense = join_close_clusters(labels, shortest_path(g, directed=True), threshold)
+    sparse = join_close_clusters(labels, close_pairs(g, threshold), threshold)
+    assert np.array_equal(dense, sparse)
