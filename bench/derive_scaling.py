@@ -6,8 +6,10 @@ and 60 minutes, derived with the defaults, each size in a process of its own so 
 resident memory (``ru_maxrss``, the motion's making included) is its own. Ten minutes is
 derived twice: with the defaults (1 GB holds its all-pairs distances) and with
 ``memory_mb=16``, which takes the index (:mod:`core.vocab.neighbours`) as every longer
-motion does; the growth exponent is fitted to the index rows, log time against log
-minutes. The machine may be shared: the load average is printed beside each row.
+motion does; the growth exponents are fitted to the index rows, log time against log
+minutes. The machine may be shared: the load average is printed beside each row, and the
+CPU time of the derivation (the process's and its children's) beside the wall time, since
+on a loaded machine the wall time measures the other processes too.
 
 Run: python bench/derive_scaling.py [--minutes 10 20 30 60] [--jobs 1]
 """
@@ -42,15 +44,17 @@ def child(minutes: float, memory_mb: float, jobs: int) -> None:
     from core.vocab.distance import boundary_shifts, exact_distance_bytes
 
     motion = long_motion(minutes)
-    t = time.perf_counter()
+    t, cpu = time.perf_counter(), time.process_time()
     d = derive(motion, DeriveParams(memory_mb=memory_mb, n_jobs=jobs))
     wall = time.perf_counter() - t
+    child = resource.getrusage(resource.RUSAGE_CHILDREN)  # geodesic processes, n_jobs > 1
+    cpu = time.process_time() - cpu + child.ru_utime + child.ru_stime
     v = d.vocabulary
     p = DeriveParams(memory_mb=memory_mb)
     exact = exact_distance_bytes(len(v.bounds), len(boundary_shifts(p.max_shift_s, v.fps)),
                                  v.exemplars[0].size) <= memory_mb * 2**20
     print(json.dumps({"timings": d.timings, "path": "all pairs" if exact else "index",
-                      "wall": wall, "segments": len(v.bounds),
+                      "wall": wall, "cpu": cpu, "segments": len(v.bounds),
                       "primitives": v.n_primitives, "behaviours": v.n_behaviors,
                       "rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024}))
 
@@ -62,6 +66,9 @@ def run(minutes: float, memory_mb: float, jobs: int) -> dict:
     res = json.loads(out.stdout.strip().splitlines()[-1])
     res["load"] = (load + os.getloadavg()[0]) / 2
     return res
+
+
+HEAD = ["min", "distances", "segments", "prim", "behav", *STEPS, "CPU [s]", "peak GB", "load"]
 
 
 def main() -> None:
@@ -81,24 +88,23 @@ def main() -> None:
             t = r["timings"]
             path = r["path"]
             rows.append([f"{minutes:g}", path, r["segments"], r["primitives"], r["behaviours"],
-                         *[t[s] for s in STEPS], r["rss_mb"] / 1024, r["load"]])
+                         *[t[s] for s in STEPS], r["cpu"], r["rss_mb"] / 1024, r["load"]])
             if path == "index":
-                index.append((minutes, t["total"]))
-            print(table(["min", "distances", "segments", "prim", "behav", *STEPS,
-                         "peak GB", "load"], rows[-1:]), flush=True)
-    print(f"\nDerivation of one long 120 fps motion, seconds per step (timings_), peak "
-          f"resident memory of the process, load average (2 cores, shared), {args.jobs} "
-          f"process(es) for geodesics")
-    print(table(["min", "distances", "segments", "prim", "behav", *STEPS, "peak GB", "load"],
-                rows))
+                index.append((minutes, t["total"], r["cpu"]))
+            print(table(HEAD, rows[-1:]), flush=True)
+    print(f"\nDerivation of one long 120 fps motion, wall seconds per step (timings_), CPU "
+          f"seconds of the derivation, peak resident memory of the process, load average "
+          f"(2 cores, shared), {args.jobs} process(es) for geodesics")
+    print(table(HEAD, rows))
     if len(index) >= 2:
-        x = np.log([m for m, _ in index])
-        y = np.log([s for _, s in index])
-        slope = float(np.polyfit(x, y, 1)[0])
-        first, last = index[0], index[-1]
-        pairwise = math.log(last[1] / first[1]) / math.log(last[0] / first[0])
-        print(f"\ngrowth exponent of the total time with the index, {first[0]:g}-{last[0]:g} "
-              f"min: fitted {slope:.2f}, end to end {pairwise:.2f}")
+        x = np.log([m for m, _, _ in index])
+        for k, what in ((1, "wall time (timings_ total)"), (2, "CPU time")):
+            y = np.log([r[k] for r in index])
+            slope = float(np.polyfit(x, y, 1)[0])
+            first, last = index[0], index[-1]
+            pairwise = math.log(last[k] / first[k]) / math.log(last[0] / first[0])
+            print(f"growth exponent of the {what} with the index, {first[0]:g}-{last[0]:g} "
+                  f"min: fitted {slope:.2f}, end to end {pairwise:.2f}")
 
 
 if __name__ == "__main__":
