@@ -15,9 +15,12 @@ nearest neighbours and the distance to the next segment in time. Those are found
    that :class:`~core.manifold.StIsomap` takes with ``metric="precomputed"``.
 
 A neighbour the boundary tolerance brings in from far away in the plain distance (more
-than ``n_candidates`` exemplars off) is missed; on the CMU and suite collections
-(``bench/manifold_scaling.py``) the primitives agree with the all-pairs path on the share
-of segments that bench prints.
+than ``n_candidates`` exemplars off) is missed. On pieces of CMU 86 and generated routines
+(``bench/manifold_scaling.py``) the primitives agree with ST-Isomap on the all-pairs
+distances on 0.968 of 1000 segments and 0.969 of 5000; with the all-pairs path as it stands
+below ``memory_mb`` (classical MDS of the distances, then ST-Isomap of those points) on
+0.76 and 0.71 only, because that MDS drops the distances' negative eigenvalues and moves the
+neighbours (79% of the 5 nearest stay the same on ten minutes of motion).
 """
 
 from __future__ import annotations
