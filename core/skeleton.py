@@ -13,7 +13,7 @@ from scipy.spatial.transform import Rotation
 
 from core.errors import DataError
 
-__all__ = ["Skeleton", "DOFS", "TRANSLATION_DOFS", "ROTATION_DOFS"]
+__all__ = ["Skeleton", "DOFS", "TRANSLATION_DOFS", "ROTATION_DOFS", "euler_matrices"]
 
 TRANSLATION_DOFS = ("tx", "ty", "tz")
 ROTATION_DOFS = ("rx", "ry", "rz")
@@ -27,6 +27,37 @@ def _frozen(a: npt.ArrayLike, shape_tail: tuple[int, ...], what: str) -> npt.NDA
                         f"got {arr.shape}.")
     arr.setflags(write=False)
     return arr
+
+
+def euler_matrices(order: str, angles: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
+    """(T, 3, 3) rotation matrices of Euler angles, as ``Rotation.from_euler(order, angles)
+    .as_matrix()`` (to round-off) without its per-rotation quaternions, which made half the
+    time of forward kinematics.
+
+    Args:
+        order: 1-3 axes, upper case intrinsic (``"XYZ"``: about x, then the new y, ...) or
+            lower case extrinsic (``"xyz"``: about the fixed x, then the fixed y, ...).
+        angles: (T, len(order)) radians.
+    """
+    a = np.asarray(angles, dtype=np.float64).reshape(len(angles), len(order))
+    factors = []
+    for q, axis in enumerate(order):
+        i = "xyz".index(axis.lower())
+        j, k = (i + 1) % 3, (i + 2) % 3
+        c, s = np.cos(a[:, q]), np.sin(a[:, q])
+        m = np.zeros((len(a), 3, 3))
+        m[:, i, i] = 1.0
+        m[:, j, j] = c
+        m[:, k, k] = c
+        m[:, j, k] = -s
+        m[:, k, j] = s
+        factors.append(m)
+    if order.islower():  # fixed axes: the first rotation is applied first, on the right
+        factors.reverse()
+    out = factors[0]
+    for m in factors[1:]:
+        out = out @ m
+    return out
 
 
 @dataclass(frozen=True, eq=False)
@@ -132,17 +163,20 @@ class Skeleton:
         return [0] if j == -1 and self.n_joints else []
 
     # -- kinematics ----------------------------------------------------------------------
-    def local_transforms(self, values: npt.ArrayLike, channels: Sequence[str]
+    def local_transforms(self, values: npt.ArrayLike, channels: Sequence[str], *,
+                         joints: Sequence[int] | None = None
                          ) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]]:
-        """Local rotations and translations of every joint.
+        """Local rotations and translations of every joint (or of ``joints`` only).
 
         Args:
             values: (T, D) channel values; rotations in radians, translations in metres.
             channels: the D channel names; channels this skeleton lacks are ignored and
                 channels it has but ``channels`` lacks count as 0.
+            joints: indices of the joints wanted, in the order wanted; None for all.
 
         Returns:
-            ``R_parent_joint`` (T, J, 3, 3) and ``t_parent_joint`` (T, J, 3) in metres.
+            ``R_parent_joint`` (T, J, 3, 3) and ``t_parent_joint`` (T, J, 3) in metres, J the
+            joints asked for.
         """
         vals = np.asarray(values, dtype=np.float64)
         if vals.ndim == 1:
@@ -157,20 +191,22 @@ class Skeleton:
             i = col.get(name)
             return vals[:, i] if i is not None else np.zeros(n_frames)
 
-        rot = np.empty((n_frames, self.n_joints, 3, 3))
-        trans = np.broadcast_to(self.offsets, (n_frames, self.n_joints, 3)).copy()
-        for j, name in enumerate(self.names):
+        which = list(range(self.n_joints)) if joints is None else [int(j) for j in joints]
+        rot = np.empty((n_frames, len(which), 3, 3))
+        trans = np.broadcast_to(self.offsets[which], (n_frames, len(which), 3)).copy()
+        for out, j in enumerate(which):
+            name = self.names[j]
             order = self.rotation_orders[j]
             if order:
                 angles = np.stack([get(f"{name}.r{a.lower()}") for a in order], axis=1)
-                m = Rotation.from_euler(order, angles).as_matrix()  # (T, 3, 3)
+                m = euler_matrices(order, angles)  # (T, 3, 3)
                 c = self.axes[j]
-                rot[:, j] = c @ m @ c.T
+                rot[:, out] = c @ m @ c.T
             else:
-                rot[:, j] = np.eye(3)
+                rot[:, out] = np.eye(3)
             for k, d in enumerate(TRANSLATION_DOFS):
                 if d in self.channels[j]:
-                    trans[:, j, k] += get(f"{name}.{d}")
+                    trans[:, out, k] += get(f"{name}.{d}")
         return rot, trans
 
     def forward_kinematics(self, values: npt.ArrayLike, channels: Sequence[str],

@@ -9,6 +9,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import numpy.typing as npt
+import scipy.sparse as sp
 from scipy.sparse.csgraph import connected_components
 
 from core.errors import DataError
@@ -23,9 +24,15 @@ from core.vocab.behaviors import (
     derive_behaviors,
     refine_boundaries,
 )
-from core.vocab.distance import boundary_shifts, distance_points, segment_distances
+from core.vocab.distance import (
+    boundary_shifts,
+    distance_points,
+    exact_distance_bytes,
+    segment_distances,
+)
 from core.vocab.features import extent_weights, repair_nans, up_axis, vocabulary_features
 from core.vocab.file_behaviors import join_across_files
+from core.vocab.neighbours import segment_neighbours
 from core.vocab.normalize import time_normalise
 from core.vocab.primitives import cluster_primitives, renumber, unassign_rare
 from core.vocab.segment import Segmentation, Segmenter, check_bounds, min_segment_frames
@@ -277,6 +284,9 @@ class VocabularyLearner:
             segments of rarer groups join the nearest primitive when they are as close to
             it as its instances are to each other, and are otherwise unassigned (-1).
         n_jobs: processes for geodesic searches.
+        memory_mb: memory for the segment distances [MB]: all pairs
+            (:func:`~core.vocab.distance.segment_distances`) when they fit, else each
+            segment's nearest ones by an index (:mod:`core.vocab.neighbours`).
 
     Attributes:
         vocabulary_: the :class:`Vocabulary`.
@@ -369,13 +379,20 @@ class VocabularyLearner:
         report(0.3, f"normalising {len(bounds)} segments")
         t = time.perf_counter()
         exemplars = time_normalise(feats.values, bounds, p.n_samples)  # (S, n, d)
-        if p.max_shift_s > 0:
+        shifts = boundary_shifts(p.max_shift_s, motion.fps)
+        limits = None
+        if starts is not None:  # an end moves within its own file
+            f = np.searchsorted(starts, bounds[:, 0], side="right") - 1
+            limits = np.stack([starts[f], np.r_[starts[1:], motion.n_frames][f]], axis=1)
+        if exact_distance_bytes(len(bounds), len(shifts), exemplars[0].size) > \
+                p.memory_mb * 2**20:
+            # Too many segments for all pairs: each one's nearest, by an index (a sparse
+            # matrix of distances, core.vocab.neighbours).
+            points = segment_neighbours(feats.values, bounds, p.n_samples, shifts,
+                                        exemplars=exemplars, memory_mb=p.memory_mb,
+                                        limits=limits)
+        elif p.max_shift_s > 0:
             # Distances that boundary jitter does not change, as points (core.vocab.distance).
-            shifts = boundary_shifts(p.max_shift_s, motion.fps)
-            limits = None
-            if starts is not None:  # an end moves within its own file
-                f = np.searchsorted(starts, bounds[:, 0], side="right") - 1
-                limits = np.stack([starts[f], np.r_[starts[1:], motion.n_frames][f]], axis=1)
             points = distance_points(segment_distances(feats.values, bounds, p.n_samples,
                                                        shifts, limits))
         else:
@@ -402,7 +419,9 @@ class VocabularyLearner:
 
         report(0.7, f"{int(prim.max()) + 1} primitives; finding behaviours")
         t = time.perf_counter()
-        params = {k: v for k, v in p.to_dict().items() if k != "n_jobs"}
+        # Resources, not results (memory_mb picks the exact or the indexed distances, which
+        # agree; a saved vocabulary keeps the parameters it had before it existed).
+        params = {k: v for k, v in p.to_dict().items() if k not in ("n_jobs", "memory_mb")}
         params["channels"] = None if p.channels is None else list(p.channels)
         params["threshold_used"] = thr
         params["up_axis"] = up
@@ -455,11 +474,24 @@ def within_file_scale(points: np.ndarray, breaks: np.ndarray) -> float:
     repetition in its own, and a file with many segments would set everyone's unit.
 
     Args:
-        points: (S, q) segments as points (:func:`~core.vocab.distance.distance_points`).
+        points: (S, q) segments as points (:func:`~core.vocab.distance.distance_points`),
+            or (S, S) sparse distances to each one's nearest
+            (:func:`~core.vocab.neighbours.segment_neighbours`).
         breaks: (S,) bool, True after the last segment of each file.
     """
     ends = np.flatnonzero(breaks) + 1
     meds = []
+    if sp.issparse(points):
+        file_of = np.r_[0, np.cumsum(breaks)[:-1]]  # (S,) file of each segment
+        m = sp.coo_matrix(points)
+        own = (m.row != m.col) & (file_of[m.row] == file_of[m.col])
+        nearest = np.full(m.shape[0], np.inf)
+        np.minimum.at(nearest, m.row[own], m.data[own])
+        for a, b in zip(np.r_[0, ends[:-1]], ends, strict=True):
+            d = nearest[a:b][np.isfinite(nearest[a:b])]
+            if len(d):
+                meds.append(float(np.median(d)))
+        return float(np.median(meds)) if meds else 1.0
     for a, b in zip(np.r_[0, ends[:-1]], ends, strict=True):
         if b - a < 2:
             continue

@@ -32,7 +32,8 @@ from core.manifold import classical_mds
 from core.parallel import Executor, blocks, current, run_all
 from core.vocab.normalize import time_normalise
 
-__all__ = ["boundary_shifts", "segment_distances", "distance_points"]
+__all__ = ["boundary_shifts", "shifted_cuts", "shifted_exemplars", "segment_distances",
+           "distance_points", "exact_distance_bytes"]
 
 
 def boundary_shifts(max_shift_s: float, fps: float, n_shifts: int = 5) -> npt.NDArray[np.int64]:
@@ -45,12 +46,52 @@ DISTANCE_BLOCKS = 16
 """Tasks the re-cut exemplars of :func:`segment_distances` are split into on an executor."""
 
 
+def shifted_cuts(bounds: npt.ArrayLike, n_frames: int, shifts: npt.ArrayLike,
+                 limits: npt.ArrayLike | None = None) -> npt.NDArray[np.int64]:
+    """(V^2, S, 2) int64 [start, stop) frames of every segment re-cut with its start moved
+    by each shift and its end by each shift (start shift major): an end moves at most a
+    quarter of its segment, never past the motion's ends (or the (S, 2) [first, stop)
+    ``limits`` of each segment's file, in a collection), and a cut keeps 2 frames."""
+    b = np.asarray(bounds, dtype=np.int64).reshape(-1, 2)
+    sh = np.asarray(shifts, dtype=np.int64).ravel()
+    lim = np.tile(np.array([0, n_frames], dtype=np.int64), (len(b), 1)) if limits is None \
+        else np.asarray(limits, dtype=np.int64).reshape(-1, 2)
+    quarter = np.maximum((b[:, 1] - b[:, 0]) // 4, 0)
+    out = np.empty((len(sh) ** 2, len(b), 2), dtype=np.int64)
+    for k, (du, dv) in enumerate((du, dv) for du in sh for dv in sh):
+        u = np.clip(du, -quarter, quarter)
+        w = np.clip(dv, -quarter, quarter)
+        cut = np.stack([np.clip(b[:, 0] + u, lim[:, 0], lim[:, 1] - 2), b[:, 1] + w], axis=1)
+        cut[:, 1] = np.clip(cut[:, 1], cut[:, 0] + 2, lim[:, 1])
+        out[k] = cut
+    return out
+
+
 def _variants(values: npt.NDArray[np.float64], cuts: npt.NDArray[np.int64], n_samples: int
               ) -> npt.NDArray[np.float64]:
-    """(S, V^2, F) exemplars of (S, V^2, 2) [start, stop) cuts of (T, d) ``values``."""
-    out = [time_normalise(values, cuts[:, k], n_samples).reshape(len(cuts), -1)
-           for k in range(cuts.shape[1])]
-    return np.stack(out, axis=1)
+    """(S, V^2, F) exemplars of (V^2, S, 2) [start, stop) cuts of (T, d) ``values``."""
+    n_seg = cuts.shape[1]
+    out = np.empty((n_seg, len(cuts), n_samples * values.shape[1]))
+    for k, c in enumerate(cuts):
+        out[:, k] = time_normalise(values, c, n_samples).reshape(n_seg, -1)
+    return out
+
+
+def shifted_exemplars(values: npt.NDArray[np.float64], bounds: npt.ArrayLike,
+                      n_samples: int, shifts: npt.ArrayLike,
+                      limits: npt.ArrayLike | None = None) -> npt.NDArray[np.float64]:
+    """(S, V^2, n * d) float64 time-normalised exemplars of every re-cut of
+    :func:`shifted_cuts`, flattened; ``values`` (T, d) the channels per frame."""
+    return _variants(values, shifted_cuts(bounds, len(values), shifts, limits), n_samples)
+
+
+def exact_distance_bytes(n_segments: int, n_shifts: int, n_features: int) -> int:
+    """Bytes :func:`segment_distances` holds at its peak for ``n_segments`` segments,
+    ``n_shifts`` moves of each end and exemplars of ``n_features`` (n * d) numbers: the
+    (S, S, V^2) squared distances twice over (the product and the sum) and the re-cut
+    exemplars."""
+    v2 = n_shifts * n_shifts
+    return 8 * (2 * n_segments * n_segments * v2 + n_segments * v2 * n_features)
 
 
 def segment_distances(values: npt.ArrayLike, bounds: npt.ArrayLike, n_samples: int,
@@ -77,31 +118,19 @@ def segment_distances(values: npt.ArrayLike, bounds: npt.ArrayLike, n_samples: i
     v = np.asarray(values, dtype=np.float64)
     b = np.asarray(bounds, dtype=np.int64).reshape(-1, 2)
     sh = np.asarray(shifts, dtype=np.int64).ravel()
-    n_seg, n_t = len(b), len(v)
+    n_seg = len(b)
     if n_seg < 1 or not len(sh):
         raise DataError("segment distances need at least one segment and one shift.")
     base = time_normalise(v, b, n_samples).reshape(n_seg, -1)  # (S, F)
-    quarter = np.maximum((b[:, 1] - b[:, 0]) // 4, 0)
-    lim = np.array([[0, n_t]] * n_seg, dtype=np.int64).reshape(-1, 2) if limits is None \
-        else np.asarray(limits, dtype=np.int64).reshape(-1, 2)
-    cuts = []
-    for du in sh:
-        for dv in sh:
-            u = np.clip(du, -quarter, quarter)
-            w = np.clip(dv, -quarter, quarter)
-            cut = np.stack([np.clip(b[:, 0] + u, lim[:, 0], lim[:, 1] - 2), b[:, 1] + w],
-                           axis=1)
-            cut[:, 1] = np.clip(cut[:, 1], cut[:, 0] + 2, lim[:, 1])
-            cuts.append(cut)
-    cut_all = np.stack(cuts, axis=1)  # (S, V^2, 2) frames
+    cut_all = shifted_cuts(b, len(v), sh, limits)  # (V^2, S, 2) frames
     pool = current() if executor is None else executor
     if pool is None:
         var = _variants(v, cut_all, n_samples)  # (S, V^2, F)
     else:  # blocks of segments, each with the frames its cuts read
         tasks = []
         for a, e in blocks(n_seg, -(-n_seg // DISTANCE_BLOCKS)):
-            lo, hi = int(cut_all[a:e, :, 0].min()), int(cut_all[a:e, :, 1].max())
-            tasks.append((v[lo:hi], cut_all[a:e] - lo, n_samples))
+            lo, hi = int(cut_all[:, a:e, 0].min()), int(cut_all[:, a:e, 1].max())
+            tasks.append((v[lo:hi], cut_all[:, a:e] - lo, n_samples))
         var = np.concatenate(run_all(pool, _variants, tasks), axis=0)
     # |x_i - y_jk|^2 by one matrix product (BLAS) instead of S * S * V^2 subtractions.
     flat = var.reshape(-1, var.shape[2])

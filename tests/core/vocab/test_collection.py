@@ -348,3 +348,27 @@ def test_segment_files_and_breaks_follow_the_files(lengths, data):
         assert files[k].start <= x < y <= files[k].stop
     brk = segment_breaks(b, starts)
     np.testing.assert_array_equal(brk, np.r_[f[1:] != f[:-1], True])
+
+
+def test_a_collection_too_large_for_all_pairs_keeps_each_cut_within_its_file(monkeypatch):
+    import core.vocab.derive as derive_module
+    from core.vocab.neighbours import pair_distances
+
+    # As if all pairs did not fit in memory_mb: the nearest segments by the index.
+    monkeypatch.setattr(derive_module, "exact_distance_bytes", lambda *a: 2**62)
+    motion, _ = repeated_behaviours(blocks=False)
+    d = derive_collection([motion, motion], ZF, names=["a.csv", "b.csv"])
+    v = d.vocabulary
+    half = v.n_segments // 2
+    # The index path (a sparse matrix of distances) gives the twins the same labels too.
+    np.testing.assert_array_equal(v.primitive_labels[half:], v.primitive_labels[:half])
+    # The first segment of file b may not borrow frames of file a's end: its distance to
+    # file a's first segment is the all-pairs one within files.
+    n = motion.n_frames
+    limits = np.where(v.bounds[:, :1] < n, [[0, n]], [[n, 2 * n]])
+    pairs = np.array([[0, half], [half - 1, half]])
+    feats = v.features
+    shifts = np.array([-3, 0, 3])
+    within = pair_distances(feats, v.bounds, 20, shifts, pairs, limits=limits)
+    full = segment_distances(feats, v.bounds, 20, shifts, limits)
+    np.testing.assert_allclose(within, full[pairs[:, 0], pairs[:, 1]], rtol=1e-9, atol=1e-12)
