@@ -25,8 +25,12 @@ the vocabulary's median pace) (accelerating from the speed the previous
 step ended with), until it is within :data:`JOIN_STEPS` paces of one of them or of
 the weighted mean of the nearest; from there
 the field is integrated as :meth:`~core.vocab.forward.ForwardModels.synthesize` does, from
-phase 0 to the end region. A step whose start the approach does not reach within
-``max_transition`` frames is *unreachable*, and :class:`UnreachableStep` names it.
+phase 0 to the end region, entered at the speed the motion arrived with and speeding up to
+the field's pace by :data:`APPROACH_ACCEL` of the primitive's pace a frame (86_01's C starts
+fast: entered at its own pace, its first step was 3.5 median steps of a program, the
+largest switch step of 200 programs over the demo vocabulary; eased in, 2.3). A step
+whose start the approach does not reach within ``max_transition`` frames is *unreachable*,
+and :class:`UnreachableStep` names it.
 """
 
 from __future__ import annotations
@@ -58,7 +62,8 @@ median pace (a primitive's pace: the median step of the mean of its sampled traj
 1.5 made transitions longer and the largest switch step 4.0 median steps on 80 programs
 over the demo vocabulary; 2.0, 3.5."""
 APPROACH_ACCEL = 0.25
-"""How much faster a transition may get each frame, in paces."""
+"""How much faster a transition may get each frame, in paces (and a primitive entered
+slower than its own pace, in its paces)."""
 JOIN_STEPS = 0.5
 """A transition has joined the next primitive within this many of its paces of the start
 of its sampled trajectories (or of the weighted mean of the nearest starts). Approaching
@@ -492,11 +497,15 @@ def _approach(f: _Field, x: npt.NDArray[np.float64], speed: float, top: float,
         out.append(x)
 
 
-def _run(f: _Field, x: npt.NDArray[np.float64], pull: float, max_frames: int
-         ) -> tuple[list[npt.NDArray[np.float64]], bool]:
+def _run(f: _Field, x: npt.NDArray[np.float64], pull: float, max_frames: int,
+         arrival: float | None = None) -> tuple[list[npt.NDArray[np.float64]], bool]:
     """Postures after ``x`` integrating the field from phase 0 to its end region (the loop
-    of :meth:`ForwardModels.synthesize`), and whether it was reached."""
-    out, reached = run_primitive(f, x, 0.0, max_frames, pull)
+    of :meth:`ForwardModels.synthesize`), and whether it was reached. Entered at
+    ``arrival`` [rad/frame] (None: the program's first posture, at rest in the field), the
+    motion speeds up to the field's pace by :data:`APPROACH_ACCEL` of the primitive's
+    pace a frame (:func:`~core.vocab.synthesis.run_primitive`'s ``ease``)."""
+    ease = None if arrival is None else (arrival, APPROACH_ACCEL * f.speed)
+    out, reached = run_primitive(f, x, 0.0, max_frames, pull, ease)
     return out[1:], reached
 
 
@@ -592,7 +601,12 @@ def perform(program: Program | str | Sequence[Step], models: ForwardModels,
                     moving.extend([True] * len(part))
                     if part:
                         x = part[-1]
-                run, reached = _run(f, x, models.pull, 3 * f.length)
+                # Entered at the speed the motion arrived with: a primitive whose
+                # instances start fast (86_01's C) jumped from the transition's pace to its
+                # own, 3.5 median steps at once.
+                arrival = None if len(values) < 2 else \
+                    float(np.linalg.norm(values[-1] - values[-2]))
+                run, reached = _run(f, x, models.pull, 3 * f.length, arrival)
                 done = done and reached
                 values.extend(run)
                 prims.extend([p] * len(run))

@@ -148,16 +148,34 @@ class Integrable(Protocol):
 
 
 def run_primitive(m: Integrable, x: npt.NDArray[np.float64], phase: float,
-                  max_frames: int, pull: float
+                  max_frames: int, pull: float,
+                  ease: tuple[float, float] | None = None
                   ) -> tuple[list[npt.NDArray[np.float64]], bool]:
     """Postures (each (d,), radians) from ``x`` at ``phase`` along ``m``'s flow, at most
-    ``max_frames`` of them, and whether the end region was reached."""
+    ``max_frames`` of them, and whether the end region was reached.
+
+    ``ease`` = ``(speed, accel)`` [rad/frame]: the motion enters the field from ``speed``
+    (how fast it arrived): the first step is at most ``speed + accel`` long and each next
+    one at most ``accel`` longer, until the field's own step is shorter. A shortened step
+    goes the field's way and advances the phase by the same share, so the path is the
+    field's, entered at a speed a body can reach (a primitive whose instances start fast
+    would otherwise jump from the pace it was entered at to its own).
+    """
     out = [x]
     done = False
+    limit = None if ease is None else float(ease[0])
     for _ in range(max_frames - 1):
         nxt, dp = m.flow.step(x[None], np.array([phase]), pull)
+        dphase = float(dp[0])
+        if limit is not None and ease is not None:
+            limit += float(ease[1])
+            norm = float(np.linalg.norm(nxt[0] - x))
+            if norm > limit:
+                nxt, dphase = x + (nxt - x) * (limit / norm), dphase * (limit / norm)
+            else:
+                limit = None  # up to the field's pace: from here, the field alone
         x = nxt[0]
-        phase = min(1.0, phase + float(dp[0]))
+        phase = min(1.0, phase + dphase)
         out.append(x)
         near_end = phase > END_PHASE and m.end_tree.query(x)[0] <= m.end_radius
         if phase >= 1.0 - 0.5 / m.length or near_end:

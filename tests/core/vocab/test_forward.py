@@ -281,3 +281,34 @@ def test_the_split_modules_answer_as_the_estimator_does(cyclic):
     np.testing.assert_array_equal(
         window_errors(models.models_, models.projection_, vocab.features, models.window),
         models.window_errors(vocab.features))
+
+
+def _line_field(step=0.1, length=30):
+    """A field of straight lines along channel 0, ``step`` rad a frame, and its end."""
+    from types import SimpleNamespace
+
+    from scipy.spatial import cKDTree
+
+    t = np.arange(length) * step
+    traj = np.stack([np.stack([t, o + 0 * t, 0 * t], 1) for o in (-0.01, 0.0, 0.01)])
+    flow = FlowField.from_trajectories(traj, Projection.from_postures(traj.reshape(-1, 3), 3))
+    return SimpleNamespace(flow=flow, end_tree=cKDTree(traj[:, -1]), end_radius=0.05,
+                           length=length)
+
+
+def test_an_eased_entry_speeds_up_to_the_fields_pace_along_its_path():
+    from core.vocab.synthesis import run_primitive
+
+    field = _line_field()
+    plain, done = run_primitive(field, np.zeros(3), 0.0, 100, 0.0)
+    assert done
+    np.testing.assert_allclose(np.diff(np.array(plain)[:, 0])[:5], 0.1, atol=1e-9)
+    eased, done = run_primitive(field, np.zeros(3), 0.0, 100, 0.0, ease=(0.02, 0.02))
+    steps = np.linalg.norm(np.diff(np.array(eased), axis=0), axis=1)
+    # 0.04, 0.06, 0.08, 0.10 (the field's pace), then the field's own steps.
+    np.testing.assert_allclose(steps[:6], [0.04, 0.06, 0.08, 0.1, 0.1, 0.1], atol=1e-9)
+    np.testing.assert_allclose(np.array(eased)[:, 1:], 0.0, atol=1e-9)  # the field's path
+    # The phase ran slower by the same share (1.2 steps' worth over the first three): it
+    # still ends at the end of the line, a frame or two later.
+    assert done and np.array(eased)[-1, 0] == pytest.approx(np.array(plain)[-1, 0], abs=0.11)
+    assert len(eased) - len(plain) in (1, 2)

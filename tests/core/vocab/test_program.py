@@ -205,3 +205,33 @@ def test_adverbs_in_a_program_change_the_motion(cyclic):
         perform("eight x1;circle(at=1,0,0,1)", models)
     with pytest.raises(DataError, match="start posture has the vocabulary's 4 channels"):
         perform("circle", models, start=np.zeros(3))
+
+
+def test_a_primitive_is_entered_at_the_speed_the_motion_arrived_with(cyclic):
+    import copy
+    import dataclasses
+
+    from core.vocab.program import APPROACH_ACCEL, _speed
+
+    vocab, models = cyclic
+    # "eight" made to start fast, as 86_01's C does: its samples' first three steps 6x.
+    m = models.models_[2]
+    steps = m.flow.steps.copy()
+    for i in range(3):
+        steps[m.flow.starts + i] *= 6
+    fast = copy.copy(models)
+    fast.models_ = [*models.models_[:2],
+                    dataclasses.replace(m, flow=dataclasses.replace(m.flow, steps=steps))]
+    perf = perform("circle; eight; P1; eight x2", fast)
+    assert perf.reached_end
+    st_ = _steps(perf.values)
+    assert len(perf.switches) == 4
+    for k in perf.switches:
+        j = k  # the next primitive's first frame of its own
+        while j < len(perf.transition) and perf.transition[j]:
+            j += 1
+        pace = _speed(fast.models_[int(perf.primitives[j])].flow)
+        # Its first step is at most one acceleration faster than the step that arrived,
+        # and no step there is a jump.
+        assert st_[j - 1] <= st_[j - 2] + APPROACH_ACCEL * pace + 1e-9
+        assert st_[k - 1:j + 1].max() <= 3 * np.median(st_)
