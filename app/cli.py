@@ -303,9 +303,9 @@ def _predict(args: argparse.Namespace, bar: Callable[[float, str], None]) -> int
     vocab, models = _forward_models(args.vocab, bar)
     bar(0.5, f"reading {Path(args.motion).name}")
     obs = _observed(args, vocab, args.motion)
-    f, k = args.frame, params.horizon
+    f, k = args.frame, params.horizon.frames(obs.fps)
     bar(0.6, f"predicting {k} frames from frame {f}")
-    rep = predict_report(models, obs.values, f, params)
+    rep = predict_report(models, obs.values, f, params, fps=obs.fps)
     bar(1.0, "done")
     note = ""
     if rep.held_out is not None:
@@ -315,8 +315,9 @@ def _predict(args: argparse.Namespace, bar: Callable[[float, str], None]) -> int
                 f"{rep.held_out}, {which}, which holds frame {f}"
                 + (f"; P{p} has no other instance, so its figure is in-sample)"
                    if rep.in_sample else ")"))
-    _out(f"{k}-frame prediction from frame {f} of {args.motion}{note} (RMS over frames, "
-         "radians):")
+    span = f" ({params.horizon})" if params.horizon.unit == "s" else ""
+    _out(f"{k}-frame{span} prediction from frame {f} of {args.motion}{note} (RMS over "
+         "frames, radians):")
     for p in np.argsort(rep.errors):
         _out(f"  P{p:<3d} {vocab.primitive_names[p]:<20} {rep.errors[p]:.4f}")
     _out(f"  constant velocity          {rep.constant_velocity:.4f}")

@@ -23,6 +23,7 @@ def flag(name: str) -> str:
 
 
 def _cli_type(spec: Spec) -> Any:
+    # A parsed value stays text: the table reads it, so the message is the API's.
     return {"int": int, "float": float}.get(spec.kind, str)
 
 
@@ -49,7 +50,8 @@ def add_options(group: Any, table: type[ParamTable], *, skip: Iterable[str] = ()
             else:
                 kw["type"] = _cli_type(spec)
                 kw["metavar"] = {"s": "SECONDS"}.get(spec.unit or "", None) or \
-                {"int": "N", "float": "X"}.get(spec.kind)
+                {"int": "N", "float": "X"}.get(spec.kind) or \
+                getattr(spec.parsed_type, "METAVAR", None)
             group.add_argument(flag(spec.name), **kw)
         for alias in spec.aliases:
             if spec.kind == "bool":
@@ -76,6 +78,8 @@ def _http_type(spec: Spec) -> Any:
         base: Any = str | list[str]
     elif kind == "choice":  # checked by the table, so the message is the command line's
         base = str
+    elif kind == "parsed":  # text or a number, read by the table's value type
+        base = str | int | float
     else:
         base = {"bool": bool, "int": int, "float": float}.get(kind, str)
     return base | None
@@ -92,7 +96,8 @@ def request_model(table: type[ParamTable], name: str, doc: str,
     for spec in table.specs():
         if "http" not in spec.doors:
             continue
-        default = list(spec.default) if isinstance(spec.default, tuple) else spec.default
+        default = list(spec.default) if isinstance(spec.default, tuple) else \
+            str(spec.default) if spec.kind == "parsed" else spec.default
         extra_schema: dict[str, Any] = {}
         if spec.unit:
             extra_schema["unit"] = spec.unit

@@ -26,6 +26,7 @@ from typing import Any, ClassVar
 
 from core._validation import Interval, Options, validate_params
 from core.errors import ParameterError
+from core.horizon import Horizon
 
 __all__ = ["Spec", "ParamTable", "DeriveParams", "CaptureParams", "CarveParams",
            "SynthesisParams", "ClassifyParams", "PredictParams", "param"]
@@ -52,9 +53,13 @@ class Spec:
 
     @property
     def kind(self) -> str:
-        """``"bool"``, ``"int"``, ``"float"``, ``"choice"``, ``"names"`` or ``"str"``."""
+        """``"bool"``, ``"int"``, ``"float"``, ``"choice"``, ``"names"``, ``"parsed"`` (a
+        value type read from text or a number, such as :class:`~core.horizon.Horizon`) or
+        ``"str"``."""
         if isinstance(self.default, bool):
             return "bool"
+        if self.parsed_type is not None:
+            return "parsed"
         for c in self.constraints:
             if isinstance(c, Options):
                 return "choice"
@@ -63,6 +68,12 @@ class Spec:
             if c in (list, tuple):
                 return "names"
         return "str"
+
+    @property
+    def parsed_type(self) -> Any:
+        """The value type whose ``parse`` reads the parameter from text or a number (a
+        constraint that is a class with ``parse``), or None."""
+        return _parsed_type(self.constraints)
 
     @property
     def choices(self) -> tuple[Any, ...]:
@@ -79,6 +90,13 @@ class Spec:
             return f"{self.help}{unit}"
         default = f"{self.default:g}" if isinstance(self.default, float) else self.default
         return f"{self.help}{unit} (default {default})"
+
+
+def _parsed_type(constraints: Sequence[Any]) -> Any:
+    for c in constraints:
+        if isinstance(c, type) and callable(getattr(c, "parse", None)):
+            return c
+    return None
 
 
 def param(default: Any, *constraints: Any, help: str, unit: str | None = None,
@@ -106,6 +124,9 @@ class ParamTable:
                 value = tuple(c.strip() for c in value.split(",") if c.strip())
             elif isinstance(value, list):
                 value = tuple(value)
+            kind = _parsed_type(f.metadata["constraints"])
+            if kind is not None and value is not None and not isinstance(value, kind):
+                value = kind.parse(value)  # its message says which forms it takes
             object.__setattr__(self, f.name, value)
         validate_params(self.OWNER, self.constraints(), self.to_dict())
 
@@ -294,7 +315,9 @@ class PredictParams(ParamTable):
 
     OWNER: ClassVar[str] = "predict"
 
-    horizon: int = param(10, Interval("int", 1, 10_000), help="frames ahead")
+    horizon: Horizon = param(Horizon(10, "frames"), Horizon,
+                             help="how far ahead: frames (10), or seconds at the motion's "
+                             "rate (0.5s)")
 
 
 @dataclass(frozen=True)

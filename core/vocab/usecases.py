@@ -83,17 +83,19 @@ class PredictionReport:
 
 
 def predict_report(models: ForwardModels, values: npt.ArrayLike, frame: int,
-                   params: PredictParams | None = None) -> PredictionReport:
-    """Predict ``params.horizon`` frames after ``frame`` of ``values`` (T, d) (the
-    vocabulary's channels, :func:`observe`) with every primitive, the frames before as the
-    recent motion.
+                   params: PredictParams | None = None, *, fps: float | None = None
+                   ) -> PredictionReport:
+    """Predict ``params.horizon`` after ``frame`` of ``values`` (T, d) (the vocabulary's
+    channels, :func:`observe`) with every primitive, the frames before as the recent
+    motion. A horizon in seconds counts frames at ``fps`` [frames/s], the rate of
+    ``values`` (default: the vocabulary's).
 
     On the vocabulary's own motion the models would remember what follows ``frame``; they
     are built again without the segment holding it, as for new motion.
     """
     p = params or PredictParams()
     v = np.asarray(values, dtype=np.float64)
-    k = p.horizon
+    k = p.horizon.frames(models.vocabulary_.fps if fps is None else fps)
     if not 1 <= frame < len(v) - k:
         raise DataError(f"frame must leave {k} frames after it and one before: 1 to "
                         f"{len(v) - k - 1}; got {frame}.")

@@ -84,6 +84,10 @@ def test_synthesize_predict_classify(tmp_path, capsys):
     save_motion(motion.frames(0, motion.n_frames - 1), other)
     assert main(["predict", str(vocab), str(other), "--fps", "60", "--frame", "30"]) == 0
     assert "own motion" not in capsys.readouterr().out
+    # A horizon in seconds counts frames at the motion's rate: 0.25 s at 60 fps.
+    assert main(["predict", str(vocab), str(other), "--fps", "60", "--frame", "30",
+                 "--horizon", "0.25s"]) == 0
+    assert "15-frame (0.25s) prediction from frame 30" in capsys.readouterr().out
     labels = tmp_path / "labels.csv"
     assert main(["classify", str(vocab), str(src), "--fps", "60", "-o", str(labels)]) == 0
     rows = labels.read_text().splitlines()

@@ -39,6 +39,8 @@ def bad_values(spec: Spec) -> list[object]:
             out.append((c.low or 0) + c.step + 1)
     if spec.kind in ("int", "float"):  # as both doors read them
         out = [(int if spec.kind == "int" else float)(v) for v in out]
+    if spec.kind == "parsed":  # text its value type does not read
+        out += ["abc", "-1s", "0", "2.5", "0s"]
     return [v for v in out if not any(_ok(k, v) for k in spec.constraints)]
 
 
@@ -72,10 +74,10 @@ CLI = {
 @pytest.mark.parametrize("table", list(CLI), ids=lambda t: t.__name__)
 def test_the_command_line_refuses_each_bound_in_one_line(table, capsys, tmp_path):
     found = cases(table, "cli")
-    numeric = [s for s in table.specs() if s.kind in ("int", "float")]
+    numeric = [s for s in table.specs() if s.kind in ("int", "float", "parsed")]
     assert found or not numeric  # every numeric parameter has a bound tested
     for name, value in found:
-        argv = [*CLI[table], flag(name), str(value)]
+        argv = [*CLI[table], f"{flag(name)}={value}"]  # "-1s" is a value, not a flag
         assert main(argv) == 2, (name, value)
         cmd = CLI[table][0]
         err = capsys.readouterr().err
@@ -185,3 +187,28 @@ def test_the_learner_takes_the_tables_parameters_and_no_others():
                                                             "n_samples": 30}
     with pytest.raises(TypeError, match=r"unexpected parameters \['colour'\]"):
         VocabularyLearner(colour="red")
+
+
+def test_a_horizon_is_frames_or_seconds_at_both_doors(capsys):
+    from app.parameters import request_model
+    from core.horizon import Horizon
+
+    assert PredictParams().horizon == Horizon(10, "frames")
+    assert PredictParams(horizon="0.5s").horizon == Horizon(0.5, "s")
+    model = request_model(PredictParams, "PredictRequest", "A prediction.")
+    for body, want in (({"horizon": "0.5s"}, Horizon(0.5, "s")),
+                       ({"horizon": 12}, Horizon(12, "frames")), ({}, Horizon(10, "frames"))):
+        got = PredictParams.from_options(model(**body).model_dump(), door="http")
+        assert got.horizon == want, body
+    with pytest.raises(ParameterError) as e:
+        PredictParams.from_options(model(horizon="-1s").model_dump(), door="http")
+    assert str(e.value) == message(PredictParams, "horizon", "-1s")
+    assert main([*CLI[PredictParams], "--horizon=-1s"]) == 2
+    assert capsys.readouterr().err == f"p2v predict: error: {str(e.value)}\n"
+    assert "--horizon N|SECONDSs" in _help(["predict", "--help"], capsys)
+
+
+def _help(argv, capsys) -> str:
+    with pytest.raises(SystemExit):
+        main(argv)
+    return capsys.readouterr().out

@@ -61,6 +61,13 @@ def test_predict_report_holds_the_frames_segment_out_on_the_vocabularys_own_moti
     assert other.held_out is None
     with pytest.raises(DataError, match="frame must leave 5 frames after it"):
         predict_report(models, own, len(own) - 2, PredictParams(horizon=5))
+    # Seconds count frames at the rate given, by default the vocabulary's.
+    secs = PredictParams(horizon="0.1s")
+    assert predict_report(models, own, frame, secs).horizon == round(0.1 * vocab.fps)
+    half = predict_report(models, own, frame, secs, fps=vocab.fps / 2)
+    assert half.horizon == round(0.05 * vocab.fps)
+    np.testing.assert_allclose(half.errors, predict_report(
+        models, own, frame, PredictParams(horizon=half.horizon)).errors)
 
 
 def test_classify_labels_every_frame_and_writes_the_csv(fitted):
