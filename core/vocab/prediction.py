@@ -30,7 +30,8 @@ def fit_correction(vocab: Vocabulary, segments: npt.NDArray[np.int64], build: Mo
                    ) -> PredictionCorrection | None:
     """How far each channel trusts the proposal against the recent motion, learned by
     cross-fitting: models built by ``build`` without one fold of ``segments`` predict that
-    fold's frames (every third one). None with fewer than two folds or too few samples.
+    fold's frames (every third one; over more than 30 steps ahead, every ``horizon / 10``-th,
+    which bounds the samples' memory). None with fewer than two folds or too few samples.
 
     Args:
         vocab: the vocabulary whose motion (``features``) is predicted.
@@ -46,6 +47,7 @@ def fit_correction(vocab: Vocabulary, segments: npt.NDArray[np.int64], build: Mo
     if folds < 2:
         return None
     k = history
+    stride = max(3, horizon // 10)
     proposals, differences, targets = [], [], []
     for i in range(folds):
         held = use[i::folds]
@@ -58,7 +60,7 @@ def fit_correction(vocab: Vocabulary, segments: npt.NDArray[np.int64], build: Mo
                 # from the held segments
                 continue
             a, b = (int(x) for x in vocab.bounds[s])
-            for t in range(max(a, k), min(b, len(f) - horizon - 1), 3):
+            for t in range(max(a, k), min(b, len(f) - horizon - 1), stride):
                 proposals.append(models[p].proposal(f[t], f[t - 1], horizon))
                 differences.append(f[t - k + 1:t + 1][::-1] - f[t - k:t][::-1])
                 targets.append(f[t + 1:t + 1 + horizon] - f[t])
@@ -70,7 +72,7 @@ def fit_correction(vocab: Vocabulary, segments: npt.NDArray[np.int64], build: Mo
 
 def predict_next(models: Sequence[PrimitiveModel], posture: npt.ArrayLike, horizon: int,
                  previous: npt.ArrayLike | None = None, *, history: int, pull: float,
-                 correction: Callable[[], PredictionCorrection | None] | None = None
+                 correction: Callable[[int], PredictionCorrection | None] | None = None
                  ) -> npt.NDArray[np.float64]:
     """(P, horizon, d): each primitive's next ``horizon`` postures from ``posture`` (d,),
     radians.
@@ -86,7 +88,8 @@ def predict_next(models: Sequence[PrimitiveModel], posture: npt.ArrayLike, horiz
             integrated from the phase of the nearest samples.
         history: recent frames used.
         pull: share of the way to the nearest samples added to each flow step.
-        correction: gives the learned correction (called only with ``previous``).
+        correction: gives the learned correction for ``horizon`` steps ahead (called only
+            with ``previous``).
     """
     x0 = np.asarray(posture, dtype=np.float64)
     d = len(models[0].start_posture) if models else 0
@@ -100,7 +103,7 @@ def predict_next(models: Sequence[PrimitiveModel], posture: npt.ArrayLike, horiz
             raise DataError(f"previous postures are (k, {d}) or ({d},); got shape "
                             f"{np.shape(previous)}.")
         diffs = np.diff(np.concatenate([prev[-history:], x0[None]]), axis=0)[::-1]
-        corr = None if correction is None else correction()
+        corr = None if correction is None else correction(horizon)
         for m in models:
             prop = m.proposal(x0, prev[-1], horizon)
             out[m.primitive] = x0 + (prop if corr is None else corr(prop, diffs))
