@@ -4,6 +4,13 @@ prediction, classification, and their speed.
 Run: python bench/forward_models.py [--rates 60,30] [--learned]   (about a minute; --rates
 adds the prediction table on copies resampled to those frame rates, where 10 frames are
 longer; --learned adds generic regressors from scikit-learn, about a minute more)
+
+``--horizons 0.1,0.25,0.5,1.0 [--learned] [--suite N]``: only the prediction over those
+horizons (seconds, at each trial's own rate) in held-out segments, p2v beside constant
+velocity, constant posture and (``--learned``) the two regressors, on 86_01, 86_09 and
+(``--suite``) the first N trials of each group of the vocabulary suite (bench/suite); each
+error is the mean posture error over the horizon's frames. About 3 minutes a trial with
+--learned on a loaded machine (the neural network's fit).
 """
 
 from __future__ import annotations
@@ -201,6 +208,165 @@ def learned_rows(trial: str, vocab) -> list[list[object]]:
     return rows
 
 
+def _horizon_points(vocab, hmax: int, history: int) -> tuple[np.ndarray, list[tuple[int, int]]]:
+    """Every fourth segment held out (as :func:`_held_points`); in its frames, a point
+    every 5/120 s with ``hmax`` recorded frames after it and ``history`` before it, with
+    the segment's primitive (unassigned segments have none to predict by)."""
+    held = np.arange(vocab.n_segments)[2::4]
+    n = vocab.n_frames
+    stride = max(1, int(round(5 * vocab.fps / 120)))
+    points = [(t, int(vocab.primitive_labels[s])) for s in held
+              if vocab.primitive_labels[s] >= 0
+              for t in range(max(int(vocab.bounds[s, 0]), history + 1),
+                             min(int(vocab.bounds[s, 1]), n - hmax - 1), stride)]
+    return np.setdiff1d(np.arange(vocab.n_segments), held), points
+
+
+KNOTS = 12
+"""Steps ahead the neural network predicts over a long horizon (evenly spaced, the last
+one at the horizon), joined by straight lines: trained for every frame of a second ahead,
+one fit took minutes."""
+
+
+def _learned_predictions(vocab, train, points, hmax: int) -> dict[str, np.ndarray]:
+    """(N, hmax, d) displacements predicted at ``points`` by the generic regressors of
+    :func:`learned_rows`, trained on the training segments' frames (at up to 60 fps) whose
+    past and next ``hmax`` frames are in them too: ridge regression for every frame ahead,
+    the neural network for :data:`KNOTS` of them, linearly interpolated between (one fit
+    serves every horizon; a shorter horizon reads the first frames)."""
+    from sklearn.decomposition import PCA
+    from sklearn.linear_model import Ridge
+    from sklearn.neural_network import MLPRegressor
+
+    f, k = vocab.features, 8
+    ok = np.isin(vocab.frame_table()[:, 1], train)
+    # Every frame at up to 60 fps (at 120 fps, neighbouring frames teach nearly the same;
+    # every second one halves the network's fit on a loaded machine).
+    every = max(1, int(round(vocab.fps / 60)))
+    ts = np.array([t for t in range(k + 1, vocab.n_frames - hmax - 1, every)
+                   if ok[t - k - 1:t + hmax + 1].all()])
+    if len(ts) < 50:
+        return {}
+    axes = PCA(min(24, f.shape[1])).fit(f[ok]).components_
+
+    def inputs(t):
+        diffs = (f[t - k + 1:t + 1] - f[t - k:t]) @ axes.T
+        return np.concatenate([f[t] @ axes.T, diffs.ravel()])
+
+    knots = np.unique(np.round(np.linspace(1, hmax, min(KNOTS, hmax))).astype(int))
+    x = np.array([inputs(t) for t in ts])
+    y = np.array([f[t + 1:t + 1 + hmax] - f[t] for t in ts])  # (M, hmax, d)
+    xt = np.array([inputs(t) for t, _ in points])
+    mu, sd = x.mean(0), x.std(0) + 1e-9
+    out = {}
+    for name, model, at in (
+            ("ridge", Ridge(1.0), np.arange(1, hmax + 1)),
+            ("mlp", MLPRegressor(hidden_layer_sizes=(256, 256), alpha=1e-3, max_iter=300,
+                                 early_stopping=True, random_state=0), knots)):
+        target = y[:, at - 1].reshape(len(ts), -1)
+        scale = target.std() + 1e-9
+        model.fit((x - mu) / sd, target / scale)
+        pred = (model.predict((xt - mu) / sd) * scale).reshape(len(points), len(at), -1)
+        # Straight lines between the steps predicted, from no displacement at step 0.
+        steps = np.r_[0, at]
+        full = np.concatenate([np.zeros_like(pred[:, :1]), pred], axis=1)
+        h = np.arange(1, hmax + 1)
+        out[name] = np.stack([np.stack([np.interp(h, steps, full[n, :, c])
+                                        for c in range(full.shape[2])], 1)
+                              for n in range(len(points))])
+    return out
+
+
+HORIZON_COLUMNS = ("p2v", "constant velocity", "constant posture", "ridge", "mlp")
+
+
+def horizon_errors(vocab, horizons_s: list[float], learned: bool,
+                   models: ForwardModels | None = None) -> tuple[list[int], int, dict]:
+    """Mean posture error (rad, averaged over the horizon's frames and the points) of each
+    predictor at each horizon, on held-out segments: the frames per horizon, the points,
+    and {predictor: [error per horizon]}."""
+    frames = [max(1, int(round(h * vocab.fps))) for h in horizons_s]
+    hmax = max(frames)
+    models = models or ForwardModels()
+    train, points = _horizon_points(vocab, hmax, models.history)
+    if not points:
+        return frames, 0, {}
+    models.fit(vocab, segments=train)
+    f = vocab.features
+    truth = np.array([f[t + 1:t + 1 + hmax] - f[t] for t, _ in points])  # (N, hmax, d)
+    pred = {
+        "p2v": np.array([models.predict(f[t], hmax, previous=f[t - models.history:t])[p]
+                         - f[t] for t, p in points]),
+        "constant velocity": np.array([np.arange(1, hmax + 1)[:, None] * (f[t] - f[t - 1])
+                                       for t, _ in points]),
+        "constant posture": np.zeros_like(truth)}
+    errs = {name: [float(np.linalg.norm(v[:, :h] - truth[:, :h], axis=2).mean())
+                   for h in frames] for name, v in pred.items()}
+    if learned:
+        got = _learned_predictions(vocab, train, points, hmax)
+        for name in ("ridge", "mlp"):
+            errs[name] = [float(np.linalg.norm(got[name][:, :h] - truth[:, :h], axis=2)
+                                .mean()) if name in got else float("nan") for h in frames]
+    return frames, len(points), errs
+
+
+def horizon_rows(name: str, frames: list[int], horizons_s: list[float], n: int,
+                 errs: dict) -> list[list[object]]:
+    rows = []
+    for i, (h, k) in enumerate(zip(horizons_s, frames, strict=True)):
+        vals = [errs[c][i] if c in errs else "-" for c in HORIZON_COLUMNS]
+        base = [errs[c][i] for c in HORIZON_COLUMNS[1:] if c in errs and np.isfinite(errs[c][i])]
+        ours = errs["p2v"][i]
+        rows.append([name, f"{h:g}", k, n, *vals, ours / errs["constant velocity"][i],
+                     ours / min(base), "yes" if ours < min(base) else "no"])
+    return rows
+
+
+HORIZON_HEADERS = ["data", "horizon s", "frames", "points", *HORIZON_COLUMNS, "p2v / cv",
+                   "p2v / best baseline", "p2v best"]
+
+
+def suite_vocabularies(per_group: int, groups: list[str] | None = None):
+    """(group, trial name, vocabulary) of the first ``per_group`` trials of each group of
+    the vocabulary suite (:mod:`bench.suite`), derived with the defaults."""
+    from bench.suite import GROUPS, build_suite
+
+    out = []
+    trials = build_suite(groups=groups or list(GROUPS))
+    for g in dict.fromkeys(t.group for t in trials):
+        for t in [t for t in trials if t.group == g][:per_group]:
+            out.append((g, t.name, derive(t.motion()).vocabulary))
+    return out
+
+
+def horizon_main(horizons_s: list[float], learned: bool, suite: int) -> None:
+    print("Prediction over horizons (seconds at each trial's own rate) in held-out segments "
+          "(every fourth segment held out; p2v predicts by the segment's primitive; mean "
+          "posture error over the horizon's frames, rad)")
+    rows = []
+    for t in ("86_01", "86_09"):
+        vocab = derive(load_trial(t)).vocabulary
+        frames, n, errs = horizon_errors(vocab, horizons_s, learned)
+        rows += horizon_rows(t, frames, horizons_s, n, errs)
+        print(table(HORIZON_HEADERS, rows[-len(horizons_s):]), flush=True)
+    if suite:
+        pooled: dict[str, list] = {}
+        for _, name, vocab in suite_vocabularies(suite):
+            frames, n, errs = horizon_errors(vocab, horizons_s, learned)
+            if not n:
+                print(f"{name}: no held-out points", flush=True)
+                continue
+            rows += horizon_rows(name, frames, horizons_s, n, errs)
+            print(table(HORIZON_HEADERS, rows[-len(horizons_s):]), flush=True)
+            for c, v in errs.items():
+                pooled.setdefault(c, []).append(v)
+        mean = {c: list(np.nanmean(np.array(v), axis=0)) for c, v in pooled.items()}
+        rows += horizon_rows("suite, mean of trials", ["-"] * len(horizons_s), horizons_s,
+                             sum(1 for _ in pooled.get("p2v", [])), mean)
+    print()
+    print(table(HORIZON_HEADERS, rows))
+
+
 def warp(values: np.ndarray, labels: np.ndarray, rng: np.random.Generator
          ) -> tuple[np.ndarray, np.ndarray]:
     """Time-warped by up to +-20% (a smooth speed change) with 0.01 rad noise."""
@@ -286,7 +452,17 @@ def main() -> None:
     parser.add_argument("--rates", default="", help="also predict at these frame rates")
     parser.add_argument("--learned", action="store_true",
                         help="also predict with generic regressors (scikit-learn, ~1 min)")
+    parser.add_argument("--horizons", default="",
+                        help="seconds, e.g. 0.1,0.25,0.5,1.0: prediction over these horizons "
+                        "(only that table, with --learned its regressors too)")
+    parser.add_argument("--suite", type=int, default=0, metavar="N",
+                        help="with --horizons: also the first N trials of each group of the "
+                        "vocabulary suite")
     args = parser.parse_args()
+    if args.horizons:
+        horizon_main([float(h) for h in args.horizons.split(",") if h], args.learned,
+                     args.suite)
+        return
     motions = {t: load_trial(t) for t in ("86_01", "86_09")}
     vocabs = {t: derive(m).vocabulary for t, m in motions.items()}
     syn = [r for t in motions for r in synthesis_rows(t, vocabs[t])]
