@@ -339,12 +339,13 @@ def suite_vocabularies(per_group: int, groups: list[str] | None = None):
     return out
 
 
-def horizon_main(horizons_s: list[float], learned: bool, suite: int) -> None:
+def horizon_main(horizons_s: list[float], learned: bool, suite: int,
+                 trials: tuple[str, ...] = ("86_01", "86_09")) -> None:
     print("Prediction over horizons (seconds at each trial's own rate) in held-out segments "
           "(every fourth segment held out; p2v predicts by the segment's primitive; mean "
           "posture error over the horizon's frames, rad)")
     rows = []
-    for t in ("86_01", "86_09"):
+    for t in trials:
         vocab = derive(load_trial(t)).vocabulary
         frames, n, errs = horizon_errors(vocab, horizons_s, learned)
         rows += horizon_rows(t, frames, horizons_s, n, errs)
@@ -458,10 +459,12 @@ def main() -> None:
     parser.add_argument("--suite", type=int, default=0, metavar="N",
                         help="with --horizons: also the first N trials of each group of the "
                         "vocabulary suite")
+    parser.add_argument("--trials", default="86_01,86_09",
+                        help="with --horizons: the CMU trials ('' for none)")
     args = parser.parse_args()
     if args.horizons:
         horizon_main([float(h) for h in args.horizons.split(",") if h], args.learned,
-                     args.suite)
+                     args.suite, tuple(t for t in args.trials.split(",") if t))
         return
     motions = {t: load_trial(t) for t in ("86_01", "86_09")}
     vocabs = {t: derive(m).vocabulary for t, m in motions.items()}
