@@ -11,8 +11,9 @@ A *switch step* is a per-frame change of posture (the norm over every channel, r
 from the previous primitive's last frame to the next primitive's first frame of its own
 (through the transition, when there is one). The ratio is the largest switch step of a
 program over the median step of that whole program; "max w/o 1st" leaves out the next
-primitive's first step of its own (a primitive that starts fast, as 86_01's C does, moves at
-its own pace from its first frame: that step is the primitive's, not the transition's).
+primitive's first step of its own (a primitive that starts fast, as 86_01's C does, would
+move at its own pace from its first frame; :func:`perform` eases it in from the speed the
+transition arrived with, so that step is at most one acceleration above the one before).
 
 Run: python bench/programs.py [--programs 200]   (about a minute)
 """
