@@ -352,6 +352,7 @@ def horizon_main(horizons_s: list[float], learned: bool, suite: int,
         print(table(HORIZON_HEADERS, rows[-len(horizons_s):]), flush=True)
     if suite:
         pooled: dict[str, list] = {}
+        points = 0
         for _, name, vocab in suite_vocabularies(suite):
             frames, n, errs = horizon_errors(vocab, horizons_s, learned)
             if not n:
@@ -359,11 +360,13 @@ def horizon_main(horizons_s: list[float], learned: bool, suite: int,
                 continue
             rows += horizon_rows(name, frames, horizons_s, n, errs)
             print(table(HORIZON_HEADERS, rows[-len(horizons_s):]), flush=True)
+            points += n
             for c, v in errs.items():
                 pooled.setdefault(c, []).append(v)
+        # Each trial counts once, whatever its number of points.
         mean = {c: list(np.nanmean(np.array(v), axis=0)) for c, v in pooled.items()}
-        rows += horizon_rows("suite, mean of trials", ["-"] * len(horizons_s), horizons_s,
-                             sum(1 for _ in pooled.get("p2v", [])), mean)
+        rows += horizon_rows(f"suite, mean of {len(pooled.get('p2v', []))} trials",
+                             ["-"] * len(horizons_s), horizons_s, points, mean)
     print()
     print(table(HORIZON_HEADERS, rows))
 
