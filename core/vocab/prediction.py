@@ -3,8 +3,12 @@
 From recent motion, a primitive's prediction follows its recorded instances from the
 frames nearest in posture and velocity, limb by limb (:mod:`core.vocab.matching`),
 mixed per channel with the last few frame differences in proportions learned by
-cross-fitting (:mod:`core.vocab.correction`). From a posture alone, the primitive's flow
-is integrated from the phase of the nearest samples.
+cross-fitting (:mod:`core.vocab.correction`), for every step of the horizon asked: a
+second ahead, how far the instances' continuation is trusted is learned too (held out 1 s
+ahead on CMU 86_01 / 86_09, as a share of constant posture's error: 0.80 / 0.80 following
+the proposal beyond 10 frames, 0.77 / 0.78 learned for every step; bench/forward_models.py
+--horizons). From a posture alone, the primitive's flow is integrated from the phase of
+the nearest samples.
 """
 
 from __future__ import annotations
