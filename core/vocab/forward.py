@@ -62,10 +62,8 @@ class ForwardModels:
             posture difference when matching recorded frames.
         correction_folds: folds of the cross-fitting that learns how far to trust the
             proposal against the recent motion (0: the proposal alone).
-        correction_horizon: steps ahead with coefficients of their own, at least; a
-            longer prediction learns them again for as many steps as it asks (how far the
-            proposal is trusted changes with the step: a second ahead, its instances have
-            drifted apart).
+        correction_horizon: steps ahead with coefficients of their own (further steps
+            follow the proposal).
         random_state: seed of the sampling.
 
     Attributes:
@@ -78,10 +76,9 @@ class ForwardModels:
         segments_: (S',) the segments the models were built from.
         correction_: the learned :class:`~core.vocab.correction.PredictionCorrection`
             (None when it cannot be learned); set by :meth:`fit_correction`, which the
-            first prediction from observed motion calls (and one longer than
-            ``correction_steps_``): it fits the models ``correction_folds`` more times,
-            which synthesis and classification do not need.
-        correction_steps_: steps ahead :attr:`correction_` was learned for.
+            first prediction from observed motion calls: it fits the models
+            ``correction_folds`` more times, which synthesis and classification do not
+            need.
     """
 
     _constraints = {
@@ -134,7 +131,7 @@ class ForwardModels:
         self.segments_ = use
         self.flows_ = FlowSet.from_flows([m.flow for m in self.models_])
         if hasattr(self, "correction_"):
-            del self.correction_, self.correction_steps_
+            del self.correction_
         counts = np.zeros((vocab.n_primitives, max(vocab.n_behaviors, 1)))
         ok = vocab.primitive_labels >= 0
         np.add.at(counts, (vocab.primitive_labels[ok], vocab.behavior_labels[ok]), 1)
@@ -175,11 +172,9 @@ class ForwardModels:
                                    pull=self.pull, mode=mode, seed=seed)
 
     # -- prediction --------------------------------------------------------------------------
-    def fit_correction(self, horizon: int | None = None) -> ForwardModels:
-        """Learn :attr:`correction_` by cross-fitting on the vocabulary's own motion, for
-        ``horizon`` steps ahead (at least :attr:`correction_horizon`)."""
+    def fit_correction(self) -> ForwardModels:
+        """Learn :attr:`correction_` by cross-fitting on the vocabulary's own motion."""
         check_is_fitted(self, "models_")
-        steps = max(self.correction_horizon, int(horizon or 0))
 
         def build(rest: npt.NDArray[np.int64]) -> list[PrimitiveModel]:
             # As ForwardModels(...).fit(vocab, rest) would: its own projection and sampling.
@@ -192,18 +187,16 @@ class ForwardModels:
 
         self.correction_ = fit_correction(self.vocabulary_, self.segments_, build,
                                           folds=self.correction_folds, history=self.history,
-                                          horizon=steps)
-        self.correction_steps_ = steps
+                                          horizon=self.correction_horizon)
         return self
 
-    def correction(self, horizon: int | None = None) -> PredictionCorrection | None:
-        """How far each channel trusts the proposal against the recent motion, for
-        ``horizon`` steps ahead (:attr:`correction_`, learned on the first call and again
-        for a longer horizon than it was learned for; None with ``correction_folds=0`` or
-        too few segments)."""
+    def correction(self) -> PredictionCorrection | None:
+        """How far each channel trusts the proposal against the recent motion
+        (:attr:`correction_`, learned on the first call; None with ``correction_folds=0``
+        or too few segments)."""
         check_is_fitted(self, "models_")
-        if not hasattr(self, "correction_") or (horizon or 0) > self.correction_steps_:
-            self.fit_correction(horizon)
+        if not hasattr(self, "correction_"):
+            self.fit_correction()
         return self.correction_
 
     def predict(self, posture: npt.ArrayLike, horizon: int,

@@ -3,12 +3,8 @@
 From recent motion, a primitive's prediction follows its recorded instances from the
 frames nearest in posture and velocity, limb by limb (:mod:`core.vocab.matching`),
 mixed per channel with the last few frame differences in proportions learned by
-cross-fitting (:mod:`core.vocab.correction`), for every step of the horizon asked: a
-second ahead, how far the instances' continuation is trusted is learned too (held out 1 s
-ahead on CMU 86_01 / 86_09, as a share of constant posture's error: 0.80 / 0.80 following
-the proposal beyond 10 frames, 0.77 / 0.78 learned for every step; bench/forward_models.py
---horizons). From a posture alone, the primitive's flow is integrated from the phase of
-the nearest samples.
+cross-fitting (:mod:`core.vocab.correction`). From a posture alone, the primitive's flow
+is integrated from the phase of the nearest samples.
 """
 
 from __future__ import annotations
@@ -34,8 +30,7 @@ def fit_correction(vocab: Vocabulary, segments: npt.NDArray[np.int64], build: Mo
                    ) -> PredictionCorrection | None:
     """How far each channel trusts the proposal against the recent motion, learned by
     cross-fitting: models built by ``build`` without one fold of ``segments`` predict that
-    fold's frames (every third one; over more than 30 steps ahead, every ``horizon / 10``-th,
-    which bounds the samples' memory). None with fewer than two folds or too few samples.
+    fold's frames (every third one). None with fewer than two folds or too few samples.
 
     Args:
         vocab: the vocabulary whose motion (``features``) is predicted.
@@ -51,7 +46,6 @@ def fit_correction(vocab: Vocabulary, segments: npt.NDArray[np.int64], build: Mo
     if folds < 2:
         return None
     k = history
-    stride = max(3, horizon // 10)
     proposals, differences, targets = [], [], []
     for i in range(folds):
         held = use[i::folds]
@@ -64,7 +58,7 @@ def fit_correction(vocab: Vocabulary, segments: npt.NDArray[np.int64], build: Mo
                 # from the held segments
                 continue
             a, b = (int(x) for x in vocab.bounds[s])
-            for t in range(max(a, k), min(b, len(f) - horizon - 1), stride):
+            for t in range(max(a, k), min(b, len(f) - horizon - 1), 3):
                 proposals.append(models[p].proposal(f[t], f[t - 1], horizon))
                 differences.append(f[t - k + 1:t + 1][::-1] - f[t - k:t][::-1])
                 targets.append(f[t + 1:t + 1 + horizon] - f[t])
@@ -76,7 +70,7 @@ def fit_correction(vocab: Vocabulary, segments: npt.NDArray[np.int64], build: Mo
 
 def predict_next(models: Sequence[PrimitiveModel], posture: npt.ArrayLike, horizon: int,
                  previous: npt.ArrayLike | None = None, *, history: int, pull: float,
-                 correction: Callable[[int], PredictionCorrection | None] | None = None
+                 correction: Callable[[], PredictionCorrection | None] | None = None
                  ) -> npt.NDArray[np.float64]:
     """(P, horizon, d): each primitive's next ``horizon`` postures from ``posture`` (d,),
     radians.
@@ -92,8 +86,7 @@ def predict_next(models: Sequence[PrimitiveModel], posture: npt.ArrayLike, horiz
             integrated from the phase of the nearest samples.
         history: recent frames used.
         pull: share of the way to the nearest samples added to each flow step.
-        correction: gives the learned correction for ``horizon`` steps ahead (called only
-            with ``previous``).
+        correction: gives the learned correction (called only with ``previous``).
     """
     x0 = np.asarray(posture, dtype=np.float64)
     d = len(models[0].start_posture) if models else 0
@@ -107,7 +100,7 @@ def predict_next(models: Sequence[PrimitiveModel], posture: npt.ArrayLike, horiz
             raise DataError(f"previous postures are (k, {d}) or ({d},); got shape "
                             f"{np.shape(previous)}.")
         diffs = np.diff(np.concatenate([prev[-history:], x0[None]]), axis=0)[::-1]
-        corr = None if correction is None else correction(horizon)
+        corr = None if correction is None else correction()
         for m in models:
             prop = m.proposal(x0, prev[-1], horizon)
             out[m.primitive] = x0 + (prop if corr is None else corr(prop, diffs))

@@ -312,32 +312,3 @@ def test_an_eased_entry_speeds_up_to_the_fields_pace_along_its_path():
     # still ends at the end of the line, a frame or two later.
     assert done and np.array(eased)[-1, 0] == pytest.approx(np.array(plain)[-1, 0], abs=0.11)
     assert len(eased) - len(plain) in (1, 2)
-
-
-def test_a_longer_prediction_learns_the_correction_for_its_horizon(cyclic):
-    from core.vocab.prediction import predict_next
-
-    vocab, _ = cyclic
-    segs = np.arange(vocab.n_segments)
-    held = segs[1::4]
-    models = ForwardModels().fit(vocab, segments=np.setdiff1d(segs, held))
-    f = vocab.features
-    assert models.correction(5).horizon == 10  # at least correction_horizon
-    first = models.correction_
-    assert models.correction(8) is first  # no longer: kept
-    points = [(t, vocab.primitive_labels[s]) for s in held
-              for t in range(int(vocab.bounds[s, 0]) + 3, int(vocab.bounds[s, 1]), 4)
-              if t + 41 < len(f)]
-
-    def predict(t, correction):
-        return predict_next(models.models_, f[t], 40, f[t - 3:t], history=3,
-                            pull=models.pull, correction=correction)
-
-    t, p = points[len(points) // 2]
-    got = models.predict(f[t], 40, previous=f[t - 3:t])
-    assert models.correction_.horizon == models.correction_steps_ == 40  # learned again
-    np.testing.assert_array_equal(got, predict(t, lambda h: models.correction_))
-    # Beyond step 10 the 10-step correction follows the proposal's own steps; the one
-    # learned for 40 steps has coefficients of its own there.
-    assert not np.allclose(got[p, 10:], predict(t, lambda h: first)[p, 10:])
-    assert np.all(np.isfinite(got))
