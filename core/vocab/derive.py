@@ -175,22 +175,19 @@ def window_behaviors(features: np.ndarray, bounds: np.ndarray, fps: float, *, wi
     return BehaviorResult(seg_r, frames.astype(np.int64), emb, ())
 
 
-def collection_window_behaviors(features: np.ndarray, bounds: np.ndarray, fps: float,
-                                files: Sequence[SourceFile], *, n_components: int,
-                                weights: np.ndarray | None, width_s: float,
-                                primitives: np.ndarray | None = None, **kw: Any
-                                ) -> BehaviorResult:
-    """:func:`window_behaviors` of a collection: each file's behaviours found as if it
-    were derived alone, then the same behaviour in two files joined
-    (:func:`~core.vocab.file_behaviors.join_across_files`); the behaviour embedding is the
-    leading principal components of the descriptors at each segment's middle, over all
-    files.
+def file_window_behaviors(features: np.ndarray, bounds: np.ndarray, fps: float,
+                          files: Sequence[SourceFile], *, n_components: int,
+                          weights: np.ndarray | None, width_s: float,
+                          primitives: np.ndarray | None = None, **kw: Any
+                          ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Each file's behaviours found as if it were derived alone (:func:`window_behaviors`),
+    numbered apart across files, before any is joined.
 
-    Args:
-        features: (T, D) the collection's channels per frame, radians.
-        bounds: (S, 2) [start, stop) frames of the segments, none across a file's end.
-        files: the files, one after another.
-        kw: the other arguments of :func:`window_behaviors`.
+    Args: as :func:`collection_window_behaviors`.
+
+    Returns:
+        (S,) int64 behaviour of each segment, (T,) int64 of each frame (-1 in gaps), and
+        the (T, 2D) standardised window descriptors of the weighted channels.
     """
     starts = file_starts(files)
     seg_file = np.searchsorted(starts, bounds[:, 0], side="right") - 1
@@ -211,11 +208,49 @@ def collection_window_behaviors(features: np.ndarray, bounds: np.ndarray, fps: f
     x = features if weights is None else features * weights[None, :]
     desc = window_descriptors(x, fps, width_s, starts)  # (T, 2D)
     desc = (desc - desc.mean(axis=0)) / (float(desc.std(axis=0).mean()) or 1.0)
-    group = join_across_files(desc, frames, frame_files(starts, len(features)))
+    return seg, frames, desc
+
+
+def apply_groups(seg: np.ndarray, frames: np.ndarray, group: np.ndarray
+                 ) -> tuple[np.ndarray, np.ndarray]:
+    """(S,) and (T,) int64 behaviours of segments and frames once the labels of one
+    ``group`` (B,) are one, numbered 0.. in order of first segment (-1 stays -1)."""
     seg_r = renumber(group[seg])
     lut = np.full(int(group.max()) + 1 if len(group) else 1, -1, dtype=np.int64)
     lut[group[seg]] = seg_r  # a group's number, by its segments
-    frames = np.where(frames >= 0, lut[group[np.maximum(frames, 0)]], -1)
+    out = np.where(frames >= 0, lut[group[np.maximum(frames, 0)]], -1)
+    return seg_r, out
+
+
+def collection_window_behaviors(features: np.ndarray, bounds: np.ndarray, fps: float,
+                                files: Sequence[SourceFile], *, n_components: int,
+                                weights: np.ndarray | None, width_s: float,
+                                primitives: np.ndarray | None = None,
+                                assigned: np.ndarray | None = None, **kw: Any
+                                ) -> BehaviorResult:
+    """:func:`window_behaviors` of a collection: each file's behaviours found as if it
+    were derived alone (:func:`file_window_behaviors`), then the same behaviour in two
+    files joined (:func:`~core.vocab.file_behaviors.join_across_files`); the behaviour
+    embedding is the leading principal components of the descriptors at each segment's
+    middle, over all files.
+
+    Args:
+        features: (T, D) the collection's channels per frame, radians.
+        bounds: (S, 2) [start, stop) frames of the segments, none across a file's end.
+        files: the files, one after another.
+        primitives: (S,) int sweep-and-prune group of each segment, shared across files.
+        assigned: (S,) int primitive of each segment, -1 unassigned (rare groups
+            dissolved), whose histograms the join compares; None: ``primitives``.
+        kw: the other arguments of :func:`window_behaviors`.
+    """
+    seg, frames, desc = file_window_behaviors(features, bounds, fps, files,
+                                              n_components=n_components, weights=weights,
+                                              width_s=width_s, primitives=primitives, **kw)
+    starts = file_starts(files)
+    group = join_across_files(desc, frames, frame_files(starts, len(features)),
+                              segment_labels=seg,
+                              segment_primitives=primitives if assigned is None else assigned)
+    seg_r, frames = apply_groups(seg, frames, group)
     mid = desc[(bounds[:, 0] + bounds[:, 1]) // 2]
     d = mid - mid.mean(axis=0)
     u, sv, _ = np.linalg.svd(d, full_matrices=False)
@@ -430,8 +465,8 @@ class VocabularyLearner:
             res = collection_window_behaviors(
                 feats.values, bounds, motion.fps, parts, width_s=p.window_s,
                 parsimony=p.parsimony, k_max=p.max_behaviors, min_run_s=p.min_run_s,
-                n_components=p.n_components, primitives=clusters, share=p.share,
-                refine_s=p.refine_s, entry_s=p.entry_s, weights=weights)
+                n_components=p.n_components, primitives=clusters, assigned=prim,
+                share=p.share, refine_s=p.refine_s, entry_s=p.entry_s, weights=weights)
         elif p.behaviors == "windows":
             res = window_behaviors(feats.values, bounds, motion.fps, width_s=p.window_s,
                                    parsimony=p.parsimony, k_max=p.max_behaviors,

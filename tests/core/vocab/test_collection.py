@@ -308,11 +308,38 @@ def test_join_across_files_joins_the_same_behaviour_of_two_files():
     z = np.concatenate([frames(k) for _, k, _ in parts])
     lab = np.repeat([b for _, _, b in parts], 50)
     ff = np.repeat([f for f, _, _ in parts], 50)
-    g = join_across_files(z, lab, ff)
+    g = join_across_files(z, lab, ff, rule="spread", threshold=1.5)
     assert g[0] == g[2] or g[6] == g[2]  # one of file 0's a's with file 1's
     assert g[0] != g[6]  # never two of one file
     assert g[1] == g[3] == g[5]
     assert len({int(g[4]), int(g[0]), int(g[1])}) == 3  # c is its own
+
+
+def test_join_by_primitives_needs_shared_primitives_not_near_windows():
+    from core.vocab.file_behaviors import join_across_files, pair_statistics
+
+    rng = np.random.default_rng(4)
+    # Two files, two behaviours each; file 1's second behaviour (3) has windows as near
+    # to file 0's second (1) as its true twin's, but other primitives: the windows alone
+    # would join them; the primitives join 0 with 2 only.
+    z = np.concatenate([rng.normal(size=(40, 2)) + c for c in ((0, 0), (9, 0), (0, 0.5),
+                                                                 (9, 0.3))])
+    lab = np.repeat([0, 1, 2, 3], 40)
+    ff = np.repeat([0, 0, 1, 1], 40)
+    seg_lab = np.repeat([0, 1, 2, 3], 5)
+    seg_prim = np.concatenate([[0, 0, 1, 0, 0], [2, 2, 2, 3, 2], [0, 1, 0, 0, 0],
+                               [4, 4, 5, 4, 4]])
+    stats, owner = pair_statistics(z, lab, ff, segment_labels=seg_lab,
+                                   segment_primitives=seg_prim)
+    assert owner.tolist() == [0, 0, 1, 1]
+    assert stats["primitives"][0, 2] < 0.05 and stats["primitives"][1, 3] == 1.0
+    assert np.isinf(stats["primitives"][0, 1])  # never two of one file
+    g = join_across_files(z, lab, ff, segment_labels=seg_lab, segment_primitives=seg_prim)
+    assert g[0] == g[2] and len({int(g[0]), int(g[1]), int(g[3])}) == 3
+    assert join_across_files(z, lab, ff, rule="spread", threshold=1.5)[1] == \
+        join_across_files(z, lab, ff, rule="spread", threshold=1.5)[3]
+    with pytest.raises(ValueError, match="segment_primitives"):
+        join_across_files(z, lab, ff)
 
 
 def test_a_meta_level_collection_keeps_its_files_through_an_edit():
