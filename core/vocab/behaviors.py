@@ -272,11 +272,15 @@ def _entries(labels: npt.NDArray[np.int64], z: npt.NDArray[np.float64], min_fram
 
 
 def primitive_sequence(primitives: npt.NDArray[np.int64], behaviors: npt.NDArray[np.int64],
-                       behavior: int) -> list[int]:
+                       behavior: int, breaks: npt.NDArray[np.bool_] | None = None
+                       ) -> list[int]:
     """The primitives a behaviour runs, in the order it usually runs them.
 
     Primitives that make up at least a tenth of the behaviour's segments, ordered by the
-    transitions seen inside it, starting from the one it most often starts with.
+    transitions seen inside it, starting from the one it most often starts with. With
+    ``breaks`` (S,) bool, True after the last segment of each file of a collection, no
+    step from one file's last segment to the next file's first counts, and each file's
+    first segment starts a run.
     """
     idx = np.flatnonzero((behaviors == behavior) & (primitives >= 0))
     if not len(idx):
@@ -285,13 +289,17 @@ def primitive_sequence(primitives: npt.NDArray[np.int64], behaviors: npt.NDArray
     counts = np.bincount(prims)
     keep = [int(p) for p in np.flatnonzero(counts >= max(1, 0.1 * len(idx)))]
     starts, _ = _runs(behaviors)
+    cut = np.zeros(len(primitives), dtype=bool) if breaks is None else \
+        np.asarray(breaks, dtype=bool)
+    if cut.any():  # a file's first segment starts a run whatever the last file ended with
+        starts = np.union1d(starts, np.flatnonzero(cut[:-1]) + 1)
     first = [int(primitives[s]) for s in starts if behaviors[s] == behavior]
     start = max(keep, key=lambda p: (first.count(p), counts[p]))
     seq = [start]
     while len(seq) < len(keep):
         cur = seq[-1]
         nxt = [int(primitives[i + 1]) for i in idx if i + 1 < len(primitives)
-               and primitives[i] == cur and behaviors[i + 1] == behavior
+               and not cut[i] and primitives[i] == cur and behaviors[i + 1] == behavior
                and int(primitives[i + 1]) in keep and int(primitives[i + 1]) not in seq]
         if nxt:
             seq.append(max(set(nxt), key=nxt.count))

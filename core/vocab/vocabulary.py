@@ -300,7 +300,8 @@ class Vocabulary:
     @property
     def behaviors(self) -> list[Behavior]:
         return [Behavior(b, self.behavior_names[b],
-                         tuple(primitive_sequence(self.primitive_labels, self.behavior_labels, b)),
+                         tuple(primitive_sequence(self.primitive_labels, self.behavior_labels, b,
+                                                  self.breaks if self.files else None)),
                          tuple(int(s) for s in np.flatnonzero(self.behavior_labels == b)))
                 for b in range(self.n_behaviors)]
 
@@ -324,7 +325,8 @@ class Vocabulary:
         # A vocabulary saved before the weights were introduced found its behaviours unweighted.
         weights = extent_weights(self.skeleton, self.channels,
                                  float(self.params.get("extent_weight", 0.0)))
-        clf.fit(self.features, self.frame_behaviors, fps=self.fps, weights=weights)
+        clf.fit(self.features, self.frame_behaviors, fps=self.fps, weights=weights,
+                starts=file_starts(self.files) if self.files else None)
         return clf.predict(values, fps=self.fps if fps is None else fps)
 
     def frame_table(self, file: int | str | None = None) -> npt.NDArray[np.int64]:

@@ -281,10 +281,12 @@ class WindowClassifier:
         self.min_run_s = min_run_s
 
     def fit(self, values: npt.ArrayLike, labels: npt.ArrayLike, *, fps: float,
-            weights: npt.ArrayLike | None = None) -> WindowClassifier:
+            weights: npt.ArrayLike | None = None, starts: npt.ArrayLike | None = None
+            ) -> WindowClassifier:
         """Learn from (T, D) ``values`` at ``fps`` [Hz] and their (T,) behaviour labels,
         each channel counted with its ``weights`` (D,) (None: all alike), as the
-        behaviours were found."""
+        behaviours were found; ``starts`` (F,) first frames of a collection's files, so
+        no window runs across the end of one."""
         check_params(self)
         x = np.asarray(values, dtype=np.float64)
         lab = np.asarray(labels, dtype=np.int64)
@@ -293,7 +295,8 @@ class WindowClassifier:
                             f"shapes {x.shape} and {lab.shape}.")
         self.weights_ = None if weights is None else np.asarray(weights, dtype=np.float64)
         x = _weighted(x, self.weights_, "classifier")
-        z, self.mean_, self.scale_ = _standardise(window_descriptors(x, fps, self.width_s))
+        z, self.mean_, self.scale_ = _standardise(window_descriptors(x, fps, self.width_s,
+                                                                     starts))
         ids = np.arange(int(lab.max()) + 1)
         self.centres_ = np.stack([z[lab == b].mean(axis=0) if (lab == b).any()
                                   else np.full(z.shape[1], np.inf) for b in ids])

@@ -399,3 +399,73 @@ def test_a_collection_too_large_for_all_pairs_keeps_each_cut_within_its_file(mon
     within = pair_distances(feats, v.bounds, 20, shifts, pairs, limits=limits)
     full = segment_distances(feats, v.bounds, 20, shifts, limits)
     np.testing.assert_allclose(within, full[pairs[:, 0], pairs[:, 1]], rtol=1e-9, atol=1e-12)
+
+
+def test_the_behaviour_classifier_of_a_collection_sees_no_window_across_a_files_end():
+    from core.vocab.windows import WindowClassifier
+
+    rng = np.random.default_rng(5)
+    a = np.full((300, 2), 0.0) + rng.normal(0, 0.01, (300, 2))
+    b = np.full((300, 2), 5.0) + rng.normal(0, 0.01, (300, 2))
+    lab = np.repeat([0, 1], 300)
+    x = np.concatenate([a, b])
+    kept = WindowClassifier(width_s=1.0, min_run_s=0.5).fit(x, lab, fps=30.0, starts=[0, 300])
+    across = WindowClassifier(width_s=1.0, min_run_s=0.5).fit(x, lab, fps=30.0)
+    # Known answer: kept in its file, a behaviour's windows are flat noise, so its spread
+    # is tiny beside the distance between the two; a window straddling the jump from 0
+    # to 5 widens both.
+    gap = float(np.linalg.norm(kept.centres_[0] - kept.centres_[1]))
+    assert kept.spread_.max() < 0.05 * gap
+    assert across.spread_.min() > 3 * kept.spread_.max()
+
+
+def test_a_collection_classifies_its_behaviours_with_windows_kept_in_each_file(
+        cmu_collection, monkeypatch):
+    from core.vocab import windows
+
+    _, _, v = cmu_collection
+    seen = {}
+    fit = windows.WindowClassifier.fit
+
+    def spy(self, *args, **kw):
+        seen["starts"] = kw.get("starts")
+        return fit(self, *args, **kw)
+
+    monkeypatch.setattr(windows.WindowClassifier, "fit", spy)
+    got = v.classify_behaviors(v.features[: v.sources[0].n_frames], v.fps)
+    assert list(seen["starts"]) == [0, v.sources[1].start]
+    assert got is not None and len(got) == v.sources[0].n_frames
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.lists(st.tuples(st.integers(0, 3), st.integers(0, 1)), min_size=2, max_size=30),
+       st.data())
+def test_primitive_sequence_counts_no_step_across_a_files_end(segs, data):
+    from core.vocab.behaviors import primitive_sequence
+
+    prim = np.array([p for p, _ in segs], dtype=np.int64)
+    beh = np.array([b for _, b in segs], dtype=np.int64)
+    cuts = sorted(data.draw(st.sets(st.integers(1, len(segs) - 1), max_size=4)))
+    breaks = np.zeros(len(segs), dtype=bool)
+    breaks[np.array(cuts, dtype=int) - 1] = True
+    breaks[-1] = True
+    # Known answer: the same as a segment of another behaviour between the files (a step
+    # into another behaviour is not one of this behaviour's, and the next file starts a run).
+    pos = np.insert(np.arange(len(segs)), cuts, -1)
+    sep_p = np.where(pos >= 0, prim[np.maximum(pos, 0)], 0)
+    sep_b = np.where(pos >= 0, beh[np.maximum(pos, 0)], 9)
+    for b in (0, 1):
+        assert primitive_sequence(prim, beh, b, breaks) == primitive_sequence(sep_p, sep_b, b)
+
+
+def test_primitive_sequence_of_two_files_starts_where_the_files_start():
+    from core.vocab.behaviors import primitive_sequence
+
+    prim = np.array([0, 1, 0, 1, 2, 2, 2, 2, 2])
+    beh = np.zeros(9, dtype=np.int64)
+    breaks = np.zeros(9, dtype=bool)
+    breaks[[3, 8]] = True
+    # As one motion: starts at 0, 0 -> 1, then 1 -> 2 across the files' end.
+    assert primitive_sequence(prim, beh, 0) == [0, 1, 2]
+    # Two files: runs start with 0 and with 2; 2 is the commoner, then 0 -> 1.
+    assert primitive_sequence(prim, beh, 0, breaks) == [2, 0, 1]
