@@ -30,7 +30,13 @@ from core.vocab.distance import (
     exact_distance_bytes,
     segment_distances,
 )
-from core.vocab.features import extent_weights, repair_nans, up_axis, vocabulary_features
+from core.vocab.features import (
+    extent_weights,
+    repair_nans,
+    rotation_vector_joints,
+    up_axis,
+    vocabulary_features,
+)
 from core.vocab.file_behaviors import join_across_files
 from core.vocab.neighbours import segment_neighbours
 from core.vocab.normalize import time_normalise
@@ -380,9 +386,12 @@ class VocabularyLearner:
         t0 = time.perf_counter()
 
         report(0.0, "reading channels")
-        motion = repair_nans(motion)
-        up = up_axis(motion)
-        feats = vocabulary_features(motion, p.channels, up=up)
+        if starts is None:
+            motion = repair_nans(motion)
+            up = up_axis(motion)
+            feats = vocabulary_features(motion, p.channels, up=up)
+        else:
+            motion, feats, up = collection_features(motion, parts, p.channels)
         if np.all(np.ptp(feats.values, axis=0) < 1e-9):
             raise DataError("every channel the vocabulary sees is constant: the motion does "
                             "not move, so there is nothing to derive.")
@@ -498,6 +507,34 @@ class VocabularyLearner:
         self.timings_ = timings
         report(1.0, "done")
         return self
+
+
+def collection_features(motion: Motion, files: Sequence[SourceFile],
+                        channels: Sequence[str] | None) -> tuple[Motion, Motion, str]:
+    """The motion of a collection with NaNs repaired, its features and up axis, each file's
+    found as if it were alone (:func:`~core.vocab.features.vocabulary_features` of the
+    file: its own NaN repair, up axis and angle unwrapping), so a file's features in a
+    collection are its features alone. Only the joints seen as rotation vectors are the
+    collection's: when one file comes near a joint's gimbal lock, every file sees it so.
+
+    Args:
+        motion: (T, D) the concatenation.
+        files: the files, one after another.
+        channels: the vocabulary's channel selection (None: the default).
+
+    Returns:
+        The repaired concatenation, its (T, D') features, and the up axis most files have.
+    """
+    parts = [repair_nans(motion.frames(f.start, f.stop)) for f in files]
+    ups = [up_axis(m) for m in parts]
+    feats = [vocabulary_features(m, channels, up=u) for m, u in zip(parts, ups, strict=True)]
+    joints = [rotation_vector_joints(f.channels) for f in feats]
+    every = sorted({j for js in joints for j in js})
+    feats = [f if sorted(js) == every else vocabulary_features(m, channels, up=u,
+                                                              rotation_vectors=every)
+             for f, js, m, u in zip(feats, joints, parts, ups, strict=True)]
+    up = max(dict.fromkeys(ups), key=ups.count)
+    return Motion.concatenate(parts), Motion.concatenate(feats), up
 
 
 def within_file_scale(points: np.ndarray, breaks: np.ndarray) -> float:

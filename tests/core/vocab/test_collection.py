@@ -469,3 +469,26 @@ def test_primitive_sequence_of_two_files_starts_where_the_files_start():
     assert primitive_sequence(prim, beh, 0) == [0, 1, 2]
     # Two files: runs start with 0 and with 2; 2 is the commoner, then 0 -> 1.
     assert primitive_sequence(prim, beh, 0, breaks) == [2, 0, 1]
+
+
+def test_a_files_features_in_a_collection_are_its_features_alone(motion_01, motion_09):
+    from core.vocab.derive import collection_features
+    from core.vocab.features import up_axis, vocabulary_features
+
+    a, b = motion_09.frames(0, 600), motion_01.frames(0, 500)
+    b = Motion(b.values + np.where(np.arange(b.n_channels) == b.index("lfemur.rx"),
+                                   2 * np.pi, 0.0), b.channels, b.fps, b.skeleton)
+    vals = np.array(a.values)
+    # NaNs at a file's end are held at its last number, not drawn towards the next file's
+    # first (0.23 rad off when the collection was repaired as one motion).
+    vals[590:, a.index("rtibia.rx")] = np.nan
+    a = Motion(vals, a.channels, a.fps, a.skeleton)
+    col = collect([a, b], ["a", "b"])
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        _, feats, up = collection_features(col.motion, col.files, None)
+        for m, f in zip((a, b), col.files, strict=True):
+            alone = vocabulary_features(m, None, up=up_axis(m))
+            assert feats.channels == alone.channels
+            np.testing.assert_array_equal(feats.values[f.start:f.stop], alone.values)
+    assert up == "y"
