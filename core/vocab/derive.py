@@ -184,12 +184,16 @@ def window_behaviors(features: np.ndarray, bounds: np.ndarray, fps: float, *, wi
 def file_window_behaviors(features: np.ndarray, bounds: np.ndarray, fps: float,
                           files: Sequence[SourceFile], *, n_components: int,
                           weights: np.ndarray | None, width_s: float,
-                          primitives: np.ndarray | None = None, **kw: Any
+                          primitives: np.ndarray | None = None,
+                          file_inputs: Sequence[tuple[np.ndarray, np.ndarray] | None] | None
+                          = None, **kw: Any
                           ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Each file's behaviours found as if it were derived alone (:func:`window_behaviors`),
     numbered apart across files, before any is joined.
 
-    Args: as :func:`collection_window_behaviors`.
+    Args: as :func:`collection_window_behaviors`; ``file_inputs`` per file None or its
+        (T_f, D_f) features alone and their (D_f,) weights, to find its behaviours with
+        (:func:`collection_features`).
 
     Returns:
         (S,) int64 behaviour of each segment, (T,) int64 of each frame (-1 in gaps), and
@@ -204,10 +208,12 @@ def file_window_behaviors(features: np.ndarray, bounds: np.ndarray, fps: float,
         mine = seg_file == i
         if not mine.any():
             continue  # a file too short for a segment has no behaviour
-        r = window_behaviors(features[f.start:f.stop], bounds[mine] - f.start, fps,
-                             width_s=width_s, n_components=n_components,
+        x, w = (features[f.start:f.stop], weights) if not file_inputs or \
+            file_inputs[i] is None else file_inputs[i]  # type: ignore[misc]
+        r = window_behaviors(x, bounds[mine] - f.start, fps, width_s=width_s,
+                             n_components=n_components,
                              primitives=None if primitives is None else primitives[mine],
-                             weights=weights, **kw)
+                             weights=w, **kw)
         seg[mine] = r.segment_labels + offset
         frames[f.start:f.stop] = np.where(r.frame_labels >= 0, r.frame_labels + offset, -1)
         offset += int(max(r.segment_labels.max(), r.frame_labels.max())) + 1
@@ -232,7 +238,9 @@ def collection_window_behaviors(features: np.ndarray, bounds: np.ndarray, fps: f
                                 files: Sequence[SourceFile], *, n_components: int,
                                 weights: np.ndarray | None, width_s: float,
                                 primitives: np.ndarray | None = None,
-                                assigned: np.ndarray | None = None, **kw: Any
+                                assigned: np.ndarray | None = None,
+                                file_inputs: Sequence[tuple[np.ndarray, np.ndarray] | None]
+                                | None = None, **kw: Any
                                 ) -> BehaviorResult:
     """:func:`window_behaviors` of a collection: each file's behaviours found as if it
     were derived alone (:func:`file_window_behaviors`), then the same behaviour in two
@@ -247,11 +255,13 @@ def collection_window_behaviors(features: np.ndarray, bounds: np.ndarray, fps: f
         primitives: (S,) int sweep-and-prune group of each segment, shared across files.
         assigned: (S,) int primitive of each segment, -1 unassigned (rare groups
             dissolved), whose histograms the join compares; None: ``primitives``.
+        file_inputs: see :func:`file_window_behaviors`.
         kw: the other arguments of :func:`window_behaviors`.
     """
     seg, frames, desc = file_window_behaviors(features, bounds, fps, files,
                                               n_components=n_components, weights=weights,
-                                              width_s=width_s, primitives=primitives, **kw)
+                                              width_s=width_s, primitives=primitives,
+                                              file_inputs=file_inputs, **kw)
     starts = file_starts(files)
     group = join_across_files(desc, frames, frame_files(starts, len(features)),
                               segment_labels=seg,
@@ -386,12 +396,13 @@ class VocabularyLearner:
         t0 = time.perf_counter()
 
         report(0.0, "reading channels")
+        alone: list[Motion | None] = []
         if starts is None:
             motion = repair_nans(motion)
             up = up_axis(motion)
             feats = vocabulary_features(motion, p.channels, up=up)
         else:
-            motion, feats, up = collection_features(motion, parts, p.channels)
+            motion, feats, up, alone = collection_features(motion, parts, p.channels)
         if np.all(np.ptp(feats.values, axis=0) < 1e-9):
             raise DataError("every channel the vocabulary sees is constant: the motion does "
                             "not move, so there is nothing to derive.")
@@ -470,12 +481,16 @@ class VocabularyLearner:
         params["threshold_used"] = thr
         params["up_axis"] = up
         weights = extent_weights(motion.skeleton, feats.channels, p.extent_weight)
+        own = [None if m is None else
+               (m.values, extent_weights(motion.skeleton, m.channels, p.extent_weight))
+               for m in alone]
         if p.behaviors == "windows" and starts is not None:
             res = collection_window_behaviors(
                 feats.values, bounds, motion.fps, parts, width_s=p.window_s,
                 parsimony=p.parsimony, k_max=p.max_behaviors, min_run_s=p.min_run_s,
                 n_components=p.n_components, primitives=clusters, assigned=prim,
-                share=p.share, refine_s=p.refine_s, entry_s=p.entry_s, weights=weights)
+                file_inputs=own, share=p.share, refine_s=p.refine_s, entry_s=p.entry_s,
+                weights=weights)
         elif p.behaviors == "windows":
             res = window_behaviors(feats.values, bounds, motion.fps, width_s=p.window_s,
                                    parsimony=p.parsimony, k_max=p.max_behaviors,
@@ -510,12 +525,16 @@ class VocabularyLearner:
 
 
 def collection_features(motion: Motion, files: Sequence[SourceFile],
-                        channels: Sequence[str] | None) -> tuple[Motion, Motion, str]:
+                        channels: Sequence[str] | None
+                        ) -> tuple[Motion, Motion, str, list[Motion | None]]:
     """The motion of a collection with NaNs repaired, its features and up axis, each file's
     found as if it were alone (:func:`~core.vocab.features.vocabulary_features` of the
     file: its own NaN repair, up axis and angle unwrapping), so a file's features in a
     collection are its features alone. Only the joints seen as rotation vectors are the
-    collection's: when one file comes near a joint's gimbal lock, every file sees it so.
+    collection's: when one file comes near a joint's gimbal lock, every file sees it so
+    (in CMU 86_01 with the suite's first two routines, one routine's; 86_01's windowed
+    behaviour boundaries moved by up to 32 frames), and the features alone of the files
+    that would not are returned too, for each file's own behaviours.
 
     Args:
         motion: (T, D) the concatenation.
@@ -523,18 +542,21 @@ def collection_features(motion: Motion, files: Sequence[SourceFile],
         channels: the vocabulary's channel selection (None: the default).
 
     Returns:
-        The repaired concatenation, its (T, D') features, and the up axis most files have.
+        The repaired concatenation, its (T, D') features, the up axis most files have,
+        and per file its features alone where their channels differ (None where not).
     """
     parts = [repair_nans(motion.frames(f.start, f.stop)) for f in files]
     ups = [up_axis(m) for m in parts]
     feats = [vocabulary_features(m, channels, up=u) for m, u in zip(parts, ups, strict=True)]
     joints = [rotation_vector_joints(f.channels) for f in feats]
     every = sorted({j for js in joints for j in js})
+    alone: list[Motion | None] = [None if sorted(js) == every else f
+                                  for f, js in zip(feats, joints, strict=True)]
     feats = [f if sorted(js) == every else vocabulary_features(m, channels, up=u,
                                                               rotation_vectors=every)
              for f, js, m, u in zip(feats, joints, parts, ups, strict=True)]
     up = max(dict.fromkeys(ups), key=ups.count)
-    return Motion.concatenate(parts), Motion.concatenate(feats), up
+    return Motion.concatenate(parts), Motion.concatenate(feats), up, alone
 
 
 def within_file_scale(points: np.ndarray, breaks: np.ndarray) -> float:
