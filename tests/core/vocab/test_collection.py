@@ -486,9 +486,27 @@ def test_a_files_features_in_a_collection_are_its_features_alone(motion_01, moti
     col = collect([a, b], ["a", "b"])
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        _, feats, up = collection_features(col.motion, col.files, None)
+        _, feats, up, _ = collection_features(col.motion, col.files, None)
         for m, f in zip((a, b), col.files, strict=True):
             alone = vocabulary_features(m, None, up=up_axis(m))
             assert feats.channels == alone.channels
             np.testing.assert_array_equal(feats.values[f.start:f.stop], alone.values)
     assert up == "y"
+
+
+def test_a_gimbal_lock_in_one_file_gives_the_other_its_features_alone_too(motion_09):
+    from core.vocab.derive import collection_features
+    from core.vocab.features import vocabulary_features
+
+    a, b = motion_09.frames(0, 400), motion_09.frames(400, 800)
+    vals = np.array(b.values)
+    vals[50:60, b.index("lfemur.ry")] = np.pi / 2  # the middle of lfemur's x-y-z: locked
+    b = Motion(vals, b.channels, b.fps, b.skeleton)
+    col = collect([a, b], ["a", "b"])
+    _, feats, _, alone = collection_features(col.motion, col.files, None)
+    assert "lfemur.vx" in feats.channels  # b's lock: every file sees lfemur so
+    assert alone[1] is None  # b's features are its own
+    own = vocabulary_features(a, None)
+    assert alone[0] is not None and alone[0].channels == own.channels
+    assert "lfemur.vx" not in own.channels
+    np.testing.assert_array_equal(alone[0].values, own.values)
