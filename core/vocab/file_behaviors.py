@@ -147,13 +147,15 @@ def pair_statistics(descriptors: npt.ArrayLike, labels: npt.ArrayLike,
         root = np.sqrt(np.divide(hist, rows, out=np.zeros_like(hist), where=rows > 0))
         prim = 1.0 - root @ root.T
     out["primitives"] = prim
-    out["sibling*primitives"] = out["sibling"] * prim
+    with np.errstate(invalid="ignore"):
+        out["sibling*primitives"] = out["sibling"] * prim
     seg_r = np.zeros((n, n))
     if segment_labels is not None and segment_points is not None:
         seg_r = _segment_ratio(np.asarray(segment_points, dtype=np.float64),
                                np.asarray(segment_labels, dtype=np.int64), n)
     out["segments"] = seg_r
-    out["sibling*segments"] = out["sibling"] * seg_r
+    with np.errstate(invalid="ignore"):  # inf * 0 is nan, then inf below
+        out["sibling*segments"] = out["sibling"] * seg_r
     tempo = np.ones((n, n))
     if segment_labels is not None and segment_durations is not None:
         sl = np.asarray(segment_labels, dtype=np.int64)
@@ -162,7 +164,8 @@ def pair_statistics(descriptors: npt.ArrayLike, labels: npt.ArrayLike,
                         for b in range(n)])  # (n,) median duration of each
         with np.errstate(invalid="ignore", divide="ignore"):
             tempo = np.maximum(med[:, None] / med[None], med[None] / med[:, None])
-    out["sibling*tempo"] = out["sibling"] * tempo
+    with np.errstate(invalid="ignore"):
+        out["sibling*tempo"] = out["sibling"] * tempo
     for k, v in out.items():
         out[k] = np.where(bad | np.isnan(v), np.inf, v)
     return out, owner
