@@ -308,11 +308,38 @@ def test_join_across_files_joins_the_same_behaviour_of_two_files():
     z = np.concatenate([frames(k) for _, k, _ in parts])
     lab = np.repeat([b for _, _, b in parts], 50)
     ff = np.repeat([f for f, _, _ in parts], 50)
-    g = join_across_files(z, lab, ff)
+    g = join_across_files(z, lab, ff, rule="spread", threshold=1.5)
     assert g[0] == g[2] or g[6] == g[2]  # one of file 0's a's with file 1's
     assert g[0] != g[6]  # never two of one file
     assert g[1] == g[3] == g[5]
     assert len({int(g[4]), int(g[0]), int(g[1])}) == 3  # c is its own
+
+
+def test_join_by_primitives_needs_shared_primitives_not_near_windows():
+    from core.vocab.file_behaviors import join_across_files, pair_statistics
+
+    rng = np.random.default_rng(4)
+    # Two files, two behaviours each; file 1's second behaviour (3) has windows as near
+    # to file 0's second (1) as its true twin's, but other primitives: the windows alone
+    # would join them; the primitives join 0 with 2 only.
+    z = np.concatenate([rng.normal(size=(40, 2)) + c for c in ((0, 0), (9, 0), (0, 0.5),
+                                                                 (9, 0.3))])
+    lab = np.repeat([0, 1, 2, 3], 40)
+    ff = np.repeat([0, 0, 1, 1], 40)
+    seg_lab = np.repeat([0, 1, 2, 3], 5)
+    seg_prim = np.concatenate([[0, 0, 1, 0, 0], [2, 2, 2, 3, 2], [0, 1, 0, 0, 0],
+                               [4, 4, 5, 4, 4]])
+    stats, owner = pair_statistics(z, lab, ff, segment_labels=seg_lab,
+                                   segment_primitives=seg_prim)
+    assert owner.tolist() == [0, 0, 1, 1]
+    assert stats["primitives"][0, 2] < 0.05 and stats["primitives"][1, 3] == 1.0
+    assert np.isinf(stats["primitives"][0, 1])  # never two of one file
+    g = join_across_files(z, lab, ff, segment_labels=seg_lab, segment_primitives=seg_prim)
+    assert g[0] == g[2] and len({int(g[0]), int(g[1]), int(g[3])}) == 3
+    assert join_across_files(z, lab, ff, rule="spread", threshold=1.5)[1] == \
+        join_across_files(z, lab, ff, rule="spread", threshold=1.5)[3]
+    with pytest.raises(ValueError, match="segment_primitives"):
+        join_across_files(z, lab, ff)
 
 
 def test_a_meta_level_collection_keeps_its_files_through_an_edit():
@@ -372,3 +399,114 @@ def test_a_collection_too_large_for_all_pairs_keeps_each_cut_within_its_file(mon
     within = pair_distances(feats, v.bounds, 20, shifts, pairs, limits=limits)
     full = segment_distances(feats, v.bounds, 20, shifts, limits)
     np.testing.assert_allclose(within, full[pairs[:, 0], pairs[:, 1]], rtol=1e-9, atol=1e-12)
+
+
+def test_the_behaviour_classifier_of_a_collection_sees_no_window_across_a_files_end():
+    from core.vocab.windows import WindowClassifier
+
+    rng = np.random.default_rng(5)
+    a = np.full((300, 2), 0.0) + rng.normal(0, 0.01, (300, 2))
+    b = np.full((300, 2), 5.0) + rng.normal(0, 0.01, (300, 2))
+    lab = np.repeat([0, 1], 300)
+    x = np.concatenate([a, b])
+    kept = WindowClassifier(width_s=1.0, min_run_s=0.5).fit(x, lab, fps=30.0, starts=[0, 300])
+    across = WindowClassifier(width_s=1.0, min_run_s=0.5).fit(x, lab, fps=30.0)
+    # Known answer: kept in its file, a behaviour's windows are flat noise, so its spread
+    # is tiny beside the distance between the two; a window straddling the jump from 0
+    # to 5 widens both.
+    gap = float(np.linalg.norm(kept.centres_[0] - kept.centres_[1]))
+    assert kept.spread_.max() < 0.05 * gap
+    assert across.spread_.min() > 3 * kept.spread_.max()
+
+
+def test_a_collection_classifies_its_behaviours_with_windows_kept_in_each_file(
+        cmu_collection, monkeypatch):
+    from core.vocab import windows
+
+    _, _, v = cmu_collection
+    seen = {}
+    fit = windows.WindowClassifier.fit
+
+    def spy(self, *args, **kw):
+        seen["starts"] = kw.get("starts")
+        return fit(self, *args, **kw)
+
+    monkeypatch.setattr(windows.WindowClassifier, "fit", spy)
+    got = v.classify_behaviors(v.features[: v.sources[0].n_frames], v.fps)
+    assert list(seen["starts"]) == [0, v.sources[1].start]
+    assert got is not None and len(got) == v.sources[0].n_frames
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.lists(st.tuples(st.integers(0, 3), st.integers(0, 1)), min_size=2, max_size=30),
+       st.data())
+def test_primitive_sequence_counts_no_step_across_a_files_end(segs, data):
+    from core.vocab.behaviors import primitive_sequence
+
+    prim = np.array([p for p, _ in segs], dtype=np.int64)
+    beh = np.array([b for _, b in segs], dtype=np.int64)
+    cuts = sorted(data.draw(st.sets(st.integers(1, len(segs) - 1), max_size=4)))
+    breaks = np.zeros(len(segs), dtype=bool)
+    breaks[np.array(cuts, dtype=int) - 1] = True
+    breaks[-1] = True
+    # Known answer: the same as a segment of another behaviour between the files (a step
+    # into another behaviour is not one of this behaviour's, and the next file starts a run).
+    pos = np.insert(np.arange(len(segs)), cuts, -1)
+    sep_p = np.where(pos >= 0, prim[np.maximum(pos, 0)], 0)
+    sep_b = np.where(pos >= 0, beh[np.maximum(pos, 0)], 9)
+    for b in (0, 1):
+        assert primitive_sequence(prim, beh, b, breaks) == primitive_sequence(sep_p, sep_b, b)
+
+
+def test_primitive_sequence_of_two_files_starts_where_the_files_start():
+    from core.vocab.behaviors import primitive_sequence
+
+    prim = np.array([0, 1, 0, 1, 2, 2, 2, 2, 2])
+    beh = np.zeros(9, dtype=np.int64)
+    breaks = np.zeros(9, dtype=bool)
+    breaks[[3, 8]] = True
+    # As one motion: starts at 0, 0 -> 1, then 1 -> 2 across the files' end.
+    assert primitive_sequence(prim, beh, 0) == [0, 1, 2]
+    # Two files: runs start with 0 and with 2; 2 is the commoner, then 0 -> 1.
+    assert primitive_sequence(prim, beh, 0, breaks) == [2, 0, 1]
+
+
+def test_a_files_features_in_a_collection_are_its_features_alone(motion_01, motion_09):
+    from core.vocab.derive import collection_features
+    from core.vocab.features import up_axis, vocabulary_features
+
+    a, b = motion_09.frames(0, 600), motion_01.frames(0, 500)
+    b = Motion(b.values + np.where(np.arange(b.n_channels) == b.index("lfemur.rx"),
+                                   2 * np.pi, 0.0), b.channels, b.fps, b.skeleton)
+    vals = np.array(a.values)
+    # NaNs at a file's end are held at its last number, not drawn towards the next file's
+    # first (0.23 rad off when the collection was repaired as one motion).
+    vals[590:, a.index("rtibia.rx")] = np.nan
+    a = Motion(vals, a.channels, a.fps, a.skeleton)
+    col = collect([a, b], ["a", "b"])
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        _, feats, up, _ = collection_features(col.motion, col.files, None)
+        for m, f in zip((a, b), col.files, strict=True):
+            alone = vocabulary_features(m, None, up=up_axis(m))
+            assert feats.channels == alone.channels
+            np.testing.assert_array_equal(feats.values[f.start:f.stop], alone.values)
+    assert up == "y"
+
+
+def test_a_gimbal_lock_in_one_file_gives_the_other_its_features_alone_too(motion_09):
+    from core.vocab.derive import collection_features
+    from core.vocab.features import vocabulary_features
+
+    a, b = motion_09.frames(0, 400), motion_09.frames(400, 800)
+    vals = np.array(b.values)
+    vals[50:60, b.index("lfemur.ry")] = np.pi / 2  # the middle of lfemur's x-y-z: locked
+    b = Motion(vals, b.channels, b.fps, b.skeleton)
+    col = collect([a, b], ["a", "b"])
+    _, feats, _, alone = collection_features(col.motion, col.files, None)
+    assert "lfemur.vx" in feats.channels  # b's lock: every file sees lfemur so
+    assert alone[1] is None  # b's features are its own
+    own = vocabulary_features(a, None)
+    assert alone[0] is not None and alone[0].channels == own.channels
+    assert "lfemur.vx" not in own.channels
+    np.testing.assert_array_equal(alone[0].values, own.values)
