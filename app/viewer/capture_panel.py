@@ -4,7 +4,8 @@ and the frame's Da Vinci posture, with a frame slider and a play button."""
 from __future__ import annotations
 
 from collections.abc import Callable
-from typing import Any
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import numpy.typing as npt
@@ -13,8 +14,11 @@ from app.viewer.markup import text
 from app.viewer.state import ClientState
 from core.capture.record import CaptureRecord
 
-__all__ = ["populate_capture_tab", "draw_capture_frame", "CAPTURE_OFFSET", "DAVINCI_OFFSET",
-           "DAVINCI_SIZE"]
+if TYPE_CHECKING:
+    import viser
+
+__all__ = ["CaptureHandles", "populate_capture_tab", "draw_capture_frame", "CAPTURE_OFFSET",
+           "DAVINCI_OFFSET", "DAVINCI_SIZE"]
 
 CAPTURE_OFFSET = np.array([3.0, 0.0, 0.0])
 """Where the captured volume stands (its mean ground position), viewer metres."""
@@ -24,23 +28,39 @@ DAVINCI_SIZE = 1.8
 """The Da Vinci posture is scaled to fit a cube this wide (metres)."""
 
 
+@dataclass(frozen=True, eq=False)
+class CaptureHandles:
+    """The capture folder's controls."""
+
+    folder: viser.GuiFolderHandle
+    info: viser.GuiMarkdownHandle
+    play: viser.GuiCheckboxHandle
+    frame: viser.GuiSliderHandle[int]
+    status: viser.GuiMarkdownHandle
+    """The frame shown and its capture status."""
+
+
 def populate_capture_tab(state: ClientState, record: CaptureRecord,
-                         act: Callable[[str, ClientState, dict[str, Any]], None]) -> None:
+                         act: Callable[[str, ClientState, dict[str, Any]], None]
+                         ) -> CaptureHandles:
     """The capture folder for a session that has a capture record."""
     gui = state.client.gui
     bad = sum(s != "ok" for s in record.status)
-    with gui.add_folder("Capture"):
-        state.gui["cap_info"] = gui.add_markdown(
-            f"{record.n_frames} frames captured, {bad} reported and interpolated; common "
-            f"model of {len(record.joint_names)} joints.")
-        state.gui["cap_play"] = gui.add_checkbox("Play capture", initial_value=True)
-        state.gui["cap_frame"] = gui.add_slider("Capture frame", min=0,
-                                                max=max(1, record.n_frames - 1), step=1,
-                                                initial_value=0)
-        state.gui["cap_status"] = gui.add_markdown("")
+    with gui.add_folder("Capture") as folder:
+        g = CaptureHandles(
+            folder=folder,
+            info=gui.add_markdown(
+                f"{record.n_frames} frames captured, {bad} reported and interpolated; common "
+                f"model of {len(record.joint_names)} joints."),
+            play=gui.add_checkbox("Play capture", initial_value=True),
+            frame=gui.add_slider("Capture frame", min=0, max=max(1, record.n_frames - 1),
+                                 step=1, initial_value=0),
+            status=gui.add_markdown(""))
     # Only a person's moves seek: the player moves the slider itself, without a client.
-    state.gui["cap_frame"].on_update(lambda e: e.client is not None and act(
-        "capture_seek", state, {"frame": state.gui["cap_frame"].value}))
+    g.frame.on_update(lambda e: e.client is not None and act(
+        "capture_seek", state, {"frame": g.frame.value}))
+    state.update(capture=g)
+    return g
 
 
 def _placement(record: CaptureRecord) -> npt.NDArray[np.float64]:
@@ -86,7 +106,7 @@ def draw_capture_frame(state: ClientState, record: CaptureRecord, t: int) -> Non
     else:
         scene.remove_by_name("/capture/davinci")
     status = record.status[t]
-    if "cap_status" in state.gui:
-        state.gui["cap_status"].content = (
+    if state.capture is not None:
+        state.capture.status.content = (
             f"Frame {int(record.frames[t])}: "
             + ("ok" if status == "ok" else f"**{text(status)}**"))

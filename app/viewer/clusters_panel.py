@@ -3,53 +3,84 @@
 from __future__ import annotations
 
 from collections.abc import Callable
-from typing import Any
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any
 
 from app.viewer.markup import text
 from app.viewer.state import ClientState
 from core.vocab.vocabulary import Vocabulary
 
-__all__ = ["populate_clusters_tab", "fill_primitives"]
+if TYPE_CHECKING:
+    import viser
+
+__all__ = ["ClustersHandles", "populate_clusters_tab", "fill_primitives", "update_sessions",
+           "session_of"]
 
 Action = Callable[..., None]
 
 
+@dataclass(frozen=True, eq=False)
+class ClustersHandles:
+    """The primitives panel's controls."""
+
+    session: viser.GuiDropdownHandle[str]
+    color: viser.GuiDropdownHandle[str]
+    flat: viser.GuiCheckboxHandle
+    status: viser.GuiMarkdownHandle
+    legend: viser.GuiMarkdownHandle
+    selection: viser.GuiMarkdownHandle
+    """Notes on the selection, and the viewer's errors."""
+    name: viser.GuiTextHandle
+    rename: viser.GuiButtonHandle
+    merge: viser.GuiButtonHandle
+    split_selected: viser.GuiButtonHandle
+    split_auto: viser.GuiButtonHandle
+    undo: viser.GuiButtonHandle
+    redo: viser.GuiButtonHandle
+    clear: viser.GuiButtonHandle
+    play: viser.GuiCheckboxHandle
+    folder: viser.GuiFolderHandle
+    """Holds one checkbox per primitive (:func:`fill_primitives`)."""
+
+
 def populate_clusters_tab(state: ClientState, sessions: list[tuple[str, str]],
-                          act: Callable[[str, ClientState, dict[str, Any]], None]) -> None:
+                          act: Callable[[str, ClientState, dict[str, Any]], None]
+                          ) -> ClustersHandles:
     """Build the fixed part of the panel; every control only queues an action."""
     gui = state.client.gui
-    g = state.gui
     options = [f"{name} [{sid}]" for sid, name in sessions] or ["(no derived session)"]
-    g["session"] = gui.add_dropdown("Session", options=options,
-                                    initial_value=_option(sessions, state.session) or options[0])
-    g["color"] = gui.add_dropdown("Colour by", options=["primitive", "behaviour"],
-                                  initial_value="primitive")
-    g["flat"] = gui.add_checkbox("Flat embedding (2D)", initial_value=False)
-    g["status"] = gui.add_markdown("Loading…")
-    g["legend"] = gui.add_markdown("")
-    g["selection"] = gui.add_markdown("Click a point to play its segment.")
-    g["name"] = gui.add_text("New name", initial_value="")
-    g["rename"] = gui.add_button("Rename ticked primitive")
-    g["merge"] = gui.add_button("Merge ticked primitives")
-    g["split_sel"] = gui.add_button("Split: selected points to a new primitive")
-    g["split_auto"] = gui.add_button("Split ticked primitive in two")
-    g["undo"] = gui.add_button("Undo")
-    g["redo"] = gui.add_button("Redo")
-    g["clear"] = gui.add_button("Clear selection")
-    g["play"] = gui.add_checkbox("Play", initial_value=True)
-    g["folder"] = gui.add_folder("Primitives")
+    g = ClustersHandles(
+        session=gui.add_dropdown("Session", options=options,
+                                 initial_value=_option(sessions, state.session) or options[0]),
+        color=gui.add_dropdown("Colour by", options=["primitive", "behaviour"],
+                               initial_value="primitive"),
+        flat=gui.add_checkbox("Flat embedding (2D)", initial_value=False),
+        status=gui.add_markdown("Loading…"),
+        legend=gui.add_markdown(""),
+        selection=gui.add_markdown("Click a point to play its segment."),
+        name=gui.add_text("New name", initial_value=""),
+        rename=gui.add_button("Rename ticked primitive"),
+        merge=gui.add_button("Merge ticked primitives"),
+        split_selected=gui.add_button("Split: selected points to a new primitive"),
+        split_auto=gui.add_button("Split ticked primitive in two"),
+        undo=gui.add_button("Undo"),
+        redo=gui.add_button("Redo"),
+        clear=gui.add_button("Clear selection"),
+        play=gui.add_checkbox("Play", initial_value=True),
+        folder=gui.add_folder("Primitives"))
 
-    g["session"].on_update(lambda _: act("select_session", state,
-                                         {"value": g["session"].value}))
-    g["color"].on_update(lambda _: act("color", state, {"value": g["color"].value}))
-    g["flat"].on_update(lambda _: act("redraw", state, {}))
-    g["rename"].on_click(lambda _: act("rename", state, {"name": g["name"].value}))
-    g["merge"].on_click(lambda _: act("merge", state, {}))
-    g["split_sel"].on_click(lambda _: act("split_selected", state, {}))
-    g["split_auto"].on_click(lambda _: act("split_auto", state, {}))
-    g["undo"].on_click(lambda _: act("undo", state, {}))
-    g["redo"].on_click(lambda _: act("redo", state, {}))
-    g["clear"].on_click(lambda _: act("clear", state, {}))
+    g.session.on_update(lambda _: act("select_session", state, {"value": g.session.value}))
+    g.color.on_update(lambda _: act("color", state, {"value": g.color.value}))
+    g.flat.on_update(lambda _: act("redraw", state, {}))
+    g.rename.on_click(lambda _: act("rename", state, {"name": g.name.value}))
+    g.merge.on_click(lambda _: act("merge", state, {}))
+    g.split_selected.on_click(lambda _: act("split_selected", state, {}))
+    g.split_auto.on_click(lambda _: act("split_auto", state, {}))
+    g.undo.on_click(lambda _: act("undo", state, {}))
+    g.redo.on_click(lambda _: act("redo", state, {}))
+    g.clear.on_click(lambda _: act("clear", state, {}))
+    state.update(clusters=g)
+    return g
 
 
 def _option(sessions: list[tuple[str, str]], sid: str | None) -> str | None:
@@ -67,9 +98,9 @@ def session_of(option: str) -> str | None:
 
 
 def update_sessions(state: ClientState, sessions: list[tuple[str, str]]) -> None:
-    dd = state.gui.get("session")
-    if dd is None:
+    if state.clusters is None:
         return
+    dd = state.clusters.session
     options = [f"{name} [{sid}]" for sid, name in sessions] or ["(no derived session)"]
     if tuple(dd.options) != tuple(options):
         dd.options = options
@@ -81,19 +112,23 @@ def update_sessions(state: ClientState, sessions: list[tuple[str, str]]) -> None
 def fill_primitives(state: ClientState, vocab: Vocabulary,
                     act: Callable[[str, ClientState, dict[str, Any]], None]) -> None:
     """One checkbox per primitive, with its name and member count; ticks are remembered."""
-    folder = state.gui["folder"]
-    for box in state.primitive_boxes.values():
+    assert state.clusters is not None, "populate_clusters_tab first"
+    with state.lock:
+        old, state.primitive_boxes = state.primitive_boxes, ()
+        state.checked &= set(range(vocab.n_primitives))
+        checked = state.checked
+    for _, box in old:
         box.remove()
-    state.primitive_boxes.clear()
-    state.checked &= set(range(vocab.n_primitives))
-    with folder:
+    boxes = []
+    with state.clusters.folder:
         for p in vocab.primitives:
             label = f"P{p.id} {p.name} ({len(p.segments)})"
-            box = state.client.gui.add_checkbox(label, initial_value=p.id in state.checked)
+            box = state.client.gui.add_checkbox(label, initial_value=p.id in checked)
             box.on_update(lambda _e, pid=p.id, b=box: act("tick", state,
                                                           {"primitive": pid, "value": b.value}))
-            state.primitive_boxes[p.id] = box
-    state.gui["status"].content = (
+            boxes.append((p.id, box))
+    state.update(primitive_boxes=tuple(boxes))
+    state.clusters.status.content = (
         f"**{vocab.n_segments}** segments · **{vocab.n_primitives}** primitives · "
         f"**{len(vocab.unassigned)}** unassigned (grey; select them and split them off to "
         f"make a primitive) · **{vocab.n_behaviors}** behaviours  \n"

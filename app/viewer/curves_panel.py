@@ -4,7 +4,8 @@ the physics preview's tracking error over the segment it tracked (uPlot charts).
 from __future__ import annotations
 
 from collections.abc import Callable
-from typing import Any
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import numpy.typing as npt
@@ -13,7 +14,11 @@ from app.viewer.state import ClientState
 from core.motion import Motion
 from core.vocab.vocabulary import Vocabulary
 
-__all__ = ["populate_curves_tab", "draw_curves", "draw_tracking", "angle_choices", "NONE"]
+if TYPE_CHECKING:
+    import viser
+
+__all__ = ["CurvesHandles", "populate_curves_tab", "draw_curves", "draw_tracking",
+           "angle_choices", "NONE"]
 
 NONE = "(none)"
 COLOURS = ("#1f77b4", "#d62728")
@@ -33,16 +38,27 @@ def angle_choices(motion: Motion) -> list[str]:
     return [names[i] for i in order]
 
 
+@dataclass(frozen=True, eq=False)
+class CurvesHandles:
+    """The curves folder's controls (its charts, redrawn, are ``ClientState.curve_plot``
+    and ``track_plot``)."""
+
+    folder: viser.GuiFolderHandle
+    angle_a: viser.GuiDropdownHandle[str]
+    angle_b: viser.GuiDropdownHandle[str]
+
+
 def populate_curves_tab(state: ClientState,
-                        act: Callable[[str, ClientState, dict[str, Any]], None]) -> None:
+                        act: Callable[[str, ClientState, dict[str, Any]], None]
+                        ) -> CurvesHandles:
     gui = state.client.gui
-    g = state.gui
     with gui.add_folder("Curves", expand_by_default=False) as folder:
-        g["cv_folder"] = folder
-        g["cv_a"] = gui.add_dropdown("Angle", options=[NONE])
-        g["cv_b"] = gui.add_dropdown("and", options=[NONE])
-    for key in ("cv_a", "cv_b"):
-        g[key].on_update(lambda e: e.client is not None and act("curves", state, {}))
+        g = CurvesHandles(folder=folder, angle_a=gui.add_dropdown("Angle", options=[NONE]),
+                          angle_b=gui.add_dropdown("and", options=[NONE]))
+    for dd in (g.angle_a, g.angle_b):
+        dd.on_update(lambda e: e.client is not None and act("curves", state, {}))
+    state.update(curves=g)
+    return g
 
 
 def _boundary_marks(vocab: Vocabulary, top: float) -> npt.NDArray[np.float64]:
@@ -55,17 +71,18 @@ def _boundary_marks(vocab: Vocabulary, top: float) -> npt.NDArray[np.float64]:
 
 def draw_curves(state: ClientState, vocab: Vocabulary, motion: Motion) -> None:
     """(Re)draw the angle chart for the chosen channels (degrees against seconds)."""
-    g = state.gui
-    if "cv_a" not in g:
+    g = state.curves
+    if g is None:
         return
     choices = angle_choices(motion)
     options = [NONE] + choices
-    for key, default in (("cv_a", choices[0] if choices else NONE), ("cv_b", NONE)):
-        if tuple(g[key].options) != tuple(options):
-            g[key].options = options
-            g[key].value = default
-    picked = [v for v in (g["cv_a"].value, g["cv_b"].value) if v != NONE]
-    old = g.pop("cv_plot", None)
+    for dd, default in ((g.angle_a, choices[0] if choices else NONE), (g.angle_b, NONE)):
+        if tuple(dd.options) != tuple(options):
+            dd.options = options
+            dd.value = default
+    picked = [v for v in (g.angle_a.value, g.angle_b.value) if v != NONE]
+    with state.lock:
+        old, state.curve_plot = state.curve_plot, None
     if old is not None:
         old.remove()
     if not picked:
@@ -79,28 +96,30 @@ def draw_curves(state: ClientState, vocab: Vocabulary, motion: Motion) -> None:
         for i, c in enumerate(picked)] + [
         {"label": "segment starts", "stroke": "#444", "width": 0,
          "points": {"show": True, "size": 5, "fill": "#444"}}]
-    with g["cv_folder"]:
-        g["cv_plot"] = state.client.gui.add_uplot(
+    with g.folder:
+        plot = state.client.gui.add_uplot(
             data=(t, *ys, _boundary_marks(vocab, top)[:n]), series=tuple(series),
             title="joint angles [deg] over time [s]", height=HEIGHT, aspect=2.0,
             scales={"x": {"time": False}})
+    state.update(curve_plot=plot)
 
 
 def draw_tracking(state: ClientState, err: npt.NDArray[np.float64] | None, fps: float
                   ) -> None:
     """The physics preview's per-frame joint RMS tracking error, or none."""
-    g = state.gui
-    old = g.pop("cv_track", None)
+    with state.lock:
+        old, state.track_plot = state.track_plot, None
     if old is not None:
         old.remove()
-    if err is None or len(err) < 2 or "cv_folder" not in g:
+    if err is None or len(err) < 2 or state.curves is None:
         return
     t = np.arange(len(err)) / fps
-    with g["cv_folder"]:
-        g["cv_track"] = state.client.gui.add_uplot(
+    with state.curves.folder:
+        plot = state.client.gui.add_uplot(
             data=(t, np.degrees(np.asarray(err, dtype=np.float64))),
             series=({"label": "time in segment [s]"},
                     {"label": "tracking error, joint RMS [deg]", "stroke": "#2ca02c",
                      "width": 1.2}),
             title="physics tracking error [deg] over the segment [s]", height=HEIGHT,
             aspect=2.0, scales={"x": {"time": False}})
+    state.update(track_plot=plot)

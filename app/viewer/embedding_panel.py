@@ -50,21 +50,22 @@ def draw_embedding(state: ClientState, vocab: Vocabulary,
     """One small sphere per segment, coloured by primitive or behaviour. A click picks that
     segment alone; with a modifier key held (shift, ctrl, cmd) it adds or removes it."""
     scene = state.client.scene
+    selected = state.selected  # a frozenset: read once, it stays as it was
     pos = embedding_positions(vocab, flat)
     colours = _colours(vocab, state.color_by)
     r = point_radius(vocab.n_segments)
     scene.remove_by_name("/embedding")
     scene.add_frame("/embedding", show_axes=False)
     for s in range(vocab.n_segments):
-        chosen = s in state.selected
+        chosen = s in selected
         handle = scene.add_icosphere(f"/embedding/s{s}", radius=1.6 * r if chosen else r,
                                      color=tuple(int(c) for c in colours[s]),
                                      position=tuple(pos[s]),
                                      subdivisions=2 if vocab.n_segments <= 150 else 1)
         handle.on_click(lambda event, s=s: on_pick(s, event.modifier is not None))
-    if state.selected:
+    if selected:
         # A dark ring around a white halo: marked on light and dark points alike.
-        sel = np.array(sorted(state.selected))
+        sel = np.array(sorted(selected))
         scene.add_point_cloud("/embedding/ring", points=pos[sel].astype(np.float32),
                               colors=(30, 30, 30), point_size=5.2 * r, point_shape="circle")
         scene.add_point_cloud("/embedding/halo", points=pos[sel].astype(np.float32),

@@ -10,15 +10,18 @@ from __future__ import annotations
 import threading
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import numpy.typing as npt
 
 from app.viewer.state import ClientState
 
-__all__ = ["HumanoidGeometry", "HumanoidFigure", "populate_humanoid_tab", "SKIN",
-           "SYNTH_COLOUR"]
+if TYPE_CHECKING:
+    import viser
+
+__all__ = ["HumanoidGeometry", "HumanoidFigure", "HumanoidHandles", "populate_humanoid_tab",
+           "SKIN", "SYNTH_COLOUR"]
 
 SKIN = (214, 170, 140)
 """Colour of the humanoid's geoms."""
@@ -133,19 +136,36 @@ class HumanoidFigure:
         self.scene.remove_by_name(self.name)
 
 
+@dataclass(frozen=True, eq=False)
+class HumanoidHandles:
+    """The humanoid folder's controls."""
+
+    folder: viser.GuiFolderHandle
+    on: viser.GuiCheckboxHandle
+    """Play segments on the humanoid (else as a stick figure)."""
+    preview: viser.GuiDropdownHandle[str]
+    """"kinematic" or "physics"."""
+    support: viser.GuiCheckboxHandle
+    tracking: viser.GuiMarkdownHandle
+    fps_info: viser.GuiMarkdownHandle
+
+
 def populate_humanoid_tab(state: ClientState,
-                          act: Callable[[str, ClientState, dict[str, Any]], None]) -> None:
+                          act: Callable[[str, ClientState, dict[str, Any]], None]
+                          ) -> HumanoidHandles:
     """The humanoid's controls: show it, kinematic or physics preview, tracking error."""
     gui = state.client.gui
-    with gui.add_folder("Humanoid"):
-        state.gui["humanoid_on"] = gui.add_checkbox("Play on the humanoid", initial_value=True)
-        state.gui["preview"] = gui.add_dropdown("Preview", options=["kinematic", "physics"],
-                                                initial_value="kinematic")
-        state.gui["support"] = gui.add_checkbox("Root support (physics)", initial_value=True)
-        state.gui["tracking"] = gui.add_markdown("")
-        state.gui["fps_info"] = gui.add_markdown("")
-    for key in ("humanoid_on", "preview", "support"):
-        state.gui[key].on_update(lambda _: act("preview_mode", state, {}))
+    with gui.add_folder("Humanoid") as folder:
+        g = HumanoidHandles(
+            folder=folder, on=gui.add_checkbox("Play on the humanoid", initial_value=True),
+            preview=gui.add_dropdown("Preview", options=["kinematic", "physics"],
+                                     initial_value="kinematic"),
+            support=gui.add_checkbox("Root support (physics)", initial_value=True),
+            tracking=gui.add_markdown(""), fps_info=gui.add_markdown(""))
+    for handle in (g.on, g.preview, g.support):
+        handle.on_update(lambda _: act("preview_mode", state, {}))
+    state.update(humanoid=g)
+    return g
 
 
 def motion_qpos(model: Any, motion: Any) -> npt.NDArray[np.float64]:

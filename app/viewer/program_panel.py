@@ -3,36 +3,53 @@
 from __future__ import annotations
 
 from collections.abc import Callable
-from typing import Any
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from app.viewer.humanoid_panel import motion_qpos, segment_qpos
 from app.viewer.markup import text
-from app.viewer.state import FIGURE_OFFSET, ClientState
+from app.viewer.state import FIGURE_OFFSET, ClientState, StickFigure
 from app.viewer.synthesis_panel import SYNTH_SHIFT, synthesised_figure
 from core.errors import CoreError
 from core.vocab.export import to_motion
 from core.vocab.vocabulary import Vocabulary
 
-__all__ = ["populate_program_tab", "run_program", "show_synthesis", "EXAMPLE"]
+if TYPE_CHECKING:
+    import viser
+
+__all__ = ["ProgramHandles", "populate_program_tab", "run_program", "show_synthesis", "EXAMPLE"]
 
 EXAMPLE = "P0 x2; P1"
 """The program the text box starts with."""
 
 
+@dataclass(frozen=True, eq=False)
+class ProgramHandles:
+    """The skill program folder's controls."""
+
+    folder: viser.GuiFolderHandle
+    text: viser.GuiTextHandle
+    run: viser.GuiButtonHandle
+    info: viser.GuiMarkdownHandle
+
+
 def populate_program_tab(state: ClientState,
-                         act: Callable[[str, ClientState, dict[str, Any]], None]) -> None:
+                         act: Callable[[str, ClientState, dict[str, Any]], None]
+                         ) -> ProgramHandles:
     gui = state.client.gui
-    with gui.add_folder("Skill program"):
-        state.gui["prog_text"] = gui.add_text(
-            "Program", initial_value=EXAMPLE, multiline=True,
-            hint="Steps by name or id (P3, B1), ';' between them, 'x3' repeats, "
-                 "'(at=0.8,0)' a primitive's adverbs")
-        state.gui["prog_run"] = gui.add_button("Run the program")
-        state.gui["prog_info"] = gui.add_markdown("")
-    state.gui["prog_run"].on_click(
-        lambda _: act("perform", state, {"program": state.gui["prog_text"].value}))
+    with gui.add_folder("Skill program") as folder:
+        g = ProgramHandles(
+            folder=folder,
+            text=gui.add_text(
+                "Program", initial_value=EXAMPLE, multiline=True,
+                hint="Steps by name or id (P3, B1), ';' between them, 'x3' repeats, "
+                     "'(at=0.8,0)' a primitive's adverbs"),
+            run=gui.add_button("Run the program"), info=gui.add_markdown(""))
+    g.run.on_click(lambda _: act("perform", state, {"program": g.text.value}))
+    state.update(program=g)
+    return g
 
 
 def show_synthesis(viewer: Any, state: ClientState, values: np.ndarray, vocab: Vocabulary,
@@ -48,7 +65,7 @@ def show_synthesis(viewer: Any, state: ClientState, values: np.ndarray, vocab: V
         except CoreError:
             q = None
         if q is not None:
-            state.gui["synth_frames"] = None
+            state.playback.update(synth_figure=None)
             # A new figure each time: removing "/synth" leaves the old figure's handles
             # dead, and reusing them failed every second synthesis in a tab.
             viewer._hide_humanoid(state, "synth")
@@ -56,7 +73,7 @@ def show_synthesis(viewer: Any, state: ClientState, values: np.ndarray, vocab: V
             q = segment_qpos(q, 0, len(q))
             if physics:
                 q = viewer._preview(state, q, vocab.fps)
-            state.gui["synth_frame"] = 0
+            state.playback.update(synth_frame=0)
             viewer._show_humanoid(state, "synth", q, FIGURE_OFFSET + SYNTH_SHIFT, vocab.fps,
                                   label=label)
             return "on the humanoid"
@@ -64,8 +81,7 @@ def show_synthesis(viewer: Any, state: ClientState, values: np.ndarray, vocab: V
     fig = synthesised_figure(values, vocab)
     if fig is None:
         return "not shown: this vocabulary has no skeleton"
-    state.gui["synth_frames"], state.gui["synth_bones"] = fig
-    state.gui["synth_frame"] = 0
+    state.playback.update(synth_figure=StickFigure(*fig), synth_frame=0)
     return "as the stick figure"
 
 
@@ -73,7 +89,8 @@ def run_program(viewer: Any, state: ClientState, args: dict[str, Any]) -> None:
     """The ``perform`` action (on the viewer's worker thread): perform and show."""
     from app.services.skills import perform_program
 
-    info = state.gui["prog_info"]
+    assert state.program is not None, "populate_program_tab first"
+    info = state.program.info
     if viewer.synthesis is None or state.session is None:
         return
     program = str(args.get("program", ""))

@@ -3,7 +3,8 @@
 from __future__ import annotations
 
 from collections.abc import Callable
-from typing import Any
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -12,30 +13,46 @@ from app.viewer.state import ClientState
 from core.vocab.export import to_motion
 from core.vocab.vocabulary import Vocabulary
 
-__all__ = ["populate_synthesis_tab", "fill_synthesis_choices", "synthesised_figure",
-           "SYNTH_SHIFT"]
+if TYPE_CHECKING:
+    import viser
+
+__all__ = ["SynthesisHandles", "populate_synthesis_tab", "fill_synthesis_choices",
+           "synthesised_figure", "SYNTH_SHIFT"]
 
 SYNTH_SHIFT = np.array([0.9, 0.0, 0.0])
 """The synthesised figure stands this far from the exemplar (metres)."""
 
 
+@dataclass(frozen=True, eq=False)
+class SynthesisHandles:
+    """The synthesis folder's controls."""
+
+    folder: viser.GuiFolderHandle
+    choice: viser.GuiDropdownHandle[str]
+    go: viser.GuiButtonHandle
+    clear: viser.GuiButtonHandle
+    info: viser.GuiMarkdownHandle
+
+
 def populate_synthesis_tab(state: ClientState,
-                           act: Callable[[str, ClientState, dict[str, Any]], None]) -> None:
+                           act: Callable[[str, ClientState, dict[str, Any]], None]
+                           ) -> SynthesisHandles:
     gui = state.client.gui
-    with gui.add_folder("Synthesis"):
-        state.gui["synth_choice"] = gui.add_dropdown("Skill", options=["(derive first)"])
-        state.gui["synth_go"] = gui.add_button("Synthesize (from the selected segment)")
-        state.gui["synth_clear"] = gui.add_button("Clear the synthesis")
-        state.gui["synth_info"] = gui.add_markdown("")
-    state.gui["synth_go"].on_click(
-        lambda _: act("synthesize", state, {"choice": state.gui["synth_choice"].value}))
-    state.gui["synth_clear"].on_click(lambda _: act("clear_synthesis", state, {}))
+    with gui.add_folder("Synthesis") as folder:
+        g = SynthesisHandles(
+            folder=folder, choice=gui.add_dropdown("Skill", options=["(derive first)"]),
+            go=gui.add_button("Synthesize (from the selected segment)"),
+            clear=gui.add_button("Clear the synthesis"), info=gui.add_markdown(""))
+    g.go.on_click(lambda _: act("synthesize", state, {"choice": g.choice.value}))
+    g.clear.on_click(lambda _: act("clear_synthesis", state, {}))
+    state.update(synthesis=g)
+    return g
 
 
 def fill_synthesis_choices(state: ClientState, vocab: Vocabulary) -> None:
-    dd = state.gui.get("synth_choice")
-    if dd is None:
+    if state.synthesis is None:
         return
+    dd = state.synthesis.choice
     options = [f"P{p.id} {p.name}" for p in vocab.primitives] + \
         [f"B{b.id} {b.name}" for b in vocab.behaviors]
     if tuple(dd.options) != tuple(options):

@@ -9,7 +9,8 @@ has no timeline widget; the slider under them carries the boundaries as marks.
 from __future__ import annotations
 
 from collections.abc import Callable
-from typing import Any
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import numpy.typing as npt
@@ -17,8 +18,11 @@ import numpy.typing as npt
 from app.viewer.state import UNASSIGNED_COLOUR, ClientState, label_colours
 from core.vocab.vocabulary import Vocabulary
 
+if TYPE_CHECKING:
+    import viser
+
 __all__ = ["frame_colours", "frame_segments", "timeline_image", "timeline_bars",
-           "with_playhead", "populate_timeline_tab",
+           "with_playhead", "TimelineHandles", "populate_timeline_tab",
            "update_timeline", "segment_edit_at", "TRANSPORT", "SPEEDS", "WIDTH"]
 
 WIDTH = 640
@@ -86,32 +90,52 @@ def timeline_image(vocab: Vocabulary, frame: int | None, width: int = WIDTH
     return with_playhead(timeline_bars(vocab, width), frame, vocab.n_frames)
 
 
+@dataclass(frozen=True, eq=False)
+class TimelineHandles:
+    """The timeline's controls (the frame slider, remade with each vocabulary, is
+    ``ClientState.timeline_slider``)."""
+
+    folder: viser.GuiFolderHandle
+    image: viser.GuiImageHandle
+    """The bars with the playhead."""
+    transport: viser.GuiButtonGroupHandle
+    speed: viser.GuiDropdownHandle[str]
+    loop: viser.GuiCheckboxHandle
+    info: viser.GuiMarkdownHandle
+    move: viser.GuiButtonHandle
+    split: viser.GuiButtonHandle
+    join: viser.GuiButtonHandle
+    commands: tuple[viser.CommandHandle, ...]
+    """The keyboard shortcuts (space, arrows, page up and down)."""
+    act: Callable[[str, ClientState, dict[str, Any]], None]
+    """What the slider queues its seeks with (it is remade, and wired again, later)."""
+
+
 def populate_timeline_tab(state: ClientState,
-                          act: Callable[[str, ClientState, dict[str, Any]], None]) -> None:
+                          act: Callable[[str, ClientState, dict[str, Any]], None]
+                          ) -> TimelineHandles:
     """The timeline folder and its shortcuts; every control only queues an action."""
     gui = state.client.gui
-    g = state.gui
-    g["tl_act"] = act
     with gui.add_folder("Timeline") as folder:
-        g["tl_folder"] = folder
-        g["tl_image"] = gui.add_image(np.zeros((2 * ROW + GAP, WIDTH, 4), np.uint8),
-                                      label="primitives / behaviours", format="png")
-        _frame_slider(state, 1, (), 0, inside=True)
-        g["transport"] = gui.add_button_group("Play", options=list(TRANSPORT))
-        g["speed"] = gui.add_dropdown("Speed", options=list(SPEEDS), initial_value="1x")
-        g["loop"] = gui.add_checkbox("Loop the segment", initial_value=True)
-        g["tl_info"] = gui.add_markdown("")
+        image = gui.add_image(np.zeros((2 * ROW + GAP, WIDTH, 4), np.uint8),
+                              label="primitives / behaviours", format="png")
+        slider = _new_slider(state, act, 1, (), 0, None)
+        transport = gui.add_button_group("Play", options=list(TRANSPORT))
+        speed = gui.add_dropdown("Speed", options=list(SPEEDS), initial_value="1x")
+        loop = gui.add_checkbox("Loop the segment", initial_value=True)
+        info = gui.add_markdown("")
         # Segmentation edits at the playhead; each derives the vocabulary again (about a
         # second for a minute of motion) and Undo takes it back.
-        g["tl_move"] = gui.add_button("Move the nearest boundary to the playhead")
-        g["tl_split"] = gui.add_button("Split the segment at the playhead")
-        g["tl_join"] = gui.add_button("Join the segment with the next")
-    g["transport"].on_click(lambda _: act("transport", state, {"key": g["transport"].value}))
-    g["speed"].on_update(lambda _: act("speed", state, {"value": g["speed"].value}))
-    g["loop"].on_update(lambda _: act("loop", state, {"value": bool(g["loop"].value)}))
-    for key, op in (("tl_move", "move_boundary"), ("tl_split", "split_segment"),
-                    ("tl_join", "join_segments")):
-        g[key].on_click(lambda _e, op=op: act("segment_edit", state, {"op": op}))
+        move = gui.add_button("Move the nearest boundary to the playhead")
+        split = gui.add_button("Split the segment at the playhead")
+        join = gui.add_button("Join the segment with the next")
+    transport.on_click(lambda _: act("transport", state, {"key": transport.value}))
+    speed.on_update(lambda _: act("speed", state, {"value": speed.value}))
+    loop.on_update(lambda _: act("loop", state, {"value": bool(loop.value)}))
+    for button, op in ((move, "move_boundary"), (split, "split_segment"),
+                       (join, "join_segments")):
+        button.on_click(lambda _e, op=op: act("segment_edit", state, {"op": op}))
+    commands = []
     for label, key, hotkey in (("Play / pause", "play/pause", "space"),
                                ("One frame back", "◀", "arrowleft"),
                                ("One frame on", "▶", "arrowright"),
@@ -119,56 +143,64 @@ def populate_timeline_tab(state: ClientState,
                                ("Next segment", "▶|", "pagedown")):
         cmd = gui.add_command(label, hotkey=hotkey)
         cmd.on_trigger(lambda _e, key=key: act("transport", state, {"key": key}))
+        commands.append(cmd)
+    handles = TimelineHandles(folder=folder, image=image, transport=transport, speed=speed,
+                              loop=loop, info=info, move=move, split=split, join=join,
+                              commands=tuple(commands), act=act)
+    state.update(timeline=handles, timeline_slider=slider)
+    return handles
 
 
-def _frame_slider(state: ClientState, n_frames: int, marks: tuple[float, ...],
-                  value: int, inside: bool = False) -> None:
-    """(Re)make the frame slider: viser cannot change a slider's marks in place. ``inside``:
-    called within the folder's ``with`` block already."""
-    g = state.gui
-    old = g.get("timeline")
-
-    def make():
-        return state.client.gui.add_slider(
-            "Frame", min=0, max=max(1, n_frames - 1), step=1, initial_value=value,
-            marks=marks or None, order=None if old is None else old.order)
-
-    if inside:
-        new = make()
-    else:
-        with g["tl_folder"]:
-            new = make()
-    if old is not None:
-        old.remove()
-    g["timeline"] = new
-    act = g["tl_act"]
+def _new_slider(state: ClientState, act: Callable[[str, ClientState, dict[str, Any]], None],
+                n_frames: int, marks: tuple[float, ...], value: int, order: float | None
+                ) -> Any:
+    """A frame slider that seeks when a person moves it (inside the timeline's folder)."""
+    new = state.client.gui.add_slider(
+        "Frame", min=0, max=max(1, n_frames - 1), step=1, initial_value=value,
+        marks=marks or None, order=order)
     # Updates the server makes itself (the playhead moving) come without a client.
     new.on_update(lambda e: e.client is not None and act(
         "seek_global", state, {"frame": int(new.value)}))
+    return new
+
+
+def _frame_slider(state: ClientState, n_frames: int, marks: tuple[float, ...],
+                  value: int) -> None:
+    """Remake the frame slider: viser cannot change a slider's marks in place."""
+    tl = state.timeline
+    assert tl is not None, "populate_timeline_tab first"
+    old = state.timeline_slider
+    with tl.folder:
+        new = _new_slider(state, tl.act, n_frames, marks, value,
+                          None if old is None else old.order)
+    state.update(timeline_slider=new)
+    if old is not None:
+        old.remove()
 
 
 def update_timeline(state: ClientState, vocab: Vocabulary, frame: int,
                     marks: bool = False) -> None:
     """Draw the bars with the playhead at ``frame`` and move the slider there; with
     ``marks``, also (re)build the slider's range and boundary marks (a new vocabulary)."""
-    g = state.gui
-    if "tl_image" not in g:
+    tl = state.timeline
+    if tl is None:
         return
     if marks:
         starts = np.asarray(vocab.bounds, dtype=np.int64)[1:, 0]
         # Marks cost a DOM node each; past ~150 the slider is a bar of ticks anyway.
         _frame_slider(state, vocab.n_frames,
                       tuple(float(x) for x in starts[:: max(1, len(starts) // 150)]), frame)
-    cached = g.get("tl_bars")
+    cached = state.timeline_bars
     if cached is None or cached[0] is not vocab:  # a new vocabulary: new bars
-        cached = g["tl_bars"] = (vocab, timeline_bars(vocab), frame_segments(vocab))
-    g["tl_image"].image = with_playhead(cached[1], frame, vocab.n_frames)
-    g["timeline"].value = int(frame)
+        cached = (vocab, timeline_bars(vocab), frame_segments(vocab))
+        state.update(timeline_bars=cached)
+    tl.image.image = with_playhead(cached[1], frame, vocab.n_frames)
+    state.timeline_slider.value = int(frame)
     seg = int(cached[2][min(frame, vocab.n_frames - 1)])
     where = f"segment {seg}" if seg >= 0 else "between segments"
-    g["tl_info"].content = (f"frame {frame} of {vocab.n_frames} "
-                            f"({frame / vocab.fps:.2f} s of {vocab.n_frames / vocab.fps:.1f} s), "
-                            f"{where}")
+    tl.info.content = (f"frame {frame} of {vocab.n_frames} "
+                       f"({frame / vocab.fps:.2f} s of {vocab.n_frames / vocab.fps:.1f} s), "
+                       f"{where}")
 
 
 def segment_edit_at(vocab: Vocabulary, op: str, frame: int) -> dict[str, int]:

@@ -16,6 +16,7 @@ from app.viewer import guard
 from app.viewer.adverb_panel import fill_adverb_choices, populate_adverb_tab, run_adverbs
 from app.viewer.capture_panel import draw_capture_frame, populate_capture_tab
 from app.viewer.clusters_panel import (
+    ClustersHandles,
     fill_primitives,
     populate_clusters_tab,
     session_of,
@@ -35,7 +36,14 @@ from app.viewer.humanoid_panel import (
 from app.viewer.markup import text
 from app.viewer.playback_panel import bones, draw_figure, figure_frames
 from app.viewer.program_panel import populate_program_tab, run_program, show_synthesis
-from app.viewer.state import FIGURE_OFFSET, ClientState, label_colours
+from app.viewer.state import (
+    FIGURE_OFFSET,
+    ClientState,
+    HumanoidPlay,
+    StickFigure,
+    UnlockedWriteError,
+    label_colours,
+)
 from app.viewer.synthesis_panel import (
     fill_synthesis_choices,
     populate_synthesis_tab,
@@ -166,8 +174,8 @@ class Viewer:
         with self._lock:
             states = list(self._clients.values())
         for st in states:
-            if "selection" in st.gui:
-                st.gui["selection"].content = message
+            if st.clusters is not None:
+                st.clusters.selection.content = message
 
     # -- clients ---------------------------------------------------------------------------
     def _derived_sessions(self) -> list[tuple[str, str]]:
@@ -208,9 +216,11 @@ class Viewer:
         with self._lock:
             states = list(self._clients.values())
         for st in states:
-            if st.session == sid or st.session is None:
+            with st.lock:
+                mine = st.session == sid or st.session is None
                 if st.session is None:
                     st.session = sid
+            if mine:
                 self._submit(lambda st=st: self.redraw(st))
             else:
                 self._submit(lambda st=st: update_sessions(st, self._derived_sessions()))
@@ -264,33 +274,32 @@ class Viewer:
     def _draw_capture(self, state: ClientState) -> None:
         record = self._record(state.session) if state.session else None
         if record is None:
-            state.gui["cap_record"] = None
+            state.playback.update(capture=None)
             state.client.scene.remove_by_name("/capture")
             return
-        if "cap_info" not in state.gui:
-            populate_capture_tab(state, record, self._act)
-        if state.gui.get("framed") != state.session:
+        handles = state.capture or populate_capture_tab(state, record, self._act)
+        if state.framed != state.session:
             # Frame what there is: the capture alone, or it beside the embedding.
-            state.gui["framed"] = state.session
+            state.update(framed=state.session)
             alone = not self.store.vocabulary_path(state.session).is_file()
             state.client.camera.position = (4.0, -5.0, 2.4) if alone else (1.2, -9.0, 3.3)
             state.client.camera.look_at = (4.0, 0.0, 0.9) if alone else (1.2, 0.0, 0.9)
-        state.gui["cap_record"] = record
-        state.gui["cap_t"] = 0
-        state.gui["cap_frame"].max = max(1, record.n_frames - 1)
+        state.playback.update(capture=record, capture_frame=0)
+        handles.frame.max = max(1, record.n_frames - 1)
         draw_capture_frame(state, record, 0)
 
     def redraw(self, state: ClientState) -> None:
+        panel = self._clusters(state)
         update_sessions(state, self._derived_sessions())
         if state.session is None or self.vocab is None:
-            state.gui["status"].content = "No derived session yet: derive one on the page."
+            panel.status.content = "No derived session yet: derive one on the page."
             return
         try:
             vocab = self.vocab.get(state.session)
         except P2V_ERRORS as e:
-            state.gui["status"].content = text(e)
+            panel.status.content = text(e)
             if self._record(state.session) is not None:
-                state.gui["status"].content = (
+                panel.status.content = (
                     "No vocabulary yet (derive it on the sessions page); the capture is "
                     "shown: voxels grey, skeleton curve orange, model blue, Da Vinci "
                     "posture beside them.")
@@ -301,8 +310,8 @@ class Viewer:
             state.selected &= set(range(vocab.n_segments))
         draw_embedding(state, vocab,
                        lambda s, add: self._act("pick", state, {"segment": s, "add": add}),
-                       flat=bool(state.gui["flat"].value))
-        state.gui["legend"].content = legend(vocab, state.color_by)
+                       flat=bool(panel.flat.value))
+        panel.legend.content = legend(vocab, state.color_by)
         draw_transition_graph(state, vocab)
         fill_primitives(state, vocab, self._act)
         fill_synthesis_choices(state, vocab)
@@ -312,9 +321,15 @@ class Viewer:
         self._draw_curves(state, vocab)
         self._draw_capture(state)
 
+    @staticmethod
+    def _clusters(state: ClientState) -> ClustersHandles:
+        """The primitives panel (every tab has one from its first moment)."""
+        assert state.clusters is not None, "populate_clusters_tab first"
+        return state.clusters
+
     def _autoplay(self, state: ClientState) -> None:
         """A fresh tab plays the first segment of P0, so there is motion from the start."""
-        if state.session is None or self.vocab is None or state.playing is not None:
+        if state.session is None or self.vocab is None or state.playback.playing is not None:
             return
         try:
             vocab = self.vocab.get(state.session)
@@ -325,15 +340,18 @@ class Viewer:
             self._do("pick", state, {"segment": int(first[0])})
 
     def _describe_selection(self, state: ClientState, vocab) -> None:
-        if not state.selected:
-            state.gui["selection"].content = "Click a point to play its segment."
+        with state.lock:
+            selected, playing = state.selected, state.playback.playing
+        panel = self._clusters(state)
+        if not selected:
+            panel.selection.content = "Click a point to play its segment."
             return
-        s = max(state.selected) if state.playing is None else state.playing
+        s = max(selected) if playing is None else playing
         a, b = vocab.bounds[s]
         p = int(vocab.primitive_labels[s])
         prim = f"P{p} {text(vocab.primitive_names[p])}" if p >= 0 else "unassigned"
-        state.gui["selection"].content = (
-            f"Selected {len(state.selected)} segment(s). Playing segment {s}: frames {a}–{b} "
+        panel.selection.content = (
+            f"Selected {len(selected)} segment(s). Playing segment {s}: frames {a}–{b} "
             f"({(b - a) / vocab.fps:.2f} s), {prim}, "
             f"B{int(vocab.behavior_labels[s])}")
 
@@ -345,7 +363,7 @@ class Viewer:
         try:
             self.vocab.edit(state.session, op, **kw)  # listeners redraw every open view
         except P2V_ERRORS as e:
-            state.gui["selection"].content = f"**Not done:** {text(e)}"
+            self._clusters(state).selection.content = f"**Not done:** {text(e)}"
 
     def _do(self, action: str, state: ClientState, args: dict[str, Any]) -> None:
         """Run the handler of ``action`` (:attr:`_HANDLERS`); every action but choosing a
@@ -362,16 +380,15 @@ class Viewer:
         sid = session_of(args["value"])
         if sid and sid != state.session:
             with state.lock:
-                state.session, state.selected, state.checked, state.playing = \
-                    sid, set(), set(), None
+                state.session, state.selected, state.checked = sid, frozenset(), frozenset()
+                state.playback.playing = None
             self.redraw(state)
 
     def _on_redraw(self, state: ClientState, args: dict[str, Any]) -> None:
         self.redraw(state)
 
     def _on_color(self, state: ClientState, args: dict[str, Any]) -> None:
-        with state.lock:
-            state.color_by = "primitive" if args["value"] == "primitive" else "behaviour"
+        state.update(color_by="primitive" if args["value"] == "primitive" else "behaviour")
         self.redraw(state)
 
     def _on_pick(self, state: ClientState, args: dict[str, Any]) -> None:
@@ -380,9 +397,10 @@ class Viewer:
             if args.get("add") or state.selected == {s}:
                 state.selected ^= {s}  # with a modifier: add or remove; again: clear
             else:
-                state.selected = {s}
-            state.playing = s if s in state.selected else None
-            state.frame, state.clock = 0, 0.0
+                state.selected = frozenset({s})
+            pb = state.playback
+            pb.playing = s if s in state.selected else None
+            pb.frame, pb.clock = 0, 0.0
         self._start_playback(state)
         self.redraw(state)
 
@@ -393,26 +411,25 @@ class Viewer:
         self._transport(state, args["key"])
 
     def _on_speed(self, state: ClientState, args: dict[str, Any]) -> None:
-        with state.lock:
-            state.speed = float(str(args["value"]).rstrip("x")) if args["value"] in SPEEDS \
-                else 1.0
+        state.playback.update(speed=float(str(args["value"]).rstrip("x"))
+                              if args["value"] in SPEEDS else 1.0)
 
     def _on_loop(self, state: ClientState, args: dict[str, Any]) -> None:
-        with state.lock:
-            state.loop = bool(args["value"])
+        state.playback.update(loop=bool(args["value"]))
 
     def _on_segment_edit(self, state: ClientState, args: dict[str, Any]) -> None:
         vocab = self.vocab.get(state.session)
         frame = self._global_frame(state, vocab)
         kw = segment_edit_at(vocab, args["op"], frame)
-        state.gui["tl_info"].content = "deriving the vocabulary again…"
+        assert state.timeline is not None, "populate_timeline_tab first"
+        state.timeline.info.content = "deriving the vocabulary again…"
         try:
             self.vocab.resegment(state.session, args["op"], **kw)  # listeners redraw
         except P2V_ERRORS as e:
-            state.gui["tl_info"].content = f"**Not done:** {text(e)}"
+            state.timeline.info.content = f"**Not done:** {text(e)}"
             return
-        with state.lock:  # play on from the same frame, in the new segmentation
-            state.playing = None
+        # Play on from the same frame, in the new segmentation.
+        state.playback.update(playing=None)
         self._goto(state, frame)
 
     def _on_curves(self, state: ClientState, args: dict[str, Any]) -> None:
@@ -420,44 +437,46 @@ class Viewer:
 
     def _on_clear(self, state: ClientState, args: dict[str, Any]) -> None:
         with state.lock:
-            state.selected.clear()
-            state.playing = None
+            state.selected = frozenset()
+            state.playback.playing = None
         self.redraw(state)
 
     def _on_tick(self, state: ClientState, args: dict[str, Any]) -> None:
+        p = args["primitive"]
         with state.lock:
-            (state.checked.add if args["value"] else state.checked.discard)(args["primitive"])
+            state.checked = state.checked | {p} if args["value"] else state.checked - {p}
 
     def _on_merge(self, state: ClientState, args: dict[str, Any]) -> None:
         self._edit(state, "merge", primitives=sorted(state.checked))
-        with state.lock:
-            state.checked.clear()
+        state.update(checked=frozenset())
 
     def _on_rename(self, state: ClientState, args: dict[str, Any]) -> None:
-        if len(state.checked) != 1:
-            state.gui["selection"].content = "**Tick exactly one primitive to rename.**"
+        checked = state.checked
+        if len(checked) != 1:
+            self._clusters(state).selection.content = \
+                "**Tick exactly one primitive to rename.**"
             return
-        self._edit(state, "rename", primitive=next(iter(state.checked)), name=args["name"])
+        self._edit(state, "rename", primitive=next(iter(checked)), name=args["name"])
 
     def _on_split_selected(self, state: ClientState, args: dict[str, Any]) -> None:
         vocab = self.vocab.get(state.session)
         segs = sorted(state.selected)
         prims = {int(vocab.primitive_labels[s]) for s in segs}
         if len(prims) != 1:
-            state.gui["selection"].content = ("**Select points of one primitive to split "
-                                              "them off.**")
+            self._clusters(state).selection.content = (
+                "**Select points of one primitive to split them off.**")
             return
         self._edit(state, "split", primitive=prims.pop(), segments=segs)
-        with state.lock:
-            state.selected.clear()
+        state.update(selected=frozenset())
 
     def _on_split_auto(self, state: ClientState, args: dict[str, Any]) -> None:
-        if len(state.checked) != 1:
-            state.gui["selection"].content = "**Tick exactly one primitive to split.**"
+        checked = state.checked
+        if len(checked) != 1:
+            self._clusters(state).selection.content = \
+                "**Tick exactly one primitive to split.**"
             return
-        self._edit(state, "split", primitive=next(iter(state.checked)))
-        with state.lock:
-            state.checked.clear()
+        self._edit(state, "split", primitive=next(iter(checked)))
+        state.update(checked=frozenset())
 
     def _on_undo(self, state: ClientState, args: dict[str, Any]) -> None:
         self._edit(state, "undo")
@@ -469,16 +488,19 @@ class Viewer:
         self._synthesize(state, args["choice"])
 
     def _on_clear_synthesis(self, state: ClientState, args: dict[str, Any]) -> None:
-        state.gui["synth_frames"] = None
+        state.playback.update(synth_figure=None)
         self._hide_humanoid(state, "synth")
         state.client.scene.remove_by_name("/synth")
-        state.gui["synth_info"].content = ""
+        if state.synthesis is not None:
+            state.synthesis.info.content = ""
 
     def _on_capture_seek(self, state: ClientState, args: dict[str, Any]) -> None:
-        record = state.gui.get("cap_record")
-        if record is not None:
-            state.gui["cap_t"] = min(int(args["frame"]), record.n_frames - 1)
-            draw_capture_frame(state, record, state.gui["cap_t"])
+        with state.lock:
+            record = state.playback.capture
+            if record is None:
+                return
+            t = state.playback.capture_frame = min(int(args["frame"]), record.n_frames - 1)
+        draw_capture_frame(state, record, t)
 
     def _on_preview_mode(self, state: ClientState, args: dict[str, Any]) -> None:
         self._start_playback(state)
@@ -501,97 +523,105 @@ class Viewer:
     def _synthesize(self, state: ClientState, choice: str) -> None:
         if self.synthesis is None or not choice or choice[0] not in "PB":
             return
+        assert state.synthesis is not None, "populate_synthesis_tab first"
+        info = state.synthesis.info
         kind, ident = choice[0], int(choice[1:].split(maxsplit=1)[0])
         vocab = self.vocab.get(state.session)
-        start = int(vocab.bounds[max(state.selected)][0]) if state.selected else None
+        selected = state.selected
+        start = int(vocab.bounds[max(selected)][0]) if selected else None
         try:
             _, synth = self.synthesis.synthesize(
                 state.session, primitive=ident if kind == "P" else None,
                 behavior=ident if kind == "B" else None, start_frame=start)
         except P2V_ERRORS as e:
-            state.gui["synth_info"].content = f"**Not done:** {text(e)}"
+            info.content = f"**Not done:** {text(e)}"
             return
         if self._humanoid_on(state):
-            state.gui["synth_info"].content = "retargeting to the humanoid…"
+            info.content = "retargeting to the humanoid…"
         where = show_synthesis(self, state, synth.values, vocab, f"synthesis: {choice}")
         if where.startswith("not shown"):
-            state.gui["synth_info"].content = "This vocabulary has no skeleton to show."
+            info.content = "This vocabulary has no skeleton to show."
             return
-        state.gui["synth_info"].content = (
+        info.content = (
             f"Synthesised {text(choice)}{' on the humanoid' if where == 'on the humanoid' else ''}"
             f": {len(synth.values)} frames, end region "
             f"{'reached' if synth.reached_end else 'not reached'}"
-            + (f", from segment {max(state.selected)}" if state.selected else ""))
+            + (f", from segment {max(selected)}" if selected else ""))
 
     # -- playback --------------------------------------------------------------------------
     def _humanoid_on(self, state: ClientState) -> bool:
-        box = state.gui.get("humanoid_on")
-        return bool(box is not None and box.value)
+        return state.humanoid is not None and bool(state.humanoid.on.value)
 
     def _preview(self, state: ClientState, qpos: np.ndarray, fps: float) -> np.ndarray:
         """The frames to show: the reference itself, or the humanoid tracking it under
         physics (run here, on the worker thread, before playback starts)."""
-        if state.gui["preview"].value != "physics":
-            state.gui["tracking"].content = ""
-            state.gui["track_error"] = None
+        panel = state.humanoid
+        assert panel is not None, "populate_humanoid_tab first"
+        if panel.preview.value != "physics":
+            panel.tracking.content = ""
+            state.playback.update(track_error=None)
             draw_tracking(state, None, fps)
             return qpos
         from core.sim import track
 
-        support = bool(state.gui["support"].value)
+        support = bool(panel.support.value)
         res = track(self.geometry().model, qpos, fps, support=support)
         err = np.sqrt(np.mean((res.qpos[:, 7:] - qpos[:, 7:]) ** 2, axis=1))  # (F,) rad
-        state.gui["track_error"] = err
         draw_tracking(state, err, fps)
         fall = "" if support else (
             f", fell after {res.fall_time:.2f} s" if res.fall_time is not None
             else ", stayed up")
-        state.gui["tracking_summary"] = (
-            f"Physics ({'root supported' if support else 'no support'}): joint RMS "
-            f"{res.rms_total:.3f} rad{fall}")
-        state.gui["tracking"].content = state.gui["tracking_summary"]
+        summary = (f"Physics ({'root supported' if support else 'no support'}): joint RMS "
+                   f"{res.rms_total:.3f} rad{fall}")
+        state.playback.update(track_error=err, tracking_summary=summary)
+        panel.tracking.content = summary
         return np.asarray(res.qpos)
 
     def _show_humanoid(self, state: ClientState, key: str, qpos: np.ndarray,
                        offset: np.ndarray, fps: float, first: int = 0,
                        label: str = "") -> None:
-        fig = state.gui.get(key + "_fig")
-        if fig is None:
-            fig = HumanoidFigure(state.client.scene, self.geometry(), f"/{key}", offset,
-                                 colour=SYNTH_COLOUR if key == "synth" else SKIN)
-            state.gui[key + "_fig"] = fig
+        """Play ``qpos`` on the humanoid ``key`` ("humanoid": the exemplar, "synth": the
+        synthesis), making its figure if it has none."""
+        current: HumanoidPlay | None = getattr(state.playback, key)
+        fig = current.figure if current is not None else HumanoidFigure(
+            state.client.scene, self.geometry(), f"/{key}", offset,
+            colour=SYNTH_COLOUR if key == "synth" else SKIN)
         if label:
             fig.label(label)
-        state.gui[key + "_q"] = qpos
-        state.gui[key + "_step"] = max(1, int(round(fps / FPS)))  # real time at FPS ticks
-        state.gui[key + "_fps"] = fps
+        play = HumanoidPlay(figure=fig, qpos=qpos, step=max(1, int(round(fps / FPS))),
+                            fps=fps)  # step: real time at FPS ticks
+        state.playback.update(**{key: play})
         fig.show(qpos[first])
 
     def _hide_humanoid(self, state: ClientState, key: str) -> None:
-        state.gui.pop(key + "_q", None)  # first: the player stops using the figure
-        fig = state.gui.pop(key + "_fig", None)
-        if fig is not None:
-            fig.remove()
+        with state.lock:  # first: the player stops using the figure
+            current: HumanoidPlay | None = getattr(state.playback, key)
+            setattr(state.playback, key, None)
+        if current is not None:
+            current.figure.remove()
 
     def _start_playback(self, state: ClientState) -> None:
-        if state.playing is None:
+        with state.lock:
+            playing, frame = state.playback.playing, state.playback.frame
+        if playing is None:
             state.client.scene.remove_by_name("/figure")
             self._hide_humanoid(state, "humanoid")
             return
         vocab = self.vocab.get(state.session)
-        a, b = (int(x) for x in vocab.bounds[state.playing])
-        if self._humanoid_on(state) and state.session not in self._qpos:
-            state.gui["fps_info"].content = "retargeting the motion to the humanoid…"
-        qpos = self._session_qpos(state.session) if self._humanoid_on(state) else None
-        update_timeline(state, vocab, a + state.frame)
+        a, b = (int(x) for x in vocab.bounds[playing])
+        on = self._humanoid_on(state)
+        if on and state.session not in self._qpos and state.humanoid is not None:
+            state.humanoid.fps_info.content = "retargeting the motion to the humanoid…"
+        qpos = self._session_qpos(state.session) if on else None
+        update_timeline(state, vocab, a + frame)
         if qpos is not None:
             state.client.scene.remove_by_name("/figure")
-            state.gui["figure_frames"] = None
+            state.playback.update(figure=None)
             q = self._preview(state, segment_qpos(qpos, a, b), vocab.fps)
-            p = int(vocab.primitive_labels[state.playing])
+            p = int(vocab.primitive_labels[playing])
             self._show_humanoid(state, "humanoid", q, FIGURE_OFFSET, vocab.fps,
-                                first=min(state.frame, len(q) - 1),
-                                label=f"exemplar: segment {state.playing}, " + (
+                                first=min(frame, len(q) - 1),
+                                label=f"exemplar: segment {playing}, " + (
                                     f"P{p} {vocab.primitive_names[p]}" if p >= 0
                                     else "unassigned"))
             return
@@ -600,20 +630,22 @@ class Viewer:
         if not len(bone_index):
             return
         frames = figure_frames(positions, a, b)
-        state.gui["figure_frames"] = frames
-        state.gui["bones"] = bone_index
-        colour = label_colours([vocab.primitive_labels[state.playing]], vocab.n_primitives)[0]
-        state.gui["figure_colour"] = tuple(int(c) for c in colour)
-        state.gui["figure_fps"] = vocab.fps
-        draw_figure(state, frames[min(state.frame, len(frames) - 1)], bone_index,
-                    state.gui["figure_colour"])
+        colour = label_colours([vocab.primitive_labels[playing]], vocab.n_primitives)[0]
+        figure = StickFigure(frames=frames, bones=bone_index,
+                             colour=(int(colour[0]), int(colour[1]), int(colour[2])),
+                             fps=vocab.fps)
+        state.playback.update(figure=figure)
+        draw_figure(state, frames[min(frame, len(frames) - 1)], bone_index, figure.colour)
 
     # -- the timeline ------------------------------------------------------------------------
     def _global_frame(self, state: ClientState, vocab) -> int:
         """The playhead as a frame of the whole motion."""
-        if state.playing is None or state.playing >= vocab.n_segments:
-            return int(state.gui.get("tl_at", 0))
-        return int(vocab.bounds[state.playing][0]) + state.frame
+        with state.lock:
+            pb = state.playback
+            playing, frame, at = pb.playing, pb.frame, pb.at
+        if playing is None or playing >= vocab.n_segments:
+            return int(at)
+        return int(vocab.bounds[playing][0]) + frame
 
     def _goto(self, state: ClientState, frame: int, play: bool | None = None) -> None:
         """Put the playhead at ``frame`` of the motion: the segment holding it plays from
@@ -625,17 +657,18 @@ class Viewer:
                         vocab.n_segments - 1))
         a, b = (int(x) for x in vocab.bounds[s])
         frame = int(np.clip(frame, a, b - 1))
-        state.gui["tl_at"] = frame
+        pb = state.playback
+        pb.update(at=frame)
         if play is not None:
-            state.gui["play"].value = play
-        if s == state.playing:
-            with state.lock:
-                state.frame, state.clock = frame - a, float(frame - a)
+            self._clusters(state).play.value = play
+        with state.lock:
+            same = s == pb.playing
+            if not same:
+                state.selected, pb.playing = frozenset({s}), s
+            pb.frame, pb.clock = frame - a, float(frame - a)
+        if same:
             update_timeline(state, vocab, frame)
             return
-        with state.lock:
-            state.selected, state.playing = {s}, s
-            state.frame, state.clock = frame - a, float(frame - a)
         self._start_playback(state)
         self.redraw(state)
 
@@ -643,11 +676,13 @@ class Viewer:
         vocab = self.vocab.get(state.session)
         now = self._global_frame(state, vocab)
         starts = np.asarray(vocab.bounds, dtype=np.int64)[:, 0]
-        s = state.playing if state.playing is not None else \
+        playing = state.playback.playing
+        s = playing if playing is not None else \
             int(np.clip(np.searchsorted(starts, now, side="right") - 1, 0, len(starts) - 1))
         if key == "play/pause":
-            state.gui["play"].value = not state.gui["play"].value
-            if state.playing is None:
+            play = self._clusters(state).play
+            play.value = not play.value
+            if playing is None:
                 self._goto(state, now)
         elif key in ("◀", "▶"):
             self._goto(state, now + (1 if key == "▶" else -1), play=False)
@@ -658,72 +693,122 @@ class Viewer:
         elif key == "▶|":
             self._goto(state, int(starts[min(s + 1, len(starts) - 1)]))
         elif key == "next_play":  # the player reached a segment's end, not looping
-            state.gui["advancing"] = False
+            state.playback.update(advancing=False)
             self._goto(state, int(starts[(s + 1) % len(starts)]))
 
     def _advance(self, st: ClientState, n: int, fps: float) -> int:
         """The next frame to show of a segment of ``n`` frames at ``fps``, moving the clock
         by the playback speed in real time; at the end, loop or ask for the next segment."""
-        playing = bool(st.gui["play"].value)
+        playing = bool(self._clusters(st).play.value)
         ask_next = False
+        pb = st.playback
         with st.lock:  # the callbacks' threads write the clock too (seek, pick)
-            if playing and not st.gui.get("advancing"):
-                st.clock += st.speed * fps / FPS
-            k = int(st.clock)
+            if playing and not pb.advancing:
+                pb.clock += pb.speed * fps / FPS
+            k = int(pb.clock)
             if k >= n:
-                if st.loop:
-                    st.clock %= n
-                    k = int(st.clock)
+                if pb.loop:
+                    pb.clock %= n
+                    k = int(pb.clock)
                 else:
-                    st.clock, k = float(n - 1), n - 1
-                    if not st.gui.get("advancing"):
-                        st.gui["advancing"] = ask_next = True
-            st.frame = k
+                    pb.clock, k = float(n - 1), n - 1
+                    if not pb.advancing:
+                        pb.advancing = ask_next = True
+            pb.frame = k
         if ask_next:
             self._act("transport", st, {"key": "next_play"})
         return k
 
     def _tick_timeline(self, st: ClientState) -> None:
-        if st.session is None or st.playing is None or not st.gui["play"].value:
+        if st.session is None or st.playback.playing is None \
+                or not self._clusters(st).play.value:
             return
         vocab = self.vocab.get(st.session)
         frame = self._global_frame(st, vocab)
-        if frame != st.gui.get("tl_drawn"):
-            st.gui["tl_drawn"] = frame
-            update_timeline(st, vocab, frame)
+        with st.lock:
+            if frame == st.playback.drawn:
+                return
+            st.playback.drawn = frame
+        update_timeline(st, vocab, frame)
 
     def _tick_humanoids(self, st: ClientState) -> None:
-        q = st.gui.get("synth_q")
-        if q is not None:
-            k = st.gui["synth_frame"] = (st.gui.get("synth_frame", 0) + st.gui["synth_step"]) \
-                % len(q)
-            st.gui["synth_fig"].show(q[k])
-        q = st.gui.get("humanoid_q")
-        if q is None or st.playing is None:
-            return
-        k = self._advance(st, len(q), st.gui["humanoid_fps"])
-        st.gui["humanoid_fig"].show(q[k])
-        err = st.gui.get("track_error")
-        if err is not None:
-            st.gui["tracking"].content = (f"{st.gui['tracking_summary']}  \nnow "
-                                          f"{err[k]:.3f} rad")
+        pb = st.playback
+        with st.lock:
+            synth = pb.synth
+            if synth is not None:
+                k = pb.synth_frame = (pb.synth_frame + synth.step) % len(synth.qpos)
+        if synth is not None:
+            synth.figure.show(synth.qpos[k])
+        with st.lock:
+            humanoid, err, summary = pb.humanoid, pb.track_error, pb.tracking_summary
+            if humanoid is None or pb.playing is None:
+                return
+        k = self._advance(st, len(humanoid.qpos), humanoid.fps)
+        humanoid.figure.show(humanoid.qpos[k])
+        panel = st.humanoid
+        if err is not None and panel is not None:
+            panel.tracking.content = f"{summary}  \nnow {err[k]:.3f} rad"
         # Frames drawn per second, shown once a second.
         now = time.perf_counter()
-        t0, n = st.gui.get("fps_clock", (now, 0))
-        if now - t0 >= 1.0:
-            st.gui["shown_fps"] = n / (now - t0)
-            st.gui["fps_info"].content = f"{st.gui['shown_fps']:.0f} frames/s"
-            st.gui["fps_clock"] = (now, 0)
-        else:
-            st.gui["fps_clock"] = (t0, n + 1)
+        shown = None
+        with st.lock:
+            t0, n = pb.fps_clock or (now, 0)
+            if now - t0 >= 1.0:
+                shown = pb.shown_fps = n / (now - t0)
+                pb.fps_clock = (now, 0)
+            else:
+                pb.fps_clock = (t0, n + 1)
+        if shown is not None and panel is not None:
+            panel.fps_info.content = f"{shown:.0f} frames/s"
 
     def _tick_capture(self, st: ClientState, tick: int) -> None:
-        record = st.gui.get("cap_record")
-        if record is None or not st.gui["cap_play"].value or tick % CAPTURE_EVERY:
+        panel = st.capture
+        if tick % CAPTURE_EVERY or panel is None or not panel.play.value:
             return
-        t = st.gui["cap_t"] = (st.gui.get("cap_t", 0) + 1) % record.n_frames
+        pb = st.playback
+        with st.lock:
+            record = pb.capture
+            if record is None:
+                return
+            t = pb.capture_frame = (pb.capture_frame + 1) % record.n_frames
         draw_capture_frame(st, record, t)
-        st.gui["cap_frame"].value = t  # the slider in step with the frame shown
+        panel.frame.value = t  # the slider in step with the frame shown
+
+    def _tick_figures(self, st: ClientState) -> None:
+        """The stick figures: the synthesis's, and the segment's when not on the humanoid."""
+        pb = st.playback
+        with st.lock:
+            synth = pb.synth_figure
+            if synth is not None:
+                k = pb.synth_frame = (pb.synth_frame + 1) % len(synth.frames)
+        if synth is not None:
+            try:
+                draw_figure(st, synth.frames[k], synth.bones, synth.colour,
+                            name="/synth/bones")
+            except Exception:  # the tab went away mid-frame
+                pass
+        with st.lock:
+            figure = pb.figure
+            if pb.playing is None or figure is None:
+                return
+        k = self._advance(st, len(figure.frames), figure.fps)
+        draw_figure(st, figure.frames[k], figure.bones, figure.colour)
+
+    def _tick(self, st: ClientState, tick: int) -> None:
+        """One tick of one tab; a step that fails (the tab went away mid-frame) does not
+        stop the others."""
+        steps: list[Callable[[], None]] = [lambda: self._tick_capture(st, tick),
+                                           lambda: self._tick_humanoids(st)]
+        if tick % TIMELINE_EVERY == 0:
+            steps.append(lambda: self._tick_timeline(st))
+        steps.append(lambda: self._tick_figures(st))
+        for step in steps:
+            try:
+                step()
+            except UnlockedWriteError:
+                raise  # a bug in the viewer, not a tab gone: said (by the loop), not swallowed
+            except Exception:  # the tab went away mid-frame
+                pass
 
     def _play_loop(self) -> None:
         period = 1.0 / FPS
@@ -735,29 +820,7 @@ class Viewer:
                 states = list(self._clients.values())
             for st in states:
                 try:
-                    self._tick_capture(st, tick)
-                except Exception:  # the tab went away mid-frame
-                    pass
-                try:
-                    self._tick_humanoids(st)
-                    if tick % TIMELINE_EVERY == 0:
-                        self._tick_timeline(st)
-                except Exception:  # the tab went away mid-frame
-                    pass
-                synth = st.gui.get("synth_frames")
-                if synth is not None:
-                    try:
-                        k = st.gui["synth_frame"] = (st.gui["synth_frame"] + 1) % len(synth)
-                        draw_figure(st, synth[k], st.gui["synth_bones"], (240, 240, 240),
-                                    name="/synth/bones")
-                    except Exception:
-                        pass
-                frames = st.gui.get("figure_frames")
-                if st.playing is None or frames is None:
-                    continue
-                try:
-                    k = self._advance(st, len(frames), st.gui["figure_fps"])
-                    draw_figure(st, frames[k], st.gui["bones"], st.gui["figure_colour"])
-                except Exception:  # the tab went away mid-frame
-                    continue
+                    self._tick(st, tick)
+                except UnlockedWriteError as e:
+                    self._notify_all(f"viewer error: {text(e)}")
             self._stop.wait(max(0.0, period - (time.perf_counter() - t0)))

@@ -34,15 +34,15 @@ def test_the_program_panel_performs_and_shows_the_program(viewer_state):
     from app.viewer.program_panel import run_program
 
     viewer, state, actions = viewer_state
-    state.gui["prog_text"].value = "P0 x2; P1"
-    run_program(viewer, state, {"program": state.gui["prog_text"].value})
-    info = state.gui["prog_info"].content
+    state.program.text.value = "P0 x2; P1"
+    run_program(viewer, state, {"program": state.program.text.value})
+    info = state.program.info.content
     assert info.startswith("Performed P0 ")
     assert "as the stick figure" in info and "end regions reached" in info
-    frames = state.gui["synth_frames"]
+    frames = state.playback.synth_figure.frames
     assert frames.ndim == 3 and frames.shape[2] == 3 and len(frames) > 50
     run_program(viewer, state, {"program": "P0; P1(at="})
-    said = state.gui["prog_info"].content
+    said = state.program.info.content
     assert said.startswith("**Not done:** column 11") and "expected a number" in said
 
 
@@ -60,22 +60,22 @@ def test_the_adverb_sliders_queue_one_job_while_dragged(viewer_state):
     from app.viewer.adverb_panel import run_adverbs
 
     viewer, state, actions = viewer_state
-    assert state.gui["adv_choice"].value.startswith("P0 ")
+    assert state.adverbs.choice.value.startswith("P0 ")
     # Filling the choices (a new vocabulary) starts nothing.
     _settle(actions, 1, timeout=0.3)
     assert actions == []
     for v in (0.5, 1.0, 1.5):  # a drag: three updates before the worker runs
-        state.gui["adv_sliders"][0].value = v
+        state.adverbs.sliders[0].value = v
     _settle(actions, 1)
     assert actions == [("adverbs", {})]
     run_adverbs(viewer, state, {})
-    info = state.gui["adv_info"].content
+    info = state.adverbs.info.content
     assert info.startswith(r"P0 at (1\.5,0,0) as the stick figure") and "Axes move 1: " in info
-    first = state.gui["synth_frames"].copy()
-    state.gui["adv_sliders"][0].value = -1.5  # the next drag queues again
+    first = state.playback.synth_figure.frames.copy()
+    state.adverbs.sliders[0].value = -1.5  # the next drag queues again
     _settle(actions, 2)
     assert actions == [("adverbs", {})] * 2
     run_adverbs(viewer, state, {})
-    other = state.gui["synth_frames"]
+    other = state.playback.synth_figure.frames
     n = min(len(first), len(other))
     assert np.abs(first[:n] - other[:n]).max() > 0.01  # metres: the figure moves otherwise

@@ -98,9 +98,9 @@ def test_capture_panel_draws_a_recorded_frame(tiny_session, tmp_path):
         state = ClientState(client=SimpleNamespace(scene=server.scene, gui=server.gui))
         actions = []
         populate_capture_tab(state, record, lambda a, s, kw: actions.append((a, kw)))
-        assert "4 frames captured" in state.gui["cap_info"].content
+        assert "4 frames captured" in state.capture.info.content
         draw_capture_frame(state, record, 2)
-        assert state.gui["cap_status"].content.startswith(f"Frame {int(record.frames[2])}:")
+        assert state.capture.status.content.startswith(f"Frame {int(record.frames[2])}:")
     finally:
         server.stop()
 
