@@ -632,12 +632,16 @@ most of a frame's and are drawn three times. Within it the same grid and texture
 same pixels; beyond it, a band of sky some 20 pixels high under the horizon of a 640x480
 view (2.5% of its pixels) where the floor ran on from 30 to 100 m."""
 
-BODY_SLICES = 20
-"""Slices around a sphere, capsule or cylinder as rendered (the model's 28): a 20-gon is
-within 1.2% of its circle's radius, a tenth of a pixel on a 10-pixel limb; the masks of
-86_01 differ from 28's in 0.4% of their area (IoU 0.996). Fewer triangles to shade."""
-BODY_STACKS = 10
+BODY_SLICES = 16
+"""Slices around a sphere, capsule or cylinder as rendered (the model's 28): a 16-gon is
+within 2% of its circle's radius, a fifth of a pixel on a 10-pixel limb; the masks of 86_01
+keep an IoU of at least 0.99 with 28's (``bench/make_session.py``). Fewer triangles to
+draw, in each of a frame's four passes (reflection, lit, shadow map, shadowed)."""
+BODY_STACKS = 8
 """Stacks along a sphere or a capsule's caps as rendered (the model's 16)."""
+
+SHADOW_MARGIN_DEG = 2.0
+"""Margin [deg] around the subject when the shadow map is fitted to it (:func:`_fit_shadow`)."""
 
 
 def _session_model(cameras: list[Camera], options: SessionOptions) -> Any:
@@ -668,13 +672,48 @@ def _session_model(cameras: list[Camera], options: SessionOptions) -> Any:
     return model
 
 
+def _fit_shadow(model: Any, options: SessionOptions, lo: npt.NDArray[np.float64],
+                hi: npt.NDArray[np.float64]) -> None:
+    """Narrow the fixed light's shadow map to the subject and shrink it as much, the same
+    texels a radian: fewer texels to clear and draw into for every frame.
+
+    MuJoCo maps a spot light's shadow over a square frustum of half-angle ``cutoff x
+    shadowscale`` (36 deg for this light). Only the subject casts shadows onto what the
+    cameras see of it (the floor is left out of the map, see :meth:`_Renderer._draw`), and a
+    point outside the frustum is lit, as it is when nothing lies between it and the light;
+    so a frustum that holds the subject's box over the whole motion (``lo``, ``hi`` (3,)
+    [m], world frame), with :data:`SHADOW_MARGIN_DEG`, casts the same shadows. Unchanged
+    for the other lights, or when the subject fills the frustum anyway."""
+    if options.light != "fixed" or not model.nlight:
+        return
+    light = np.asarray(FIXED_LIGHT_POS, dtype=np.float64)
+    axis = -light / np.linalg.norm(light)
+    corners = lo + (hi - lo) * _CUBE  # (8, 3) [m]
+    rays = corners - light
+    cos = np.clip(rays @ axis / np.linalg.norm(rays, axis=1), -1.0, 1.0)
+    need = float(np.degrees(np.arccos(cos.min()))) + SHADOW_MARGIN_DEG  # half-angle [deg]
+    cutoff = float(model.light_cutoff[0])
+    half = cutoff * float(model.vis.map.shadowscale)
+    if not 0.0 < need < half or half >= 80.0:  # MuJoCo caps the frustum at 160 deg
+        return
+    size = int(model.vis.quality.shadowsize)
+    # The same texels per unit of tan(angle) across the map.
+    new = int(np.ceil(size * np.tan(np.radians(need)) / np.tan(np.radians(half)) / 8) * 8)
+    model.vis.map.shadowscale = need / cutoff
+    model.vis.quality.shadowsize = max(new, 64)
+
+
 _WORKER: dict[str, Any] = {}
 """A render worker's model, progress queue and renderer (see :func:`_worker_init`)."""
 
 
-def _worker_init(cameras: list[Camera], options: SessionOptions, queue: Any) -> None:
+def _worker_init(cameras: list[Camera], options: SessionOptions,
+                 reach: tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]],
+                 queue: Any) -> None:
     # The model is built again here (a fifth of a second) rather than sent (12 MB).
-    _WORKER.update(model=_session_model(cameras, options), queue=queue, renderer=None)
+    model = _session_model(cameras, options)
+    _fit_shadow(model, options, *reach)
+    _WORKER.update(model=model, queue=queue, renderer=None)
 
 
 def _worker_render(job: _CameraJob) -> None:
@@ -685,10 +724,12 @@ def _worker_render(job: _CameraJob) -> None:
 
 
 def _render_cameras(model: Any, cameras: list[Camera], options: SessionOptions,
+                    reach: tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]],
                     jobs: list[_CameraJob], processes: int, done: Callable[[int], None]) -> None:
     """Run every job in this process and ``processes - 1`` worker processes (a camera at a
-    time each, one renderer each; a worker makes ``model`` again from ``cameras`` and
-    ``options``); ``done(k)`` after each k images.
+    time each, one renderer each; a worker makes ``model`` again from ``cameras``,
+    ``options`` and the subject's ``reach``, see :func:`_fit_shadow`); ``done(k)`` after
+    each k images.
 
     The workers take the jobs from the front of the list, this process from the back
     (those no worker has started), so this process renders too instead of waiting, and
@@ -741,7 +782,7 @@ def _render_cameras(model: Any, cameras: list[Camera], options: SessionOptions,
     ctx = multiprocessing.get_context("spawn")
     progress = ctx.Queue()
     with ProcessPoolExecutor(processes - 1, mp_context=ctx, initializer=_worker_init,
-                             initargs=(cameras, options, progress)) as pool:
+                             initargs=(cameras, options, reach, progress)) as pool:
         futures = [pool.submit(_worker_render, job) for job in jobs]
         pending = set(futures)
         renderer = None
@@ -819,8 +860,11 @@ def make_session(motion: Motion, out: str | os.PathLike[str], *, cameras: int = 
                         fovy_deg=fovy_deg)
     model = _session_model(cams, opt)
     report(0.0, f"retargeting {n} frames")
-    # Grounded without the stick, so a stick held low does not lift the subject.
-    qpos = humanoid_qpos(load_humanoid(options=opt, stick=False), motion, root_scale=opt.scale)
+    # Grounded without the stick, so a stick held low does not lift the subject; without
+    # one, the session's model is that subject (its cameras and floor do not move a joint),
+    # and a second compile (a fifth of a second) is saved.
+    subject = load_humanoid(options=opt, stick=False) if opt.holding else model
+    qpos = humanoid_qpos(subject, motion, root_scale=opt.scale)
     data = mujoco.MjData(model)
     body_geoms = np.flatnonzero(model.geom_bodyid > 0)
     stick = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, "stick")
@@ -866,7 +910,8 @@ def make_session(motion: Motion, out: str | os.PathLike[str], *, cameras: int = 
         report(count[0] / total, f"rendering {what}: {count[0]} of {total} images")
 
     report(0.0, f"rendering {what}")
-    _render_cameras(model, cams, opt, work, processes, done)
+    _fit_shadow(model, opt, lo, hi)
+    _render_cameras(model, cams, opt, (lo, hi), work, processes, done)
     report(1.0, "writing calibration and ground truth")
     write_calibration(cams, tmp / "calibration.toml")
     extra = {"stick_ends": stick_ends} if stick >= 0 else {}

@@ -344,3 +344,52 @@ def test_the_smaller_floor_changes_only_a_band_under_the_horizon():
         rows = np.flatnonzero((d > 2).any(axis=1))
         assert 0 < len(rows) and rows.max() - rows.min() < 15  # one band
         assert (d > 2).mean() < 0.05 and (d[rows.max() + 1:] <= 2).all()
+
+
+def test_the_shadow_map_fitted_to_the_subject_casts_the_same_shadows(motion_01):
+    """Narrowed to the subject's box (the same texels a radian), the fixed light's shadow
+    map is smaller and the frames are the same but for shadow edges a texel moves; the
+    other lights keep the model's map."""
+    from core.capture.synth import (
+        SessionOptions,
+        _fit_shadow,
+        _Renderer,
+        _session_model,
+        humanoid_qpos,
+        ring_cameras,
+    )
+
+    cams = ring_cameras(3, (160, 120))
+    models = [_session_model(cams, SessionOptions()) for _ in range(2)]
+    geoms = np.flatnonzero(models[0].geom_bodyid > 0)
+    qpos = humanoid_qpos(models[0], motion_01.frames(600, 640))
+    data = mujoco.MjData(models[0])
+    lo, hi = np.full(3, np.inf), np.full(3, -np.inf)
+    for q in qpos:
+        data.qpos[:] = q
+        mujoco.mj_forward(models[0], data)
+        pad = models[0].geom_rbound[geoms][:, None]
+        lo = np.minimum(lo, (data.geom_xpos[geoms] - pad).min(axis=0))
+        hi = np.maximum(hi, (data.geom_xpos[geoms] + pad).max(axis=0))
+    _fit_shadow(models[1], SessionOptions(), lo, hi)
+    assert models[1].vis.quality.shadowsize < models[0].vis.quality.shadowsize / 1.5
+    assert models[1].vis.map.shadowscale < models[0].vis.map.shadowscale
+    shadowless = _session_model(cams, SessionOptions(light="shadowless"))
+    _fit_shadow(shadowless, SessionOptions(light="shadowless"), lo, hi)
+    assert shadowless.vis.quality.shadowsize == models[0].vis.quality.shadowsize
+    frames = []
+    for model in models:
+        renderer = _Renderer(model)
+        try:
+            for c in cams:
+                renderer.use(c.name)
+                for t in (0, 39):
+                    data.qpos[:] = qpos[t]
+                    mujoco.mj_forward(model, data)
+                    frames.append(renderer.colour(data, c.size).astype(int))
+        finally:
+            renderer.close()
+    n = len(frames) // 2
+    d = np.array([np.abs(a - b).max(axis=2) for a, b in zip(frames[:n], frames[n:],
+                                                            strict=True)])
+    assert (d > 0).mean() < 0.005 and (d > 8).mean() < 0.003
