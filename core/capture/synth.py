@@ -634,15 +634,22 @@ view (2.5% of its pixels) where the floor ran on from 30 to 100 m."""
 
 BODY_SLICES = 16
 """Slices around a sphere, capsule or cylinder as rendered (the model's 28): a 16-gon is
-within 2% of its circle's radius, a fifth of a pixel on a 10-pixel limb; the masks of 86_01
-keep an IoU of at least 0.99 with 28's (``bench/make_session.py``). Fewer triangles to
-draw, in each of a frame's four passes (reflection, lit, shadow map, shadowed)."""
-BODY_STACKS = 8
-"""Stacks along a sphere or a capsule's caps as rendered (the model's 16)."""
+within 2% of its circle's radius, a fifth of a pixel on a 10-pixel limb. Fewer triangles
+to draw, in each of a frame's four passes (reflection, lit, shadow map, shadowed)."""
+BODY_STACKS = 10
+"""Stacks along a sphere or a capsule's caps as rendered (the model's 16). With 16 slices,
+the masks of 86_01 600:624 from 8 cameras keep an IoU of 0.991 at least (median 0.994)
+with the model's 28 x 16; 8 stacks would take the least to 0.989."""
 
-SHADOW_MARGIN_DEG = 2.0
+SHADOW_MARGIN_DEG = 1.0
 """Margin [deg] around the subject when the shadow map is fitted to it (:func:`_fit_shadow`)."""
-
+SHADOW_DENSITY = 0.5
+"""Texels a radian of the fitted shadow map, as a fraction of the model's (2048 over
+72 deg): a texel about 9 mm on the floor under the light, two camera pixels of a
+640 x 480 view at 3 m. Shadow edges move by a texel (0.14% of the frames' pixels of
+86_01 differ from 1.0, 0.1% by more than 8 grey levels); the masks do not change. Every
+frame clears and draws the whole map, the most of a window's cost: 1.0 keeps the model's
+sharpness, for a twelfth more time a frame."""
 
 def _session_model(cameras: list[Camera], options: SessionOptions) -> Any:
     """The model a session renders: the subject of ``options`` and a model camera for each
@@ -674,8 +681,9 @@ def _session_model(cameras: list[Camera], options: SessionOptions) -> Any:
 
 def _fit_shadow(model: Any, options: SessionOptions, lo: npt.NDArray[np.float64],
                 hi: npt.NDArray[np.float64]) -> None:
-    """Narrow the fixed light's shadow map to the subject and shrink it as much, the same
-    texels a radian: fewer texels to clear and draw into for every frame.
+    """Narrow the fixed light's shadow map to the subject and shrink it as much, at
+    :data:`SHADOW_DENSITY` of the model's texels a radian: fewer texels to clear and draw
+    into for every frame.
 
     MuJoCo maps a spot light's shadow over a square frustum of half-angle ``cutoff x
     shadowscale`` (36 deg for this light). Only the subject casts shadows onto what the
@@ -697,8 +705,9 @@ def _fit_shadow(model: Any, options: SessionOptions, lo: npt.NDArray[np.float64]
     if not 0.0 < need < half or half >= 80.0:  # MuJoCo caps the frustum at 160 deg
         return
     size = int(model.vis.quality.shadowsize)
-    # The same texels per unit of tan(angle) across the map.
-    new = int(np.ceil(size * np.tan(np.radians(need)) / np.tan(np.radians(half)) / 8) * 8)
+    # SHADOW_DENSITY of the model's texels per unit of tan(angle) across the map.
+    new = int(np.ceil(size * SHADOW_DENSITY * np.tan(np.radians(need))
+                      / np.tan(np.radians(half)) / 8) * 8)
     model.vis.map.shadowscale = need / cutoff
     model.vis.quality.shadowsize = max(new, 64)
 

@@ -347,9 +347,9 @@ def test_the_smaller_floor_changes_only_a_band_under_the_horizon():
 
 
 def test_the_shadow_map_fitted_to_the_subject_casts_the_same_shadows(motion_01):
-    """Narrowed to the subject's box (the same texels a radian), the fixed light's shadow
-    map is smaller and the frames are the same but for shadow edges a texel moves; the
-    other lights keep the model's map."""
+    """Narrowed to the subject's box (SHADOW_DENSITY of the texels a radian), the fixed
+    light's shadow map is smaller and the frames are the same but for shadow edges a texel
+    moves; the other lights keep the model's map."""
     from core.capture.synth import (
         SessionOptions,
         _fit_shadow,
