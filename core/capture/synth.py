@@ -632,14 +632,16 @@ most of a frame's and are drawn three times. Within it the same grid and texture
 same pixels; beyond it, a band of sky some 20 pixels high under the horizon of a 640x480
 view (2.5% of its pixels) where the floor ran on from 30 to 100 m."""
 
-BODY_SLICES = 16
-"""Slices around a sphere, capsule or cylinder as rendered (the model's 28): a 16-gon is
-within 2% of its circle's radius, a fifth of a pixel on a 10-pixel limb. Fewer triangles
-to draw, in each of a frame's four passes (reflection, lit, shadow map, shadowed)."""
+BODY_SLICES = 18
+"""Slices around a sphere, capsule or cylinder as rendered (the model's 28): an 18-gon is
+within 1.5% of its circle's radius, a seventh of a pixel on a 10-pixel limb. Fewer triangles
+to draw, in each of a frame's four passes (reflection, lit, shadow map, shadowed). (16
+kept the masks' IoU but moved the tiny test session's capture, 160 x 120 images, past its
+bound: tests/core/capture/test_pipeline.py.)"""
 BODY_STACKS = 10
-"""Stacks along a sphere or a capsule's caps as rendered (the model's 16). With 16 slices,
-the masks of 86_01 600:624 from 8 cameras keep an IoU of 0.991 at least (median 0.994)
-with the model's 28 x 16; 8 stacks would take the least to 0.989."""
+"""Stacks along a sphere or a capsule's caps as rendered (the model's 16). The masks of
+86_01 600:624 from 8 cameras keep an IoU of 0.99 at least with the model's 28 x 16
+(``bench/make_session.py``); 8 stacks took the least to 0.989."""
 
 SHADOW_MARGIN_DEG = 1.0
 """Margin [deg] around the subject when the shadow map is fitted to it (:func:`_fit_shadow`)."""
