@@ -14,7 +14,7 @@ from scipy.sparse.csgraph import connected_components
 from core.errors import DataError
 from core.manifold import knn
 from core.motion import Motion
-from core.parallel import Executor, current, using
+from core.parallel import Executor, current, run_all, using
 from core.params import DeriveParams
 from core.vocab.behaviors import (
     ENTRY_S,
@@ -190,14 +190,17 @@ def collection_window_behaviors(features: np.ndarray, bounds: np.ndarray, fps: f
     seg = np.zeros(len(bounds), dtype=np.int64)
     frames = np.full(len(features), -1, dtype=np.int64)
     offset = 0
-    for i, f in enumerate(files):
-        mine = seg_file == i
-        if not mine.any():
-            continue  # a file too short for a segment has no behaviour
-        r = window_behaviors(features[f.start:f.stop], bounds[mine] - f.start, fps,
-                             width_s=width_s, n_components=n_components,
-                             primitives=None if primitives is None else primitives[mine],
-                             weights=weights, **kw)
+    # A file too short for a segment has no behaviour.
+    used = [i for i in range(len(files)) if (seg_file == i).any()]
+    tasks = [(features[files[i].start:files[i].stop], bounds[seg_file == i] - files[i].start,
+              fps, None if primitives is None else primitives[seg_file == i],
+              dict(kw, width_s=width_s, n_components=n_components, weights=weights))
+             for i in used]
+    pool = current()  # each file's behaviours are its own: a task each, on a cluster
+    found = run_all(pool, _file_window_behaviors, tasks) if pool is not None else \
+        [_file_window_behaviors(*t) for t in tasks]
+    for i, r in zip(used, found, strict=True):
+        f, mine = files[i], seg_file == i
         seg[mine] = r.segment_labels + offset
         frames[f.start:f.stop] = np.where(r.frame_labels >= 0, r.frame_labels + offset, -1)
         offset += int(max(r.segment_labels.max(), r.frame_labels.max())) + 1
@@ -215,6 +218,13 @@ def collection_window_behaviors(features: np.ndarray, bounds: np.ndarray, fps: f
     emb = (u * sv)[:, :n_components]
     emb = np.pad(emb, ((0, 0), (0, n_components - emb.shape[1])))
     return BehaviorResult(seg_r, frames, emb, ())
+
+
+def _file_window_behaviors(features: np.ndarray, bounds: np.ndarray, fps: float,
+                           primitives: np.ndarray | None, kw: dict[str, Any]
+                           ) -> BehaviorResult:
+    """:func:`window_behaviors` of one file of a collection (a task of its own)."""
+    return window_behaviors(features, bounds, fps, primitives=primitives, **kw)
 
 
 class VocabularyLearner:
@@ -472,16 +482,23 @@ def within_file_scale(points: np.ndarray, breaks: np.ndarray) -> float:
 def _segment_files(segmenter: Segmenter, motion: Motion, files: Sequence[SourceFile]
                    ) -> Segmentation:
     """Each file of a collection segmented on its own, the bounds in the concatenation."""
-    out, methods = [], []
-    for f in files:
-        try:
-            seg = segmenter.fit(motion.frames(f.start, f.stop)).segmentation_
-        except DataError as e:
-            raise DataError(f"{f.name}: {e}") from None
-        out.append(seg.bounds + f.start)
-        methods.append(seg.method)
+    tasks = [(segmenter, motion.frames(f.start, f.stop), f.name) for f in files]
+    pool = current()  # each file is segmented on its own: a task each, on a cluster
+    segs = run_all(pool, _segment_file, tasks) if pool is not None else \
+        [_segment_file(*t) for t in tasks]
+    out = [seg.bounds + f.start for seg, f in zip(segs, files, strict=True)]
+    methods = [seg.method for seg in segs]
     method = methods[0] if len(set(methods)) == 1 else "+".join(dict.fromkeys(methods))
     return Segmentation(np.concatenate(out, axis=0), method)
+
+
+def _segment_file(segmenter: Segmenter, part: Motion, name: str) -> Segmentation:
+    """One file of a collection segmented (a task of its own); errors name the file."""
+    try:
+        seg: Segmentation = segmenter.fit(part).segmentation_
+    except DataError as e:
+        raise DataError(f"{name}: {e}") from None
+    return seg
 
 
 def learner_from_params(params: Mapping[str, Any], *, n_jobs: int = 1) -> VocabularyLearner:

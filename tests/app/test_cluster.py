@@ -180,3 +180,92 @@ def test_capture_job_runs_on_the_cluster(cluster, tmp_path, tiny_session):
         done = c.app.state.jobs.wait(job, timeout=300)
     assert done["state"] == "done", done
     assert done["result"]["frames"] == 4
+
+
+class _Recording:
+    """An executor that runs on ``inner`` and records the functions submitted."""
+
+    def __init__(self, inner):
+        self.inner = inner
+        self.names = []
+
+    def submit(self, fn, *args):
+        self.names.append(fn.__name__)
+        return self.inner.submit(fn, *args)
+
+
+@pytest.mark.cluster
+def test_collection_on_the_cluster_is_the_local_one_bit_for_bit_file_by_file(
+        cluster, motion_01, motion_09):
+    from core.vocab.collection import derive_collection
+
+    names = ["86_01", "86_09"]
+    here = derive_collection([motion_01, motion_09], names=names)
+    ex = _Recording(cluster.executor)
+    there = derive_collection([motion_01, motion_09], names=names, executor=ex)
+    # Each file's segmentation and windowed behaviours are a task of their own.
+    assert ex.names.count("_segment_file") == 2
+    assert ex.names.count("_file_window_behaviors") == 2
+    a, b = here.vocabulary, there.vocabulary
+    assert here.segmentation.method == there.segmentation.method
+    for field in ("bounds", "embedding", "primitive_labels", "behavior_labels",
+                  "frame_behaviors", "behavior_embedding"):
+        assert np.array_equal(getattr(a, field), getattr(b, field)), field
+    assert a.files == b.files
+
+
+@pytest.mark.cluster
+def test_a_file_that_cannot_be_segmented_on_the_cluster_is_named(cluster, motion_01):
+    from core.errors import DataError
+    from core.vocab.collection import derive_collection
+
+    with pytest.raises(DataError, match=r"^short: the motion has 20 frames .* segmentation "
+                                        r"needs at least"):
+        derive_collection([motion_01, motion_01.frames(0, 20)], names=["86_01", "short"],
+                          executor=cluster.executor)
+
+
+@pytest.mark.cluster
+def test_a_scheduler_without_workers_fails_the_job_clearly(monkeypatch, tmp_path):
+    distributed = pytest.importorskip("distributed")
+    import app.cluster
+    from app.services.tasks import run_job
+
+    monkeypatch.setattr(app.cluster, "WORKERS_S", 1.0)
+    with distributed.LocalCluster(n_workers=0, dashboard_address=":0") as empty:
+        box = _Box()
+        t = time.monotonic()
+        run_job("derive", str(tmp_path), {}, box, background=False,
+                cluster=empty.scheduler_address)
+        assert time.monotonic() - t < 30
+    kind, message = box.msgs[-1][:2]
+    assert kind == "error"
+    assert message == (f"the Dask scheduler at {empty.scheduler_address} has no workers "
+                       f"(none joined in 1 s); start some (dask worker "
+                       f"{empty.scheduler_address}), or use --cluster local:N.")
+
+
+class _Box:
+    def __init__(self):
+        self.msgs = []
+
+    def put(self, msg):
+        self.msgs.append(msg)
+
+
+@pytest.mark.cluster
+def test_a_cluster_job_reports_tasks_done_of_total(cluster, tmp_path, tiny_session):
+    import shutil
+
+    from app.services.tasks import run_job
+
+    shutil.copytree(tiny_session, tmp_path / "capture")
+    (tmp_path / "inputs").mkdir()
+    (tmp_path / "capture_out").mkdir()
+    box = _Box()
+    run_job("capture", str(tmp_path), {"resolution": RESOLUTION}, box, background=False,
+            cluster=cluster.address)
+    assert box.msgs[-1][0] == "done", box.msgs[-1]
+    counts = [m[2].rsplit(": ", 1)[1] for m in box.msgs
+              if m[0] == "progress" and m[2].endswith(" tasks")]
+    assert counts == ["1/4 tasks", "2/4 tasks", "3/4 tasks", "4/4 tasks"]
