@@ -9,23 +9,30 @@ functions whose arguments and results pickle, and each piece is computed exactly
 serial path computes it, so results are identical bit for bit whoever runs them.
 
 A call deep inside a use case finds the executor its caller chose with :func:`current`,
-set for a block by :func:`using`, so learners need no executor parameter of their own.
+set for a block by :func:`using`, so learners need no executor parameter of their own;
+likewise a job that shows how many of its tasks are done sets :func:`counting` once.
 """
 
 from __future__ import annotations
 
 import threading
 from collections.abc import Callable, Iterable, Iterator, Sequence
-from concurrent.futures import Executor, Future
+from concurrent.futures import Executor, Future, as_completed
 from contextlib import contextmanager
 from contextvars import ContextVar
 from typing import Any, TypeVar
 
-__all__ = ["Executor", "current", "using", "run_all", "cached", "blocks"]
+__all__ = ["Executor", "current", "using", "counting", "Ticks", "run_all", "cached",
+           "blocks"]
 
 T = TypeVar("T")
 
 _CURRENT: ContextVar[Executor | None] = ContextVar("p2v_executor", default=None)
+
+Ticks = Callable[[int, int], None]
+"""Called with the tasks of a :func:`run_all` done so far and its number of tasks."""
+
+_TICKS: ContextVar[Ticks | None] = ContextVar("p2v_ticks", default=None)
 
 
 def current() -> Executor | None:
@@ -43,26 +50,49 @@ def using(executor: Executor | None) -> Iterator[Executor | None]:
         _CURRENT.reset(token)
 
 
+@contextmanager
+def counting(ticks: Ticks | None) -> Iterator[Ticks | None]:
+    """Call ``ticks(done, total)`` in the block each time a task of a :func:`run_all`
+    finishes, in the thread that called it (a job's "12/48 tasks")."""
+    token = _TICKS.set(ticks)
+    try:
+        yield ticks
+    finally:
+        _TICKS.reset(token)
+
+
 def run_all(executor: Executor, fn: Callable[..., T], args: Iterable[Sequence[Any]],
             on_result: Callable[[int, T], None] | None = None) -> list[T]:
     """``[fn(*a) for a in args]`` with every call submitted to ``executor`` at once.
 
     Results come back in the order of ``args``; ``on_result(i, result)`` is called for each
-    in that order, as soon as it and those before it are done (progress). When a call
+    in that order, as soon as it and those before it are done (progress). The ticks of
+    :func:`counting` are called as each task finishes, in whatever order. When a call
     fails, the calls not started yet are cancelled and its exception is raised.
     """
     futures: list[Future[T]] = [executor.submit(fn, *a) for a in args]
-    out: list[T] = []
+    at = {fut: i for i, fut in enumerate(futures)}
+    ticks = _TICKS.get()
+    out: list[T | None] = [None] * len(futures)
+    ready = [False] * len(futures)
+    given = 0  # results passed to on_result: the first ``given`` in order
+    ok = False
     try:
-        for i, fut in enumerate(futures):
-            res = fut.result()
-            out.append(res)
-            if on_result is not None:
-                on_result(i, res)
+        for done, fut in enumerate(as_completed(futures), 1):
+            i = at[fut]
+            out[i], ready[i] = fut.result(), True
+            if ticks is not None:
+                ticks(done, len(futures))
+            while given < len(futures) and ready[given]:
+                if on_result is not None:
+                    on_result(given, out[given])  # type: ignore[arg-type]
+                given += 1
+        ok = True
     finally:
-        for fut in futures[len(out):]:
-            fut.cancel()
-    return out
+        if not ok:
+            for fut in futures:
+                fut.cancel()
+    return out  # type: ignore[return-value]
 
 
 def blocks(n: int, size: int) -> list[tuple[int, int]]:

@@ -133,19 +133,29 @@ def run_job(kind: str, folder: str, options: dict[str, Any], queue, *,
     """Run one job, sending ("progress", f, msg), ("done", result) or ("error", msg, tb).
 
     ``cluster``: a Dask scheduler's address (or ``local:N``) the job's frames and blocks
-    run on (:mod:`app.cluster`); None runs them here."""
+    run on (:mod:`app.cluster`); None runs them here. On a cluster the progress message
+    says how many of the step's tasks are done ("segmenting: 3/4 tasks")."""
     if background:
         _be_a_background_process()
 
+    last: list[Any] = [0.0, "starting"]  # the step's progress, which tasks counts add to
+
     def send(*msg: Any) -> None:
+        if msg[0] == "progress":
+            last[:] = msg[1:3]
         queue.put(msg)
+
+    def ticks(done: int, total: int) -> None:
+        queue.put(("progress", last[0], f"{last[1]}: {done}/{total} tasks"))
 
     try:
         from app.cluster import cluster_executor
+        from core.parallel import counting
 
         if kind not in ("derive", "capture"):
             raise ValueError(f"unknown job kind {kind!r}")
-        with cluster_executor(cluster) as executor:
+        with cluster_executor(cluster) as executor, \
+                counting(ticks if executor is not None else None):
             run = _derive if kind == "derive" else _capture
             result = run(Path(folder), options, send, executor)
         send("done", result)

@@ -14,7 +14,7 @@ import pytest
 import scipy.sparse as sp
 
 from core.manifold import geodesic_distances, knn
-from core.parallel import blocks, cached, current, run_all, using
+from core.parallel import blocks, cached, counting, current, run_all, using
 from core.vocab.distance import boundary_shifts, segment_distances
 
 
@@ -37,6 +37,31 @@ def test_run_all_keeps_the_order_and_reports_each_result_in_turn():
                                                                (0.1, "c")],
                       on_result=lambda i, r: seen.append((i, r)))
     assert out == ["a", "b", "c"] and seen == [(0, "a"), (1, "b"), (2, "c")]
+
+
+def test_counting_ticks_as_each_task_finishes_not_in_order_of_the_calls():
+    ticks, seen = [], []
+    release = threading.Event()
+
+    def work(i):
+        if i == 0:
+            release.wait(5)  # the first call finishes last
+        return i
+
+    def tick(done, total):
+        ticks.append((done, total, list(seen)))
+        if done == 2:
+            release.set()
+
+    with ThreadPoolExecutor(3) as ex, counting(tick):
+        out = run_all(ex, work, [(0,), (1,), (2,)], on_result=lambda i, r: seen.append(i))
+    # Two ticks before any result could be reported in order; the third with it.
+    assert out == [0, 1, 2]
+    assert [(d, t) for d, t, _ in ticks] == [(1, 3), (2, 3), (3, 3)]
+    assert ticks[1][2] == [] and seen == [0, 1, 2]
+    with ThreadPoolExecutor(1) as ex:  # outside the block: no ticks
+        run_all(ex, abs, [(-1,)])
+    assert len(ticks) == 3
 
 
 def test_run_all_raises_the_first_failure_and_cancels_what_has_not_started():
