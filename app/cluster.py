@@ -41,6 +41,10 @@ other machines take it from the environment of ``dask worker``:
 CONNECT_S = 10.0
 """Seconds to reach a scheduler before giving up."""
 
+WORKERS_S = 60.0
+"""Seconds a job waits for a scheduler that has no workers to get one before it fails
+(workers that are still starting join within a few seconds)."""
+
 INSTALL_HINT = "install the cluster extra: pip install -e '.[cluster]'"
 
 _ADDRESS = re.compile(r"^(tcp|tls|inproc|ucx)://[^\s/]+$")
@@ -141,6 +145,14 @@ class Cluster:
                                "it (dask scheduler) and its workers (dask worker "
                                f"{self.spec}), or use --cluster local:N.") from e
         self._address = str(self.client.scheduler.address)  # kept: the client may lose it
+        try:  # tasks on a scheduler without workers would wait for ever
+            self.client.wait_for_workers(1, timeout=WORKERS_S)
+        except TimeoutError as e:
+            address = self._address
+            self.close()
+            raise ClusterError(f"the Dask scheduler at {address} has no workers (none "
+                               f"joined in {WORKERS_S:g} s); start some (dask worker "
+                               f"{address}), or use --cluster local:N.") from e
         self.executor = self.client.get_executor(retries=RETRIES, pure=False)
         return self
 
