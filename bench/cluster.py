@@ -5,9 +5,10 @@ process gives without a cluster.
 
 - capture: 86_01 rendered by :func:`core.capture.synth.make_session` (8 cameras, 640x480,
   every 3rd frame, 40 fps; cached in ``bench/.cache/cluster/``), 300 frames at 128^3;
-- derive: 86_01 and 86_09 concatenated (9373 frames at 120 fps), default parameters.
-  (A collection derivation, one vocabulary over several files, fans out per motion as
-  well once it lands; this is today's single-motion derivation on their concatenation.)
+- derive: a collection derivation (one vocabulary over several files, as
+  bench/collection.py builds it): 86_01, 86_09 and the first ``--routines`` generated AMC
+  routines of bench/suite, default parameters. Each file's segmentation and windowed
+  behaviours are tasks of their own, beside the blocks of segment distances and geodesics.
 
 Workers have one thread each (and one BLAS thread, Dask's default); this process is held
 to one BLAS thread too, so "local" is the same work on one core. The machine's load
@@ -15,7 +16,8 @@ average is printed before and after: on a shared machine the ratio is only as go
 the quiet it had, and the "busy" columns (CPU seconds per wall second) say how many cores
 the runs actually got.
 
-Run: MUJOCO_GL=egl python bench/cluster.py [--runs 3] [--frames 300] [--only capture,derive]
+Run: MUJOCO_GL=egl python bench/cluster.py [--runs 3] [--frames 300] [--routines 2]
+     [--only capture,derive]
      (needs pip install -e '.[cluster]')
 """
 
@@ -28,7 +30,6 @@ for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
 os.environ.setdefault("MUJOCO_GL", "egl")
 
 import argparse
-import dataclasses
 import importlib
 import statistics
 import sys
@@ -66,14 +67,26 @@ def capture_task(frames: int) -> Callable[[object], object]:
     return run
 
 
-def derive_task() -> Callable[[object], object]:
-    from core.vocab.derive import derive
+def collection(routines: int) -> tuple[list[object], list[str]]:
+    """The motions and names of the collection: 86_01, 86_09 and generated routines."""
+    names = ["86_01", "86_09"]
+    motions = [load_trial(n) for n in names]
+    if routines:
+        from bench.suite import build_suite
 
-    a, b = load_trial("86_01"), load_trial("86_09")
-    motion = dataclasses.replace(a, values=np.concatenate([a.values, b.values]))
+        for trial in build_suite(groups=["routines-amc"])[:routines]:
+            names.append(trial.name)
+            motions.append(trial.motion())
+    return motions, names
+
+
+def derive_task(routines: int) -> Callable[[object], object]:
+    from core.vocab.collection import derive_collection
+
+    motions, names = collection(routines)
 
     def run(executor: object) -> object:
-        return derive(motion, executor=executor)
+        return derive_collection(motions, names=names, executor=executor)
 
     return run
 
@@ -85,11 +98,12 @@ def same(kind: str, a: object, b: object) -> bool:
                     and np.array_equal(a.positions, b.positions) and a.status == b.status
                     and np.array_equal(a.fitted, b.fitted))
     va, vb = a.vocabulary, b.vocabulary
-    return bool(np.array_equal(va.bounds, vb.bounds)
+    return bool(va.files == vb.files and np.array_equal(va.bounds, vb.bounds)
                 and np.array_equal(va.embedding, vb.embedding)
                 and np.array_equal(va.primitive_labels, vb.primitive_labels)
                 and np.array_equal(va.behavior_labels, vb.behavior_labels)
-                and np.array_equal(va.frame_behaviors, vb.frame_behaviors))
+                and np.array_equal(va.frame_behaviors, vb.frame_behaviors)
+                and np.array_equal(va.behavior_embedding, vb.behavior_embedding))
 
 
 def timed(fn: Callable[[], object]) -> tuple[float, object]:
@@ -120,19 +134,22 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--runs", type=int, default=3, help="runs per cluster size (median)")
     ap.add_argument("--frames", type=int, default=300, help="frames of the capture")
+    ap.add_argument("--routines", type=int, default=2,
+                    help="generated AMC routines of bench/suite in the collection")
     ap.add_argument("--only", default="capture,derive", help="capture, derive or both")
     args = ap.parse_args()
     from app.cluster import Cluster
 
     kinds = [k for k in args.only.split(",") if k]
-    tasks = {"capture": lambda: capture_task(args.frames), "derive": derive_task}
+    tasks = {"capture": lambda: capture_task(args.frames),
+             "derive": lambda: derive_task(args.routines)}
     print(f"load average before: {load()} (1, 5, 15 min) on {os.cpu_count()} cores",
           flush=True)
     rows = []
     with Cluster("local:1") as one, Cluster("local:2") as two:
         for c in (one, two):  # workers import p2v before the clock starts
             c.client.run(importlib.import_module, "core.capture.pipeline")
-            c.client.run(importlib.import_module, "core.vocab.derive")
+            c.client.run(importlib.import_module, "core.vocab.collection")
         for kind in kinds:
             run = tasks[kind]()
             t_local, ref = timed(lambda run=run: run(None))
@@ -152,7 +169,7 @@ def main() -> None:
                           f"{busy[n][-1]:.2f} cores busy", flush=True)
             m1, m2 = statistics.median(times[1]), statistics.median(times[2])
             what = f"capture {args.frames} frames" if kind == "capture" else \
-                "derive 86_01+86_09"
+                f"collection 86_01+86_09+{args.routines} routines"
             rows.append([what, t_local, m1, m2, m1 / m2, f">= {TARGET}",
                          statistics.median(busy[1]), statistics.median(busy[2]),
                          "yes" if ok[1] and ok[2] else "NO"])
