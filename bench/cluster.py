@@ -165,8 +165,10 @@ def main() -> None:
                     busy[n].append((cpu_now(c) - cpu) / t)
                     times[n].append(t)
                     ok[n] = ok[n] and same(kind, ref, out)
+                    steps = ", ".join(f"{k} {v:.1f}" for k, v in out.timings.items()
+                                      if k != "total")
                     print(f"{kind}: run {r + 1}, {n} worker(s) {t:.1f} s, "
-                          f"{busy[n][-1]:.2f} cores busy", flush=True)
+                          f"{busy[n][-1]:.2f} cores busy ({steps})", flush=True)
             m1, m2 = statistics.median(times[1]), statistics.median(times[2])
             what = f"capture {args.frames} frames" if kind == "capture" else \
                 f"collection 86_01+86_09+{args.routines} routines"

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from collections import Counter
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -160,18 +160,35 @@ class Skeleton:
         rot = np.empty((n_frames, self.n_joints, 3, 3))
         trans = np.broadcast_to(self.offsets, (n_frames, self.n_joints, 3)).copy()
         for j, name in enumerate(self.names):
-            order = self.rotation_orders[j]
-            if order:
-                angles = np.stack([get(f"{name}.r{a.lower()}") for a in order], axis=1)
-                m = Rotation.from_euler(order, angles).as_matrix()  # (T, 3, 3)
-                c = self.axes[j]
-                rot[:, j] = c @ m @ c.T
-            else:
-                rot[:, j] = np.eye(3)
+            rot[:, j] = self._rotation(j, get, n_frames)
             for k, d in enumerate(TRANSLATION_DOFS):
                 if d in self.channels[j]:
                     trans[:, j, k] += get(f"{name}.{d}")
         return rot, trans
+
+    def local_rotation(self, values: npt.ArrayLike, channels: Sequence[str], joint: int = 0
+                       ) -> npt.NDArray[np.float64]:
+        """(T, 3, 3) ``R_parent_joint`` of one joint, as :meth:`local_transforms` gives it
+        (the root's tilt needs no other joint's)."""
+        vals = np.asarray(values, dtype=np.float64).reshape(-1, len(channels))
+        col = {c: i for i, c in enumerate(channels)}
+
+        def get(name: str) -> npt.NDArray[np.float64]:
+            i = col.get(name)
+            return vals[:, i] if i is not None else np.zeros(len(vals))
+
+        return self._rotation(joint, get, len(vals))
+
+    def _rotation(self, j: int, get: Callable[[str], npt.NDArray[np.float64]],
+                  n_frames: int) -> npt.NDArray[np.float64]:
+        order = self.rotation_orders[j]
+        if not order:
+            return np.broadcast_to(np.eye(3), (n_frames, 3, 3))
+        angles = np.stack([get(f"{self.names[j]}.r{a.lower()}") for a in order], axis=1)
+        m = Rotation.from_euler(order, angles).as_matrix()  # (T, 3, 3)
+        c = self.axes[j]
+        ret: npt.NDArray[np.float64] = c @ m @ c.T
+        return ret
 
     def forward_kinematics(self, values: npt.ArrayLike, channels: Sequence[str],
                            *, return_rotations: bool = False) -> Any:

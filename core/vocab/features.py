@@ -96,8 +96,7 @@ def _root_tilt(motion: Motion, up: str | None = None) -> npt.NDArray[np.float64]
     sk = motion.skeleton
     if sk is None or not sk.rotation_orders[0]:
         return None
-    rot, _ = sk.local_transforms(motion.values, motion.channels)
-    r = Rotation.from_matrix(rot[:, 0])
+    r = Rotation.from_matrix(sk.local_rotation(motion.values, motion.channels, 0))
     # Intrinsic, e.g. Y-X-Z for y-up: heading about the up axis first, then pitch and roll.
     ypr = r.as_euler(TILT_ORDERS[up or up_axis(motion)])
     ret: npt.NDArray[np.float64] | None = ypr[:, 1:]

@@ -69,3 +69,16 @@ def test_bad_parents_are_refused():
 def test_unknown_joint_lists_the_available_ones():
     with pytest.raises(DataError, match=r"Joint 'elbow' not in skeleton. Available: \['root'"):
         arm().index("elbow")
+
+
+@settings(max_examples=30, deadline=None)
+@given(st.lists(st.floats(-3, 3), min_size=14, max_size=14))
+def test_one_joints_local_rotation_is_local_transforms_bit_for_bit(vals):
+    sk = arm()
+    values = np.array(vals).reshape(2, 7)
+    rot, _ = sk.local_transforms(values, sk.channel_names())
+    for j in range(3):  # ZYX, one axis, none
+        assert np.array_equal(sk.local_rotation(values, sk.channel_names(), j), rot[:, j])
+    # A channel it lacks counts as 0, as in local_transforms.
+    assert np.array_equal(sk.local_rotation(values[:, :6], sk.channel_names()[:6], 1),
+                          np.broadcast_to(np.eye(3), (2, 3, 3)))
