@@ -64,6 +64,10 @@ class ForwardModels:
             proposal against the recent motion (0: the proposal alone).
         correction_horizon: steps ahead with coefficients of their own (further steps
             follow the proposal).
+        chain: a prediction from observed motion that runs past the end of its recorded
+            instance's run of segments goes on into the next primitive
+            (:func:`~core.vocab.synthesis.continuation_jumps`); False: it holds the last
+            posture.
         random_state: seed of the sampling.
 
     Attributes:
@@ -93,6 +97,7 @@ class ForwardModels:
         "match_velocity": [Interval("real", 0.0, None)],
         "correction_folds": [Interval("int", 0, 0), Interval("int", 2, None)],
         "correction_horizon": [Interval("int", 1, None)],
+        "chain": [bool],
         "random_state": [None, Interval("int", 0, None)],
     }
 
@@ -100,7 +105,7 @@ class ForwardModels:
                  max_dims: int = 3, window: int = 10, pull: float = 0.2, history: int = 3,
                  match_neighbors: int = 8, match_velocity: float = 1 / 6,
                  correction_folds: int = 4, correction_horizon: int = 10,
-                 random_state: int | None = 0) -> None:
+                 chain: bool = True, random_state: int | None = 0) -> None:
         self.n_samples = n_samples
         self.n_neighbors = n_neighbors
         self.n_components = n_components
@@ -112,6 +117,7 @@ class ForwardModels:
         self.match_velocity = match_velocity
         self.correction_folds = correction_folds
         self.correction_horizon = correction_horizon
+        self.chain = chain
         self.random_state = random_state
 
     def get_params(self) -> dict[str, Any]:
@@ -143,7 +149,8 @@ class ForwardModels:
         return build_primitive_models(
             self.vocabulary_, use, self.projection_, np.random.default_rng(self.random_state),
             n_samples=self.n_samples, n_neighbors=self.n_neighbors, max_dims=self.max_dims,
-            match_velocity=self.match_velocity, match_neighbors=self.match_neighbors)
+            match_velocity=self.match_velocity, match_neighbors=self.match_neighbors,
+            chain=self.chain)
 
     def _model(self, primitive: int) -> PrimitiveModel:
         check_is_fitted(self, "models_")

@@ -67,16 +67,25 @@ class InstanceMatcher:
     n_neighbors: int
     trees: tuple[cKDTree, ...]
     """One tree per limb over (posture, velocity_scale * velocity) of :attr:`frames`."""
+    ends: npt.NDArray[np.bool_] | None = None
+    """(T,) the last frames of the runs of allowed frames (with :attr:`jump`)."""
+    jump: npt.NDArray[np.int64] | None = None
+    """(T,) for the last frame of a run of allowed frames, the frame a continuation goes
+    on from (the entry of the instance recorded next, or of the likely next primitive's;
+    its displacements are added from there on), -1 elsewhere; None: a continuation holds
+    its last posture at :attr:`stop`."""
 
     @classmethod
     def build(cls, values: npt.ArrayLike, candidates: npt.ArrayLike, allowed: npt.ArrayLike,
-              limbs: Sequence[npt.ArrayLike], velocity_scale: float, n_neighbors: int
-              ) -> InstanceMatcher:
+              limbs: Sequence[npt.ArrayLike], velocity_scale: float, n_neighbors: int,
+              jump: npt.ArrayLike | None = None) -> InstanceMatcher:
         """Args:
             values: (T, d) recorded motion, radians.
             candidates: (T,) bool, frames of the primitive's instances.
             allowed: (T,) bool, frames the model may read (candidates among them).
             limbs: channel index groups covering every channel once.
+            jump: (T,) int64, see :attr:`jump`: at the end of a run of allowed frames, an
+                allowed frame whose next frame is allowed too, or -1.
         """
         v = np.asarray(values, dtype=np.float64)
         cand = np.asarray(candidates, dtype=bool)
@@ -98,7 +107,39 @@ class InstanceMatcher:
         vel = v[frames] - v[frames - 1]
         trees = tuple(cKDTree(np.concatenate([v[frames][:, g], velocity_scale * vel[:, g]],
                                              axis=1)) for g in groups)
-        return cls(v, frames, stop, groups, float(velocity_scale), int(n_neighbors), trees)
+        jumps, ends = None, None
+        if jump is not None:
+            jumps = np.asarray(jump, dtype=np.int64)
+            ends = ok & ~np.r_[ok[1:], False]
+            target = np.clip(jumps, 0, len(v) - 2)
+            valid = (jumps < 0) | ((jumps < len(v) - 1) & ends & ok[target] & ok[target + 1])
+            if jumps.shape != (len(v),) or not valid.all():
+                raise DataError("a matcher's jumps are (T,) frames, -1 except at the end of "
+                                "a run of allowed frames, each to an allowed frame followed "
+                                "by an allowed one.")
+        return cls(v, frames, stop, groups, float(velocity_scale), int(n_neighbors), trees,
+                   ends, jumps)
+
+    def _steps(self, start: npt.NDArray[np.int64], horizon: int
+               ) -> tuple[npt.NDArray[np.int64], npt.NDArray[np.int64]]:
+        """(k, horizon) frames each step of a continuation from ``start`` (k,) goes from
+        and to: along the recording, through :attr:`jump` at the end of a run, and
+        standing still (from = to) at an end without one."""
+        if self.jump is None or self.ends is None:
+            raise DataError("this matcher has no jumps: a continuation stops at its run's "
+                            "end.")
+        ok_end, jump = self.ends, self.jump
+        src = np.empty((len(start), horizon), dtype=np.int64)
+        dst = np.empty_like(src)
+        cur = start.copy()
+        for h in range(horizon):
+            at_end = ok_end[cur]
+            j = jump[cur]
+            a = np.where(at_end & (j >= 0), j, cur)
+            b = np.where(at_end & (j < 0), cur, a + 1)
+            src[:, h], dst[:, h] = a, b
+            cur = b
+        return src, dst
 
     def __call__(self, posture: npt.ArrayLike, previous: npt.ArrayLike, horizon: int
                  ) -> npt.NDArray[np.float64]:
@@ -114,7 +155,13 @@ class InstanceMatcher:
             dist, i = tree.query(np.concatenate([x[g], self.velocity_scale * vel[g]]), k=k)
             dist, i = np.atleast_1d(dist), np.atleast_1d(i)
             w = 1.0 / (dist + 1e-9)
-            rows = np.minimum(self.frames[i][:, None] + ahead, self.stop[i][:, None])
-            seg = self.values[rows[..., None], g]  # (k, horizon + 1, c)
-            out[:, g] = np.einsum("k,khc->hc", w / w.sum(), seg[:, 1:] - seg[:, :1])
+            if self.jump is None or (self.frames[i] + horizon <= self.stop[i]).all():
+                rows = np.minimum(self.frames[i][:, None] + ahead, self.stop[i][:, None])
+                seg = self.values[rows[..., None], g]  # (k, horizon + 1, c)
+                disp = seg[:, 1:] - seg[:, :1]
+            else:
+                src, dst = self._steps(self.frames[i], horizon)
+                disp = np.cumsum(self.values[dst[..., None], g]
+                                 - self.values[src[..., None], g], axis=1)
+            out[:, g] = np.einsum("k,khc->hc", w / w.sum(), disp)
         return out

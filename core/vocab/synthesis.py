@@ -27,7 +27,8 @@ from core.vocab.interpolate import PrimitiveInterpolator
 from core.vocab.matching import InstanceMatcher, limb_channels
 from core.vocab.vocabulary import Vocabulary
 
-__all__ = ["PrimitiveModel", "Synthesis", "build_primitive_models", "synthesize_primitive",
+__all__ = ["PrimitiveModel", "Synthesis", "build_primitive_models", "continuation_jumps",
+           "synthesize_primitive",
            "synthesize_behavior", "MAX_FRAMES", "END_PHASE"]
 
 MAX_FRAMES = 1_000_000
@@ -86,10 +87,57 @@ def _resample(traj: npt.NDArray[np.float64], length: int) -> npt.NDArray[np.floa
     return out
 
 
+def continuation_jumps(vocab: Vocabulary, use: npt.NDArray[np.int64]
+                       ) -> npt.NDArray[np.int64]:
+    """(T,) int64: where a recorded continuation goes on after the last frame of a run of
+    the segments ``use`` (-1 elsewhere, and where nothing follows).
+
+    After segment s, that is segment s + 1 when it is in ``use`` and performed next (a gap
+    of unsegmented frames between them); otherwise the primitive most likely to follow
+    s's, by the transitions between consecutive segments of ``use`` only (what follows a
+    held-out segment is not known), entered at the start of its instance in ``use`` nearest
+    to s's last posture. A continuation that ran into a held-out segment or the end of
+    the recording thus goes on as the vocabulary says motion goes on, instead of holding
+    its last posture.
+    """
+    f = vocab.features
+    jump = np.full(len(f), -1, dtype=np.int64)
+    use = np.asarray(use, dtype=np.int64)
+    ok = np.zeros(len(f), dtype=bool)
+    for a, b in vocab.bounds[use]:
+        ok[a:b] = True
+    in_use = np.zeros(vocab.n_segments, dtype=bool)
+    in_use[use] = True
+    lab, brk = vocab.primitive_labels, vocab.breaks
+    pair = in_use[:-1] & in_use[1:] & ~brk[:-1] & (lab[:-1] >= 0) & (lab[1:] >= 0)
+    counts = np.zeros((vocab.n_primitives, vocab.n_primitives))
+    np.add.at(counts, (lab[:-1][pair], lab[1:][pair]), 1.0)
+    long_enough = (vocab.bounds[:, 1] - vocab.bounds[:, 0]) >= 2  # an entry and one step
+    for s in use:
+        a, b = (int(x) for x in vocab.bounds[s])
+        e = b - 1
+        if b - a < 1 or (e + 1 < len(f) and ok[e + 1]):
+            continue  # the recording goes on into an allowed frame
+        nxt = s + 1
+        if nxt < vocab.n_segments and in_use[nxt] and not brk[s] and long_enough[nxt]:
+            jump[e] = vocab.bounds[nxt, 0]
+            continue
+        p = int(lab[s])
+        if p < 0 or not counts[p].any():
+            continue
+        q = int(counts[p].argmax())
+        entries = use[(lab[use] == q) & long_enough[use]]
+        if not len(entries):
+            continue
+        starts = vocab.bounds[entries, 0]
+        jump[e] = starts[np.linalg.norm(f[starts] - f[e], axis=1).argmin()]
+    return jump
+
+
 def build_primitive_models(vocab: Vocabulary, use: npt.NDArray[np.int64],
                            projection: Projection, rng: np.random.Generator, *,
                            n_samples: int, n_neighbors: int, max_dims: int,
-                           match_velocity: float, match_neighbors: int
+                           match_velocity: float, match_neighbors: int, chain: bool = True
                            ) -> list[PrimitiveModel]:
     """One :class:`PrimitiveModel` per primitive of ``vocab``, from the segments ``use``.
 
@@ -105,11 +153,15 @@ def build_primitive_models(vocab: Vocabulary, use: npt.NDArray[np.int64],
         match_velocity: how much a velocity difference counts against a posture
             difference when matching recorded frames, in [s].
         match_neighbors: recorded frames per limb a prediction follows.
+        chain: a prediction that runs past the end of its instance's run of segments
+            goes on into the next primitive (:func:`continuation_jumps`) instead of
+            holding the last posture.
     """
     durations = vocab.bounds[:, 1] - vocab.bounds[:, 0]
     limbs = limb_channels(vocab.channels, vocab.skeleton)
     segment_of_frame = vocab.frame_table()[:, 1]
     allowed = np.isin(segment_of_frame, use)
+    jump = continuation_jumps(vocab, use) if chain else None
     models = []
     for p in range(vocab.n_primitives):
         members = use[vocab.primitive_labels[use] == p]
@@ -126,11 +178,25 @@ def build_primitive_models(vocab: Vocabulary, use: npt.NDArray[np.int64],
         radius = float(max(np.median(spread), 0.05 * np.linalg.norm(
             traj[:, -1].mean(axis=0) - traj[:, 0].mean(axis=0)), 1e-3))
         cand = np.isin(segment_of_frame, members)
-        matcher = InstanceMatcher.build(vocab.features, cand, allowed | cand, limbs,
-                                        match_velocity * vocab.fps, match_neighbors)
+        ok = allowed | cand
+        # A primitive none of ``use`` holds reads its own segments too: its runs differ.
+        matcher = InstanceMatcher.build(vocab.features, cand, ok, limbs,
+                                        match_velocity * vocab.fps, match_neighbors,
+                                        None if jump is None else
+                                        jump if (ok == allowed).all() else
+                                        _jumps_within(jump, ok))
         models.append(PrimitiveModel(p, interp, flow, vocab.exemplars[members, 0].mean(0),
                                      ends, radius, length, cKDTree(ends), matcher))
     return models
+
+
+def _jumps_within(jump: npt.NDArray[np.int64], ok: npt.NDArray[np.bool_]
+                  ) -> npt.NDArray[np.int64]:
+    """``jump`` kept where it is still valid for the allowed frames ``ok`` (T,)."""
+    ends = ok & ~np.r_[ok[1:], False]
+    t = np.clip(jump, 0, len(ok) - 2)
+    keep = ends & (jump >= 0) & ok[t] & ok[t + 1]
+    return np.where(keep, jump, -1)
 
 
 class Integrable(Protocol):

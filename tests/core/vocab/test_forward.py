@@ -312,3 +312,50 @@ def test_an_eased_entry_speeds_up_to_the_fields_pace_along_its_path():
     # still ends at the end of the line, a frame or two later.
     assert done and np.array(eased)[-1, 0] == pytest.approx(np.array(plain)[-1, 0], abs=0.11)
     assert len(eased) - len(plain) in (1, 2)
+
+
+@pytest.fixture(scope="module")
+def alternating():
+    # A B A B ...: every A is followed by a B, every B by an A.
+    motion, _ = repeated_behaviours(order=("A", "B"), blocks=False)
+    return VocabularyLearner(method="zfunction").fit(motion).vocabulary_
+
+
+def test_a_prediction_past_its_instances_end_goes_on_into_the_next_primitive(alternating):
+    vocab = alternating
+    lab = vocab.primitive_labels
+    assert lab.tolist() == [lab[0], lab[1]] * (len(lab) // 2)  # A B alternate
+    held = 5  # a B; the A before it is the last of its run of training segments
+    use = np.setdiff1d(np.arange(vocab.n_segments), [held])
+    f = vocab.features
+    a, b = (int(x) for x in vocab.bounds[held - 1])
+    t, horizon = b - 6, 40  # 5 frames of A left, then B's circle (channels 2 and 3)
+    truth = f[t + 1:t + 1 + horizon] - f[t]
+    err = {}
+    for chain in (True, False):
+        models = ForwardModels(chain=chain, correction_folds=0).fit(vocab, use)
+        pred = models.predict(f[t], horizon, previous=f[t - 3:t])[lab[held - 1]] - f[t]
+        err[chain] = np.linalg.norm(pred - truth, axis=1)
+    moved = np.linalg.norm(truth, axis=1)
+    # Chained, it follows B's circle, a few frames off (where a cut falls in the pause
+    # differs between instances); held, it misses all of it.
+    assert err[True][10:].mean() < 0.4 * moved[10:].mean()
+    assert err[False][10:].mean() > 0.8 * moved[10:].mean()
+    assert err[True][10:].mean() < 0.4 * err[False][10:].mean()
+
+
+def test_jumps_follow_the_recorded_next_segment_or_the_likely_next_primitive(alternating):
+    from core.vocab.synthesis import continuation_jumps
+
+    vocab = alternating
+    lab, bounds = vocab.primitive_labels, vocab.bounds
+    use = np.setdiff1d(np.arange(vocab.n_segments), [5])
+    jump = continuation_jumps(vocab, use)
+    e = bounds[4, 1] - 1
+    assert jump[e] >= 0
+    entered = int(vocab.frame_table()[jump[e], 1])
+    assert entered != 5 and lab[entered] == lab[5] and bounds[entered, 0] == jump[e]
+    # Nowhere else: the training segments run on into each other, and the last one is
+    # followed by nothing recorded but by an A or B as the transitions say.
+    others = np.flatnonzero(jump >= 0)
+    assert set(others.tolist()) <= {e, bounds[-1, 1] - 1}

@@ -74,3 +74,20 @@ def test_a_matcher_refuses_bad_input():
         InstanceMatcher.build(v, np.ones(5, bool), np.ones(20, bool), (np.arange(4),), 1, 1)
     with pytest.raises(DataError, match="no recorded frames"):
         InstanceMatcher.build(v, np.zeros(20, bool), np.ones(20, bool), (np.arange(4),), 1, 1)
+
+
+def test_a_continuation_goes_on_where_its_jump_says():
+    values = two_limbs(0.0, 200)
+    allowed = np.ones(200, bool)
+    allowed[100:] = False  # held out
+    jump = np.full(200, -1)
+    jump[99] = 10  # after frame 99, on as from frame 10
+    m = InstanceMatcher.build(values, np.ones(200, bool), allowed, (np.arange(4),), 10.0, 1,
+                              jump)
+    disp = m(values[98], values[97], 4)
+    np.testing.assert_allclose(disp[0], values[99] - values[98], atol=1e-12)
+    np.testing.assert_allclose(disp[1:] - disp[0], values[11:14] - values[10], atol=1e-12)
+    jump[50] = 10  # not the end of a run
+    with pytest.raises(DataError, match="-1 except at the end of a run"):
+        InstanceMatcher.build(values, np.ones(200, bool), allowed, (np.arange(4),), 10.0, 1,
+                              jump)
