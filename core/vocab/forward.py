@@ -17,7 +17,7 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from core._validation import Interval, check_is_fitted, check_params
+from core._validation import Interval, Options, check_is_fitted, check_params
 from core.errors import DataError, ParameterError
 from core.vocab.classification import (
     behaviors_of,
@@ -30,6 +30,7 @@ from core.vocab.correction import PredictionCorrection
 from core.vocab.flow import FlowSet, Projection
 from core.vocab.prediction import fit_correction, predict_next
 from core.vocab.synthesis import (
+    CHAINS,
     END_PHASE,
     MAX_FRAMES,
     PrimitiveModel,
@@ -64,10 +65,11 @@ class ForwardModels:
             proposal against the recent motion (0: the proposal alone).
         correction_horizon: steps ahead with coefficients of their own (further steps
             follow the proposal).
-        chain: a prediction from observed motion that runs past the end of its recorded
-            instance's run of segments goes on into the next primitive
-            (:func:`~core.vocab.synthesis.continuation_jumps`); False: it holds the last
-            posture.
+        chain: how a prediction from observed motion that runs past the end of its
+            recorded instance's run of segments goes on: into the most likely next
+            primitive (``"likely"``), into every next primitive by its probability
+            (``"mix"``; :func:`~core.vocab.synthesis.continuation_jumps`), or ``"hold"``
+            its last posture.
         random_state: seed of the sampling.
 
     Attributes:
@@ -97,7 +99,7 @@ class ForwardModels:
         "match_velocity": [Interval("real", 0.0, None)],
         "correction_folds": [Interval("int", 0, 0), Interval("int", 2, None)],
         "correction_horizon": [Interval("int", 1, None)],
-        "chain": [bool],
+        "chain": [Options(CHAINS)],
         "random_state": [None, Interval("int", 0, None)],
     }
 
@@ -105,7 +107,7 @@ class ForwardModels:
                  max_dims: int = 3, window: int = 10, pull: float = 0.2, history: int = 3,
                  match_neighbors: int = 8, match_velocity: float = 1 / 6,
                  correction_folds: int = 4, correction_horizon: int = 10,
-                 chain: bool = True, random_state: int | None = 0) -> None:
+                 chain: str = "likely", random_state: int | None = 0) -> None:
         self.n_samples = n_samples
         self.n_neighbors = n_neighbors
         self.n_components = n_components

@@ -70,22 +70,27 @@ class InstanceMatcher:
     ends: npt.NDArray[np.bool_] | None = None
     """(T,) the last frames of the runs of allowed frames (with :attr:`jump`)."""
     jump: npt.NDArray[np.int64] | None = None
-    """(T,) for the last frame of a run of allowed frames, the frame a continuation goes
-    on from (the entry of the instance recorded next, or of the likely next primitive's;
-    its displacements are added from there on), -1 elsewhere; None: a continuation holds
-    its last posture at :attr:`stop`."""
+    """(T, m) for the last frame of a run of allowed frames, the frames a continuation
+    may go on from (entries of the instance recorded next, or of likely next primitives;
+    their displacements are added from there on), -1 elsewhere and as padding; None: a
+    continuation holds its last posture at :attr:`stop`."""
+    jump_weight: npt.NDArray[np.float64] | None = None
+    """(T, m) share of the continuations that go on from each :attr:`jump` at a run's
+    first end (later ends go on from the first column)."""
 
     @classmethod
     def build(cls, values: npt.ArrayLike, candidates: npt.ArrayLike, allowed: npt.ArrayLike,
               limbs: Sequence[npt.ArrayLike], velocity_scale: float, n_neighbors: int,
-              jump: npt.ArrayLike | None = None) -> InstanceMatcher:
+              jump: npt.ArrayLike | None = None, jump_weight: npt.ArrayLike | None = None
+              ) -> InstanceMatcher:
         """Args:
             values: (T, d) recorded motion, radians.
             candidates: (T,) bool, frames of the primitive's instances.
             allowed: (T,) bool, frames the model may read (candidates among them).
             limbs: channel index groups covering every channel once.
-            jump: (T,) int64, see :attr:`jump`: at the end of a run of allowed frames, an
-                allowed frame whose next frame is allowed too, or -1.
+            jump: (T,) or (T, m) int64, see :attr:`jump`: at the end of a run of allowed
+                frames, allowed frames whose next frames are allowed too, or -1.
+            jump_weight: (T, m) float, see :attr:`jump_weight` (default: one column, 1).
         """
         v = np.asarray(values, dtype=np.float64)
         cand = np.asarray(candidates, dtype=bool)
@@ -107,37 +112,43 @@ class InstanceMatcher:
         vel = v[frames] - v[frames - 1]
         trees = tuple(cKDTree(np.concatenate([v[frames][:, g], velocity_scale * vel[:, g]],
                                              axis=1)) for g in groups)
-        jumps, ends = None, None
+        jumps, weights, ends = None, None, None
         if jump is not None:
             jumps = np.asarray(jump, dtype=np.int64)
+            jumps = jumps[:, None] if jumps.ndim == 1 else jumps
+            weights = (np.where(jumps >= 0, 1.0, 0.0) if jump_weight is None else
+                       np.asarray(jump_weight, dtype=np.float64).reshape(jumps.shape))
             ends = ok & ~np.r_[ok[1:], False]
             target = np.clip(jumps, 0, len(v) - 2)
-            valid = (jumps < 0) | ((jumps < len(v) - 1) & ends & ok[target] & ok[target + 1])
-            if jumps.shape != (len(v),) or not valid.all():
-                raise DataError("a matcher's jumps are (T,) frames, -1 except at the end of "
-                                "a run of allowed frames, each to an allowed frame followed "
-                                "by an allowed one.")
+            valid = (jumps < 0) | ((jumps < len(v) - 1) & ends[:, None] & ok[target]
+                                   & ok[target + 1])
+            if len(jumps) != len(v) or not valid.all() or (weights < 0).any():
+                raise DataError("a matcher's jumps are (T, m) frames, -1 except at the end "
+                                "of a run of allowed frames, each to an allowed frame "
+                                "followed by an allowed one, with weights >= 0.")
         return cls(v, frames, stop, groups, float(velocity_scale), int(n_neighbors), trees,
-                   ends, jumps)
+                   ends, jumps, weights)
 
-    def _steps(self, start: npt.NDArray[np.int64], horizon: int
-               ) -> tuple[npt.NDArray[np.int64], npt.NDArray[np.int64]]:
+    def _steps(self, start: npt.NDArray[np.int64], first: npt.NDArray[np.int64],
+               horizon: int) -> tuple[npt.NDArray[np.int64], npt.NDArray[np.int64]]:
         """(k, horizon) frames each step of a continuation from ``start`` (k,) goes from
-        and to: along the recording, through :attr:`jump` at the end of a run, and
-        standing still (from = to) at an end without one."""
+        and to: along the recording, through :attr:`jump` at the end of a run (column
+        ``first`` (k,) at the first end, column 0 after), and standing still (from = to)
+        at an end without one."""
         if self.jump is None or self.ends is None:
             raise DataError("this matcher has no jumps: a continuation stops at its run's "
                             "end.")
-        ok_end, jump = self.ends, self.jump
+        ok_end = self.ends
         src = np.empty((len(start), horizon), dtype=np.int64)
         dst = np.empty_like(src)
-        cur = start.copy()
+        cur, col = start.copy(), first.copy()
         for h in range(horizon):
             at_end = ok_end[cur]
-            j = jump[cur]
+            j = self.jump[cur, col]
             a = np.where(at_end & (j >= 0), j, cur)
             b = np.where(at_end & (j < 0), cur, a + 1)
             src[:, h], dst[:, h] = a, b
+            col = np.where(at_end, 0, col)
             cur = b
         return src, dst
 
@@ -155,13 +166,22 @@ class InstanceMatcher:
             dist, i = tree.query(np.concatenate([x[g], self.velocity_scale * vel[g]]), k=k)
             dist, i = np.atleast_1d(dist), np.atleast_1d(i)
             w = 1.0 / (dist + 1e-9)
-            if self.jump is None or (self.frames[i] + horizon <= self.stop[i]).all():
+            if self.jump_weight is None or (self.frames[i] + horizon <= self.stop[i]).all():
                 rows = np.minimum(self.frames[i][:, None] + ahead, self.stop[i][:, None])
                 seg = self.values[rows[..., None], g]  # (k, horizon + 1, c)
                 disp = seg[:, 1:] - seg[:, :1]
             else:
-                src, dst = self._steps(self.frames[i], horizon)
+                # A continuation that meets its run's end within the horizon branches
+                # into the jumps there, by their weights.
+                wj = self.jump_weight[self.stop[i]]  # (k, m)
+                late = self.frames[i] + horizon <= self.stop[i]
+                wj = np.where(late[:, None] | ~(wj > 0).any(axis=1, keepdims=True),
+                              np.eye(1, wj.shape[1]), wj)
+                wj = wj / wj.sum(axis=1, keepdims=True)
+                n, c = np.nonzero(wj > 0)
+                src, dst = self._steps(self.frames[i][n], c, horizon)
                 disp = np.cumsum(self.values[dst[..., None], g]
                                  - self.values[src[..., None], g], axis=1)
+                w = w[n] * wj[n, c]
             out[:, g] = np.einsum("k,khc->hc", w / w.sum(), disp)
         return out

@@ -27,7 +27,7 @@ from core.vocab.interpolate import PrimitiveInterpolator
 from core.vocab.matching import InstanceMatcher, limb_channels
 from core.vocab.vocabulary import Vocabulary
 
-__all__ = ["PrimitiveModel", "Synthesis", "build_primitive_models", "continuation_jumps",
+__all__ = ["PrimitiveModel", "Synthesis", "build_primitive_models", "continuation_jumps", "CHAINS",
            "synthesize_primitive",
            "synthesize_behavior", "MAX_FRAMES", "END_PHASE"]
 
@@ -87,22 +87,32 @@ def _resample(traj: npt.NDArray[np.float64], length: int) -> npt.NDArray[np.floa
     return out
 
 
-def continuation_jumps(vocab: Vocabulary, use: npt.NDArray[np.int64]
-                       ) -> npt.NDArray[np.int64]:
-    """(T,) int64: where a recorded continuation goes on after the last frame of a run of
-    the segments ``use`` (-1 elsewhere, and where nothing follows).
+CHAINS = ("hold", "likely", "mix")
+"""How a recorded continuation goes on past its run of segments (:func:`continuation_jumps`)."""
+
+
+def continuation_jumps(vocab: Vocabulary, use: npt.NDArray[np.int64], chain: str = "likely"
+                       ) -> tuple[npt.NDArray[np.int64], npt.NDArray[np.float64]]:
+    """(T, m) int64 frames where a recorded continuation goes on after the last frame of a
+    run of the segments ``use`` (-1 elsewhere, where nothing follows, and as padding),
+    and (T, m) the share of continuations going on from each.
 
     After segment s, that is segment s + 1 when it is in ``use`` and performed next (a gap
-    of unsegmented frames between them); otherwise the primitive most likely to follow
-    s's, by the transitions between consecutive segments of ``use`` only (what follows a
-    held-out segment is not known), entered at the start of its instance in ``use`` nearest
-    to s's last posture. A continuation that ran into a held-out segment or the end of
-    the recording thus goes on as the vocabulary says motion goes on, instead of holding
-    its last posture.
+    of unsegmented frames between them); otherwise the primitive following s's, by the
+    transitions between consecutive segments of ``use`` only (what follows a held-out
+    segment is not known): ``chain="likely"`` the most likely one, ``"mix"`` every one by
+    its probability; each entered at the start of its instance in ``use`` nearest to s's
+    last posture. A continuation that ran into a held-out segment or the end of the
+    recording thus goes on as the vocabulary says motion goes on, instead of holding its
+    last posture.
     """
+    if chain not in CHAINS[1:]:
+        raise ParameterError(f"chain must be 'likely' or 'mix'; got {chain!r}.")
     f = vocab.features
-    jump = np.full(len(f), -1, dtype=np.int64)
     use = np.asarray(use, dtype=np.int64)
+    m = 1 if chain == "likely" else max(vocab.n_primitives, 1)
+    jump = np.full((len(f), m), -1, dtype=np.int64)
+    weight = np.zeros((len(f), m))
     ok = np.zeros(len(f), dtype=bool)
     for a, b in vocab.bounds[use]:
         ok[a:b] = True
@@ -120,25 +130,29 @@ def continuation_jumps(vocab: Vocabulary, use: npt.NDArray[np.int64]
             continue  # the recording goes on into an allowed frame
         nxt = s + 1
         if nxt < vocab.n_segments and in_use[nxt] and not brk[s] and long_enough[nxt]:
-            jump[e] = vocab.bounds[nxt, 0]
+            jump[e, 0], weight[e, 0] = vocab.bounds[nxt, 0], 1.0
             continue
         p = int(lab[s])
-        if p < 0 or not counts[p].any():
+        if p < 0:
             continue
-        q = int(counts[p].argmax())
-        entries = use[(lab[use] == q) & long_enough[use]]
-        if not len(entries):
-            continue
-        starts = vocab.bounds[entries, 0]
-        jump[e] = starts[np.linalg.norm(f[starts] - f[e], axis=1).argmin()]
-    return jump
+        order = np.argsort(-counts[p], kind="stable")
+        col = 0
+        for q in order[:m]:
+            entries = use[(lab[use] == q) & long_enough[use]]
+            if counts[p, q] <= 0 or not len(entries):
+                continue
+            starts = vocab.bounds[entries, 0]
+            jump[e, col] = starts[np.linalg.norm(f[starts] - f[e], axis=1).argmin()]
+            weight[e, col] = counts[p, q]
+            col += 1
+    return jump, weight
 
 
 def build_primitive_models(vocab: Vocabulary, use: npt.NDArray[np.int64],
                            projection: Projection, rng: np.random.Generator, *,
                            n_samples: int, n_neighbors: int, max_dims: int,
-                           match_velocity: float, match_neighbors: int, chain: bool = True
-                           ) -> list[PrimitiveModel]:
+                           match_velocity: float, match_neighbors: int,
+                           chain: str = "likely") -> list[PrimitiveModel]:
     """One :class:`PrimitiveModel` per primitive of ``vocab``, from the segments ``use``.
 
     Args:
@@ -153,15 +167,15 @@ def build_primitive_models(vocab: Vocabulary, use: npt.NDArray[np.int64],
         match_velocity: how much a velocity difference counts against a posture
             difference when matching recorded frames, in [s].
         match_neighbors: recorded frames per limb a prediction follows.
-        chain: a prediction that runs past the end of its instance's run of segments
-            goes on into the next primitive (:func:`continuation_jumps`) instead of
-            holding the last posture.
+        chain: how a prediction that runs past the end of its instance's run of
+            segments goes on (:data:`CHAINS`): into the next primitive
+            (:func:`continuation_jumps`), or ``"hold"`` its last posture.
     """
     durations = vocab.bounds[:, 1] - vocab.bounds[:, 0]
     limbs = limb_channels(vocab.channels, vocab.skeleton)
     segment_of_frame = vocab.frame_table()[:, 1]
     allowed = np.isin(segment_of_frame, use)
-    jump = continuation_jumps(vocab, use) if chain else None
+    jump, weight = continuation_jumps(vocab, use, chain) if chain != "hold" else (None, None)
     models = []
     for p in range(vocab.n_primitives):
         members = use[vocab.primitive_labels[use] == p]
@@ -184,7 +198,7 @@ def build_primitive_models(vocab: Vocabulary, use: npt.NDArray[np.int64],
                                         match_velocity * vocab.fps, match_neighbors,
                                         None if jump is None else
                                         jump if (ok == allowed).all() else
-                                        _jumps_within(jump, ok))
+                                        _jumps_within(jump, ok), weight)
         models.append(PrimitiveModel(p, interp, flow, vocab.exemplars[members, 0].mean(0),
                                      ends, radius, length, cKDTree(ends), matcher))
     return models
@@ -195,7 +209,7 @@ def _jumps_within(jump: npt.NDArray[np.int64], ok: npt.NDArray[np.bool_]
     """``jump`` kept where it is still valid for the allowed frames ``ok`` (T,)."""
     ends = ok & ~np.r_[ok[1:], False]
     t = np.clip(jump, 0, len(ok) - 2)
-    keep = ends & (jump >= 0) & ok[t] & ok[t + 1]
+    keep = ends[:, None] & (jump >= 0) & ok[t] & ok[t + 1]
     return np.where(keep, jump, -1)
 
 

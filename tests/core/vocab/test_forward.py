@@ -332,16 +332,17 @@ def test_a_prediction_past_its_instances_end_goes_on_into_the_next_primitive(alt
     t, horizon = b - 6, 40  # 5 frames of A left, then B's circle (channels 2 and 3)
     truth = f[t + 1:t + 1 + horizon] - f[t]
     err = {}
-    for chain in (True, False):
+    for chain in ("likely", "mix", "hold"):
         models = ForwardModels(chain=chain, correction_folds=0).fit(vocab, use)
         pred = models.predict(f[t], horizon, previous=f[t - 3:t])[lab[held - 1]] - f[t]
         err[chain] = np.linalg.norm(pred - truth, axis=1)
     moved = np.linalg.norm(truth, axis=1)
     # Chained, it follows B's circle, a few frames off (where a cut falls in the pause
     # differs between instances); held, it misses all of it.
-    assert err[True][10:].mean() < 0.4 * moved[10:].mean()
-    assert err[False][10:].mean() > 0.8 * moved[10:].mean()
-    assert err[True][10:].mean() < 0.4 * err[False][10:].mean()
+    for chain in ("likely", "mix"):  # only B follows A: the same
+        assert err[chain][10:].mean() < 0.4 * moved[10:].mean()
+        assert err[chain][10:].mean() < 0.4 * err["hold"][10:].mean()
+    assert err["hold"][10:].mean() > 0.8 * moved[10:].mean()
 
 
 def test_jumps_follow_the_recorded_next_segment_or_the_likely_next_primitive(alternating):
@@ -350,7 +351,7 @@ def test_jumps_follow_the_recorded_next_segment_or_the_likely_next_primitive(alt
     vocab = alternating
     lab, bounds = vocab.primitive_labels, vocab.bounds
     use = np.setdiff1d(np.arange(vocab.n_segments), [5])
-    jump = continuation_jumps(vocab, use)
+    jump = continuation_jumps(vocab, use)[0][:, 0]
     e = bounds[4, 1] - 1
     assert jump[e] >= 0
     entered = int(vocab.frame_table()[jump[e], 1])
