@@ -91,3 +91,18 @@ def test_a_continuation_goes_on_where_its_jump_says():
     with pytest.raises(DataError, match="-1 except at the end of a run"):
         InstanceMatcher.build(values, np.ones(200, bool), allowed, (np.arange(4),), 10.0, 1,
                               jump)
+
+
+def test_a_continuation_branches_into_its_jumps_by_their_weights():
+    values = two_limbs(0.0, 200)
+    allowed = np.ones(200, bool)
+    allowed[100:] = False
+    jump = np.full((200, 2), -1)
+    jump[99] = (10, 40)
+    weight = np.zeros((200, 2))
+    weight[99] = (3.0, 1.0)  # counts: three quarters go on from frame 10
+    m = InstanceMatcher.build(values, np.ones(200, bool), allowed, (np.arange(4),), 10.0, 1,
+                              jump, weight)
+    disp = m(values[98], values[97], 4)
+    expect = 0.75 * (values[11:14] - values[10]) + 0.25 * (values[41:44] - values[40])
+    np.testing.assert_allclose(disp[1:] - disp[0], expect, atol=1e-12)
