@@ -87,11 +87,12 @@ def _resample(traj: npt.NDArray[np.float64], length: int) -> npt.NDArray[np.floa
     return out
 
 
-CHAINS = ("hold", "likely", "mix")
+CHAINS = ("hold", "likely", "mix", "match")
 """How a recorded continuation goes on past its run of segments (:func:`continuation_jumps`)."""
 
 
-def continuation_jumps(vocab: Vocabulary, use: npt.NDArray[np.int64], chain: str = "likely"
+def continuation_jumps(vocab: Vocabulary, use: npt.NDArray[np.int64], chain: str = "likely",
+                       velocity_scale: float = 20.0
                        ) -> tuple[npt.NDArray[np.int64], npt.NDArray[np.float64]]:
     """(T, m) int64 frames where a recorded continuation goes on after the last frame of a
     run of the segments ``use`` (-1 elsewhere, where nothing follows, and as padding),
@@ -102,12 +103,14 @@ def continuation_jumps(vocab: Vocabulary, use: npt.NDArray[np.int64], chain: str
     transitions between consecutive segments of ``use`` only (what follows a held-out
     segment is not known): ``chain="likely"`` the most likely one, ``"mix"`` every one by
     its probability; each entered at the start of its instance in ``use`` nearest to s's
-    last posture. A continuation that ran into a held-out segment or the end of the
-    recording thus goes on as the vocabulary says motion goes on, instead of holding its
-    last posture.
+    last posture; ``"match"``: the frame of another segment of ``use`` nearest in posture
+    and velocity (``velocity_scale`` frames, as the matching's) to s's last frame,
+    whatever its primitive and phase. A continuation that ran into a held-out segment or
+    the end of the recording thus goes on as the vocabulary says motion goes on, instead
+    of holding its last posture.
     """
     if chain not in CHAINS[1:]:
-        raise ParameterError(f"chain must be 'likely' or 'mix'; got {chain!r}.")
+        raise ParameterError(f"chain must be 'likely', 'mix' or 'match'; got {chain!r}.")
     f = vocab.features
     use = np.asarray(use, dtype=np.int64)
     m = 1 if chain == "likely" else max(vocab.n_primitives, 1)
@@ -123,6 +126,12 @@ def continuation_jumps(vocab: Vocabulary, use: npt.NDArray[np.int64], chain: str
     counts = np.zeros((vocab.n_primitives, vocab.n_primitives))
     np.add.at(counts, (lab[:-1][pair], lab[1:][pair]), 1.0)
     long_enough = (vocab.bounds[:, 1] - vocab.bounds[:, 0]) >= 2  # an entry and one step
+    seg_of = vocab.frame_table()[:, 1]
+    if chain == "match":
+        # Entries: allowed frames with an allowed frame before and after them.
+        entry = np.flatnonzero(ok & np.r_[False, ok[:-1]] & np.r_[ok[1:], False])
+        state = np.concatenate([f[entry], velocity_scale * (f[entry] - f[entry - 1])], 1)
+        tree = cKDTree(state)
     for s in use:
         a, b = (int(x) for x in vocab.bounds[s])
         e = b - 1
@@ -131,6 +140,16 @@ def continuation_jumps(vocab: Vocabulary, use: npt.NDArray[np.int64], chain: str
         nxt = s + 1
         if nxt < vocab.n_segments and in_use[nxt] and not brk[s] and long_enough[nxt]:
             jump[e, 0], weight[e, 0] = vocab.bounds[nxt, 0], 1.0
+            continue
+        if chain == "match":
+            if e < 1 or not len(entry):
+                continue
+            q_state = np.concatenate([f[e], velocity_scale * (f[e] - f[e - 1])])
+            _, near = tree.query(q_state, k=min(8, len(entry)))
+            near = np.atleast_1d(near)
+            near = near[seg_of[entry[near]] != s]  # not back into the segment itself
+            if len(near):
+                jump[e, 0], weight[e, 0] = entry[near[0]], 1.0
             continue
         p = int(lab[s])
         if p < 0:
@@ -175,7 +194,8 @@ def build_primitive_models(vocab: Vocabulary, use: npt.NDArray[np.int64],
     limbs = limb_channels(vocab.channels, vocab.skeleton)
     segment_of_frame = vocab.frame_table()[:, 1]
     allowed = np.isin(segment_of_frame, use)
-    jump, weight = continuation_jumps(vocab, use, chain) if chain != "hold" else (None, None)
+    jump, weight = (continuation_jumps(vocab, use, chain, match_velocity * vocab.fps)
+                    if chain != "hold" else (None, None))
     models = []
     for p in range(vocab.n_primitives):
         members = use[vocab.primitive_labels[use] == p]

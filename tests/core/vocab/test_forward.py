@@ -332,17 +332,19 @@ def test_a_prediction_past_its_instances_end_goes_on_into_the_next_primitive(alt
     t, horizon = b - 6, 40  # 5 frames of A left, then B's circle (channels 2 and 3)
     truth = f[t + 1:t + 1 + horizon] - f[t]
     err = {}
-    for chain in ("likely", "mix", "hold"):
+    for chain in ("likely", "mix", "match", "hold"):
         models = ForwardModels(chain=chain, correction_folds=0).fit(vocab, use)
         pred = models.predict(f[t], horizon, previous=f[t - 3:t])[lab[held - 1]] - f[t]
         err[chain] = np.linalg.norm(pred - truth, axis=1)
     moved = np.linalg.norm(truth, axis=1)
     # Chained, it follows B's circle, a few frames off (where a cut falls in the pause
     # differs between instances); held, it misses all of it.
-    for chain in ("likely", "mix"):  # only B follows A: the same
+    for chain in ("likely", "mix"):  # only B follows A
         assert err[chain][10:].mean() < 0.4 * moved[10:].mean()
         assert err[chain][10:].mean() < 0.4 * err["hold"][10:].mean()
     assert err["hold"][10:].mean() > 0.8 * moved[10:].mean()
+    # Matched by posture and velocity in a pause, the entry is less sure of the phase.
+    assert err["match"][10:].mean() < 0.6 * err["hold"][10:].mean()
 
 
 def test_jumps_follow_the_recorded_next_segment_or_the_likely_next_primitive(alternating):
