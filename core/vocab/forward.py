@@ -66,10 +66,15 @@ class ForwardModels:
         correction_horizon: steps ahead with coefficients of their own (further steps
             follow the proposal).
         chain: how a prediction from observed motion that runs past the end of its
-            recorded instance's run of segments goes on: into the most likely next
+            recorded instance's run of segments goes on
+            (:func:`~core.vocab.synthesis.continuation_jumps`): from the training frame
+            nearest in posture and velocity (``"match"``), into the most likely next
             primitive (``"likely"``), into every next primitive by its probability
-            (``"mix"``; :func:`~core.vocab.synthesis.continuation_jumps`), or ``"hold"``
-            its last posture.
+            (``"mix"``), or ``"hold"`` its last posture. Leave-one-group-out over CMU 86_09
+            and one trial of each suite group chose ``"match"`` for every held-out group
+            (0.25-0.5 s, p2v / constant velocity: 0.92 of hold's on average, no cell worse
+            by more than 1%); ``"likely"`` and ``"mix"`` made recombined-csv-00 worse
+            (0.5 s: 0.546 -> 0.622 rad), entering an instance at its start.
         random_state: seed of the sampling.
 
     Attributes:
@@ -107,7 +112,7 @@ class ForwardModels:
                  max_dims: int = 3, window: int = 10, pull: float = 0.2, history: int = 3,
                  match_neighbors: int = 8, match_velocity: float = 1 / 6,
                  correction_folds: int = 4, correction_horizon: int = 10,
-                 chain: str = "likely", random_state: int | None = 0) -> None:
+                 chain: str = "match", random_state: int | None = 0) -> None:
         self.n_samples = n_samples
         self.n_neighbors = n_neighbors
         self.n_components = n_components

@@ -3,8 +3,11 @@
 From recent motion, a primitive's prediction follows its recorded instances from the
 frames nearest in posture and velocity, limb by limb (:mod:`core.vocab.matching`),
 mixed per channel with the last few frame differences in proportions learned by
-cross-fitting (:mod:`core.vocab.correction`). From a posture alone, the primitive's flow
-is integrated from the phase of the nearest samples.
+cross-fitting (:mod:`core.vocab.correction`). A recorded continuation that reaches the end
+of its run of training segments goes on from the training frame nearest in posture and
+velocity (``ForwardModels(chain=...)``; before, it held its last posture: 1 s ahead on
+recombined-csv-00 0.839 -> 0.769 rad, on long-bvh-00 0.276 -> 0.083). From a posture
+alone, the primitive's flow is integrated from the phase of the nearest samples.
 """
 
 from __future__ import annotations

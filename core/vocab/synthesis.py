@@ -171,7 +171,7 @@ def build_primitive_models(vocab: Vocabulary, use: npt.NDArray[np.int64],
                            projection: Projection, rng: np.random.Generator, *,
                            n_samples: int, n_neighbors: int, max_dims: int,
                            match_velocity: float, match_neighbors: int,
-                           chain: str = "likely") -> list[PrimitiveModel]:
+                           chain: str = "match") -> list[PrimitiveModel]:
     """One :class:`PrimitiveModel` per primitive of ``vocab``, from the segments ``use``.
 
     Args:
