@@ -242,16 +242,16 @@ def clean_mask(mask: npt.ArrayLike, *, close_px: int = 1, min_area: float = 2e-4
     if close_px:
         m = cv2.morphologyEx(m, cv2.MORPH_CLOSE, _disk(close_px))
     h, w = m.shape
-    # cv2 reads a 2nd positional argument as ``labels`` (an output array), not as the
-    # connectivity: both calls run with the default, 8 (the holes' 4 is not applied).
-    n, labels, st, _ = cv2.connectedComponentsWithStats(  # type: ignore[call-overload]
-        (m > 0).astype(np.uint8), 8)
+    # By keyword: cv2 reads a 2nd positional argument as ``labels`` (an output array).
+    n, labels, st, _ = cv2.connectedComponentsWithStats((m > 0).astype(np.uint8),
+                                                        connectivity=8)
     keep = np.flatnonzero(st[:, cv2.CC_STAT_AREA] >= max(8.0, min_area * h * w))
     keep = keep[keep > 0]
     fg = np.isin(labels, keep)
     # Holes: background components off the border, small enough to be noise.
-    n, labels, st, _ = cv2.connectedComponentsWithStats(  # type: ignore[call-overload]
-        (~fg).astype(np.uint8), 4)
+    # 4-connected, so a hole that touches the background only at a corner is a hole.
+    n, labels, st, _ = cv2.connectedComponentsWithStats((~fg).astype(np.uint8),
+                                                        connectivity=4)
     border = np.unique(np.concatenate([labels[0], labels[-1], labels[:, 0], labels[:, -1]]))
     small = np.flatnonzero(st[:, cv2.CC_STAT_AREA] <= max(4.0, max_hole * h * w))
     holes = np.setdiff1d(small, border)
