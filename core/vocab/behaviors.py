@@ -23,6 +23,7 @@ from core.cluster import SweepAndPrune
 from core.manifold import StIsomap
 from core.params import DeriveParams
 from core.vocab.primitives import renumber
+from core.vocab.sources import frame_files, segment_breaks
 
 __all__ = ["BehaviorResult", "derive_behaviors", "meta_level", "rare_transitions",
            "absorb_short_runs", "join_short_runs", "MIN_RECURRENCE", "ENTRY_S",
@@ -169,7 +170,7 @@ def _file_spans(n: int, starts: npt.ArrayLike | None
     """(T,) first frame and stop frame of the file each of ``n`` frames lies in (one file
     when ``starts`` is None)."""
     s = np.array([0] if starts is None else starts, dtype=np.int64)
-    f = np.searchsorted(s, np.arange(n), side="right") - 1
+    f = frame_files(s, n)
     stop = np.r_[s[1:], n]
     return s[f], stop[f]
 
@@ -353,8 +354,7 @@ def derive_behaviors(primitives: npt.ArrayLike, embedding: npt.ArrayLike, bounds
                               n_components=n_components)
     fs = None if starts is None else np.asarray(starts, dtype=np.int64)
     if fs is not None and len(fs) > 1:
-        f = np.searchsorted(fs, b[:, 0], side="right") - 1
-        kw["breaks"] = np.r_[f[1:] != f[:-1], True]
+        kw["breaks"] = segment_breaks(b, fs)
     beh, st = meta_level(_recurring(prim, emb), emb, **kw)
     beh = absorb_short_runs(beh, dur, min_run_s)
     meta_emb = st.embedding_ if st is not None else np.zeros((len(prim), n_components))

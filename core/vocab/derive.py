@@ -49,6 +49,8 @@ from core.vocab.sources import (
     file_starts,
     frame_files,
     segment_breaks,
+    segment_files,
+    segment_limits,
 )
 from core.vocab.vocabulary import Vocabulary, default_names
 from core.vocab.windows import WindowBehaviors, window_descriptors
@@ -200,7 +202,7 @@ def file_window_behaviors(features: np.ndarray, bounds: np.ndarray, fps: float,
         the (T, 2D) standardised window descriptors of the weighted channels.
     """
     starts = file_starts(files)
-    seg_file = np.searchsorted(starts, bounds[:, 0], side="right") - 1
+    seg_file = segment_files(bounds, starts)
     seg = np.zeros(len(bounds), dtype=np.int64)
     frames = np.full(len(features), -1, dtype=np.int64)
     offset = 0
@@ -450,10 +452,8 @@ class VocabularyLearner:
         t = time.perf_counter()
         exemplars = time_normalise(feats.values, bounds, p.n_samples)  # (S, n, d)
         shifts = boundary_shifts(p.max_shift_s, motion.fps)
-        limits = None
-        if starts is not None:  # an end moves within its own file
-            f = np.searchsorted(starts, bounds[:, 0], side="right") - 1
-            limits = np.stack([starts[f], np.r_[starts[1:], motion.n_frames][f]], axis=1)
+        # An end moves within its own file.
+        limits = None if starts is None else segment_limits(bounds, starts, motion.n_frames)
         if exact_distance_bytes(len(bounds), len(shifts), exemplars[0].size) > \
                 p.memory_mb * 2**20:
             # Too many segments for all pairs: each one's nearest, by an index (a sparse

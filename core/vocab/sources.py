@@ -19,8 +19,8 @@ import numpy.typing as npt
 
 from core.errors import DataError, FormatError
 
-__all__ = ["SourceFile", "file_starts", "segment_files", "segment_breaks", "frame_files",
-           "check_within_files", "check_files"]
+__all__ = ["SourceFile", "file_starts", "segment_files", "segment_breaks", "segment_limits",
+           "frame_files", "check_within_files", "check_files"]
 
 
 @dataclass(frozen=True)
@@ -90,6 +90,15 @@ def segment_files(bounds: npt.ArrayLike, starts: npt.ArrayLike) -> npt.NDArray[n
     s = np.asarray(starts, dtype=np.int64)
     ret: npt.NDArray[np.int64] = np.searchsorted(s, b[:, 0], side="right") - 1
     return ret
+
+
+def segment_limits(bounds: npt.ArrayLike, starts: npt.ArrayLike, n_frames: int
+                   ) -> npt.NDArray[np.int64]:
+    """(S, 2) int64 [first, stop) frames of the file each segment lies in: how far a
+    segment's ends may move (:func:`core.vocab.distance.shifted_cuts`)."""
+    s = np.asarray(starts, dtype=np.int64)
+    f = segment_files(bounds, s)
+    return np.stack([s[f], np.r_[s[1:], n_frames][f]], axis=1)
 
 
 def segment_breaks(bounds: npt.ArrayLike, starts: npt.ArrayLike) -> npt.NDArray[np.bool_]:
