@@ -12,7 +12,7 @@ distances, classical MDS of them, ST-Isomap of the points: the path below ``memo
 each in a process of its own for its peak memory.
 
 Run: python bench/manifold_scaling.py [--max 8000] [--segments 1000 5000 20000 50000]
-     [--skip-frames]
+     [--skip-frames] [--keep-distances]
 """
 
 from __future__ import annotations
@@ -173,7 +173,9 @@ def segment_child(n_segments: int, mode: str) -> None:
     prim = unassign_rare(prim, points, min_instances=p.min_instances)
     total = time.perf_counter() - t
     np.save(CACHE / f"prim_{n_segments}_{mode.replace(' ', '_')}.npy", prim)
+    sizes = np.bincount(prim[prim >= 0]) if (prim >= 0).any() else np.zeros(1)
     print(json.dumps({"distances": t_dist, "total": total, "primitives": int(prim.max()) + 1,
+                      "largest": float(sizes.max() / len(prim)),
                       "landmarks": hasattr(st, "landmarks_"), "frames": len(values),
                       "data_mb": data_mb,
                       "rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024}))
@@ -182,14 +184,15 @@ def segment_child(n_segments: int, mode: str) -> None:
 CACHE = Path(__file__).resolve().parent / ".cache" / "manifold_scaling"
 
 
-def segments_table(sizes: list[int], exact_max: int) -> None:
+def segments_table(sizes: list[int], exact_max: int, keep_distances: bool = False) -> None:
     import json
     import os
     import subprocess
 
     CACHE.mkdir(parents=True, exist_ok=True)
-    for old in CACHE.glob("distances_*"):  # made by an earlier version, perhaps
-        old.unlink()
+    if not keep_distances:  # made by an earlier version of the distances, perhaps
+        for old in CACHE.glob("distances_*"):
+            old.unlink()
     rows, fit = [], []
     for n in sizes:
         modes = ["index"] + (["exact", "exact D"] if n <= exact_max else [])
@@ -207,7 +210,8 @@ def segments_table(sizes: list[int], exact_max: int) -> None:
             else float("nan")
         for mode in modes:
             r = res[mode]
-            rows.append([n, mode, r["frames"], r["primitives"], r["distances"], r["total"],
+            rows.append([n, mode, r["frames"], r["primitives"], r["largest"], r["distances"],
+                         r["total"],
                          r["rss_mb"] / 1024, (r["rss_mb"] - r["data_mb"]) / 1024,
                          agree if mode == "index" else float("nan"),
                          agree_d if mode == "index" else float("nan"), r["load"]])
@@ -218,8 +222,9 @@ def segments_table(sizes: list[int], exact_max: int) -> None:
           "(distances, ST-Isomap, sweep-and-prune, rare primitives), peak resident memory and "
           "that above the data's making; agreement of the index's primitives with the exact "
           "method (all-pairs distances as MDS points, today's path) and with ST-Isomap on the "
-          "exact distances themselves (Hungarian matching, unassigned a label); load average "
-          "of the shared 2 cores")
+          "exact distances themselves (Hungarian matching, unassigned a label); largest: "
+          "share of the segments in the largest primitive; load average of the shared 2 "
+          "cores")
     print(table(HEAD, rows))
     if len(fit) >= 2:
         slope = float(np.polyfit(np.log([a for a, _ in fit]), np.log([b for _, b in fit]),
@@ -228,7 +233,7 @@ def segments_table(sizes: list[int], exact_max: int) -> None:
               f"segments: {slope:.2f}")
 
 
-HEAD = ["N", "method", "frames", "prim", "distances [s]", "total [s]", "peak GB",
+HEAD = ["N", "method", "frames", "prim", "largest", "distances [s]", "total [s]", "peak GB",
         "above data GB", "agree exact", "agree exact D", "load"]
 
 def main() -> None:
@@ -241,13 +246,16 @@ def main() -> None:
     ap.add_argument("--exact-max", type=int, default=5000,
                     help="largest number of segments the exact method runs on")
     ap.add_argument("--skip-frames", action="store_true", help="only the segment table")
+    ap.add_argument("--keep-distances", action="store_true",
+                    help="reuse the exact method's cached all-pairs distances (made by the "
+                    "same distance code; by default they are made again)")
     ap.add_argument("--segment-child", nargs=2, help=argparse.SUPPRESS)
     args = ap.parse_args()
     if args.segment_child:
         segment_child(int(args.segment_child[0]), args.segment_child[1])
         return
     if args.segments:
-        segments_table(args.segments, args.exact_max)
+        segments_table(args.segments, args.exact_max, args.keep_distances)
     if args.skip_frames:
         return
     try:
