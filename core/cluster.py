@@ -7,12 +7,14 @@ from __future__ import annotations
 
 import numpy as np
 import numpy.typing as npt
+import scipy.sparse as sp
+from scipy.sparse.csgraph import connected_components
 from scipy.spatial import cKDTree
 
 from core._validation import Interval, check_params
 from core.errors import DataError
 
-__all__ = ["SweepAndPrune", "sweep_and_prune"]
+__all__ = ["SweepAndPrune", "sweep_and_prune", "radius_components"]
 
 
 def _default_threshold(x: npt.NDArray[np.float64], factor: float) -> float:
@@ -27,7 +29,57 @@ def _default_threshold(x: npt.NDArray[np.float64], factor: float) -> float:
     return max(factor * spacing, 0.02 * extent, 1e-12)
 
 
-def sweep_and_prune(x: npt.ArrayLike, threshold: float) -> npt.NDArray[np.int64]:
+PAIR_BUDGET = 4_000_000
+"""Most point pairs :func:`radius_components` holds at once (about 100 MB)."""
+
+
+def radius_components(x: npt.ArrayLike, radius: float, *, budget: int = PAIR_BUDGET
+                      ) -> npt.NDArray[np.int64]:
+    """Connected components of the graph joining points closer than ``radius``.
+
+    Single linkage at ``radius``, found a block of points at a time so that no more than
+    about ``budget`` pairs are held (points in a dense clump have many neighbours each).
+
+    Args:
+        x: (N, d) points.
+        radius: distance in the points' unit.
+
+    Returns:
+        (N,) int64 component of each point, numbered by first appearance.
+    """
+    pts = np.asarray(x, dtype=np.float64)
+    n = len(pts)
+    tree = cKDTree(pts)
+    degree = tree.query_ball_point(pts, radius, return_length=True)  # (N,) self included
+    cum = np.cumsum(degree)  # (N,) pairs of the points up to each one
+    comp = np.arange(n)  # (N,) a member's index names each component found so far
+    start = 0
+    while start < n:
+        # As many points as the budget holds the pairs of, at least one.
+        held = cum[start - 1] if start else 0
+        stop = min(n, max(start + 1, int(np.searchsorted(cum, held + budget, side="right"))))
+        block = cKDTree(pts[start:stop])
+        pairs = block.sparse_distance_matrix(tree, radius, output_type="ndarray")
+        a = comp[pairs["i"] + start]
+        b = comp[pairs["j"]]
+        on = a != b
+        if on.any():
+            # Components so far joined by this block's pairs; each point takes its new one.
+            g = sp.coo_matrix((np.ones(int(on.sum())), (a[on], b[on])), shape=(n, n))
+            _, merged = connected_components(g, directed=False)
+            # The smallest member index names each merged component (stable numbering).
+            first = np.full(n, n, dtype=np.int64)
+            np.minimum.at(first, merged, np.arange(n))
+            comp = first[merged[comp]]
+        start = stop
+    _, first_seen, inv = np.unique(comp, return_index=True, return_inverse=True)
+    order = np.argsort(np.argsort(first_seen))
+    ret: npt.NDArray[np.int64] = order[inv].astype(np.int64)
+    return ret
+
+
+def sweep_and_prune(x: npt.ArrayLike, threshold: float, reach: float | None = None
+                    ) -> npt.NDArray[np.int64]:
     """Cluster labels from recursive axis-aligned gap splitting.
 
     A group is split on the first coordinate (in order) whose sorted values leave a gap
@@ -36,6 +88,11 @@ def sweep_and_prune(x: npt.ArrayLike, threshold: float) -> npt.NDArray[np.int64]
     Args:
         x: (N, d) points.
         threshold: gap size in the points' unit.
+        reach: when given, the splitting starts from the connected components of the
+            points closer than ``reach`` (:func:`radius_components`) instead of from one
+            group: points no chain of such steps joins are never one cluster. With many
+            groups the projections of the others fill every gap between two of them on
+            every axis, and a single interval would hold them all.
 
     Returns:
         (N,) int64 labels, numbered by the order of each cluster's first point.
@@ -45,7 +102,12 @@ def sweep_and_prune(x: npt.ArrayLike, threshold: float) -> npt.NDArray[np.int64]
         raise DataError(f"sweep_and_prune needs (N, d) points; got shape {pts.shape}.")
     n = len(pts)
     labels = np.full(n, -1, dtype=np.int64)
-    stack = [np.arange(n)]
+    if reach is None or n < 2:
+        stack = [np.arange(n)]
+    else:
+        comp = radius_components(pts, reach)
+        order = np.argsort(comp, kind="stable")
+        stack = np.split(order, np.flatnonzero(np.diff(comp[order])) + 1)
     groups: list[npt.NDArray[np.int64]] = []
     while stack:
         idx = stack.pop()
@@ -71,6 +133,8 @@ class SweepAndPrune:
         threshold: gap in the data's unit; None derives it as
             ``max(gap_factor * median nearest-neighbour distance, 0.02 * extent)``.
         gap_factor: multiple of the typical spacing that makes a gap.
+        reach: points no chain of steps shorter than this joins are never one cluster
+            (:func:`sweep_and_prune`); None: no such bound.
 
     Attributes:
         labels_: (N,) int64 cluster of each point.
@@ -81,11 +145,14 @@ class SweepAndPrune:
     _constraints = {
         "threshold": [None, Interval("real", 0, None, open_low=True)],
         "gap_factor": [Interval("real", 0, None, open_low=True)],
+        "reach": [None, Interval("real", 0, None, open_low=True)],
     }
 
-    def __init__(self, *, threshold: float | None = None, gap_factor: float = 4.0) -> None:
+    def __init__(self, *, threshold: float | None = None, gap_factor: float = 4.0,
+                 reach: float | None = None) -> None:
         self.threshold = threshold
         self.gap_factor = gap_factor
+        self.reach = reach
 
     def fit(self, x: npt.ArrayLike, y: object = None) -> SweepAndPrune:
         check_params(self)
@@ -97,7 +164,7 @@ class SweepAndPrune:
             raise DataError("SweepAndPrune got NaN or infinite coordinates.")
         self.threshold_ = (_default_threshold(pts, self.gap_factor) if self.threshold is None
                            else float(self.threshold))
-        self.labels_ = sweep_and_prune(pts, self.threshold_)
+        self.labels_ = sweep_and_prune(pts, self.threshold_, self.reach)
         self.n_clusters_ = int(self.labels_.max()) + 1
         return self
 

@@ -17,6 +17,14 @@ __all__ = ["cluster_primitives", "transition_matrix", "renumber", "unassign_rare
 UNASSIGNED = -1
 """Primitive label of a segment that fits no primitive."""
 
+REACH = 8.0
+"""Sweep-and-prune runs within the components of the embedded segments closer than this
+many thresholds. Its groups kept to them on every trial of the suite and CMU 86 and at 1k
+to 20k segments of ``bench/manifold_scaling.py`` (no label changed; 4 thresholds changed
+some at 20k); with more segments the shadows of hundreds of such components filled every
+gap on all six axes: one group held 55% of the 5242 segments of 60 minutes of
+``bench/long_motion.py`` and 94% of 50k segments."""
+
 
 def renumber(labels: npt.ArrayLike) -> npt.NDArray[np.int64]:
     """Labels renumbered 0, 1, ... in order of first appearance; negative ones stay -1."""
@@ -126,7 +134,8 @@ def cluster_primitives(points: npt.NDArray[np.float64], *, n_neighbors: int, c_c
         points: (S, F) time-normalised segments, flattened, in time order.
         gap: sweep-and-prune threshold in units of the median nearest-neighbour distance
             (ST-Isomap collapses common temporal neighbours far below that unit, so a gap
-            of half of it separates groups and nothing inside one).
+            of half of it separates groups and nothing inside one). Groups never join
+            points that no chain of steps shorter than :data:`REACH` thresholds links.
         threshold: an absolute threshold instead, in embedding units.
         ctn_support: spatial neighbours a CTN pair must share (``StIsomap``).
         breaks: (S,) bool, True where segment i + 1 does not follow segment i (another
@@ -140,7 +149,7 @@ def cluster_primitives(points: npt.NDArray[np.float64], *, n_neighbors: int, c_c
                   metric="precomputed" if sp.issparse(points) else "euclidean"
                   ).fit(points, breaks=breaks)
     thr = gap * st.scale_ if threshold is None else threshold
-    labels = SweepAndPrune(threshold=thr).fit_predict(st.embedding_)
+    labels = SweepAndPrune(threshold=thr, reach=REACH * thr).fit_predict(st.embedding_)
     geo = getattr(st, "geodesic_dist_", None)
     if geo is not None:
         labels = join_close_clusters(labels, geo, thr)
