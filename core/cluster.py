@@ -35,10 +35,12 @@ PAIR_BUDGET = 4_000_000
 
 def radius_components(x: npt.ArrayLike, radius: float, *, budget: int = PAIR_BUDGET
                       ) -> npt.NDArray[np.int64]:
-    """Connected components of the graph joining points closer than ``radius``.
+    """Connected components of the graph joining points within ``radius`` of each other.
 
     Single linkage at ``radius``, found a block of points at a time so that no more than
     about ``budget`` pairs are held (points in a dense clump have many neighbours each).
+    The time still grows with the pairs: a clump of 20k points all within the radius takes
+    about 30 s (5k: 3 s).
 
     Args:
         x: (N, d) points.
