@@ -3,7 +3,8 @@
 ``pip install -e '.[cluster]'``.
 
 The core library takes any :class:`concurrent.futures.Executor` (:mod:`core.parallel`);
-this module starts or reaches the cluster and hands core ``Client.get_executor()``. Dask
+this module starts or reaches the cluster and hands core a :class:`ClusterExecutor`
+(``Client.get_executor()``, and a way to send an argument of many tasks once). Dask
 is imported only here, and only when a cluster is asked for: the default install runs its
 work in local processes and has no Dask at all.
 
@@ -23,8 +24,8 @@ from typing import Any
 
 from app.errors import AppError
 
-__all__ = ["ClusterError", "ClusterSpec", "Cluster", "parse_cluster", "cluster_executor",
-           "RETRIES", "INSTALL_HINT"]
+__all__ = ["ClusterError", "ClusterSpec", "Cluster", "ClusterExecutor", "parse_cluster",
+           "cluster_executor", "RETRIES", "INSTALL_HINT"]
 
 RETRIES = 2
 """Times a task that raised is run again (a worker lost mid-task is rescheduled by the
@@ -106,6 +107,27 @@ def _killed(e: BaseException) -> bool:
     return isinstance(e, KilledWorker)
 
 
+class ClusterExecutor(cf.Executor):
+    """Dask's executor of a client (``Client.get_executor``), which runs core's tasks
+    again up to :data:`RETRIES` times, and :meth:`share` for :func:`core.parallel.share`."""
+
+    def __init__(self, client: Any) -> None:
+        self._client = client
+        self._inner = client.get_executor(retries=RETRIES, pure=False)
+
+    def submit(self, fn: Any, /, *args: Any, **kwargs: Any) -> cf.Future[Any]:
+        future: cf.Future[Any] = self._inner.submit(fn, *args, **kwargs)
+        return future
+
+    def share(self, value: Any) -> Any:
+        """``value`` on every worker, as a handle that tasks given it as an argument
+        receive as the value (on every worker: a worker lost takes no copy with it)."""
+        return self._client.scatter(value, broadcast=True, hash=False)
+
+    def shutdown(self, wait: bool = True, *, cancel_futures: bool = False) -> None:
+        self._inner.shutdown(wait=wait)
+
+
 class Cluster:
     """A cluster for the duration of a ``with`` block: started (``local:N``) or reached
     (an address); :attr:`executor` runs core's tasks there.
@@ -153,7 +175,7 @@ class Cluster:
             raise ClusterError(f"the Dask scheduler at {address} has no workers (none "
                                f"joined in {WORKERS_S:g} s); start some (dask worker "
                                f"{address}), or use --cluster local:N.") from e
-        self.executor = self.client.get_executor(retries=RETRIES, pure=False)
+        self.executor = ClusterExecutor(self.client)
         return self
 
     def close(self) -> None:

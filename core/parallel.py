@@ -8,6 +8,9 @@ future will do: a :class:`~concurrent.futures.ProcessPoolExecutor`, or a Dask cl
 functions whose arguments and results pickle, and each piece is computed exactly as the
 serial path computes it, so results are identical bit for bit whoever runs them.
 
+An argument that many tasks take (a block of exemplars every block of distances is
+compared with) goes to a cluster's workers once, by :func:`share`.
+
 A call deep inside a use case finds the executor its caller chose with :func:`current`,
 set for a block by :func:`using`, so learners need no executor parameter of their own;
 likewise a job that shows how many of its tasks are done sets :func:`counting` once.
@@ -22,8 +25,8 @@ from contextlib import contextmanager
 from contextvars import ContextVar
 from typing import Any, TypeVar
 
-__all__ = ["Executor", "current", "using", "counting", "Ticks", "run_all", "cached",
-           "blocks"]
+__all__ = ["Executor", "current", "using", "counting", "Ticks", "run_all", "submit_all",
+           "gather", "share", "cached", "blocks"]
 
 T = TypeVar("T")
 
@@ -61,16 +64,25 @@ def counting(ticks: Ticks | None) -> Iterator[Ticks | None]:
         _TICKS.reset(token)
 
 
-def run_all(executor: Executor, fn: Callable[..., T], args: Iterable[Sequence[Any]],
-            on_result: Callable[[int, T], None] | None = None) -> list[T]:
-    """``[fn(*a) for a in args]`` with every call submitted to ``executor`` at once.
+def submit_all(executor: Executor, fn: Callable[..., T], args: Iterable[Sequence[Any]], *,
+               sizes: Sequence[float] | None = None) -> list[Future[T]]:
+    """``executor.submit(fn, *a)`` for every ``a`` of ``args``, the futures in the order of
+    ``args``; with ``sizes`` (each call's work, in any unit) the largest are submitted
+    first, so that a long call does not start last while the other workers wait."""
+    items = list(args)
+    order = range(len(items)) if sizes is None else \
+        sorted(range(len(items)), key=lambda i: -sizes[i])  # stable: ties keep their order
+    futures: list[Future[T] | None] = [None] * len(items)
+    for i in order:
+        futures[i] = executor.submit(fn, *items[i])
+    return futures  # type: ignore[return-value]
 
-    Results come back in the order of ``args``; ``on_result(i, result)`` is called for each
-    in that order, as soon as it and those before it are done (progress). The ticks of
-    :func:`counting` are called as each task finishes, in whatever order. When a call
-    fails, the calls not started yet are cancelled and its exception is raised.
-    """
-    futures: list[Future[T]] = [executor.submit(fn, *a) for a in args]
+
+def gather(futures: Sequence[Future[T]], on_result: Callable[[int, T], None] | None = None
+           ) -> list[T]:
+    """The results of ``futures`` (:func:`submit_all`), in their order, as :func:`run_all`
+    gives them: ``on_result`` in order, the ticks of :func:`counting` as each finishes, and
+    the calls not started yet cancelled when one fails."""
     at = {fut: i for i, fut in enumerate(futures)}
     ticks = _TICKS.get()
     out: list[T | None] = [None] * len(futures)
@@ -93,6 +105,29 @@ def run_all(executor: Executor, fn: Callable[..., T], args: Iterable[Sequence[An
             for fut in futures:
                 fut.cancel()
     return out  # type: ignore[return-value]
+
+
+def run_all(executor: Executor, fn: Callable[..., T], args: Iterable[Sequence[Any]],
+            on_result: Callable[[int, T], None] | None = None, *,
+            sizes: Sequence[float] | None = None) -> list[T]:
+    """``[fn(*a) for a in args]`` with every call submitted to ``executor`` at once
+    (largest first with ``sizes``, :func:`submit_all`).
+
+    Results come back in the order of ``args``; ``on_result(i, result)`` is called for each
+    in that order, as soon as it and those before it are done (progress). The ticks of
+    :func:`counting` are called as each task finishes, in whatever order. When a call
+    fails, the calls not started yet are cancelled and its exception is raised.
+    """
+    return gather(submit_all(executor, fn, args, sizes=sizes), on_result)
+
+
+def share(executor: Executor, value: Any) -> Any:
+    """``value`` as an argument of many tasks on ``executor``: sent to the workers once
+    where the executor can (a cluster's ``share``, :mod:`app.cluster`, gives a handle
+    that each task receives as the value), instead of with every task; elsewhere the
+    value itself."""
+    put = getattr(executor, "share", None)
+    return value if put is None else put(value)
 
 
 def blocks(n: int, size: int) -> list[tuple[int, int]]:

@@ -3,7 +3,9 @@
 from __future__ import annotations
 
 import time
+import warnings
 from collections.abc import Callable, Mapping, Sequence
+from concurrent.futures import Future
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
@@ -15,7 +17,7 @@ from scipy.sparse.csgraph import connected_components
 from core.errors import DataError
 from core.manifold import knn
 from core.motion import Motion
-from core.parallel import Executor, current, run_all, using
+from core.parallel import Executor, current, gather, run_all, submit_all, using
 from core.params import DeriveParams
 from core.vocab.behaviors import (
     ENTRY_S,
@@ -183,29 +185,16 @@ def window_behaviors(features: np.ndarray, bounds: np.ndarray, fps: float, *, wi
     return BehaviorResult(seg_r, frames.astype(np.int64), emb, ())
 
 
-def file_window_behaviors(features: np.ndarray, bounds: np.ndarray, fps: float,
-                          files: Sequence[SourceFile], *, n_components: int,
-                          weights: np.ndarray | None, width_s: float,
-                          primitives: np.ndarray | None = None,
-                          file_inputs: Sequence[tuple[np.ndarray, np.ndarray] | None] | None
-                          = None, **kw: Any
-                          ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Each file's behaviours found as if it were derived alone (:func:`window_behaviors`),
-    numbered apart across files, before any is joined.
-
-    Args: as :func:`collection_window_behaviors`; ``file_inputs`` per file None or its
-        (T_f, D_f) features alone and their (D_f,) weights, to find its behaviours with
-        (:func:`collection_features`).
-
-    Returns:
-        (S,) int64 behaviour of each segment, (T,) int64 of each frame (-1 in gaps), and
-        the (T, 2D) standardised window descriptors of the weighted channels.
-    """
-    starts = file_starts(files)
-    seg_file = segment_files(bounds, starts)
-    seg = np.zeros(len(bounds), dtype=np.int64)
-    frames = np.full(len(features), -1, dtype=np.int64)
-    offset = 0
+def file_behavior_tasks(features: np.ndarray, bounds: np.ndarray, fps: float,
+                        files: Sequence[SourceFile], *, n_components: int,
+                        weights: np.ndarray | None, width_s: float,
+                        primitives: np.ndarray | None = None,
+                        file_inputs: Sequence[tuple[np.ndarray, np.ndarray] | None] | None
+                        = None, **kw: Any) -> tuple[list[int], list[tuple[Any, ...]]]:
+    """The files that have segments, and for each the arguments of its behaviours' task
+    (:func:`_file_window_behaviors`): its features (alone, where ``file_inputs`` has
+    them), segments and primitives. Args: as :func:`file_window_behaviors`."""
+    seg_file = segment_files(bounds, file_starts(files))
     # A file too short for a segment has no behaviour.
     used = [i for i in range(len(files)) if (seg_file == i).any()]
 
@@ -219,9 +208,41 @@ def file_window_behaviors(features: np.ndarray, bounds: np.ndarray, fps: float,
               None if primitives is None else primitives[seg_file == i],
               dict(kw, width_s=width_s, n_components=n_components, weights=inputs(i)[1]))
              for i in used]
-    pool = current()  # each file's behaviours are its own: a task each, on a cluster
-    found = run_all(pool, _file_window_behaviors, tasks) if pool is not None else \
-        [_file_window_behaviors(*t) for t in tasks]
+    return used, tasks
+
+
+def file_window_behaviors(features: np.ndarray, bounds: np.ndarray, fps: float,
+                          files: Sequence[SourceFile], *, n_components: int,
+                          weights: np.ndarray | None, width_s: float,
+                          primitives: np.ndarray | None = None,
+                          file_inputs: Sequence[tuple[np.ndarray, np.ndarray] | None] | None
+                          = None, found: Sequence[BehaviorResult] | None = None, **kw: Any
+                          ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Each file's behaviours found as if it were derived alone (:func:`window_behaviors`),
+    numbered apart across files, before any is joined.
+
+    Args: as :func:`collection_window_behaviors`; ``file_inputs`` per file None or its
+        (T_f, D_f) features alone and their (D_f,) weights, to find its behaviours with
+        (:func:`collection_features`); ``found`` the behaviours of the files with segments
+        found already, from the tasks of :func:`file_behavior_tasks` (None: found here).
+
+    Returns:
+        (S,) int64 behaviour of each segment, (T,) int64 of each frame (-1 in gaps), and
+        the (T, 2D) standardised window descriptors of the weighted channels.
+    """
+    starts = file_starts(files)
+    seg_file = segment_files(bounds, starts)
+    seg = np.zeros(len(bounds), dtype=np.int64)
+    frames = np.full(len(features), -1, dtype=np.int64)
+    offset = 0
+    used, tasks = file_behavior_tasks(features, bounds, fps, files, n_components=n_components,
+                                      weights=weights, width_s=width_s,
+                                      primitives=primitives, file_inputs=file_inputs, **kw)
+    if found is None:
+        pool = current()  # each file's behaviours are its own: a task each, on a cluster
+        found = run_all(pool, _file_window_behaviors, tasks,
+                        sizes=[len(t[0]) for t in tasks]) if pool is not None else \
+            [_file_window_behaviors(*t) for t in tasks]
     for i, r in zip(used, found, strict=True):
         f, mine = files[i], seg_file == i
         seg[mine] = r.segment_labels + offset
@@ -250,8 +271,8 @@ def collection_window_behaviors(features: np.ndarray, bounds: np.ndarray, fps: f
                                 primitives: np.ndarray | None = None,
                                 assigned: np.ndarray | None = None,
                                 file_inputs: Sequence[tuple[np.ndarray, np.ndarray] | None]
-                                | None = None, **kw: Any
-                                ) -> BehaviorResult:
+                                | None = None, found: Sequence[BehaviorResult] | None = None,
+                                **kw: Any) -> BehaviorResult:
     """:func:`window_behaviors` of a collection: each file's behaviours found as if it
     were derived alone (:func:`file_window_behaviors`), then the same behaviour in two
     files joined (:func:`~core.vocab.file_behaviors.join_across_files`); the behaviour
@@ -265,13 +286,13 @@ def collection_window_behaviors(features: np.ndarray, bounds: np.ndarray, fps: f
         primitives: (S,) int sweep-and-prune group of each segment, shared across files.
         assigned: (S,) int primitive of each segment, -1 unassigned (rare groups
             dissolved), whose histograms the join compares; None: ``primitives``.
-        file_inputs: see :func:`file_window_behaviors`.
+        file_inputs, found: see :func:`file_window_behaviors`.
         kw: the other arguments of :func:`window_behaviors`.
     """
     seg, frames, desc = file_window_behaviors(features, bounds, fps, files,
                                               n_components=n_components, weights=weights,
                                               width_s=width_s, primitives=primitives,
-                                              file_inputs=file_inputs, **kw)
+                                              file_inputs=file_inputs, found=found, **kw)
     starts = file_starts(files)
     group = join_across_files(desc, frames, frame_files(starts, len(features)),
                               segment_labels=seg,
@@ -448,6 +469,28 @@ class VocabularyLearner:
                                 f"{MIN_SEGMENTS}: split some, or join fewer.")
         timings["segmentation"] = time.perf_counter() - t
 
+        weights = extent_weights(motion.skeleton, feats.channels, p.extent_weight)
+        own = [None if m is None else
+               (m.values, extent_weights(motion.skeleton, m.channels, p.extent_weight))
+               for m in alone]
+        behave: dict[str, Any] = dict(
+            width_s=p.window_s, parsimony=p.parsimony, k_max=p.max_behaviors,
+            min_run_s=p.min_run_s, n_components=p.n_components, share=p.share,
+            refine_s=p.refine_s, entry_s=p.entry_s, weights=weights)
+        pool = current()
+        early: list[Future[BehaviorResult]] | None = None
+
+        def start_behaviors() -> list[Future[BehaviorResult]]:
+            """Each file's windowed behaviours as tasks on the executor, found beside the
+            primitives: they need the primitives only to join by ``share`` (below 1), and
+            they keep the workers busy while the primitives are found here."""
+            if pool is None or p.behaviors != "windows" or starts is None or p.share < 1.0:
+                return []
+            _, tasks = file_behavior_tasks(feats.values, bounds, motion.fps, parts,
+                                           file_inputs=own, **behave)
+            return submit_all(pool, _file_window_behaviors, tasks,
+                              sizes=[len(t[0]) for t in tasks])
+
         report(0.3, f"normalising {len(bounds)} segments")
         t = time.perf_counter()
         exemplars = time_normalise(feats.values, bounds, p.n_samples)  # (S, n, d)
@@ -463,28 +506,37 @@ class VocabularyLearner:
                                         limits=limits)
         elif p.max_shift_s > 0:
             # Distances that boundary jitter does not change, as points (core.vocab.distance).
-            points = distance_points(segment_distances(feats.values, bounds, p.n_samples,
-                                                       shifts, limits))
+            dist = segment_distances(feats.values, bounds, p.n_samples, shifts, limits,
+                                     exemplars=exemplars)
+            early = start_behaviors()  # found there while the MDS runs here
+            points = distance_points(dist)
         else:
             points = exemplars.reshape(len(exemplars), -1)
+        if early is None:
+            early = start_behaviors()
         timings["normalisation"] = time.perf_counter() - t
 
         report(0.4, "spatio-temporal Isomap of the segments")
         t = time.perf_counter()
-        threshold = p.threshold
-        if threshold is None and starts is not None:
-            threshold = p.gap * within_file_scale(points, segment_breaks(bounds, starts))
-        prim, st, thr = cluster_primitives(points, n_neighbors=p.n_neighbors,
-                                           c_ctn=p.c_ctn, c_offset=p.c_offset,
-                                           ctn_support=p.ctn_support,
-                                           n_components=p.n_components, gap=p.gap,
-                                           threshold=threshold, n_jobs=p.n_jobs,
-                                           breaks=None if starts is None else
-                                           segment_breaks(bounds, starts))
-        clusters = prim  # sweep-and-prune's groups, before rare ones are dissolved
-        if p.behaviors == "windows" and p.min_instances > 1:
-            # The meta level needs every segment labelled; the windows do not.
-            prim = unassign_rare(prim, points, min_instances=p.min_instances)
+        try:
+            threshold = p.threshold
+            if threshold is None and starts is not None:
+                threshold = p.gap * within_file_scale(points, segment_breaks(bounds, starts))
+            prim, st, thr = cluster_primitives(points, n_neighbors=p.n_neighbors,
+                                               c_ctn=p.c_ctn, c_offset=p.c_offset,
+                                               ctn_support=p.ctn_support,
+                                               n_components=p.n_components, gap=p.gap,
+                                               threshold=threshold, n_jobs=p.n_jobs,
+                                               breaks=None if starts is None else
+                                               segment_breaks(bounds, starts))
+            clusters = prim  # sweep-and-prune's groups, before rare ones are dissolved
+            if p.behaviors == "windows" and p.min_instances > 1:
+                # The meta level needs every segment labelled; the windows do not.
+                prim = unassign_rare(prim, points, min_instances=p.min_instances)
+        except BaseException:
+            for fut in early:  # a job that failed leaves no work behind
+                fut.cancel()
+            raise
         timings["primitives"] = time.perf_counter() - t
 
         report(0.7, f"{int(prim.max()) + 1} primitives; finding behaviours")
@@ -495,17 +547,10 @@ class VocabularyLearner:
         params["channels"] = None if p.channels is None else list(p.channels)
         params["threshold_used"] = thr
         params["up_axis"] = up
-        weights = extent_weights(motion.skeleton, feats.channels, p.extent_weight)
-        own = [None if m is None else
-               (m.values, extent_weights(motion.skeleton, m.channels, p.extent_weight))
-               for m in alone]
         if p.behaviors == "windows" and starts is not None:
             res = collection_window_behaviors(
-                feats.values, bounds, motion.fps, parts, width_s=p.window_s,
-                parsimony=p.parsimony, k_max=p.max_behaviors, min_run_s=p.min_run_s,
-                n_components=p.n_components, primitives=clusters, assigned=prim,
-                file_inputs=own, share=p.share, refine_s=p.refine_s, entry_s=p.entry_s,
-                weights=weights)
+                feats.values, bounds, motion.fps, parts, primitives=clusters, assigned=prim,
+                file_inputs=own, found=gather(early) if early else None, **behave)
         elif p.behaviors == "windows":
             res = window_behaviors(feats.values, bounds, motion.fps, width_s=p.window_s,
                                    parsimony=p.parsimony, k_max=p.max_behaviors,
@@ -560,18 +605,68 @@ def collection_features(motion: Motion, files: Sequence[SourceFile],
         The repaired concatenation, its (T, D') features, the up axis most files have,
         and per file its features alone where their channels differ (None where not).
     """
-    parts = [repair_nans(motion.frames(f.start, f.stop)) for f in files]
-    ups = [up_axis(m) for m in parts]
-    feats = [vocabulary_features(m, channels, up=u) for m, u in zip(parts, ups, strict=True)]
+    given = [motion.frames(f.start, f.stop) for f in files]
+    # Each file's features are its own: a task each, on a cluster.
+    first = _each(_file_features, [(m, channels) for m in given])
+    parts = [m if fixed is None else fixed for m, (fixed, _, _) in zip(given, first,
+                                                                        strict=True)]
+    ups = [u for _, u, _ in first]
+    feats = [f for _, _, f in first]
     joints = [rotation_vector_joints(f.channels) for f in feats]
     every = sorted({j for js in joints for j in js})
-    alone: list[Motion | None] = [None if sorted(js) == every else f
-                                  for f, js in zip(feats, joints, strict=True)]
-    feats = [f if sorted(js) == every else vocabulary_features(m, channels, up=u,
-                                                              rotation_vectors=every)
-             for f, js, m, u in zip(feats, joints, parts, ups, strict=True)]
+    redo = [i for i, js in enumerate(joints) if sorted(js) != every]
+    alone: list[Motion | None] = [feats[i] if i in redo else None for i in range(len(feats))]
+    again = _each(_features, [(parts[i], channels, ups[i], every) for i in redo])
+    for i, f in zip(redo, again, strict=True):
+        feats[i] = f
     up = max(dict.fromkeys(ups), key=ups.count)
     return Motion.concatenate(parts), Motion.concatenate(feats), up, alone
+
+
+def _file_features(part: Motion, channels: Sequence[str] | None
+                   ) -> tuple[Motion | None, str, Motion]:
+    """One file of a collection with NaNs repaired (None: it had none), its up axis and
+    its features alone (a task of its own)."""
+    fixed = repair_nans(part)
+    up = up_axis(fixed)
+    return (None if fixed is part else fixed), up, vocabulary_features(fixed, channels, up=up)
+
+
+def _features(part: Motion, channels: Sequence[str] | None, up: str,
+              rotation_vectors: Sequence[str]) -> Motion:
+    """A file's features with the collection's rotation-vector joints (a task)."""
+    return vocabulary_features(part, channels, up=up, rotation_vectors=rotation_vectors)
+
+
+@dataclass(frozen=True)
+class _Relayed:
+    """A task that gives back, beside its result, the warnings it gave: a worker's
+    warnings would reach no one, so they are given again where it was submitted."""
+
+    fn: Callable[..., Any]
+
+    @property
+    def __name__(self) -> str:  # the task's name on a cluster's dashboard
+        return self.fn.__name__
+
+    def __call__(self, *args: Any) -> tuple[Any, list[tuple[type[Warning], str]]]:
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            out = self.fn(*args)
+        return out, [(w.category, str(w.message)) for w in caught]
+
+
+def _each(fn: Callable[..., Any], tasks: Sequence[tuple[Any, ...]]) -> list[Any]:
+    """``[fn(*t) for t in tasks]``, each a task on :func:`core.parallel.current` when
+    there is one (the longest motions first), its warnings given again here."""
+    pool = current()
+    if pool is None:
+        return [fn(*t) for t in tasks]
+    out = run_all(pool, _Relayed(fn), tasks, sizes=[t[0].n_frames for t in tasks])
+    for _, caught in out:
+        for category, message in caught:
+            warnings.warn(message, category, stacklevel=3)
+    return [r for r, _ in out]
 
 
 def within_file_scale(points: np.ndarray, breaks: np.ndarray) -> float:
@@ -615,8 +710,8 @@ def _segment_files(segmenter: Segmenter, motion: Motion, files: Sequence[SourceF
     """Each file of a collection segmented on its own, the bounds in the concatenation."""
     tasks = [(segmenter, motion.frames(f.start, f.stop), f.name) for f in files]
     pool = current()  # each file is segmented on its own: a task each, on a cluster
-    segs = run_all(pool, _segment_file, tasks) if pool is not None else \
-        [_segment_file(*t) for t in tasks]
+    segs = run_all(pool, _segment_file, tasks, sizes=[f.n_frames for f in files]) \
+        if pool is not None else [_segment_file(*t) for t in tasks]
     out = [seg.bounds + f.start for seg, f in zip(segs, files, strict=True)]
     methods = [seg.method for seg in segs]
     method = methods[0] if len(set(methods)) == 1 else "+".join(dict.fromkeys(methods))

@@ -29,7 +29,7 @@ import numpy.typing as npt
 
 from core.errors import DataError
 from core.manifold import classical_mds
-from core.parallel import Executor, blocks, current, run_all
+from core.parallel import Executor, blocks, current, run_all, share
 from core.vocab.normalize import time_normalise
 
 __all__ = ["boundary_shifts", "shifted_cuts", "shifted_exemplars", "segment_distances",
@@ -43,7 +43,8 @@ def boundary_shifts(max_shift_s: float, fps: float, n_shifts: int = 5) -> npt.ND
 
 
 DISTANCE_BLOCKS = 16
-"""Tasks the re-cut exemplars of :func:`segment_distances` are split into on an executor."""
+"""Blocks of segments :func:`segment_distances` re-cuts and compares one at a time, each a
+task on an executor."""
 
 
 def shifted_cuts(bounds: npt.ArrayLike, n_frames: int, shifts: npt.ArrayLike,
@@ -77,6 +78,20 @@ def _variants(values: npt.NDArray[np.float64], cuts: npt.NDArray[np.int64], n_sa
     return out
 
 
+def _block_distances(values: npt.NDArray[np.float64], cuts: npt.NDArray[np.int64],
+                     n_samples: int, base: npt.NDArray[np.float64]
+                     ) -> npt.NDArray[np.float64]:
+    """(S_i, S_j) float64 smallest squared distance of each exemplar of ``base`` (S_i, F)
+    to the re-cuts (V^2, S_j, 2) of a block of segments j of (T', d) ``values``."""
+    var = _variants(values, cuts, n_samples)  # (S_j, V^2, F)
+    flat = var.reshape(-1, var.shape[2])
+    # |x_i - y_jk|^2 by one matrix product (BLAS) instead of S * S_j * V^2 subtractions.
+    d2 = (np.einsum("if,if->i", base, base)[:, None] + np.einsum("kf,kf->k", flat, flat)[None]
+          - 2.0 * base @ flat.T).reshape(len(base), len(var), -1)  # (S_i, S_j, V^2)
+    ret: npt.NDArray[np.float64] = d2.min(axis=2)
+    return ret
+
+
 def shifted_exemplars(values: npt.NDArray[np.float64], bounds: npt.ArrayLike,
                       n_samples: int, shifts: npt.ArrayLike,
                       limits: npt.ArrayLike | None = None) -> npt.NDArray[np.float64]:
@@ -86,16 +101,18 @@ def shifted_exemplars(values: npt.NDArray[np.float64], bounds: npt.ArrayLike,
 
 
 def exact_distance_bytes(n_segments: int, n_shifts: int, n_features: int) -> int:
-    """Bytes :func:`segment_distances` holds at its peak for ``n_segments`` segments,
-    ``n_shifts`` moves of each end and exemplars of ``n_features`` (n * d) numbers: the
-    (S, S, V^2) squared distances twice over (the product and the sum) and the re-cut
-    exemplars."""
+    """Bytes of all pairs for ``n_segments`` segments, ``n_shifts`` moves of each end and
+    exemplars of ``n_features`` (n * d) numbers: the (S, S, V^2) squared distances twice
+    over (the product and the sum) and the re-cut exemplars, which decide when a
+    derivation compares each segment with its nearest only. (:func:`segment_distances`
+    holds one block of them at a time, :data:`DISTANCE_BLOCKS`.)"""
     v2 = n_shifts * n_shifts
     return 8 * (2 * n_segments * n_segments * v2 + n_segments * v2 * n_features)
 
 
 def segment_distances(values: npt.ArrayLike, bounds: npt.ArrayLike, n_samples: int,
                       shifts: npt.ArrayLike, limits: npt.ArrayLike | None = None, *,
+                      exemplars: npt.NDArray[np.float64] | None = None,
                       executor: Executor | None = None
                       ) -> npt.NDArray[np.float64]:
     """(S, S) boundary-tolerant distances between the segments of a motion.
@@ -108,9 +125,11 @@ def segment_distances(values: npt.ArrayLike, bounds: npt.ArrayLike, n_samples: i
             moves at most a quarter of its segment, and never past the motion's ends.
         limits: (S, 2) [first, stop) frames each segment's ends may reach (the file it
             lies in, in a collection, :mod:`core.vocab.sources`); None: the motion's.
-        executor: re-cuts the exemplars in blocks of segments there (a cluster's; default
-            :func:`core.parallel.current`); each is cut as here, so the distances are the
-            same bit for bit.
+        exemplars: (S, n, d) the segments time-normalised already
+            (:func:`~core.vocab.normalize.time_normalise`); None: normalised here.
+        executor: re-cuts and compares the blocks of segments there (a cluster's; default
+            :func:`core.parallel.current`); each block is computed as here, so the
+            distances are the same bit for bit.
 
     Returns:
         Symmetric, zero on the diagonal, at most the plain distance between the exemplars.
@@ -121,22 +140,23 @@ def segment_distances(values: npt.ArrayLike, bounds: npt.ArrayLike, n_samples: i
     n_seg = len(b)
     if n_seg < 1 or not len(sh):
         raise DataError("segment distances need at least one segment and one shift.")
-    base = time_normalise(v, b, n_samples).reshape(n_seg, -1)  # (S, F)
+    base = (time_normalise(v, b, n_samples) if exemplars is None else exemplars
+            ).reshape(n_seg, -1)  # (S, F)
     cut_all = shifted_cuts(b, len(v), sh, limits)  # (V^2, S, 2) frames
+    # Blocks of segments j, each re-cut from the frames its cuts read and compared with
+    # every exemplar i in a task of its own, here or on the executor alike: one block's
+    # (S, S_j V^2) squared distances at a time instead of all, and only their (S, S_j)
+    # minima come back.
     pool = current() if executor is None else executor
-    if pool is None:
-        var = _variants(v, cut_all, n_samples)  # (S, V^2, F)
-    else:  # blocks of segments, each with the frames its cuts read
-        tasks = []
-        for a, e in blocks(n_seg, -(-n_seg // DISTANCE_BLOCKS)):
-            lo, hi = int(cut_all[:, a:e, 0].min()), int(cut_all[:, a:e, 1].max())
-            tasks.append((v[lo:hi], cut_all[:, a:e] - lo, n_samples))
-        var = np.concatenate(run_all(pool, _variants, tasks), axis=0)
-    # |x_i - y_jk|^2 by one matrix product (BLAS) instead of S * S * V^2 subtractions.
-    flat = var.reshape(-1, var.shape[2])
-    d2 = (np.einsum("if,if->i", base, base)[:, None] + np.einsum("kf,kf->k", flat, flat)[None]
-          - 2.0 * base @ flat.T).reshape(n_seg, n_seg, -1)  # (S_i, S_j, V^2)
-    d = np.sqrt(np.maximum(d2.min(axis=2), 0.0))
+    every = base if pool is None else share(pool, base)  # to a cluster's workers once
+    tasks = []
+    for a, e in blocks(n_seg, -(-n_seg // DISTANCE_BLOCKS)):
+        lo, hi = int(cut_all[:, a:e, 0].min()), int(cut_all[:, a:e, 1].max())
+        tasks.append((v[lo:hi], cut_all[:, a:e] - lo, n_samples, every))
+    parts = run_all(pool, _block_distances, tasks) if pool is not None else \
+        [_block_distances(*t) for t in tasks]
+    d2 = np.concatenate(parts, axis=1)  # (S_i, S_j)
+    d = np.sqrt(np.maximum(d2, 0.0))
     d = np.minimum(d, d.T)
     np.fill_diagonal(d, 0.0)
     ret: npt.NDArray[np.float64] = d
