@@ -113,6 +113,16 @@ def _exit_once(marker: str) -> int:
 
 
 @pytest.mark.cluster
+def test_a_shared_value_reaches_every_task_as_the_value(cluster):
+    from core.parallel import run_all, share
+
+    value = np.arange(1000.0)
+    handle = share(cluster.executor, value)
+    assert handle is not value  # sent once, a handle in its place
+    assert run_all(cluster.executor, np.sum, [(handle,)] * 4) == [float(value.sum())] * 4
+
+
+@pytest.mark.cluster
 def test_a_task_whose_worker_is_lost_runs_again(cluster, tmp_path):
     import cloudpickle
 
@@ -188,24 +198,33 @@ class _Recording:
     def __init__(self, inner):
         self.inner = inner
         self.names = []
+        self.shared = 0
 
     def submit(self, fn, *args):
         self.names.append(fn.__name__)
         return self.inner.submit(fn, *args)
+
+    def share(self, value):
+        self.shared += 1
+        return self.inner.share(value)
 
 
 @pytest.mark.cluster
 def test_collection_on_the_cluster_is_the_local_one_bit_for_bit_file_by_file(
         cluster, motion_01, motion_09):
     from core.vocab.collection import derive_collection
+    from core.vocab.distance import DISTANCE_BLOCKS
 
     names = ["86_01", "86_09"]
     here = derive_collection([motion_01, motion_09], names=names)
     ex = _Recording(cluster.executor)
     there = derive_collection([motion_01, motion_09], names=names, executor=ex)
-    # Each file's segmentation and windowed behaviours are a task of their own.
+    # Each file's features, segmentation and windowed behaviours are a task of their own,
+    # and so is each block of segment distances, whose exemplars went to the workers once.
+    assert ex.names.count("_file_features") == 2
     assert ex.names.count("_segment_file") == 2
     assert ex.names.count("_file_window_behaviors") == 2
+    assert ex.names.count("_block_distances") == DISTANCE_BLOCKS and ex.shared == 1
     a, b = here.vocabulary, there.vocabulary
     assert here.segmentation.method == there.segmentation.method
     for field in ("bounds", "embedding", "primitive_labels", "behavior_labels",

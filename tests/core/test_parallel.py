@@ -14,8 +14,18 @@ import pytest
 import scipy.sparse as sp
 
 from core.manifold import geodesic_distances, knn
-from core.parallel import blocks, cached, counting, current, run_all, using
-from core.vocab.distance import boundary_shifts, segment_distances
+from core.parallel import (
+    blocks,
+    cached,
+    counting,
+    current,
+    gather,
+    run_all,
+    share,
+    submit_all,
+    using,
+)
+from core.vocab.distance import DISTANCE_BLOCKS, boundary_shifts, segment_distances
 
 
 def test_using_sets_the_current_executor_for_its_block_only():
@@ -77,6 +87,63 @@ def test_run_all_raises_the_first_failure_and_cancels_what_has_not_started():
     with ThreadPoolExecutor(1) as ex, pytest.raises(ValueError, match="bad piece"):
         run_all(ex, work, [(i,) for i in range(50)])
     assert len(started) < 50
+
+
+class _Serial:
+    """Runs each call when it is submitted, in this thread, recording the order; ``share``
+    wraps a value in a box that its tasks are given unwrapped, as a cluster's handles."""
+
+    def __init__(self, sharing=False):
+        self.order, self.shared = [], []
+        if sharing:
+            self.share = self._share
+
+    def _share(self, value):
+        self.shared.append(value)
+        return _Box(value)
+
+    def submit(self, fn, *args):
+        from concurrent.futures import Future
+
+        self.order.append(args)
+        fut = Future()
+        fut.set_result(fn(*[a.value if isinstance(a, _Box) else a for a in args]))
+        return fut
+
+
+class _Box:
+    def __init__(self, value):
+        self.value = value
+
+
+def test_sizes_submit_the_largest_calls_first_and_results_keep_the_order_of_the_calls():
+    ex = _Serial()
+    out = run_all(ex, lambda x: -x, [(1,), (5,), (3,), (5,)], sizes=[1, 5, 3, 5])
+    assert out == [-1, -5, -3, -5]
+    assert ex.order == [(5,), (5,), (3,), (1,)]  # ties keep their order
+    futures = submit_all(ex, abs, [(-2,), (-7,)], sizes=[2, 7])
+    assert gather(futures) == [2, 7] and ex.order[-2:] == [(-7,), (-2,)]
+
+
+def test_share_sends_a_value_once_where_the_executor_can():
+    ex, plain = _Serial(sharing=True), _Serial()
+    value = np.arange(3.0)
+    handle = share(ex, value)
+    assert isinstance(handle, _Box) and ex.shared == [value]
+    assert run_all(ex, np.sum, [(handle,)] * 3) == [3.0] * 3
+    assert share(plain, value) is value  # an executor without share: the value itself
+
+
+def test_segment_distances_send_the_exemplars_once():
+    rng = np.random.default_rng(2)
+    values = rng.normal(size=(660, 2)).cumsum(axis=0)
+    bounds = np.stack([np.arange(0, 640, 20), np.arange(20, 660, 20)], axis=1)  # 32
+    shifts = boundary_shifts(0.05, 60.0)
+    ex = _Serial(sharing=True)
+    there = segment_distances(values, bounds, 10, shifts, executor=ex)
+    assert len(ex.shared) == 1 and ex.shared[0].shape == (32, 20)  # (S, n * d)
+    assert len(ex.order) == DISTANCE_BLOCKS and all(isinstance(a[-1], _Box) for a in ex.order)
+    assert np.array_equal(there, segment_distances(values, bounds, 10, shifts))
 
 
 def test_blocks_cover_the_range_in_order():
