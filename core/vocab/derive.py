@@ -17,7 +17,7 @@ from scipy.sparse.csgraph import connected_components
 from core.errors import DataError
 from core.manifold import knn
 from core.motion import Motion
-from core.parallel import Executor, current, gather, run_all, submit_all, using
+from core.parallel import Executor, blocks, current, gather, run_all, submit_all, using
 from core.params import DeriveParams
 from core.vocab.behaviors import (
     ENTRY_S,
@@ -33,9 +33,14 @@ from core.vocab.distance import (
     segment_distances,
 )
 from core.vocab.features import (
+    FK_BLOCK,
+    block_centroids,
     extent_weights,
+    find_limbs,
+    gimbal_joints,
     repair_nans,
     rotation_vector_joints,
+    selected_channels,
     up_axis,
     vocabulary_features,
 )
@@ -605,37 +610,31 @@ def collection_features(motion: Motion, files: Sequence[SourceFile],
         The repaired concatenation, its (T, D') features, the up axis most files have,
         and per file its features alone where their channels differ (None where not).
     """
-    given = [motion.frames(f.start, f.stop) for f in files]
-    # Each file's features are its own: a task each, on a cluster.
-    first = _each(_file_features, [(m, channels) for m in given])
-    parts = [m if fixed is None else fixed for m, (fixed, _, _) in zip(given, first,
-                                                                        strict=True)]
-    ups = [u for _, u, _ in first]
-    feats = [f for _, _, f in first]
-    joints = [rotation_vector_joints(f.channels) for f in feats]
-    every = sorted({j for js in joints for j in js})
-    redo = [i for i, js in enumerate(joints) if sorted(js) != every]
-    alone: list[Motion | None] = [feats[i] if i in redo else None for i in range(len(feats))]
-    again = _each(_features, [(parts[i], channels, ups[i], every) for i in redo])
-    for i, f in zip(redo, again, strict=True):
-        feats[i] = f
+    parts = [repair_nans(motion.frames(f.start, f.stop)) for f in files]
+    # The joints any file sees as rotation vectors (cheap, here) are every file's.
+    own = [gimbal_joints(m, selected_channels(m, channels)[0]) for m in parts]
+    every = sorted({j for js in own for j in js})
+    # Each file's features are its own: a task each, on a cluster (twice the work for a
+    # file that sees other joints alone).
+    found = _each(_file_features, [(m, channels, every) for m in parts],
+                  sizes=[m.n_frames * (1 if sorted(js) == every else 2)
+                         for m, js in zip(parts, own, strict=True)])
+    ups = [u for u, _, _ in found]
+    feats = [f for _, f, _ in found]
+    alone = [a for _, _, a in found]
     up = max(dict.fromkeys(ups), key=ups.count)
     return Motion.concatenate(parts), Motion.concatenate(feats), up, alone
 
 
-def _file_features(part: Motion, channels: Sequence[str] | None
-                   ) -> tuple[Motion | None, str, Motion]:
-    """One file of a collection with NaNs repaired (None: it had none), its up axis and
-    its features alone (a task of its own)."""
-    fixed = repair_nans(part)
-    up = up_axis(fixed)
-    return (None if fixed is part else fixed), up, vocabulary_features(fixed, channels, up=up)
-
-
-def _features(part: Motion, channels: Sequence[str] | None, up: str,
-              rotation_vectors: Sequence[str]) -> Motion:
-    """A file's features with the collection's rotation-vector joints (a task)."""
-    return vocabulary_features(part, channels, up=up, rotation_vectors=rotation_vectors)
+def _file_features(part: Motion, channels: Sequence[str] | None, every: Sequence[str]
+                   ) -> tuple[str, Motion, Motion | None]:
+    """One file's up axis, its features with the collection's rotation-vector joints
+    ``every`` and its features alone where they differ (None where not); a task."""
+    up = up_axis(part)
+    alone = vocabulary_features(part, channels, up=up)
+    if sorted(rotation_vector_joints(alone.channels)) == list(every):
+        return up, alone, None
+    return up, vocabulary_features(part, channels, up=up, rotation_vectors=every), alone
 
 
 @dataclass(frozen=True)
@@ -656,13 +655,14 @@ class _Relayed:
         return out, [(w.category, str(w.message)) for w in caught]
 
 
-def _each(fn: Callable[..., Any], tasks: Sequence[tuple[Any, ...]]) -> list[Any]:
+def _each(fn: Callable[..., Any], tasks: Sequence[tuple[Any, ...]],
+          sizes: Sequence[float] | None = None) -> list[Any]:
     """``[fn(*t) for t in tasks]``, each a task on :func:`core.parallel.current` when
-    there is one (the longest motions first), its warnings given again here."""
+    there is one (the largest ``sizes`` first), its warnings given again here."""
     pool = current()
     if pool is None:
         return [fn(*t) for t in tasks]
-    out = run_all(pool, _Relayed(fn), tasks, sizes=[t[0].n_frames for t in tasks])
+    out = run_all(pool, _Relayed(fn), tasks, sizes=sizes)
     for _, caught in out:
         for category, message in caught:
             warnings.warn(message, category, stacklevel=3)
@@ -708,20 +708,35 @@ def within_file_scale(points: np.ndarray, breaks: np.ndarray) -> float:
 def _segment_files(segmenter: Segmenter, motion: Motion, files: Sequence[SourceFile]
                    ) -> Segmentation:
     """Each file of a collection segmented on its own, the bounds in the concatenation."""
-    tasks = [(segmenter, motion.frames(f.start, f.stop), f.name) for f in files]
-    pool = current()  # each file is segmented on its own: a task each, on a cluster
-    segs = run_all(pool, _segment_file, tasks, sizes=[f.n_frames for f in files]) \
-        if pool is not None else [_segment_file(*t) for t in tasks]
+    pool = current()
+    limbs = find_limbs(motion) if motion.skeleton is not None else []
+    if pool is not None and limbs and segmenter.method in ("auto", "kcs"):
+        # KCS's limb centroids, nearly all of its work, in blocks of frames of each file
+        # as limb_centroids cuts them: tasks of even size however unequal the files.
+        spans = [blocks(f.n_frames, FK_BLOCK) for f in files]
+        pieces = [(motion.frames(f.start + a, f.start + b), limbs)
+                  for f, span in zip(files, spans, strict=True) for a, b in span]
+        found = iter(run_all(pool, block_centroids, pieces))
+        cen = [np.concatenate([next(found) for _ in span], axis=0) if span else None
+               for span in spans]
+        segs = [_segment_file(segmenter, motion.frames(f.start, f.stop), f.name, c)
+                for f, c in zip(files, cen, strict=True)]
+    else:  # each file is segmented on its own: a task each, on a cluster
+        tasks = [(segmenter, motion.frames(f.start, f.stop), f.name) for f in files]
+        segs = run_all(pool, _segment_file, tasks, sizes=[f.n_frames for f in files]) \
+            if pool is not None else [_segment_file(*t) for t in tasks]
     out = [seg.bounds + f.start for seg, f in zip(segs, files, strict=True)]
     methods = [seg.method for seg in segs]
     method = methods[0] if len(set(methods)) == 1 else "+".join(dict.fromkeys(methods))
     return Segmentation(np.concatenate(out, axis=0), method)
 
 
-def _segment_file(segmenter: Segmenter, part: Motion, name: str) -> Segmentation:
-    """One file of a collection segmented (a task of its own); errors name the file."""
+def _segment_file(segmenter: Segmenter, part: Motion, name: str,
+                  centroids: np.ndarray | None = None) -> Segmentation:
+    """One file of a collection segmented (a task of its own, or from its limb
+    ``centroids`` found already); errors name the file."""
     try:
-        seg: Segmentation = segmenter.fit(part).segmentation_
+        seg: Segmentation = segmenter.fit(part, centroids=centroids).segmentation_
     except DataError as e:
         raise DataError(f"{name}: {e}") from None
     return seg

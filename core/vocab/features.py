@@ -12,12 +12,13 @@ from scipy.spatial.transform import Rotation
 
 from core.errors import DataError
 from core.motion import Motion, continuous_angles, is_translation
+from core.parallel import blocks
 from core.skeleton import Skeleton
 
-__all__ = ["vocabulary_features", "repair_nans", "limb_centroids", "find_limbs",
-           "body_frame_positions", "up_axis", "gimbal_joints", "rotation_vector_joints",
-           "distal_extents", "extent_weights", "TILT_ORDERS", "GIMBAL_MARGIN",
-           "ROTATION_VECTOR_DOFS"]
+__all__ = ["vocabulary_features", "selected_channels", "repair_nans", "limb_centroids",
+           "block_centroids", "find_limbs", "body_frame_positions", "up_axis",
+           "gimbal_joints", "rotation_vector_joints", "distal_extents", "extent_weights",
+           "TILT_ORDERS", "GIMBAL_MARGIN", "ROTATION_VECTOR_DOFS"]
 
 
 TILT_ORDERS = {"x": "XYZ", "y": "YXZ", "z": "ZXY"}
@@ -141,6 +142,24 @@ def _free_joint(motion: Motion) -> str | None:
     return joints.pop() if len(joints) == 1 else None
 
 
+def selected_channels(motion: Motion, channels: Sequence[str] | None = None
+                      ) -> tuple[list[str], bool]:
+    """The channels of ``motion`` that :func:`vocabulary_features` sees (of ``channels``,
+    names or patterns; None: its default), and whether it sees the root's tilt too."""
+    root = motion.skeleton.names[0] if motion.skeleton is not None else _free_joint(motion)
+    if channels is None:
+        return [c for c in motion.channels if not is_translation(c)
+                and (root is None or not c.startswith(root + "."))], True
+    names: list[str] = []
+    for pat in channels:
+        hits = [c for c in motion.channels if fnmatch.fnmatchcase(c, pat)]
+        if not hits and pat not in ("root.pitch", "root.roll"):
+            raise DataError(f"channel {pat!r} matches nothing. Available: "
+                            f"{list(motion.channels)}")
+        names.extend(h for h in hits if h not in names)
+    return names, any(p in ("root.pitch", "root.roll") for p in channels)
+
+
 def vocabulary_features(motion: Motion, channels: Sequence[str] | None = None, *,
                         up: str | None = None,
                         rotation_vectors: Sequence[str] | None = None) -> Motion:
@@ -161,21 +180,8 @@ def vocabulary_features(motion: Motion, channels: Sequence[str] | None = None, *
     Returns:
         A motion over the chosen channels (no skeleton), NaNs interpolated with a warning.
     """
-    root = motion.skeleton.names[0] if motion.skeleton is not None else _free_joint(motion)
-    if channels is None:
-        names = [c for c in motion.channels if not is_translation(c)
-                 and (root is None or not c.startswith(root + "."))]
-        tilt = _root_tilt(motion, up)
-    else:
-        names = []
-        for pat in channels:
-            hits = [c for c in motion.channels if fnmatch.fnmatchcase(c, pat)]
-            if not hits and pat not in ("root.pitch", "root.roll"):
-                raise DataError(f"channel {pat!r} matches nothing. Available: "
-                                f"{list(motion.channels)}")
-            names.extend(h for h in hits if h not in names)
-        want_tilt = any(p in ("root.pitch", "root.roll") for p in channels)
-        tilt = _root_tilt(motion, up) if want_tilt else None
+    names, want_tilt = selected_channels(motion, channels)
+    tilt = _root_tilt(motion, up) if want_tilt else None
     if not names and tilt is None:
         raise DataError("no channels selected for the vocabulary.")
     values = motion.select(names).values if names else np.zeros((motion.n_frames, 0))
@@ -296,8 +302,10 @@ def find_limbs(source: Motion | Skeleton, min_reach: float = 0.15) -> list[list[
     return limbs
 
 
-FK_BLOCK = 16384
-"""Frames whose joint transforms are held at once (about 0.1 GB for 31 joints)."""
+FK_BLOCK = 2048
+"""Frames whose joint transforms are held at once (about 15 MB for 31 joints): a motion's
+limb centroids are found block by block (:func:`block_centroids`), on an executor a task
+each."""
 
 
 def body_frame_positions(motion: Motion) -> npt.NDArray[np.float64]:
@@ -318,9 +326,18 @@ def body_frame_positions(motion: Motion) -> npt.NDArray[np.float64]:
 
 def limb_centroids(motion: Motion, limbs: list[list[int]] | None = None
                    ) -> npt.NDArray[np.float64]:
-    """(T, L, 3) centroid of each limb's joints relative to the limb's root, body frame, m."""
+    """(T, L, 3) centroid of each limb's joints relative to the limb's root, body frame, m;
+    in blocks of :data:`FK_BLOCK` frames, each as :func:`block_centroids` finds it."""
     limbs = find_limbs(motion) if limbs is None else limbs
     if not limbs:
         raise DataError("the skeleton has no limbs to segment by; use method='zfunction'.")
-    p = body_frame_positions(motion)
+    if motion.n_frames == 0:
+        return np.zeros((0, len(limbs), 3))
+    return np.concatenate([block_centroids(motion.frames(a, b), limbs)
+                           for a, b in blocks(motion.n_frames, FK_BLOCK)], axis=0)
+
+
+def block_centroids(motion: Motion, limbs: list[list[int]]) -> npt.NDArray[np.float64]:
+    """(T, L, 3) limb centroids (:func:`limb_centroids`) of a block of frames (a task)."""
+    p = body_frame_positions(motion)  # (T, J, 3)
     return np.stack([p[:, lb].mean(axis=1) - p[:, lb[0]] for lb in limbs], axis=1)

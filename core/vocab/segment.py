@@ -224,7 +224,11 @@ class Segmenter:
         self.n_groups = n_groups
         self.min_swing_rad = min_swing_rad
 
-    def fit(self, motion: Motion, y: object = None) -> Segmenter:
+    def fit(self, motion: Motion, y: object = None, *,
+            centroids: npt.NDArray[np.float64] | None = None) -> Segmenter:
+        """Segment ``motion``; KCS takes its (T, L, 3) limb ``centroids`` when they were
+        found already (:func:`~core.vocab.features.limb_centroids`, in blocks of frames
+        on an executor), else finds them."""
         check_params(self)
         if self.max_len_s <= self.min_len_s:
             raise DataError(f"max_len_s ({self.max_len_s}) must exceed min_len_s "
@@ -241,7 +245,7 @@ class Segmenter:
             if motion.skeleton is None:
                 raise DataError("KCS needs joint positions and this motion has no skeleton; "
                                 "use method='zfunction' (or load ASF/AMC or BVH).")
-            cen = limb_centroids(motion)
+            cen = limb_centroids(motion) if centroids is None else centroids
             self.signal_ = cen
             cuts = kcs_boundaries(cen, motion.fps, min_len_s=self.min_len_s,
                                   max_len_s=self.max_len_s, min_swing=self.min_swing,

@@ -214,15 +214,18 @@ def test_collection_on_the_cluster_is_the_local_one_bit_for_bit_file_by_file(
         cluster, motion_01, motion_09):
     from core.vocab.collection import derive_collection
     from core.vocab.distance import DISTANCE_BLOCKS
+    from core.vocab.features import FK_BLOCK
 
     names = ["86_01", "86_09"]
     here = derive_collection([motion_01, motion_09], names=names)
     ex = _Recording(cluster.executor)
     there = derive_collection([motion_01, motion_09], names=names, executor=ex)
-    # Each file's features, segmentation and windowed behaviours are a task of their own,
-    # and so is each block of segment distances, whose exemplars went to the workers once.
+    # Each file's features and windowed behaviours are a task of their own; so is each
+    # block of frames of KCS's limb centroids, and each block of segment distances, whose
+    # exemplars went to the workers once.
     assert ex.names.count("_file_features") == 2
-    assert ex.names.count("_segment_file") == 2
+    assert ex.names.count("block_centroids") == sum(
+        -(-m.n_frames // FK_BLOCK) for m in (motion_01, motion_09))
     assert ex.names.count("_file_window_behaviors") == 2
     assert ex.names.count("_block_distances") == DISTANCE_BLOCKS and ex.shared == 1
     a, b = here.vocabulary, there.vocabulary

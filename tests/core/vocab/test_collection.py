@@ -494,7 +494,7 @@ def test_a_files_features_in_a_collection_are_its_features_alone(motion_01, moti
     assert up == "y"
 
 
-def test_features_on_an_executor_are_the_local_ones_and_their_warnings_reach_here(motion_09):
+def test_features_on_an_executor_are_the_local_ones(motion_09):
     import multiprocessing as mp
     from concurrent.futures import ProcessPoolExecutor
 
@@ -503,19 +503,31 @@ def test_features_on_an_executor_are_the_local_ones_and_their_warnings_reach_her
 
     a, b = np.array(motion_09.frames(0, 400).values), np.array(motion_09.frames(400, 800).values)
     a[390:, motion_09.index("rtibia.rx")] = np.nan  # repaired, with a warning
-    b[50:60, motion_09.index("lfemur.ry")] = np.pi / 2  # a lock: a's features again
+    b[50:60, motion_09.index("lfemur.ry")] = np.pi / 2  # a lock: a's features twice
     col = collect([Motion(v, motion_09.channels, motion_09.fps, motion_09.skeleton)
                    for v in (a, b)], ["a", "b"])
     nan = r"10 NaN or infinite values in channels \['rtibia.rx'\] were interpolated"
     with pytest.warns(UserWarning, match=nan):
         here = collection_features(col.motion, col.files, None)
     with ProcessPoolExecutor(2, mp_context=mp.get_context("fork")) as ex, using(ex), \
-            pytest.warns(UserWarning, match=nan):  # warned in a worker, given again here
+            pytest.warns(UserWarning, match=nan):
         there = collection_features(col.motion, col.files, None)
     assert np.array_equal(here[0].values, there[0].values)
     assert here[1].channels == there[1].channels and "lfemur.vx" in there[1].channels
     assert np.array_equal(here[1].values, there[1].values) and here[2] == there[2]
     assert there[3][1] is None and np.array_equal(here[3][0].values, there[3][0].values)
+
+
+def test_a_warning_given_in_a_worker_is_given_again_here():
+    import multiprocessing as mp
+    from concurrent.futures import ProcessPoolExecutor
+
+    from core.parallel import using
+    from core.vocab.derive import _each
+
+    with ProcessPoolExecutor(1, mp_context=mp.get_context("fork")) as ex, using(ex), \
+            pytest.warns(RuntimeWarning, match="^from a worker$"):
+        assert _each(warnings.warn, [("from a worker", RuntimeWarning)]) == [None]
 
 
 def test_a_gimbal_lock_in_one_file_gives_the_other_its_features_alone_too(motion_09):

@@ -181,3 +181,14 @@ def test_extent_weights_lie_in_zero_one_and_grow_with_the_extent(share, channels
         for (eb, wb) in known:
             if ea < eb:
                 assert wa <= wb
+
+
+def test_limb_centroids_do_not_depend_on_where_the_blocks_of_frames_are_cut(motion_09):
+    from core.vocab.features import FK_BLOCK, find_limbs, limb_centroids
+
+    m = motion_09.frames(0, 2 * FK_BLOCK + 300)  # three blocks, the last one short
+    cen = limb_centroids(m)
+    assert cen.shape == (m.n_frames, len(find_limbs(m)), 3)
+    # Cut 700 frames later, every block holds other frames: the same numbers, bit for bit
+    # (a collection's blocks are cut from each file's start).
+    assert np.array_equal(limb_centroids(m.frames(700, None)), cen[700:])
