@@ -7,8 +7,10 @@ process gives without a cluster.
   every 3rd frame, 40 fps; cached in ``bench/.cache/cluster/``), 300 frames at 128^3;
 - derive: a collection derivation (one vocabulary over several files, as
   bench/collection.py builds it): 86_01, 86_09 and the first ``--routines`` generated AMC
-  routines of bench/suite, default parameters. Each file's segmentation and windowed
-  behaviours are tasks of their own, beside the blocks of segment distances and geodesics.
+  routines of bench/suite, default parameters. Each file's features and windowed
+  behaviours are tasks of their own, as are blocks of frames of KCS's limb centroids and
+  blocks of segment distances (their exemplars sent to the workers once); the files'
+  behaviours run beside the primitives.
 
 Workers have one thread each (and one BLAS thread, Dask's default); this process is held
 to one BLAS thread too, so "local" is the same work on one core. The machine's load

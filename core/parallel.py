@@ -4,12 +4,14 @@ Core code that has independent pieces of work (a capture's frames, a derivation'
 of segment distances, geodesic searches from many sources) takes an optional
 :class:`concurrent.futures.Executor`; anything with ``submit(fn, *args)`` returning a
 future will do: a :class:`~concurrent.futures.ProcessPoolExecutor`, or a Dask cluster's
-``Client.get_executor()`` (``app.cluster``; core never imports Dask). Tasks are module-level
+(``app.cluster.ClusterExecutor``; core never imports Dask). Tasks are module-level
 functions whose arguments and results pickle, and each piece is computed exactly as the
 serial path computes it, so results are identical bit for bit whoever runs them.
 
-An argument that many tasks take (a block of exemplars every block of distances is
-compared with) goes to a cluster's workers once, by :func:`share`.
+An argument that many tasks take (the exemplars every block of distances is compared
+with) goes to a cluster's workers once, by :func:`share`. Tasks whose results are needed
+later are submitted at once (:func:`submit_all`) and waited for then (:func:`gather`), so
+the workers run them while this process does something else.
 
 A call deep inside a use case finds the executor its caller chose with :func:`current`,
 set for a block by :func:`using`, so learners need no executor parameter of their own;
