@@ -456,8 +456,12 @@ class VocabularyLearner:
         if bounds is None:
             segmenter = Segmenter(method=p.method, min_len_s=p.min_len_s,
                                   max_len_s=p.max_len_s, smooth_s=p.smooth_s)
-            segmentation = segmenter.fit(motion).segmentation_ if starts is None else \
-                _segment_files(segmenter, motion, parts)
+            if starts is None:
+                cen = _centroids(segmenter, motion, [(0, motion.n_frames)])
+                segmentation = segmenter.fit(motion, centroids=None if cen is None else
+                                             cen[0]).segmentation_
+            else:
+                segmentation = _segment_files(segmenter, motion, parts)
             bounds = segmentation.bounds
             if len(bounds) < MIN_SEGMENTS:
                 raise DataError(f"the motion ({motion.duration:.1f} s) splits into only "
@@ -705,24 +709,35 @@ def within_file_scale(points: np.ndarray, breaks: np.ndarray) -> float:
     return scale if scale > 0 else 1.0
 
 
+def _centroids(segmenter: Segmenter, motion: Motion, spans: Sequence[tuple[int, int]]
+               ) -> list[np.ndarray] | None:
+    """The (T_f, L, 3) limb centroids of KCS for each [start, stop) span of ``motion``
+    (a collection's files), found in blocks of frames of each span as
+    :func:`~core.vocab.features.limb_centroids` cuts them, a task each on
+    :func:`core.parallel.current`: tasks of even size however unequal the files, and
+    nearly all of KCS's work. None without an executor or KCS."""
+    pool = current()
+    limbs = find_limbs(motion) if motion.skeleton is not None else []
+    if pool is None or not limbs or segmenter.method not in ("auto", "kcs"):
+        return None
+    cuts = [blocks(b - a, FK_BLOCK) for a, b in spans]
+    tasks = [(motion.frames(a + u, a + v), limbs)
+             for (a, _), cut in zip(spans, cuts, strict=True) for u, v in cut]
+    found = iter(run_all(pool, block_centroids, tasks))
+    return [np.concatenate([next(found) for _ in cut], axis=0) if cut else
+            np.zeros((0, len(limbs), 3)) for cut in cuts]
+
+
 def _segment_files(segmenter: Segmenter, motion: Motion, files: Sequence[SourceFile]
                    ) -> Segmentation:
     """Each file of a collection segmented on its own, the bounds in the concatenation."""
-    pool = current()
-    limbs = find_limbs(motion) if motion.skeleton is not None else []
-    if pool is not None and limbs and segmenter.method in ("auto", "kcs"):
-        # KCS's limb centroids, nearly all of its work, in blocks of frames of each file
-        # as limb_centroids cuts them: tasks of even size however unequal the files.
-        spans = [blocks(f.n_frames, FK_BLOCK) for f in files]
-        pieces = [(motion.frames(f.start + a, f.start + b), limbs)
-                  for f, span in zip(files, spans, strict=True) for a, b in span]
-        found = iter(run_all(pool, block_centroids, pieces))
-        cen = [np.concatenate([next(found) for _ in span], axis=0) if span else None
-               for span in spans]
+    cen = _centroids(segmenter, motion, [(f.start, f.stop) for f in files])
+    if cen is not None:  # KCS here from the centroids found there
         segs = [_segment_file(segmenter, motion.frames(f.start, f.stop), f.name, c)
                 for f, c in zip(files, cen, strict=True)]
     else:  # each file is segmented on its own: a task each, on a cluster
         tasks = [(segmenter, motion.frames(f.start, f.stop), f.name) for f in files]
+        pool = current()
         segs = run_all(pool, _segment_file, tasks, sizes=[f.n_frames for f in files]) \
             if pool is not None else [_segment_file(*t) for t in tasks]
     out = [seg.bounds + f.start for seg, f in zip(segs, files, strict=True)]

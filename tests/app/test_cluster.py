@@ -82,9 +82,13 @@ def test_capture_on_the_cluster_is_the_local_capture_bit_for_bit(cluster, tiny_s
 @pytest.mark.cluster
 def test_derivation_on_the_cluster_is_the_local_one_bit_for_bit(cluster, motion_09):
     from core.vocab.derive import derive
+    from core.vocab.features import FK_BLOCK
 
     here = derive(motion_09).vocabulary
-    there = derive(motion_09, executor=cluster.executor).vocabulary
+    ex = _Recording(cluster.executor)
+    there = derive(motion_09, executor=ex).vocabulary
+    # KCS's limb centroids in blocks of frames, a task each.
+    assert ex.names.count("block_centroids") == -(-motion_09.n_frames // FK_BLOCK)
     assert np.array_equal(here.bounds, there.bounds)
     assert np.array_equal(here.embedding, there.embedding)
     assert np.array_equal(here.primitive_labels, there.primitive_labels)
