@@ -303,7 +303,7 @@ def find_limbs(source: Motion | Skeleton, min_reach: float = 0.15) -> list[list[
 
 
 FK_BLOCK = 2048
-"""Frames whose joint transforms are held at once (about 15 MB for 31 joints): a motion's
+"""Frames whose joint transforms are held at once (about 12 MB for 31 joints): a motion's
 limb centroids are found block by block (:func:`block_centroids`), on an executor a task
 each."""
 
