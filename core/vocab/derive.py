@@ -457,9 +457,11 @@ class VocabularyLearner:
             segmenter = Segmenter(method=p.method, min_len_s=p.min_len_s,
                                   max_len_s=p.max_len_s, smooth_s=p.smooth_s)
             if starts is None:
-                cen = _centroids(segmenter, motion, [(0, motion.n_frames)])
-                segmentation = segmenter.fit(motion, centroids=None if cen is None else
-                                             cen[0]).segmentation_
+                one = _kcs_files(segmenter, motion, [(0, motion.n_frames)],
+                                 lambda i, cen: segmenter.fit(motion, centroids=cen
+                                                              ).segmentation_)
+                segmentation = segmenter.fit(motion).segmentation_ if one is None else \
+                    one[0]
             else:
                 segmentation = _segment_files(segmenter, motion, parts)
             bounds = segmentation.bounds
@@ -709,13 +711,14 @@ def within_file_scale(points: np.ndarray, breaks: np.ndarray) -> float:
     return scale if scale > 0 else 1.0
 
 
-def _centroids(segmenter: Segmenter, motion: Motion, spans: Sequence[tuple[int, int]]
-               ) -> list[np.ndarray] | None:
-    """The (T_f, L, 3) limb centroids of KCS for each [start, stop) span of ``motion``
-    (a collection's files), found in blocks of frames of each span as
+def _kcs_files(segmenter: Segmenter, motion: Motion, spans: Sequence[tuple[int, int]],
+               then: Callable[[int, np.ndarray], Segmentation]) -> list[Segmentation] | None:
+    """``then(i, centroids)`` for the (T_f, L, 3) limb centroids of KCS of each [start,
+    stop) span of ``motion`` (a collection's files), called here as soon as a span's are
+    in. They are found in blocks of frames of each span as
     :func:`~core.vocab.features.limb_centroids` cuts them, a task each on
-    :func:`core.parallel.current`: tasks of even size however unequal the files, and
-    nearly all of KCS's work. None without an executor or KCS."""
+    :func:`core.parallel.current`: nearly all of KCS's work, in tasks of even size however
+    unequal the files. None without an executor or KCS."""
     pool = current()
     limbs = find_limbs(motion) if motion.skeleton is not None else []
     if pool is None or not limbs or segmenter.method not in ("auto", "kcs"):
@@ -723,19 +726,30 @@ def _centroids(segmenter: Segmenter, motion: Motion, spans: Sequence[tuple[int, 
     cuts = [blocks(b - a, FK_BLOCK) for a, b in spans]
     tasks = [(motion.frames(a + u, a + v), limbs)
              for (a, _), cut in zip(spans, cuts, strict=True) for u, v in cut]
-    found = iter(run_all(pool, block_centroids, tasks))
-    return [np.concatenate([next(found) for _ in cut], axis=0) if cut else
-            np.zeros((0, len(limbs), 3)) for cut in cuts]
+    owner = [i for i, cut in enumerate(cuts) for _ in cut]
+    got: list[list[np.ndarray]] = [[] for _ in spans]
+    out: list[Segmentation | None] = [None] * len(spans)
+
+    def arrived(k: int, cen: np.ndarray) -> None:
+        i = owner[k]
+        got[i].append(cen)
+        if len(got[i]) == len(cuts[i]):  # KCS of this file here while blocks run there
+            out[i] = then(i, np.concatenate(got[i], axis=0))
+
+    run_all(pool, block_centroids, tasks, on_result=arrived)
+    return [then(i, np.zeros((0, len(limbs), 3))) if r is None else r
+            for i, r in enumerate(out)]
 
 
 def _segment_files(segmenter: Segmenter, motion: Motion, files: Sequence[SourceFile]
                    ) -> Segmentation:
     """Each file of a collection segmented on its own, the bounds in the concatenation."""
-    cen = _centroids(segmenter, motion, [(f.start, f.stop) for f in files])
-    if cen is not None:  # KCS here from the centroids found there
-        segs = [_segment_file(segmenter, motion.frames(f.start, f.stop), f.name, c)
-                for f, c in zip(files, cen, strict=True)]
-    else:  # each file is segmented on its own: a task each, on a cluster
+    def kcs(i: int, cen: np.ndarray) -> Segmentation:
+        f = files[i]
+        return _segment_file(segmenter, motion.frames(f.start, f.stop), f.name, cen)
+
+    segs = _kcs_files(segmenter, motion, [(f.start, f.stop) for f in files], kcs)
+    if segs is None:  # each file is segmented on its own: a task each, on a cluster
         tasks = [(segmenter, motion.frames(f.start, f.stop), f.name) for f in files]
         pool = current()
         segs = run_all(pool, _segment_file, tasks, sizes=[f.n_frames for f in files]) \
