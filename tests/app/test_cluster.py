@@ -82,9 +82,13 @@ def test_capture_on_the_cluster_is_the_local_capture_bit_for_bit(cluster, tiny_s
 @pytest.mark.cluster
 def test_derivation_on_the_cluster_is_the_local_one_bit_for_bit(cluster, motion_09):
     from core.vocab.derive import derive
+    from core.vocab.features import FK_BLOCK
 
     here = derive(motion_09).vocabulary
-    there = derive(motion_09, executor=cluster.executor).vocabulary
+    ex = _Recording(cluster.executor)
+    there = derive(motion_09, executor=ex).vocabulary
+    # KCS's limb centroids in blocks of frames, a task each.
+    assert ex.names.count("block_centroids") == -(-motion_09.n_frames // FK_BLOCK)
     assert np.array_equal(here.bounds, there.bounds)
     assert np.array_equal(here.embedding, there.embedding)
     assert np.array_equal(here.primitive_labels, there.primitive_labels)
@@ -110,6 +114,16 @@ def _exit_once(marker: str) -> int:
         Path(marker).touch()
         os._exit(1)
     return 42
+
+
+@pytest.mark.cluster
+def test_a_shared_value_reaches_every_task_as_the_value(cluster):
+    from core.parallel import run_all, share
+
+    value = np.arange(1000.0)
+    handle = share(cluster.executor, value)
+    assert handle is not value  # sent once, a handle in its place
+    assert run_all(cluster.executor, np.sum, [(handle,)] * 4) == [float(value.sum())] * 4
 
 
 @pytest.mark.cluster
@@ -188,24 +202,36 @@ class _Recording:
     def __init__(self, inner):
         self.inner = inner
         self.names = []
+        self.shared = 0
 
     def submit(self, fn, *args):
         self.names.append(fn.__name__)
         return self.inner.submit(fn, *args)
+
+    def share(self, value):
+        self.shared += 1
+        return self.inner.share(value)
 
 
 @pytest.mark.cluster
 def test_collection_on_the_cluster_is_the_local_one_bit_for_bit_file_by_file(
         cluster, motion_01, motion_09):
     from core.vocab.collection import derive_collection
+    from core.vocab.distance import DISTANCE_BLOCKS
+    from core.vocab.features import FK_BLOCK
 
     names = ["86_01", "86_09"]
     here = derive_collection([motion_01, motion_09], names=names)
     ex = _Recording(cluster.executor)
     there = derive_collection([motion_01, motion_09], names=names, executor=ex)
-    # Each file's segmentation and windowed behaviours are a task of their own.
-    assert ex.names.count("_segment_file") == 2
+    # Each file's features and windowed behaviours are a task of their own; so is each
+    # block of frames of KCS's limb centroids, and each block of segment distances, whose
+    # exemplars went to the workers once.
+    assert ex.names.count("_file_features") == 2
+    assert ex.names.count("block_centroids") == sum(
+        -(-m.n_frames // FK_BLOCK) for m in (motion_01, motion_09))
     assert ex.names.count("_file_window_behaviors") == 2
+    assert ex.names.count("_block_distances") == DISTANCE_BLOCKS and ex.shared == 1
     a, b = here.vocabulary, there.vocabulary
     assert here.segmentation.method == there.segmentation.method
     for field in ("bounds", "embedding", "primitive_labels", "behavior_labels",
