@@ -24,8 +24,12 @@ the labelled transition window), 86_09 stays at 0.930.
 
 from __future__ import annotations
 
+import os
+from concurrent.futures import ThreadPoolExecutor
+
 import numpy as np
 import numpy.typing as npt
+from threadpoolctl import threadpool_limits
 
 from core.errors import DataError
 from core.manifold import classical_mds
@@ -83,12 +87,16 @@ def _block_distances(values: npt.NDArray[np.float64], cuts: npt.NDArray[np.int64
                      ) -> npt.NDArray[np.float64]:
     """(S_i, S_j) float64 smallest squared distance of each exemplar of ``base`` (S_i, F)
     to the re-cuts (V^2, S_j, 2) of a block of segments j of (T', d) ``values``."""
-    var = _variants(values, cuts, n_samples)  # (S_j, V^2, F)
-    flat = var.reshape(-1, var.shape[2])
-    # |x_i - y_jk|^2 by one matrix product (BLAS) instead of S * S_j * V^2 subtractions.
-    d2 = (np.einsum("if,if->i", base, base)[:, None] + np.einsum("kf,kf->k", flat, flat)[None]
-          - 2.0 * base @ flat.T).reshape(len(base), len(var), -1)  # (S_i, S_j, V^2)
-    ret: npt.NDArray[np.float64] = d2.min(axis=2)
+    # One BLAS thread: OpenBLAS's threaded product rounds differently from its
+    # single-threaded one, and a block must be the same number on any worker and here.
+    with threadpool_limits(1):
+        var = _variants(values, cuts, n_samples)  # (S_j, V^2, F)
+        flat = var.reshape(-1, var.shape[2])
+        # |x_i - y_jk|^2 by one matrix product (BLAS) instead of S * S_j * V^2 subtractions.
+        d2 = (np.einsum("if,if->i", base, base)[:, None]
+              + np.einsum("kf,kf->k", flat, flat)[None]
+              - 2.0 * base @ flat.T).reshape(len(base), len(var), -1)  # (S_i, S_j, V^2)
+        ret: npt.NDArray[np.float64] = d2.min(axis=2)
     return ret
 
 
@@ -153,8 +161,12 @@ def segment_distances(values: npt.ArrayLike, bounds: npt.ArrayLike, n_samples: i
     for a, e in blocks(n_seg, -(-n_seg // DISTANCE_BLOCKS)):
         lo, hi = int(cut_all[:, a:e, 0].min()), int(cut_all[:, a:e, 1].max())
         tasks.append((v[lo:hi], cut_all[:, a:e] - lo, n_samples, every))
-    parts = run_all(pool, _block_distances, tasks) if pool is not None else \
-        [_block_distances(*t) for t in tasks]
+    if pool is not None:
+        parts = run_all(pool, _block_distances, tasks)
+    else:  # the blocks on this machine's cores, each product on one BLAS thread
+        with threadpool_limits(1), \
+                ThreadPoolExecutor(max(1, min(len(tasks), os.cpu_count() or 1))) as threads:
+            parts = list(threads.map(lambda t: _block_distances(*t), tasks))
     d2 = np.concatenate(parts, axis=1)  # (S_i, S_j)
     d = np.sqrt(np.maximum(d2, 0.0))
     d = np.minimum(d, d.T)
