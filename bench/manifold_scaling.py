@@ -7,9 +7,10 @@ pairs. scikit-learn is a bench-only dependency (``pip install scikit-learn``).
 
 The segment table derives the primitives of 1k, 5k, 20k and 50k segments (runs of
 segments of ``bench/long_motion.py`` at 30 fps, resampled and noisy) with the index
-(:mod:`core.vocab.neighbours`), and at 1k and 5k also with the exact method (all-pairs
-distances, classical MDS of them, ST-Isomap of the points: the path below ``memory_mb``),
-each in a process of its own for its peak memory.
+(:mod:`core.vocab.neighbours`), and at 1k and 5k also with all-pairs distances, given to
+ST-Isomap as they are ("exact D": the path below ``memory_mb``) and as the points of their
+classical MDS ("exact": that path before issue #21), each in a process of its own for its
+peak memory.
 
 Run: python bench/manifold_scaling.py [--max 8000] [--segments 1000 5000 20000 50000]
      [--skip-frames]

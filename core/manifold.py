@@ -507,7 +507,8 @@ class StIsomap(_IsomapBase):
         random_state: seed of the landmark choice.
         n_jobs: processes for the geodesic searches (-1: one per core).
         metric: ``"euclidean"`` (``fit`` takes points) or ``"precomputed"`` (``fit`` takes
-            a sparse matrix of the distances of candidate neighbours,
+            a sparse matrix of distances: every pair,
+            :func:`core.vocab.distance.stored_distances`, or those of candidate neighbours,
             :func:`core.vocab.neighbours.segment_neighbours`).
 
     Attributes:

@@ -15,6 +15,14 @@ manifold learners take points, so the distances are given to them as the coordin
 classical MDS of :math:`D` (every direction of positive variance kept), whose Euclidean
 distances are :math:`D` wherever :math:`D` is Euclidean.
 
+:func:`stored_distances` gives ST-Isomap :math:`D` itself instead (``metric="precomputed"``,
+as the index of :mod:`core.vocab.neighbours` does above ``memory_mb``). Scored against the
+MDS points (``bench/exact_distances.py``) it changes no behaviour of one motion (the
+windows do not read the primitives), makes the primitives more homogeneous on four groups
+of the suite and less on one, but joins 2 more behaviours wrongly across files
+(``bench/collection_suite.py``) and splits the walks of 86_01 and 86_09 into a left and a
+right step, so it is not the default.
+
 On CMU 86_01 at 30 fps with 0.02 rad of frame-correlated noise (``bench/vocab_scores.py``)
 behaviour accuracy goes from 0.914 to 0.988 mean over six seeds; on the captured 86_01 at
 seven resolutions, 128-224^3 (``bench/capture_vocab.py``), from 0.77-0.99 to 0.95-0.99. The
@@ -26,6 +34,7 @@ from __future__ import annotations
 
 import numpy as np
 import numpy.typing as npt
+import scipy.sparse as sp
 
 from core.errors import DataError
 from core.manifold import classical_mds
@@ -33,7 +42,10 @@ from core.parallel import Executor, blocks, current, run_all
 from core.vocab.normalize import time_normalise
 
 __all__ = ["boundary_shifts", "shifted_cuts", "shifted_exemplars", "segment_distances",
-           "distance_points", "exact_distance_bytes"]
+           "distance_points", "stored_distances", "exact_distance_bytes", "STORED_ZERO"]
+
+STORED_ZERO = 1e-12
+"""Distance stored for identical segments: a sparse matrix reads an absent entry as 0."""
 
 
 def boundary_shifts(max_shift_s: float, fps: float, n_shifts: int = 5) -> npt.NDArray[np.int64]:
@@ -143,9 +155,24 @@ def segment_distances(values: npt.ArrayLike, bounds: npt.ArrayLike, n_samples: i
     return ret
 
 
+def stored_distances(distances: npt.ArrayLike) -> sp.csr_matrix:
+    """All-pairs ``distances`` (S, S) as the sparse symmetric (S, S) matrix that
+    :class:`~core.manifold.StIsomap` takes with ``metric="precomputed"``: every pair
+    stored, identical segments as :data:`STORED_ZERO`, the diagonal empty."""
+    d = np.asarray(distances, dtype=np.float64)
+    if d.ndim != 2 or d.shape[0] != d.shape[1]:
+        raise DataError(f"distances must be a square matrix; got shape {d.shape}.")
+    n = len(d)
+    off = ~np.eye(n, dtype=bool)  # (S, S)
+    rows, cols = np.nonzero(off)
+    return sp.csr_matrix((np.maximum(d[off], STORED_ZERO), (rows, cols)), shape=(n, n))
+
+
 def distance_points(distances: npt.ArrayLike) -> npt.NDArray[np.float64]:
     """(S, q) coordinates whose Euclidean distances approximate ``distances`` (S, S):
-    classical MDS keeping every direction of positive variance."""
+    classical MDS keeping every direction of positive variance. Negative eigenvalues are
+    dropped, which moves neighbours (on ten minutes of motion 79% of each segment's 5
+    nearest stay)."""
     d = np.asarray(distances, dtype=np.float64)
     if d.ndim != 2 or d.shape[0] != d.shape[1]:
         raise DataError(f"distances must be a square matrix; got shape {d.shape}.")

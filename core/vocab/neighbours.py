@@ -20,7 +20,11 @@ than ``n_candidates`` exemplars off) is missed. On pieces of CMU 86 and generate
 distances on 0.968 of 1000 segments and 0.969 of 5000; with the all-pairs path as it stands
 below ``memory_mb`` (classical MDS of the distances, then ST-Isomap of those points) on
 0.76 and 0.71 only, because that MDS drops the distances' negative eigenvalues and moves the
-neighbours (79% of the 5 nearest stay the same on ten minutes of motion).
+neighbours (79% of the 5 nearest stay the same on ten minutes of motion). The all-pairs
+distances given to ST-Isomap as they are would make both sides of ``memory_mb`` one method,
+but were not taken (:mod:`core.vocab.distance`): in a collection of 86_01 and 86_09 they,
+like this index, split the walks into a left and a right step where the MDS points keep
+one walk primitive.
 """
 
 from __future__ import annotations
@@ -32,7 +36,7 @@ from scipy.spatial import cKDTree
 from threadpoolctl import threadpool_limits
 
 from core.errors import DataError
-from core.vocab.distance import shifted_exemplars
+from core.vocab.distance import STORED_ZERO, shifted_exemplars
 from core.vocab.normalize import time_normalise
 
 __all__ = ["candidate_pairs", "pair_distances", "segment_neighbours", "principal_scores",
@@ -46,10 +50,6 @@ tolerance brings neighbours in from further off in the plain distance at low fra
 
 N_INDEX_COMPONENTS = 24
 """Principal components the index keeps (a KD-tree stays quick up to a few dozen)."""
-
-STORED_ZERO = 1e-12
-"""Distance stored for identical segments: a sparse matrix reads an absent entry as 0."""
-
 
 def principal_scores(x: npt.NDArray[np.float64], n_components: int, *, seed: int = 0,
                      n_iter: int = 4) -> npt.NDArray[np.float64]:

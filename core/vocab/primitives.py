@@ -43,8 +43,9 @@ def unassign_rare(labels: npt.ArrayLike, points: npt.ArrayLike, *, min_instances
     Args:
         labels: (S,) int primitive of each segment.
         points: (S, F) segments as points whose distances are the segment distances, or a
-            sparse (S, S) matrix of the distances of candidate neighbours
-            (:func:`core.vocab.neighbours.segment_neighbours`): nearest segments are then
+            sparse (S, S) matrix of the distances (every pair,
+            :func:`core.vocab.distance.stored_distances`, or of candidate neighbours,
+            :func:`core.vocab.neighbours.segment_neighbours`): nearest segments are then
             looked for among the stored entries.
         min_instances: fewest segments of a primitive; 1 keeps every primitive.
 
@@ -123,7 +124,10 @@ def cluster_primitives(points: npt.NDArray[np.float64], *, n_neighbors: int, c_c
     """Primitive label of every segment.
 
     Args:
-        points: (S, F) time-normalised segments, flattened, in time order.
+        points: (S, F) time-normalised segments, flattened, in time order; or a sparse
+            (S, S) matrix of their distances (every pair,
+            :func:`core.vocab.distance.stored_distances`, or each one's candidate
+            neighbours, :func:`core.vocab.neighbours.segment_neighbours`).
         gap: sweep-and-prune threshold in units of the median nearest-neighbour distance
             (ST-Isomap collapses common temporal neighbours far below that unit, so a gap
             of half of it separates groups and nothing inside one).

@@ -4,7 +4,13 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from core.errors import DataError
-from core.vocab.distance import boundary_shifts, distance_points, segment_distances
+from core.vocab.distance import (
+    STORED_ZERO,
+    boundary_shifts,
+    distance_points,
+    segment_distances,
+    stored_distances,
+)
 from core.vocab.normalize import time_normalise
 
 
@@ -57,3 +63,14 @@ def test_points_of_euclidean_distances_keep_them():
     assert np.allclose(np.linalg.norm(y[:, None] - y[None], axis=2), d, atol=1e-8)
     with pytest.raises(DataError, match="square"):
         distance_points(np.zeros((3, 4)))
+
+
+def test_stored_distances_keep_every_pair_and_identical_segments():
+    d = np.array([[0.0, 2.0, 0.0], [2.0, 0.0, 1.5], [0.0, 1.5, 0.0]])
+    g = stored_distances(d)
+    assert g.nnz == 6 and g.diagonal().sum() == 0  # every pair, no diagonal
+    # Segments 0 and 2 are identical: stored, not absent (absent reads as unknown).
+    assert g[0, 2] == g[2, 0] == STORED_ZERO
+    assert g[0, 1] == 2.0 and g[2, 1] == 1.5
+    with pytest.raises(DataError, match="square"):
+        stored_distances(np.zeros((3, 4)))
