@@ -11,7 +11,13 @@ minutes. The machine may be shared: the load average is printed beside each row,
 CPU time of the derivation (the process's and its children's) beside the wall time, since
 on a loaded machine the wall time measures the other processes too.
 
-Run: python bench/derive_scaling.py [--minutes 10 20 30 60] [--jobs 1]
+``--collection``: the same lengths as many files (``bench/long_motion.py``'s
+:func:`long_collection`: the suite's 120 fps AMC routines and recombined performances
+with CMU 86_01 and 86_09, then varied CMU trials and new routines), derived together by
+:func:`core.vocab.collection.derive_collection` with the defaults (each file segmented
+and its behaviours found on its own); the exponents are fitted to every row.
+
+Run: python bench/derive_scaling.py [--minutes 10 20 30 60] [--jobs 1] [--collection]
 """
 
 from __future__ import annotations
@@ -34,18 +40,30 @@ from bench._common import table  # noqa: E402
 STEPS = ("features", "segmentation", "normalisation", "primitives", "behaviors", "total")
 
 
-def child(minutes: float, memory_mb: float, jobs: int) -> None:
+def child(minutes: float, memory_mb: float, jobs: int, collection: bool) -> None:
     import resource
     import time
+    import warnings
 
-    from bench.long_motion import long_motion
+    from bench.long_motion import long_collection, long_motion
     from core.params import DeriveParams
+    from core.vocab.collection import derive_collection
     from core.vocab.derive import derive
     from core.vocab.distance import boundary_shifts, exact_distance_bytes
 
-    motion = long_motion(minutes)
-    t, cpu = time.perf_counter(), time.process_time()
-    d = derive(motion, DeriveParams(memory_mb=memory_mb, n_jobs=jobs))
+    params = DeriveParams(memory_mb=memory_mb, n_jobs=jobs)
+    files = 1
+    if collection:
+        motions, names = long_collection(minutes)
+        files = len(motions)
+        t, cpu = time.perf_counter(), time.process_time()
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")  # the notes of a collection
+            d = derive_collection(motions, params, names=names)
+    else:
+        motion = long_motion(minutes)
+        t, cpu = time.perf_counter(), time.process_time()
+        d = derive(motion, params)
     wall = time.perf_counter() - t
     child = resource.getrusage(resource.RUSAGE_CHILDREN)  # geodesic processes, n_jobs > 1
     cpu = time.process_time() - cpu + child.ru_utime + child.ru_stime
@@ -54,45 +72,52 @@ def child(minutes: float, memory_mb: float, jobs: int) -> None:
     exact = exact_distance_bytes(len(v.bounds), len(boundary_shifts(p.max_shift_s, v.fps)),
                                  v.exemplars[0].size) <= memory_mb * 2**20
     print(json.dumps({"timings": d.timings, "path": "all pairs" if exact else "index",
-                      "wall": wall, "cpu": cpu, "segments": len(v.bounds),
+                      "wall": wall, "cpu": cpu, "segments": len(v.bounds), "files": files,
                       "primitives": v.n_primitives, "behaviours": v.n_behaviors,
                       "rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024}))
 
 
-def run(minutes: float, memory_mb: float, jobs: int) -> dict:
+def run(minutes: float, memory_mb: float, jobs: int, collection: bool = False) -> dict:
     load = os.getloadavg()[0]
     out = subprocess.run([sys.executable, __file__, "--child", str(minutes), str(memory_mb),
-                          str(jobs)], capture_output=True, text=True, check=True, cwd=ROOT)
+                          str(jobs), str(int(collection))], capture_output=True, text=True,
+                         check=True, cwd=ROOT)
     res = json.loads(out.stdout.strip().splitlines()[-1])
     res["load"] = (load + os.getloadavg()[0]) / 2
     return res
 
 
-HEAD = ["min", "distances", "segments", "prim", "behav", *STEPS, "CPU [s]", "peak GB", "load"]
+HEAD = ["min", "files", "distances", "segments", "prim", "behav", *STEPS, "CPU [s]", "peak GB",
+        "load"]
 
 
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--minutes", type=float, nargs="+", default=[10, 20, 30, 60])
     ap.add_argument("--jobs", type=int, default=1)
-    ap.add_argument("--child", nargs=3, help=argparse.SUPPRESS)
+    ap.add_argument("--collection", action="store_true",
+                    help="many files (long_collection) derived together, not one motion")
+    ap.add_argument("--child", nargs=4, help=argparse.SUPPRESS)
     args = ap.parse_args()
     if args.child:
-        child(float(args.child[0]), float(args.child[1]), int(args.child[2]))
+        child(float(args.child[0]), float(args.child[1]), int(args.child[2]),
+              bool(int(args.child[3])))
         return
     rows, index = [], []
     for i, minutes in enumerate(args.minutes):
-        # The defaults, and at the first size also the index whatever the size.
-        for mem in [1024.0, 16.0] if i == 0 else [1024.0]:
-            r = run(minutes, mem, args.jobs)
+        # The defaults, and at the first size of one motion also the index whatever the size.
+        for mem in [1024.0, 16.0] if i == 0 and not args.collection else [1024.0]:
+            r = run(minutes, mem, args.jobs, args.collection)
             t = r["timings"]
             path = r["path"]
-            rows.append([f"{minutes:g}", path, r["segments"], r["primitives"], r["behaviours"],
-                         *[t[s] for s in STEPS], r["cpu"], r["rss_mb"] / 1024, r["load"]])
-            if path == "index":
+            rows.append([f"{minutes:g}", r["files"], path, r["segments"], r["primitives"],
+                         r["behaviours"], *[t[s] for s in STEPS], r["cpu"],
+                         r["rss_mb"] / 1024, r["load"]])
+            if path == "index" or args.collection:
                 index.append((minutes, t["total"], r["cpu"]))
             print(table(HEAD, rows[-1:]), flush=True)
-    print(f"\nDerivation of one long 120 fps motion, wall seconds per step (timings_), CPU "
+    what = "a collection of 120 fps files" if args.collection else "one long 120 fps motion"
+    print(f"\nDerivation of {what}, wall seconds per step (timings_), CPU "
           f"seconds of the derivation, peak resident memory of the process, load average "
           f"(2 cores, shared), {args.jobs} process(es) for geodesics")
     print(table(HEAD, rows))
@@ -103,7 +128,7 @@ def main() -> None:
             slope = float(np.polyfit(x, y, 1)[0])
             first, last = index[0], index[-1]
             pairwise = math.log(last[k] / first[k]) / math.log(last[0] / first[0])
-            print(f"growth exponent of the {what} with the index, {first[0]:g}-{last[0]:g} "
+            print(f"growth exponent of the {what}, {first[0]:g}-{last[0]:g} "
                   f"min: fitted {slope:.2f}, end to end {pairwise:.2f}")
 
 
