@@ -20,7 +20,7 @@ side by side, then leave-one-group-out.
 
 Run: python bench/exact_distances.py [--groups routines-amc,...] [--jobs 2]
 [--defaults-only]   (18 minutes for every group on 2 shared cores at a load of 10, with
-OPENBLAS_NUM_THREADS=1; a third of that with --defaults-only)
+OPENBLAS_NUM_THREADS=1; 4 minutes with --defaults-only at a load of 6)
 """
 
 from __future__ import annotations

@@ -18,10 +18,11 @@ distances are :math:`D` wherever :math:`D` is Euclidean.
 :func:`stored_distances` gives ST-Isomap :math:`D` itself instead (``metric="precomputed"``,
 as the index of :mod:`core.vocab.neighbours` does above ``memory_mb``). Scored against the
 MDS points (``bench/exact_distances.py``) it changes no behaviour of one motion (the
-windows do not read the primitives), makes the primitives more homogeneous on four groups
-of the suite and less on one, but joins 2 more behaviours wrongly across files
-(``bench/collection_suite.py``) and splits the walks of 86_01 and 86_09 into a left and a
-right step, so it is not the default.
+windows do not read the primitives); it leaves more segments unassigned (0.139 to 0.158 of
+the suite's, long-bvh 0.33 to 0.44), and with those counted as one more primitive its
+primitives are less homogeneous on six of the nine groups; across files it joins 2 more
+behaviours wrongly (``bench/collection_suite.py``) and splits the walks of 86_01 and 86_09
+into a left and a right step. So it is not the default.
 
 On CMU 86_01 at 30 fps with 0.02 rad of frame-correlated noise (``bench/vocab_scores.py``)
 behaviour accuracy goes from 0.914 to 0.988 mean over six seeds; on the captured 86_01 at
