@@ -7,15 +7,16 @@ resident memory (``ru_maxrss``, the motion's making included) is its own. Ten mi
 derived twice: with the defaults (1 GB holds its all-pairs distances) and with
 ``memory_mb=16``, which takes the index (:mod:`core.vocab.neighbours`) as every longer
 motion does; the growth exponents are fitted to the index rows, log time against log
-minutes. The machine may be shared: the load average is printed beside each row, and the
-CPU time of the derivation (the process's and its children's) beside the wall time, since
-on a loaded machine the wall time measures the other processes too.
+minutes, and to the defaults' rows (all pairs at ten minutes). The machine may be shared:
+the load average is printed beside each row, and the CPU time of the derivation (the
+process's and its children's) beside the wall time, since on a loaded machine the wall
+time measures the other processes too.
 
 ``--collection``: the same lengths as many files (``bench/long_motion.py``'s
 :func:`long_collection`: the suite's 120 fps AMC routines and recombined performances
 with CMU 86_01 and 86_09, then varied CMU trials and new routines), derived together by
 :func:`core.vocab.collection.derive_collection` with the defaults (each file segmented
-and its behaviours found on its own); the exponents are fitted to every row.
+and its behaviours found on its own).
 
 Run: python bench/derive_scaling.py [--minutes 10 20 30 60] [--jobs 1] [--collection]
 """
@@ -103,34 +104,38 @@ def main() -> None:
         child(float(args.child[0]), float(args.child[1]), int(args.child[2]),
               bool(int(args.child[3])))
         return
-    rows, index = [], []
+    rows: list[list[object]] = []
+    fits: dict[str, list[tuple[float, float, float]]] = {"the index": [], "the defaults": []}
     for i, minutes in enumerate(args.minutes):
-        # The defaults, and at the first size of one motion also the index whatever the size.
-        for mem in [1024.0, 16.0] if i == 0 and not args.collection else [1024.0]:
+        # The defaults, and at the first size also the index whatever the size.
+        for mem in [1024.0, 16.0] if i == 0 else [1024.0]:
             r = run(minutes, mem, args.jobs, args.collection)
             t = r["timings"]
             path = r["path"]
             rows.append([f"{minutes:g}", r["files"], path, r["segments"], r["primitives"],
                          r["behaviours"], *[t[s] for s in STEPS], r["cpu"],
                          r["rss_mb"] / 1024, r["load"]])
-            if path == "index" or args.collection:
-                index.append((minutes, t["total"], r["cpu"]))
+            if path == "index":
+                fits["the index"].append((minutes, t["total"], r["cpu"]))
+            if mem == 1024.0:
+                fits["the defaults"].append((minutes, t["total"], r["cpu"]))
             print(table(HEAD, rows[-1:]), flush=True)
     what = "a collection of 120 fps files" if args.collection else "one long 120 fps motion"
     print(f"\nDerivation of {what}, wall seconds per step (timings_), CPU "
           f"seconds of the derivation, peak resident memory of the process, load average "
           f"(2 cores, shared), {args.jobs} process(es) for geodesics")
     print(table(HEAD, rows))
-    if len(index) >= 2:
-        x = np.log([m for m, _, _ in index])
+    for name, fit in fits.items():
+        if len(fit) < 2:
+            continue
+        x = np.log([m for m, _, _ in fit])
         for k, what in ((1, "wall time (timings_ total)"), (2, "CPU time")):
-            y = np.log([r[k] for r in index])
+            y = np.log([r[k] for r in fit])
             slope = float(np.polyfit(x, y, 1)[0])
-            first, last = index[0], index[-1]
+            first, last = fit[0], fit[-1]
             pairwise = math.log(last[k] / first[k]) / math.log(last[0] / first[0])
-            print(f"growth exponent of the {what}, {first[0]:g}-{last[0]:g} "
+            print(f"growth exponent of the {what} with {name}, {first[0]:g}-{last[0]:g} "
                   f"min: fitted {slope:.2f}, end to end {pairwise:.2f}")
-
 
 if __name__ == "__main__":
     main()
