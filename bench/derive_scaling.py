@@ -72,7 +72,9 @@ def child(minutes: float, memory_mb: float, jobs: int, collection: bool) -> None
     p = DeriveParams(memory_mb=memory_mb)
     exact = exact_distance_bytes(len(v.bounds), len(boundary_shifts(p.max_shift_s, v.fps)),
                                  v.exemplars[0].size) <= memory_mb * 2**20
-    print(json.dumps({"timings": d.timings, "path": "all pairs" if exact else "index",
+    from core.vocab.derive import LARGE_DISTANCES
+
+    print(json.dumps({"timings": d.timings, "path": "all pairs" if exact else LARGE_DISTANCES,
                       "wall": wall, "cpu": cpu, "segments": len(v.bounds), "files": files,
                       "primitives": v.n_primitives, "behaviours": v.n_behaviors,
                       "rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024}))
@@ -115,7 +117,7 @@ def main() -> None:
             rows.append([f"{minutes:g}", r["files"], path, r["segments"], r["primitives"],
                          r["behaviours"], *[t[s] for s in STEPS], r["cpu"],
                          r["rss_mb"] / 1024, r["load"]])
-            if path == "index":
+            if path != "all pairs":
                 fits["the index"].append((minutes, t["total"], r["cpu"]))
             if mem == 1024.0:
                 fits["the defaults"].append((minutes, t["total"], r["cpu"]))

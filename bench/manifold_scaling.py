@@ -31,6 +31,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from bench._common import load_trial, median_time, table  # noqa: E402
 from core.manifold import StIsomap  # noqa: E402
 from core.vocab.features import vocabulary_features  # noqa: E402
+from core.vocab.landmarks import N_LANDMARKS  # noqa: E402
 
 
 def frames() -> np.ndarray:
@@ -137,6 +138,7 @@ def segment_child(n_segments: int, mode: str) -> None:
 
     from core.params import DeriveParams
     from core.vocab.distance import boundary_shifts, distance_points
+    from core.vocab.landmarks import landmark_points
     from core.vocab.neighbours import segment_neighbours
     from core.vocab.primitives import cluster_primitives, unassign_rare
 
@@ -147,6 +149,9 @@ def segment_child(n_segments: int, mode: str) -> None:
     t = time.perf_counter()
     if mode == "index":
         points = segment_neighbours(values, bounds, p.n_samples, shifts)
+    elif mode.startswith("landmarks"):
+        points = landmark_points(values, bounds, p.n_samples, shifts,
+                                 n_landmarks=int(mode.split()[1]))
     else:
         # Both exact rows share one all-pairs matrix (a quarter of an hour at 5k segments):
         # the second row reads it back and counts the time the first took to make it.
@@ -183,17 +188,24 @@ def segment_child(n_segments: int, mode: str) -> None:
 CACHE = Path(__file__).resolve().parent / ".cache" / "manifold_scaling"
 
 
-def segments_table(sizes: list[int], exact_max: int) -> None:
+def segments_table(sizes: list[int], exact_max: int, landmarks: list[int],
+                   index: bool, keep: bool) -> None:
     import json
     import os
     import subprocess
 
     CACHE.mkdir(parents=True, exist_ok=True)
-    for old in CACHE.glob("distances_*"):  # made by an earlier version, perhaps
-        old.unlink()
-    rows, fit = [], []
+    if not keep:
+        for old in CACHE.glob("distances_*"):  # made by an earlier version, perhaps
+            old.unlink()
+    rows, fit = [], {}
     for n in sizes:
-        modes = ["index"] + (["exact", "exact D"] if n <= exact_max else [])
+        approx = [f"landmarks {k}" for k in landmarks] + (["index"] if index else [])
+        exact = ["exact", "exact D"] if n <= exact_max else []
+        if keep:  # the exact rows' primitives of an earlier run
+            exact = [m for m in exact
+                     if not (CACHE / f"prim_{n}_{m.replace(' ', '_')}.npy").exists()]
+        modes = approx + exact
         res = {}
         for mode in modes:
             load = os.getloadavg()[0]
@@ -201,32 +213,33 @@ def segments_table(sizes: list[int], exact_max: int) -> None:
                                  capture_output=True, text=True, check=True)
             res[mode] = json.loads(out.stdout.strip().splitlines()[-1])
             res[mode]["load"] = (load + os.getloadavg()[0]) / 2
-        prim = {m: np.load(CACHE / f"prim_{n}_{m.replace(' ', '_')}.npy") for m in modes}
-        agree = hungarian_agreement(prim["index"], prim["exact"]) if "exact" in prim \
-            else float("nan")
-        agree_d = hungarian_agreement(prim["index"], prim["exact D"]) if "exact D" in prim \
-            else float("nan")
+        prim = {m: np.load(f) for m in ["exact", "exact D", *approx]
+                if (f := CACHE / f"prim_{n}_{m.replace(' ', '_')}.npy").exists()}
         for mode in modes:
             r = res[mode]
+            agree = [hungarian_agreement(prim[mode], prim[ref])
+                     if mode in approx and ref in prim else float("nan")
+                     for ref in ("exact", "exact D")]
             rows.append([n, mode, r["frames"], r["primitives"], r["distances"], r["total"],
-                         r["rss_mb"] / 1024, (r["rss_mb"] - r["data_mb"]) / 1024,
-                         agree if mode == "index" else float("nan"),
-                         agree_d if mode == "index" else float("nan"), r["load"]])
-        fit.append((n, res["index"]["total"]))
+                         r["rss_mb"] / 1024, (r["rss_mb"] - r["data_mb"]) / 1024, *agree,
+                         r["load"]])
+            if mode in approx:
+                fit.setdefault(mode, []).append((n, r["total"]))
         print(table(HEAD, rows[-len(modes):]), flush=True)
     print("\nPrimitives of N segments (30 fps pieces of CMU 86 and generated routines, "
           "bench/long_motion.py), one process per row: seconds for the distances and in all "
           "(distances, ST-Isomap, sweep-and-prune, rare primitives), peak resident memory and "
-          "that above the data's making; agreement of the index's primitives with the exact "
-          "method (all-pairs distances as MDS points, today's path) and with ST-Isomap on the "
-          "exact distances themselves (Hungarian matching, unassigned a label); load average "
-          "of the shared 2 cores")
+          "that above the data's making; agreement of the approximations' primitives with "
+          "the exact method (all-pairs distances as MDS points, the path below memory_mb) "
+          "and with ST-Isomap on the exact distances themselves (Hungarian matching, "
+          "unassigned a label); load average of the shared 2 cores")
     print(table(HEAD, rows))
-    if len(fit) >= 2:
-        slope = float(np.polyfit(np.log([a for a, _ in fit]), np.log([b for _, b in fit]),
-                                 1)[0])
-        print(f"\nfitted growth exponent of the index's total time, {fit[0][0]}-{fit[-1][0]} "
-              f"segments: {slope:.2f}")
+    for mode, f in fit.items():
+        if len(f) >= 2:
+            slope = float(np.polyfit(np.log([a for a, _ in f]), np.log([b for _, b in f]),
+                                     1)[0])
+            print(f"fitted growth exponent of the total time, {mode}, {f[0][0]}-{f[-1][0]} "
+                  f"segments: {slope:.2f}")
 
 
 HEAD = ["N", "method", "frames", "prim", "distances [s]", "total [s]", "peak GB",
@@ -241,6 +254,12 @@ def main() -> None:
                     help="numbers of segments of the segment table (none: skip it)")
     ap.add_argument("--exact-max", type=int, default=5000,
                     help="largest number of segments the exact method runs on")
+    ap.add_argument("--landmarks", type=int, nargs="*", default=[N_LANDMARKS],
+                    help="numbers of landmarks of the landmark-MDS rows")
+    ap.add_argument("--index", action="store_true",
+                    help="also the candidate-pair index (metric='precomputed') rows")
+    ap.add_argument("--keep-cache", action="store_true",
+                    help="reuse the exact rows' distances and primitives of an earlier run")
     ap.add_argument("--skip-frames", action="store_true", help="only the segment table")
     ap.add_argument("--segment-child", nargs=2, help=argparse.SUPPRESS)
     args = ap.parse_args()
@@ -248,7 +267,8 @@ def main() -> None:
         segment_child(int(args.segment_child[0]), args.segment_child[1])
         return
     if args.segments:
-        segments_table(args.segments, args.exact_max)
+        segments_table(args.segments, args.exact_max, args.landmarks, args.index,
+                       args.keep_cache)
     if args.skip_frames:
         return
     try:

@@ -260,11 +260,11 @@ class DeriveParams(ParamTable):
     n_jobs: int = param(1, Interval("int", -1, None), aliases=("jobs",), doors=(CLI,),
                         help="processes for geodesic searches (-1: one per core)")
     # 1 GB holds the all-pairs distances of about 1000 segments (ten minutes of motion);
-    # longer motions take the index (core.vocab.neighbours), whose blocks it also bounds.
+    # longer motions take landmark MDS (core.vocab.landmarks), whose blocks it also bounds.
     memory_mb: float = param(1024.0, Interval("real", 16, None), unit="MB",
                              help="memory for the segment distances: all pairs when they "
-                             "fit, else each segment's nearest ones found by an index, in "
-                             "blocks of this size")
+                             "fit, else the distances to a few hundred landmark segments, "
+                             "in blocks of this size")
 
 
 @dataclass(frozen=True)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import time
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
@@ -38,6 +39,7 @@ from core.vocab.features import (
     vocabulary_features,
 )
 from core.vocab.file_behaviors import join_across_files
+from core.vocab.landmarks import landmark_points
 from core.vocab.neighbours import segment_neighbours
 from core.vocab.normalize import time_normalise
 from core.vocab.primitives import cluster_primitives, renumber, unassign_rare
@@ -64,6 +66,12 @@ Progress = Callable[[float, str], None]
 
 MIN_SEGMENTS = 6
 """Fewer segments than this cannot show a primitive performed more than once."""
+
+LARGE_DISTANCES = os.environ.get("P2V_LARGE_DISTANCES", "landmarks")
+"""How segments are compared above ``memory_mb``: ``"landmarks"`` (landmark MDS of the
+boundary-tolerant distances, :mod:`core.vocab.landmarks`, points as below it) or
+``"index"`` (candidate pairs, :mod:`core.vocab.neighbours`); the environment variable
+``P2V_LARGE_DISTANCES`` sets it for a bench's processes."""
 
 MAX_PHASE_S = 3.0
 """Runs longer than this [s] are behaviours, not phases of one (exercise bouts and the CMU
@@ -353,8 +361,8 @@ class VocabularyLearner:
             it as its instances are to each other, and are otherwise unassigned (-1).
         n_jobs: processes for geodesic searches.
         memory_mb: memory for the segment distances [MB]: all pairs
-            (:func:`~core.vocab.distance.segment_distances`) when they fit, else each
-            segment's nearest ones by an index (:mod:`core.vocab.neighbours`).
+            (:func:`~core.vocab.distance.segment_distances`) when they fit, else their
+            points approximated by landmark MDS (:mod:`core.vocab.landmarks`).
 
     Attributes:
         vocabulary_: the :class:`Vocabulary`.
@@ -456,11 +464,17 @@ class VocabularyLearner:
         limits = None if starts is None else segment_limits(bounds, starts, motion.n_frames)
         if exact_distance_bytes(len(bounds), len(shifts), exemplars[0].size) > \
                 p.memory_mb * 2**20:
-            # Too many segments for all pairs: each one's nearest, by an index (a sparse
-            # matrix of distances, core.vocab.neighbours).
-            points = segment_neighbours(feats.values, bounds, p.n_samples, shifts,
-                                        exemplars=exemplars, memory_mb=p.memory_mb,
-                                        limits=limits)
+            # Too many segments for all pairs: the points of their MDS approximated by
+            # landmark MDS (core.vocab.landmarks), or each one's nearest by an index (a
+            # sparse matrix of distances, core.vocab.neighbours).
+            if LARGE_DISTANCES == "landmarks":
+                points = landmark_points(feats.values, bounds, p.n_samples, shifts,
+                                         exemplars=exemplars, memory_mb=p.memory_mb,
+                                         limits=limits)
+            else:
+                points = segment_neighbours(feats.values, bounds, p.n_samples, shifts,
+                                            exemplars=exemplars, memory_mb=p.memory_mb,
+                                            limits=limits)
         elif p.max_shift_s > 0:
             # Distances that boundary jitter does not change, as points (core.vocab.distance).
             points = distance_points(segment_distances(feats.values, bounds, p.n_samples,

@@ -68,9 +68,15 @@ def unassign_rare(labels: npt.ArrayLike, points: npt.ArrayLike, *, min_instances
     scale = {}
     for p in np.unique(lab[keep]):
         m = pts[lab == p]
-        d = np.linalg.norm(m[:, None] - m[None], axis=2)
-        np.fill_diagonal(d, np.inf)
-        scale[int(p)] = float(np.median(d.min(axis=1)))
+        near = np.empty(len(m))
+        # Rows in blocks of at most ~32 MB of differences (a primitive of thousands of
+        # segments in hundreds of dimensions, above memory_mb); the same numbers as whole.
+        step = max(1, 2**22 // max(1, m.size))
+        for a in range(0, len(m), step):
+            d = np.linalg.norm(m[a:a + step, None] - m[None], axis=2)  # (B, M)
+            d[np.arange(len(d)), np.arange(a, a + len(d))] = np.inf
+            near[a:a + step] = d.min(axis=1)
+        scale[int(p)] = float(np.median(near))
     out = lab.copy()
     for s in np.flatnonzero(rare):
         if tree is not None:

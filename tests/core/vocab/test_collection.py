@@ -266,14 +266,20 @@ def test_one_motion_is_a_collection_of_one():
     assert v.files == () and v.source["files"] == ["m"]
 
 
+@pytest.mark.parametrize("above_memory", [False, True])
 def test_the_walks_of_86_01_and_86_09_are_one_primitive_and_one_behaviour(
-        motion_01, motion_09, labels_path):
+        motion_01, motion_09, labels_path, above_memory, monkeypatch):
     """The done-criterion of a collection, on the two whole trials (``bench/collection.py``
     adds generated routines): every segment a person labelled walk, in either file, is in
     one primitive, and most walk frames of both files carry one behaviour; each file's
-    behaviours score as they do derived alone (0.99 and 1.00)."""
+    behaviours score as they do derived alone (0.99 and 1.00). Also as if all pairs did
+    not fit in memory_mb: landmark MDS (core.vocab.landmarks), whose 400 landmarks are
+    all 95 segments here (the index of core.vocab.neighbours split the walk)."""
+    import core.vocab.derive as derive_module
     from core.evaluate.score import load_labels, score_trial
 
+    if above_memory:
+        monkeypatch.setattr(derive_module, "exact_distance_bytes", lambda *a: 2**62)
     v = derive_collection([motion_01, motion_09], names=["86_01", "86_09"]).vocabulary
     truths = [load_labels(labels_path, t) for t in ("86_01", "86_09")]
     walk_prims, walk_behaviours = [], []
