@@ -23,13 +23,15 @@ References:
 
 from __future__ import annotations
 
+import uuid
+
 import numpy as np
 import numpy.typing as npt
 from threadpoolctl import threadpool_limits
 
 from core.errors import DataError
 from core.manifold import classical_mds
-from core.parallel import Executor, blocks, current, run_all
+from core.parallel import Executor, blocks, cached, current, run_all
 from core.vocab.distance import DISTANCE_BLOCKS, _variants, shifted_cuts
 from core.vocab.neighbours import principal_scores
 from core.vocab.normalize import time_normalise
@@ -91,6 +93,16 @@ def _block_to_landmarks(values: npt.NDArray[np.float64], cuts: npt.NDArray[np.in
     return ret
 
 
+def _pool_block(key: str, lm_frames: npt.NDArray[np.float64], lm_cuts: npt.NDArray[np.int64],
+                values: npt.NDArray[np.float64], cuts: npt.NDArray[np.int64], n_samples: int,
+                base: npt.NDArray[np.float64], lm_base: npt.NDArray[np.float64]
+                ) -> npt.NDArray[np.float64]:
+    """:func:`_block_to_landmarks` in a worker, the landmarks' re-cuts made once there."""
+    lm_flat = cached(key, lambda: _variants(lm_frames, lm_cuts, n_samples)
+                     .reshape(-1, base.shape[1]))
+    return _block_to_landmarks(values, cuts, n_samples, base, lm_base, lm_flat)
+
+
 def landmark_distances(values: npt.ArrayLike, bounds: npt.ArrayLike, n_samples: int,
                        shifts: npt.ArrayLike, landmarks: npt.ArrayLike, *,
                        exemplars: npt.NDArray[np.float64] | None = None,
@@ -127,18 +139,31 @@ def landmark_distances(values: npt.ArrayLike, bounds: npt.ArrayLike, n_samples: 
             ).reshape(n, -1)  # (S, F)
     cuts = shifted_cuts(b, len(v), sh, limits)  # (V^2, S, 2) frames
     v2, f = len(cuts), base.shape[1]
-    lm_flat = _variants(v, cuts[:, lm], n_samples).reshape(-1, f)  # (L V^2, F)
     per = 8 * v2 * (f + 2 * len(lm))  # a segment's re-cuts and its two products
     # At least DISTANCE_BLOCKS blocks, here or on an executor: the same blocks, so the
     # same round-off either way.
     size = int(max(1, min(memory_mb * 2**20 / 4 // per, -(-n // DISTANCE_BLOCKS))))
     pool = current() if executor is None else executor
-    tasks = []
-    for a, e in blocks(n, size):
-        lo, hi = int(cuts[:, a:e, 0].min()), int(cuts[:, a:e, 1].max())
-        tasks.append((v[lo:hi], cuts[:, a:e] - lo, n_samples, base[a:e], base[lm], lm_flat))
-    parts = [_block_to_landmarks(*t) for t in tasks] if pool is None else \
-        run_all(pool, _block_to_landmarks, tasks)
+    lm_base = base[lm]  # (L, F), one copy that every block shares
+    spans = [(int(cuts[:, a:e, 0].min()), int(cuts[:, a:e, 1].max()))
+             for a, e in blocks(n, size)]
+    if pool is None:
+        lm_flat = _variants(v, cuts[:, lm], n_samples).reshape(-1, f)  # (L V^2, F)
+        parts = [_block_to_landmarks(v[lo:hi], cuts[:, a:e] - lo, n_samples, base[a:e],
+                                     lm_base, lm_flat)
+                 for (a, e), (lo, hi) in zip(blocks(n, size), spans, strict=True)]
+    else:
+        # The landmarks' re-cuts (L V^2 F numbers, 250 MB at an hour of 120 fps motion)
+        # are made once in each worker from their frames, not shipped with every task.
+        lo_l, hi_l = cuts[:, lm, 0].min(axis=0), cuts[:, lm, 1].max(axis=0)  # (L,)
+        at = np.r_[0, np.cumsum(hi_l - lo_l)[:-1]]  # (L,) each one's frames in lm_frames
+        lm_frames = np.concatenate([v[a:e] for a, e in zip(lo_l, hi_l, strict=True)])
+        lm_cuts = cuts[:, lm] - (lo_l - at)[None, :, None]  # (V^2, L, 2)
+        key = f"p2v-landmarks-{uuid.uuid4().hex}"
+        tasks = [(key, lm_frames, lm_cuts, v[lo:hi], cuts[:, a:e] - lo, n_samples,
+                  base[a:e], lm_base)
+                 for (a, e), (lo, hi) in zip(blocks(n, size), spans, strict=True)]
+        parts = run_all(pool, _pool_block, tasks)
     d = np.concatenate(parts, axis=0)  # (S, L)
     d[lm, np.arange(len(lm))] = 0.0
     # The landmark block symmetric, as segment_distances makes every pair.
