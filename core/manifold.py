@@ -231,9 +231,17 @@ def connect_components(graph: sp.csr_matrix,
         if tree is not None:
             dist, idx = tree.query(x[b])
         else:
-            dd = np.linalg.norm(x[b][:, None, :] - x[a][None, :, :], axis=-1)
-            idx = dd.argmin(axis=1)
-            dist = dd[np.arange(len(b)), idx]
+            # Rows of b in blocks of at most ~32 MB of differences (thousands of points in
+            # hundreds of dimensions held 20 GB at once); the same numbers as whole.
+            xa = x[a]
+            step = max(1, 2**22 // max(1, xa.size))
+            idx = np.empty(len(b), dtype=np.int64)
+            dist = np.empty(len(b))
+            for s0 in range(0, len(b), step):
+                dd = np.linalg.norm(x[b[s0:s0 + step]][:, None, :] - xa[None, :, :],
+                                    axis=-1)  # (B, |a|)
+                idx[s0:s0 + step] = dd.argmin(axis=1)
+                dist[s0:s0 + step] = dd[np.arange(len(dd)), idx[s0:s0 + step]]
         j = int(np.argmin(dist))
         w = max(float(dist[j]), _EPS_EDGE)
         g[b[j], a[idx[j]]] = w
