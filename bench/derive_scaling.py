@@ -5,8 +5,9 @@ as fast with 0.01 rad of noise, in turn with generated exercise routines) of 10,
 and 60 minutes, derived with the defaults, each size in a process of its own so its peak
 resident memory (``ru_maxrss``, the motion's making included) is its own. Ten minutes is
 derived twice: with the defaults (1 GB holds its all-pairs distances) and with
-``memory_mb=16``, which takes the index (:mod:`core.vocab.neighbours`) as every longer
-motion does; the growth exponents are fitted to the index rows, log time against log
+``memory_mb=16``, which takes the path above memory_mb (landmark MDS, :mod:`core.vocab.landmarks`;
+``P2V_LARGE_DISTANCES=index`` the index of :mod:`core.vocab.neighbours`) as every longer
+motion does; the growth exponents are fitted to those rows, log time against log
 minutes, and to the defaults' rows (all pairs at ten minutes). The machine may be shared:
 the load average is printed beside each row, and the CPU time of the derivation (the
 process's and its children's) beside the wall time, since on a loaded machine the wall
@@ -107,9 +108,9 @@ def main() -> None:
               bool(int(args.child[3])))
         return
     rows: list[list[object]] = []
-    fits: dict[str, list[tuple[float, float, float]]] = {"the index": [], "the defaults": []}
+    fits: dict[str, list[tuple[float, float, float]]] = {"above memory_mb": [], "the defaults": []}
     for i, minutes in enumerate(args.minutes):
-        # The defaults, and at the first size also the index whatever the size.
+        # The defaults, and at the first size also the path above memory_mb whatever the size.
         for mem in [1024.0, 16.0] if i == 0 else [1024.0]:
             r = run(minutes, mem, args.jobs, args.collection)
             t = r["timings"]
@@ -118,7 +119,7 @@ def main() -> None:
                          r["behaviours"], *[t[s] for s in STEPS], r["cpu"],
                          r["rss_mb"] / 1024, r["load"]])
             if path != "all pairs":
-                fits["the index"].append((minutes, t["total"], r["cpu"]))
+                fits["above memory_mb"].append((minutes, t["total"], r["cpu"]))
             if mem == 1024.0:
                 fits["the defaults"].append((minutes, t["total"], r["cpu"]))
             print(table(HEAD, rows[-1:]), flush=True)

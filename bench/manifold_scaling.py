@@ -6,14 +6,19 @@ Above 3000 points p2v uses landmark MDS (300 landmarks); scikit-learn always sol
 pairs. scikit-learn is a bench-only dependency (``pip install scikit-learn``).
 
 The segment table derives the primitives of 1k, 5k, 20k and 50k segments (runs of
-segments of ``bench/long_motion.py`` at 30 fps, resampled and noisy) with the index
-(:mod:`core.vocab.neighbours`), and at 1k and 5k also with all-pairs distances, given to
-ST-Isomap as they are ("exact D": the path below ``memory_mb``) and as the points of their
-classical MDS ("exact": that path before issue #21), each in a process of its own for its
-peak memory.
+segments of ``bench/long_motion.py`` at 30 fps, resampled and noisy) with landmark MDS
+(:mod:`core.vocab.landmarks`, the path above ``memory_mb``; ``--landmarks`` the counts),
+with ``--index`` also with the candidate-pair index (:mod:`core.vocab.neighbours`), and at
+1k and 5k also with all-pairs distances, as the points of their classical MDS ("exact":
+the path below ``memory_mb``) and given to ST-Isomap as they are ("exact D"), each in a
+process of its own for its peak memory.
+
+``--perturb 1e-4 1e-3 1e-2`` (with ``--segments 1000``, after a ``--keep-cache`` run):
+how far the exact method's own primitives move when its distances are perturbed by that
+relative noise, the agreement an approximation of that accuracy can reach.
 
 Run: python bench/manifold_scaling.py [--max 8000] [--segments 1000 5000 20000 50000]
-     [--skip-frames]
+     [--landmarks 400] [--index] [--keep-cache] [--skip-frames] [--perturb 1e-3 ...]
 """
 
 from __future__ import annotations
@@ -242,6 +247,50 @@ def segments_table(sizes: list[int], exact_max: int, landmarks: list[int],
                   f"segments: {slope:.2f}")
 
 
+def perturbation_table(n: int, scales: list[float], seeds: int = 2) -> None:
+    """How far the exact method's primitives move when its distances do: each distance
+    times 1 + e, e normal (symmetric) of the given relative scale; the agreement an
+    approximation can hope for at that accuracy."""
+    import os
+
+    from core.params import DeriveParams
+    from core.vocab.distance import distance_points
+    from core.vocab.primitives import cluster_primitives, unassign_rare
+
+    cached = CACHE / f"distances_{n}.npy"
+    if not cached.exists():
+        print(f"no all-pairs distances of {n} segments cached: run the segment table with "
+              f"--segments {n} --keep-cache first")
+        return
+    d = np.load(cached)
+    p = DeriveParams()
+
+    def prims(dist: np.ndarray) -> np.ndarray:
+        pts = distance_points(dist)
+        lab, _, _ = cluster_primitives(pts, n_neighbors=p.n_neighbors, c_ctn=p.c_ctn,
+                                       c_offset=p.c_offset, ctn_support=p.ctn_support,
+                                       n_components=p.n_components, gap=p.gap,
+                                       threshold=p.threshold)
+        return unassign_rare(lab, pts, min_instances=p.min_instances)
+
+    ref = prims(d)
+    rows = []
+    for scale in scales:
+        for seed in range(seeds):
+            e = np.random.default_rng(seed).normal(0, scale, d.shape)
+            noisy = d * (1 + (e + e.T) / 2)
+            np.fill_diagonal(noisy, 0.0)
+            lab = prims(noisy)
+            rows.append([n, f"{scale:g}", seed, int(lab.max()) + 1, int(ref.max()) + 1,
+                         int(np.bincount(lab[lab >= 0]).max()), hungarian_agreement(lab, ref),
+                         os.getloadavg()[0]])
+    print(f"\nThe exact method's primitives of {n} segments with their distances perturbed "
+          "(relative normal noise), agreement with the unperturbed (Hungarian, unassigned a "
+          "label)")
+    print(table(["N", "noise", "seed", "prim", "prim unperturbed", "largest", "agree",
+                 "load"], rows))
+
+
 HEAD = ["N", "method", "frames", "prim", "distances [s]", "total [s]", "peak GB",
         "above data GB", "agree exact", "agree exact D", "load"]
 
@@ -260,11 +309,17 @@ def main() -> None:
                     help="also the candidate-pair index (metric='precomputed') rows")
     ap.add_argument("--keep-cache", action="store_true",
                     help="reuse the exact rows' distances and primitives of an earlier run")
+    ap.add_argument("--perturb", type=float, nargs="*", default=[],
+                    help="relative noise scales of the perturbation table (cached distances "
+                    "of the first --segments size)")
     ap.add_argument("--skip-frames", action="store_true", help="only the segment table")
     ap.add_argument("--segment-child", nargs=2, help=argparse.SUPPRESS)
     args = ap.parse_args()
     if args.segment_child:
         segment_child(int(args.segment_child[0]), args.segment_child[1])
+        return
+    if args.perturb:
+        perturbation_table(args.segments[0], args.perturb)
         return
     if args.segments:
         segments_table(args.segments, args.exact_max, args.landmarks, args.index,

@@ -12,9 +12,17 @@ segment is placed by distance-based triangulation:
 .. math:: y_i = -\\tfrac12\\, \\Lambda_+^{-1/2} V_+^\\top (\\delta_i - \\bar\\delta)
 
 with :math:`\\delta_i` the squared distances of segment i to the landmarks and
-:math:`\\bar\\delta` their mean over the landmarks. A landmark lands where the MDS of the
-block puts it. The points go down the same path as below ``memory_mb`` (ST-Isomap of
-points, sweep-and-prune).
+:math:`\\bar\\delta` each landmark's mean squared distance to the landmarks. A landmark
+lands where the MDS of the block puts it. The points go down the same path as below
+``memory_mb`` (ST-Isomap of points, sweep-and-prune).
+
+How close it comes (``bench/manifold_scaling.py``, 30 fps pieces of CMU 86 and generated
+routines): the primitives agree with the all-pairs path's on 0.86 of 1000 segments and
+0.83 of 5000 with 400 landmarks, where the index of :mod:`core.vocab.neighbours` agreed on
+0.76 and 0.71. More landmarks do not close the gap (5000 segments: 0.81 with 300, 600 or
+1000), because that path is itself this sensitive: its distances perturbed by 0.1%
+(relative normal noise) move its own primitives to 0.88-0.90 agreement, by 1% to 0.66
+(``--perturb``); triangulation is off by about that much.
 
 References:
     V. de Silva, J. B. Tenenbaum, "Sparse multidimensional scaling using landmark points",
@@ -39,7 +47,10 @@ from core.vocab.normalize import time_normalise
 __all__ = ["choose_landmarks", "landmark_distances", "landmark_points", "N_LANDMARKS"]
 
 N_LANDMARKS = 400
-"""Landmark segments (see ``bench/manifold_scaling.py``'s segment table for the choice)."""
+"""Landmark segments. On 1000 segments (``bench/manifold_scaling.py``) the primitives'
+agreement with the all-pairs path went 0.75, 0.73, 0.86, 0.88 with 100, 200, 400 and 700
+landmarks; on 5000, 0.81 with 300, 600 and 1000: 400 is where it stops gaining, and the
+distances cost S x L."""
 
 
 def choose_landmarks(exemplars: npt.NDArray[np.float64], n_landmarks: int,

@@ -1,5 +1,10 @@
 """Nearest segments by an index: boundary-tolerant distances on candidate pairs only.
 
+Not the path above ``memory_mb`` any more (that is the landmark MDS of
+:mod:`core.vocab.landmarks`, which follows the all-pairs path's MDS points and keeps the
+walks of 86_01 and 86_09 one primitive); ``core.vocab.derive.LARGE_DISTANCES = "index"``
+selects it.
+
 :func:`~core.vocab.distance.segment_distances` compares every segment with every re-cut of
 every other, S x S x V^2 distances held at once: 0.3 GB at ten minutes of motion (840
 segments), 10 GB at an hour. The primitive-level ST-Isomap needs only each segment's few
