@@ -387,7 +387,7 @@ def test_a_collection_too_large_for_all_pairs_keeps_each_cut_within_its_file(mon
     import core.vocab.derive as derive_module
     from core.vocab.neighbours import pair_distances
 
-    # As if all pairs did not fit in memory_mb: the nearest segments by the index.
+    # As if all pairs did not fit in memory_mb: the path above it (landmark MDS).
     monkeypatch.setattr(derive_module, "exact_distance_bytes", lambda *a: 2**62)
     motion, _ = repeated_behaviours(blocks=False)
     d = derive_collection([motion, motion], ZF, names=["a.csv", "b.csv"])

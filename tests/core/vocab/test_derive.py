@@ -256,9 +256,27 @@ def test_vocabulary_files_are_checked(tmp_path, synthetic):
     warnings.simplefilter("default")
 
 
-def test_86_01_derives_alike_from_the_index_of_nearest_segments(motion_01, labels_path):
+@pytest.mark.parametrize("n_landmarks", [12, 24, 36])
+def test_86_01_derives_its_behaviours_alike_from_fewer_landmarks_than_segments(
+        motion_01, labels_path, n_landmarks, monkeypatch):
+    import core.vocab.landmarks as landmarks_module
+
     exact = VocabularyLearner().fit(motion_01).vocabulary_
-    # 16 MB cannot hold the all-pairs distances of 48 segments: the index path.
+    # Above memory_mb with 12-36 of its 48 segments as landmarks.
+    monkeypatch.setattr(landmarks_module, "N_LANDMARKS", n_landmarks)
+    approx = VocabularyLearner(memory_mb=16).fit(motion_01).vocabulary_
+    assert np.array_equal(approx.frame_behaviors, exact.frame_behaviors)
+    labels = load_labels(labels_path, "86_01")
+    assert score_trial(approx.frame_behaviors, labels, motion_01.fps)["accuracy"] > 0.95
+    # The primitives move (0.81-0.98 of the segments keep theirs), as the all-pairs path's
+    # own do when its distances are off by 0.1% (bench/manifold_scaling.py --perturb).
+    assert hungarian_accuracy(approx.primitive_labels + 1, exact.primitive_labels + 1) >= 0.75
+
+
+def test_86_01_derives_alike_from_landmarks_when_all_pairs_do_not_fit(motion_01, labels_path):
+    exact = VocabularyLearner().fit(motion_01).vocabulary_
+    # 16 MB cannot hold the all-pairs distances of 48 segments: landmark MDS, every
+    # segment a landmark.
     indexed = VocabularyLearner(memory_mb=16).fit(motion_01).vocabulary_
     # Unassigned (-1) is one more label.
     assert hungarian_accuracy(indexed.primitive_labels + 1, exact.primitive_labels + 1) >= 0.9
