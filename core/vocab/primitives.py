@@ -68,17 +68,23 @@ def unassign_rare(labels: npt.ArrayLike, points: npt.ArrayLike, *, min_instances
     scale = {}
     for p in np.unique(lab[keep]):
         m = pts[lab == p]
-        near = np.empty(len(m))
-        # Rows in blocks of at most ~32 MB of differences (a primitive of thousands of
-        # segments in hundreds of dimensions, above memory_mb); the same numbers as whole.
-        step = max(1, 2**22 // max(1, m.size))
-        for a in range(0, len(m), step):
-            d = np.linalg.norm(m[a:a + step, None] - m[None], axis=2)  # (B, M)
-            d[np.arange(len(d)), np.arange(a, a + len(d))] = np.inf
-            near[a:a + step] = d.min(axis=1)
-        scale[int(p)] = float(np.median(near))
+        scale[int(p)] = float(np.median(_nearest_other(m)))
     out = lab.copy()
-    for s in np.flatnonzero(rare):
+    todo = np.flatnonzero(rare)
+    if tree is None and len(keep) > _EXACT_MAX:
+        # Nearest frequent segment by matrix products (BLAS) in blocks, its distance exact.
+        pk = pts[keep]
+        sq = np.einsum("ij,ij->i", pk, pk)
+        for a in range(0, len(todo), 1024):
+            s_blk = todo[a:a + 1024]
+            q = pts[s_blk]
+            j = (sq[None, :] - 2.0 * (q @ pk.T)).argmin(axis=1)  # (B,)
+            dist = np.linalg.norm(q - pk[j], axis=1)
+            p_blk = lab[keep[j]]
+            ok = dist <= attach * np.array([scale[int(p)] for p in p_blk])
+            out[s_blk] = np.where(ok, p_blk, UNASSIGNED)
+        return renumber(out)
+    for s in todo:
         if tree is not None:
             dist, j = tree.query(pts[s])
         else:
@@ -88,6 +94,33 @@ def unassign_rare(labels: npt.ArrayLike, points: npt.ArrayLike, *, min_instances
         p = int(lab[keep[int(j)]])
         out[s] = p if dist <= attach * scale[p] else UNASSIGNED
     return renumber(out)
+
+
+_EXACT_MAX = 2048
+"""Up to this many points the nearest other point is found from the differences
+themselves; above it (a primitive of thousands of segments in hundreds of dimensions,
+above memory_mb) by matrix products, in row blocks, the distance then taken exactly."""
+
+
+def _nearest_other(m: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
+    """(M,) distance of each row of ``m`` (M, q) to its nearest other row."""
+    near = np.empty(len(m))
+    if len(m) <= _EXACT_MAX:
+        # Rows in blocks of at most ~32 MB of differences; the same numbers as whole.
+        step = max(1, 2**22 // max(1, m.size))
+        for a in range(0, len(m), step):
+            d = np.linalg.norm(m[a:a + step, None] - m[None], axis=2)  # (B, M)
+            d[np.arange(len(d)), np.arange(a, a + len(d))] = np.inf
+            near[a:a + step] = d.min(axis=1)
+        return near
+    sq = np.einsum("ij,ij->i", m, m)
+    for a in range(0, len(m), 1024):
+        b = min(len(m), a + 1024)
+        d2 = sq[a:b, None] + sq[None, :] - 2.0 * (m[a:b] @ m.T)  # (B, M)
+        d2[np.arange(b - a), np.arange(a, b)] = np.inf
+        j = d2.argmin(axis=1)
+        near[a:b] = np.linalg.norm(m[a:b] - m[j], axis=1)
+    return near
 
 
 def _unassign_rare_sparse(labels: npt.NDArray[np.int64], dist: sp.coo_matrix,
