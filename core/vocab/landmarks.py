@@ -24,7 +24,9 @@ routines): the primitives agree with the all-pairs path's on 0.86 of 1000 segmen
 (relative normal noise) move its own primitives to 0.88-0.90 agreement, by 1% to 0.66
 (``--perturb``); triangulation is off by about that much.
 
-Cost: S x L distances, 184-225 s for 20000 segments at 30 fps (1.3 GB peak); an hour of
+Cost: S x L distances, 225 s for 20000 segments at 30 fps (255 s in all, 1.3 GB peak),
+367 s for 50000 (466 s, 3.1 GB); there one primitive takes 0.80 and 0.93 of the segments
+(sweep-and-prune joins them, as it did on the index's distances: 0.94 at 50000). An hour of
 120 fps files (5071 segments, ``bench/derive_scaling.py --collection --jobs 2``) derives
 in 134 s wall, 90 s CPU, 2.64 GB at a load of 3.3 (the index: 115 s, 67 s, 2.61 GB at 6.5).
 In the collection of 86_01 and 86_09 (95 segments) the walks stay one primitive with all
