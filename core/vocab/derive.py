@@ -45,6 +45,7 @@ from core.vocab.features import (
     vocabulary_features,
 )
 from core.vocab.file_behaviors import join_across_files
+from core.vocab.landmarks import landmark_points
 from core.vocab.neighbours import segment_neighbours
 from core.vocab.normalize import time_normalise
 from core.vocab.primitives import cluster_primitives, renumber, unassign_rare
@@ -379,8 +380,8 @@ class VocabularyLearner:
             it as its instances are to each other, and are otherwise unassigned (-1).
         n_jobs: processes for geodesic searches.
         memory_mb: memory for the segment distances [MB]: all pairs
-            (:func:`~core.vocab.distance.segment_distances`) when they fit, else each
-            segment's nearest ones by an index (:mod:`core.vocab.neighbours`).
+            (:func:`~core.vocab.distance.segment_distances`) when they fit, else their
+            points approximated by landmark MDS (:mod:`core.vocab.landmarks`).
 
     Attributes:
         vocabulary_: the :class:`Vocabulary`.
@@ -510,11 +511,17 @@ class VocabularyLearner:
         limits = None if starts is None else segment_limits(bounds, starts, motion.n_frames)
         if exact_distance_bytes(len(bounds), len(shifts), exemplars[0].size) > \
                 p.memory_mb * 2**20:
-            # Too many segments for all pairs: each one's nearest, by an index (a sparse
-            # matrix of distances, core.vocab.neighbours).
-            points = segment_neighbours(feats.values, bounds, p.n_samples, shifts,
-                                        exemplars=exemplars, memory_mb=p.memory_mb,
-                                        limits=limits)
+            # Too many segments for all pairs: the points of their MDS approximated by
+            # landmark MDS (core.vocab.landmarks), or each one's nearest by an index (a
+            # sparse matrix of distances, core.vocab.neighbours).
+            if p.large == "landmarks":
+                points = landmark_points(feats.values, bounds, p.n_samples, shifts,
+                                         exemplars=exemplars, memory_mb=p.memory_mb,
+                                         limits=limits)
+            else:
+                points = segment_neighbours(feats.values, bounds, p.n_samples, shifts,
+                                            exemplars=exemplars, memory_mb=p.memory_mb,
+                                            limits=limits)
         elif p.max_shift_s > 0:
             # Distances that boundary jitter does not change, as points (core.vocab.distance).
             dist = segment_distances(feats.values, bounds, p.n_samples, shifts, limits,
