@@ -8,6 +8,8 @@ import warnings
 from collections.abc import Callable
 from pathlib import Path
 
+import numpy as np
+
 ROOT = Path(__file__).resolve().parents[1]
 ASF = ROOT / "sessions" / "demo" / "86.asf"
 TRIALS = {"86_01": ROOT / "sessions" / "demo" / "86_01.amc",
@@ -59,3 +61,16 @@ def unpack_revision(rev: str, dest: Path, paths: tuple[str, ...] = ("core",)) ->
     with tarfile.open(fileobj=io.BytesIO(archive)) as tf:
         tf.extractall(dest, filter="data")
     return dest
+
+
+def hungarian_agreement(a: np.ndarray, b: np.ndarray) -> float:
+    """Share of segments whose labels agree under the best one-to-one matching (unassigned,
+    -1, is a label like any other)."""
+    from scipy.optimize import linear_sum_assignment
+
+    ia = np.unique(a, return_inverse=True)[1]
+    ib = np.unique(b, return_inverse=True)[1]
+    c = np.zeros((ia.max() + 1, ib.max() + 1))
+    np.add.at(c, (ia, ib), 1)
+    r, k = linear_sum_assignment(-c)
+    return float(c[r, k].sum() / len(a))

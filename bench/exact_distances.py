@@ -37,7 +37,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from bench._common import table  # noqa: E402
+from bench._common import hungarian_agreement, table  # noqa: E402
 
 VARIANTS = ("MDS points", "exact D")
 SETTINGS = {"defaults": {}, "share 0.85": {"share": 0.85},
@@ -67,18 +67,6 @@ def homogeneity(truth: np.ndarray, labels: np.ndarray) -> float:
     nz = p > 0
     h_tk = -float(np.sum(p[nz] * np.log((p / pk[None, :])[nz])))
     return 1.0 - h_tk / h_t if h_t > 0 else 1.0
-
-
-def agreement(a: np.ndarray, b: np.ndarray) -> float:
-    """Share of items two labellings put together, by the best one-to-one matching."""
-    from scipy.optimize import linear_sum_assignment
-
-    ia = np.unique(a, return_inverse=True)[1]
-    ib = np.unique(b, return_inverse=True)[1]
-    c = np.zeros((ia.max() + 1, ib.max() + 1))
-    np.add.at(c, (ia, ib), 1)
-    r, k = linear_sum_assignment(-c)
-    return float(c[r, k].sum() / len(a))
 
 
 def _segment_truth(bounds: np.ndarray, labels: Any) -> np.ndarray:
@@ -161,7 +149,7 @@ def main() -> None:
     by = {(r["trial"], r["variant"]): r for r in rows}
     for r in rows:
         other = by[(r["trial"], VARIANTS[0])]
-        r["same primitive"] = agreement(r["prim"], other["prim"]) \
+        r["same primitive"] = hungarian_agreement(r["prim"], other["prim"]) \
             if "prim" in r and "prim" in other else float("nan")
     keys = [k for k in ["defaults", "bnd F1", "share 0.85", "meta level", "homogeneity",
                         "hom. all", "primitives", "unassigned", "same primitive", "defaults s"]

@@ -33,7 +33,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from bench._common import load_trial, median_time, table  # noqa: E402
+from bench._common import hungarian_agreement, load_trial, median_time, table  # noqa: E402
 from core.manifold import StIsomap  # noqa: E402
 from core.vocab.features import vocabulary_features  # noqa: E402
 from core.vocab.landmarks import N_LANDMARKS  # noqa: E402
@@ -97,19 +97,6 @@ def make_segments(n_segments: int, seed: int = 0) -> tuple[np.ndarray, np.ndarra
         t += n_new
         have += int(ok.sum())
     return np.concatenate(parts), np.concatenate(out)[:n_segments]
-
-
-def hungarian_agreement(a: np.ndarray, b: np.ndarray) -> float:
-    """Share of segments whose labels agree under the best one-to-one matching (unassigned,
-    -1, is a label like any other)."""
-    from scipy.optimize import linear_sum_assignment
-
-    ia = np.unique(a, return_inverse=True)[1]
-    ib = np.unique(b, return_inverse=True)[1]
-    c = np.zeros((ia.max() + 1, ib.max() + 1))
-    np.add.at(c, (ia, ib), 1)
-    r, k = linear_sum_assignment(-c)
-    return float(c[r, k].sum() / len(a))
 
 
 def all_pair_distances(values: np.ndarray, bounds: np.ndarray, n_samples: int,
