@@ -494,8 +494,9 @@ class VocabularyLearner:
 
         def start_behaviors() -> list[Future[BehaviorResult]]:
             """Each file's windowed behaviours as tasks on the executor, found beside the
-            primitives: they need the primitives only to join by ``share`` (below 1), and
-            they keep the workers busy while the primitives are found here."""
+            distances and the primitives: they need the primitives only to join by
+            ``share`` (below 1), and they keep the workers busy while the MDS and the
+            primitives are found here."""
             if pool is None or p.behaviors != "windows" or starts is None or p.share < 1.0:
                 return []
             _, tasks = file_behavior_tasks(feats.values, bounds, motion.fps, parts,
@@ -505,6 +506,9 @@ class VocabularyLearner:
 
         report(0.3, f"normalising {len(bounds)} segments")
         t = time.perf_counter()
+        # Each file's behaviours first (the longest file's is the longest task), then the
+        # distances' blocks fill the workers beside them.
+        early = start_behaviors()
         exemplars = time_normalise(feats.values, bounds, p.n_samples)  # (S, n, d)
         shifts = boundary_shifts(p.max_shift_s, motion.fps)
         # An end moves within its own file.
@@ -526,12 +530,9 @@ class VocabularyLearner:
             # Distances that boundary jitter does not change, as points (core.vocab.distance).
             dist = segment_distances(feats.values, bounds, p.n_samples, shifts, limits,
                                      exemplars=exemplars)
-            early = start_behaviors()  # found there while the MDS runs here
             points = distance_points(dist)
         else:
             points = exemplars.reshape(len(exemplars), -1)
-        if early is None:
-            early = start_behaviors()
         timings["normalisation"] = time.perf_counter() - t
 
         report(0.4, "spatio-temporal Isomap of the segments")
