@@ -20,15 +20,18 @@ likewise a job that shows how many of its tasks are done sets :func:`counting` o
 
 from __future__ import annotations
 
+import os
 import threading
 from collections.abc import Callable, Iterable, Iterator, Sequence
-from concurrent.futures import Executor, Future, as_completed
+from concurrent.futures import Executor, Future, ThreadPoolExecutor, as_completed
 from contextlib import contextmanager
 from contextvars import ContextVar
 from typing import Any, TypeVar
 
-__all__ = ["Executor", "current", "using", "counting", "Ticks", "run_all", "submit_all",
-           "gather", "share", "cached", "blocks"]
+from threadpoolctl import threadpool_limits
+
+__all__ = ["Executor", "current", "using", "counting", "Ticks", "run_all", "run_here",
+           "submit_all", "gather", "share", "cached", "blocks"]
 
 T = TypeVar("T")
 
@@ -121,6 +124,17 @@ def run_all(executor: Executor, fn: Callable[..., T], args: Iterable[Sequence[An
     fails, the calls not started yet are cancelled and its exception is raised.
     """
     return gather(submit_all(executor, fn, args, sizes=sizes), on_result)
+
+
+def run_here(fn: Callable[..., T], args: Iterable[Sequence[Any]]) -> list[T]:
+    """``[fn(*a) for a in args]`` on this machine's cores: in threads (numpy's products
+    release the GIL), each on one BLAS thread, so that every call computes the numbers a
+    single-threaded worker of an executor would (OpenBLAS's threaded product rounds
+    differently)."""
+    items = list(args)
+    with threadpool_limits(1), \
+            ThreadPoolExecutor(max(1, min(len(items), os.cpu_count() or 1))) as threads:
+        return list(threads.map(lambda a: fn(*a), items))
 
 
 def share(executor: Executor, value: Any) -> Any:

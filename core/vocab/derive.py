@@ -490,7 +490,6 @@ class VocabularyLearner:
             min_run_s=p.min_run_s, n_components=p.n_components, share=p.share,
             refine_s=p.refine_s, entry_s=p.entry_s, weights=weights)
         pool = current()
-        early: list[Future[BehaviorResult]] | None = None
 
         def start_behaviors() -> list[Future[BehaviorResult]]:
             """Each file's windowed behaviours as tasks on the executor, found beside the

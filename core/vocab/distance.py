@@ -33,9 +33,6 @@ the labelled transition window), 86_09 stays at 0.930.
 
 from __future__ import annotations
 
-import os
-from concurrent.futures import ThreadPoolExecutor
-
 import numpy as np
 import numpy.typing as npt
 import scipy.sparse as sp
@@ -43,11 +40,12 @@ from threadpoolctl import threadpool_limits
 
 from core.errors import DataError
 from core.manifold import classical_mds
-from core.parallel import Executor, blocks, current, run_all, share
+from core.parallel import Executor, blocks, current, run_all, run_here, share
 from core.vocab.normalize import time_normalise
 
 __all__ = ["boundary_shifts", "shifted_cuts", "shifted_exemplars", "segment_distances",
-           "distance_points", "stored_distances", "exact_distance_bytes", "STORED_ZERO"]
+           "distance_points", "stored_distances", "exact_distance_bytes", "nearest_recut_sq",
+           "positive_directions", "STORED_ZERO"]
 
 STORED_ZERO = 1e-12
 """Distance stored for identical segments: a sparse matrix reads an absent entry as 0."""
@@ -104,12 +102,18 @@ def _block_distances(values: npt.NDArray[np.float64], cuts: npt.NDArray[np.int64
     # single-threaded one, and a block must be the same number on any worker and here.
     with threadpool_limits(1):
         var = _variants(values, cuts, n_samples)  # (S_j, V^2, F)
-        flat = var.reshape(-1, var.shape[2])
-        # |x_i - y_jk|^2 by one matrix product (BLAS) instead of S * S_j * V^2 subtractions.
-        d2 = (np.einsum("if,if->i", base, base)[:, None]
-              + np.einsum("kf,kf->k", flat, flat)[None]
-              - 2.0 * base @ flat.T).reshape(len(base), len(var), -1)  # (S_i, S_j, V^2)
-        ret: npt.NDArray[np.float64] = d2.min(axis=2)
+        return nearest_recut_sq(base, var.reshape(-1, var.shape[2]), len(var))
+
+
+def nearest_recut_sq(x: npt.NDArray[np.float64], recuts: npt.NDArray[np.float64],
+                     n_segments: int) -> npt.NDArray[np.float64]:
+    """(A, B) float64 smallest squared distance of each row of ``x`` (A, F) to the re-cuts
+    of each of ``n_segments`` segments, ``recuts`` (B V^2, F) segment major:
+    |x_i - y_jk|^2 by one matrix product (BLAS) instead of A * B * V^2 subtractions, the
+    same arithmetic wherever a boundary-tolerant distance is made."""
+    d2 = (np.einsum("if,if->i", x, x)[:, None] + np.einsum("kf,kf->k", recuts, recuts)[None]
+          - 2.0 * x @ recuts.T).reshape(len(x), n_segments, -1)  # (A, B, V^2)
+    ret: npt.NDArray[np.float64] = d2.min(axis=2)
     return ret
 
 
@@ -176,10 +180,8 @@ def segment_distances(values: npt.ArrayLike, bounds: npt.ArrayLike, n_samples: i
         tasks.append((v[lo:hi], cut_all[:, a:e] - lo, n_samples, every))
     if pool is not None:
         parts = run_all(pool, _block_distances, tasks)
-    else:  # the blocks on this machine's cores, each product on one BLAS thread
-        with threadpool_limits(1), \
-                ThreadPoolExecutor(max(1, min(len(tasks), os.cpu_count() or 1))) as threads:
-            parts = list(threads.map(lambda t: _block_distances(*t), tasks))
+    else:
+        parts = run_here(_block_distances, tasks)
     d2 = np.concatenate(parts, axis=1)  # (S_i, S_j)
     d = np.sqrt(np.maximum(d2, 0.0))
     d = np.minimum(d, d.T)
@@ -213,5 +215,12 @@ def distance_points(distances: npt.ArrayLike) -> npt.NDArray[np.float64]:
     if n < 2:
         return np.zeros((n, 1))
     res = classical_mds(d, n - 1)
-    keep = res.eigenvalues > 1e-9 * max(float(res.eigenvalues[0]), 1e-300)
+    keep = positive_directions(res.eigenvalues)
     return res.embedding[:, keep] if keep.any() else np.zeros((n, 1))
+
+
+def positive_directions(eigenvalues: npt.NDArray[np.float64]) -> npt.NDArray[np.bool_]:
+    """(q,) bool: the directions of an MDS (eigenvalues in decreasing order) that have
+    positive variance, above round-off of the largest."""
+    ret: npt.NDArray[np.bool_] = eigenvalues > 1e-9 * max(float(eigenvalues[0]), 1e-300)
+    return ret

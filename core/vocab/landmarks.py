@@ -39,9 +39,7 @@ References:
 
 from __future__ import annotations
 
-import os
 import uuid
-from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 import numpy.typing as npt
@@ -49,8 +47,14 @@ from threadpoolctl import threadpool_limits
 
 from core.errors import DataError
 from core.manifold import classical_mds
-from core.parallel import Executor, blocks, cached, current, run_all
-from core.vocab.distance import DISTANCE_BLOCKS, _variants, shifted_cuts
+from core.parallel import Executor, blocks, cached, current, run_all, run_here
+from core.vocab.distance import (
+    DISTANCE_BLOCKS,
+    _variants,
+    nearest_recut_sq,
+    positive_directions,
+    shifted_cuts,
+)
 from core.vocab.neighbours import principal_scores
 from core.vocab.normalize import time_normalise
 
@@ -101,15 +105,10 @@ def _block_to_landmarks(values: npt.NDArray[np.float64], cuts: npt.NDArray[np.in
     """
     with threadpool_limits(1):  # one task per core on an executor
         var = _variants(values, cuts, n_samples)  # (B, V^2, F)
-        n_b, v2 = var.shape[:2]
         flat = var.reshape(-1, var.shape[2])
-        # The expansion of segment_distances, so the same round-off.
-        a = (np.einsum("lf,lf->l", lm_base, lm_base)[:, None]
-             + np.einsum("kf,kf->k", flat, flat)[None] - 2.0 * lm_base @ flat.T)
-        a = a.reshape(len(lm_base), n_b, v2).min(axis=2)  # (L, B) landmark vs re-cuts
-        b = (np.einsum("if,if->i", base, base)[:, None]
-             + np.einsum("kf,kf->k", lm_flat, lm_flat)[None] - 2.0 * base @ lm_flat.T)
-        b = b.reshape(n_b, len(lm_base), -1).min(axis=2)  # (B, L) segment vs re-cuts
+        # segment_distances' arithmetic, so the same round-off.
+        a = nearest_recut_sq(lm_base, flat, len(var))  # (L, B) landmark vs re-cuts
+        b = nearest_recut_sq(base, lm_flat, len(lm_base))  # (B, L) segment vs re-cuts
     ret: npt.NDArray[np.float64] = np.sqrt(np.maximum(np.minimum(a.T, b), 0.0))
     return ret
 
@@ -170,13 +169,10 @@ def landmark_distances(values: npt.ArrayLike, bounds: npt.ArrayLike, n_samples: 
              for a, e in blocks(n, size)]
     if pool is None:
         lm_flat = _variants(v, cuts[:, lm], n_samples).reshape(-1, f)  # (L V^2, F)
-        here = [(v[lo:hi], cuts[:, a:e] - lo, base[a:e])
-                for (a, e), (lo, hi) in zip(blocks(n, size), spans, strict=True)]
-        # The blocks on this machine's cores, each product on one BLAS thread.
-        with threadpool_limits(1), \
-                ThreadPoolExecutor(max(1, min(len(here), os.cpu_count() or 1))) as threads:
-            parts = list(threads.map(lambda t: _block_to_landmarks(
-                t[0], t[1], n_samples, t[2], lm_base, lm_flat), here))
+        parts = run_here(_block_to_landmarks,
+                         [(v[lo:hi], cuts[:, a:e] - lo, n_samples, base[a:e], lm_base,
+                           lm_flat)
+                          for (a, e), (lo, hi) in zip(blocks(n, size), spans, strict=True)])
     else:
         # The landmarks' re-cuts (L V^2 F numbers, 250 MB at an hour of 120 fps motion)
         # are made once in each worker from their frames, not shipped with every task.
@@ -218,8 +214,7 @@ def landmark_points(values: npt.ArrayLike, bounds: npt.ArrayLike, n_samples: int
                                memory_mb=memory_mb, limits=limits, executor=executor)
     core_d = delta[lm]  # (L, L)
     res = classical_mds(core_d, len(lm) - 1)
-    # distance_points' eigenvalue handling: every direction of positive variance.
-    keep = res.eigenvalues > 1e-9 * max(float(res.eigenvalues[0]), 1e-300)
+    keep = positive_directions(res.eigenvalues)  # as distance_points keeps them
     if not keep.any():
         return np.zeros((n, 1))
     pinv = res.embedding[:, keep] / res.eigenvalues[keep]  # (L, q): V / sqrt(lambda)

@@ -200,3 +200,9 @@ def test_segment_distances_on_processes_are_the_serial_ones_bit_for_bit():
     with ProcessPoolExecutor(2, mp_context=mp.get_context("fork")) as ex:
         there = segment_distances(values, bounds, 20, shifts, executor=ex)
     assert here.shape == (len(bounds), len(bounds)) and np.array_equal(here, there)
+
+
+def test_run_here_gives_the_results_in_the_order_of_the_calls():
+    from core.parallel import run_here
+
+    assert run_here(pow, [(2, k) for k in range(9)]) == [2 ** k for k in range(9)]
