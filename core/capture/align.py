@@ -90,6 +90,10 @@ class AlignedChains:
     tracked: npt.NDArray[np.bool_] | None = None
     """(T, C) chain followed from a neighbouring frame into this frame's curve (valid,
     but not found by the frame's own model), or None."""
+    neck_base: npt.NDArray[np.float64] | None = None
+    """(T,) fraction along the torso of the neck's base (the frame models' ``neck_base``,
+    running median over ``median`` frames), NaN where the torso was not read (the model's
+    fraction is used there); None: no frame measured it."""
 
     @property
     def n_frames(self) -> int:
@@ -228,10 +232,12 @@ def align_frames(models: Sequence[FrameModel | None], *, n_samples: int = 41,
     per_frame: list[dict[str, npt.NDArray[np.float64]]] = [{} for _ in range(n)]
     last: dict[str, npt.NDArray[np.float64]] = {}
     centre = np.full(n, np.nan)
+    neck = np.full(n, np.nan)
     for t, m in enumerate(models):
         if m is None:
             continue
         centre[t] = m.centre
+        neck[t] = m.neck_base
         res = {c: resample_polyline(p, frac) for c, p in m.chains.items()}
         lens = {c: float(np.sum(np.linalg.norm(np.diff(p, axis=0), axis=1)))
                 for c, p in m.chains.items()}
@@ -276,6 +282,9 @@ def align_frames(models: Sequence[FrameModel | None], *, n_samples: int = 41,
                 joint_lists[col[c]].append(kept[c])
         frame_joints.append(kept)
     centre[~valid[:, col["torso"]] | tracked[:, col["torso"]]] = np.nan
+    neck[~valid[:, col["torso"]] | tracked[:, col["torso"]]] = np.nan
+    if median > 1 and np.isfinite(neck).any():  # one frame's widest section may be an elbow's
+        neck = _running_median(neck, median)
     _interpolate(samples, valid)
     if median > 1:
         for ci in range(len(names)):
@@ -284,7 +293,8 @@ def align_frames(models: Sequence[FrameModel | None], *, n_samples: int = 41,
                                                mode="nearest")
     joints = tuple(np.concatenate(j) if j else np.zeros(0) for j in joint_lists)
     return AlignedChains(names, frac, samples, valid, lengths, joints, tuple(frame_joints),
-                         centre, tracked)
+                         centre, tracked, neck if np.isfinite(neck).any() else None)
+
 
 
 _Tree = tuple[npt.NDArray[np.float64], npt.NDArray[np.int64]]
@@ -385,3 +395,13 @@ def _match(found: list[str], pair: tuple[str, str], res: dict[str, npt.NDArray[n
     straight = cost(pair[0], found[0]) + cost(pair[1], found[1])
     swapped = cost(pair[0], found[1]) + cost(pair[1], found[0])
     return list(pair) if straight <= swapped else [pair[1], pair[0]]
+
+
+def _running_median(x: npt.NDArray[np.float64], size: int) -> npt.NDArray[np.float64]:
+    """(T,) running median of ``x`` over ``size`` frames, NaNs left out (NaN stays NaN)."""
+    half = size // 2
+    out = np.full_like(x, np.nan)
+    for t in np.flatnonzero(np.isfinite(x)):
+        w = x[max(t - half, 0):t + half + 1]
+        out[t] = np.median(w[np.isfinite(w)])
+    return out

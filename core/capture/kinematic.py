@@ -64,12 +64,14 @@ from dataclasses import dataclass, field
 
 import numpy as np
 import numpy.typing as npt
+from scipy import ndimage
 
 from core._validation import Interval, check_params
 from core.capture.nss import SkeletonCurve
 from core.errors import ParameterError
 
-__all__ = ["CHAINS", "FrameModel", "FrameKinematics", "arc_length"]
+__all__ = ["CHAINS", "FrameModel", "FrameKinematics", "arc_length", "nearest_fraction",
+           "neck_base"]
 
 CHAINS = ("torso", "head", "arm1", "arm2", "leg1", "leg2")
 """Chain names of the template; ``arm1``/``arm2`` (and legs) are matched across frames later."""
@@ -89,10 +91,84 @@ class FrameModel:
     centre: float = float("nan")
     """Arc-length fraction along the torso of the point nearest the volume's centre (the
     node of the skeleton curve's innermost shell): where the root goes. NaN without torso."""
+    neck_base: float = float("nan")
+    """Arc-length fraction along the torso of the neck's base, where the arms hang from
+    (:func:`neck_base`); NaN when not measured."""
 
     @property
     def complete(self) -> bool:
         return all(c in self.chains for c in CHAINS)
+
+
+NECK_REACH = 0.25
+"""How far below the arms' fork, in [m] along the torso, the neck's base is looked for."""
+NECK_SECTION = 0.45
+"""Radius in [m] of the cross-sections searched for the neck's base (a chest's half-width
+with arms held out)."""
+
+
+def neck_base(torso: npt.NDArray[np.float64], head: npt.NDArray[np.float64],
+              points: npt.NDArray[np.float64], voxel_size: float, step: float = 0.01
+              ) -> float:
+    """Arc-length fraction along ``torso`` (K, 3) of the neck's base: the widest of the
+    volume's cross-sections within :data:`NECK_REACH` below the torso's top, the line of
+    the shoulders.
+
+    The curve's arms fork from the head's path where the shells part, at the top of the
+    shoulders, 4-7 cm from the humanoid's upper neck and 8-14 cm above its neck base (the
+    clavicles' roots), where the arms hang from. A cross-section is the volume's voxels
+    within half a voxel of the plane normal to the curve, only the piece connected to the
+    curve's point (an arm raised beside the head is a piece of its own). On six postures of
+    the capture suite the widest one lies 2.7-4.0 cm (median) from the neck base, against
+    4.5-13.6 cm for the fork.
+
+    Args:
+        torso: (K, 3) torso chain from the hips to the fork, world frame, metres.
+        head: (L, 3) head chain from the fork, world frame, metres.
+        points: (N, 3) the frame's voxel centres, world frame, metres.
+        voxel_size: voxel edge in [m].
+        step: spacing of the cross-sections along the curve in [m].
+
+    Returns:
+        The fraction in (0, 1], NaN when the torso is shorter than the reach.
+    """
+    path = np.vstack([torso, head[1:]])
+    arc = arc_length(path)
+    top = float(arc_length(torso)[-1])
+    if top <= NECK_REACH or len(points) == 0:
+        return float("nan")
+    s = np.arange(top - NECK_REACH, top + 1e-9, step)
+
+    def at(x: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
+        return np.stack([np.interp(x, arc, path[:, i]) for i in range(3)], axis=1)
+
+    centres = at(s)  # (P, 3) [m]
+    axes = at(s + 0.06) - at(s - 0.06)  # the curve's direction over a neck's length
+    axes /= np.maximum(np.linalg.norm(axes, axis=1, keepdims=True), 1e-12)
+    reach = NECK_SECTION / voxel_size
+    near = points[np.linalg.norm(points - centres.mean(axis=0), axis=1)
+                  < NECK_SECTION + 0.5 * (NECK_REACH + 0.06)]
+    height = near @ axes.T - np.einsum("ij,ij->i", centres, axes)  # (N, P) [m]
+    size = 2 * int(np.ceil(reach)) + 1
+    area = np.zeros(len(s))
+    for i in range(len(s)):
+        q = near[np.abs(height[:, i]) < 0.5 * voxel_size] - centres[i]
+        # The section's plane in voxel units: a raster that ndimage labels in one pass.
+        e1 = np.cross(axes[i], [1.0, 0.0, 0.0] if abs(axes[i, 0]) < 0.9 else [0.0, 1.0, 0.0])
+        e1 /= np.linalg.norm(e1)
+        e2 = np.cross(axes[i], e1)
+        uv = np.rint(np.stack([q @ e1, q @ e2], axis=1) / voxel_size).astype(np.int64) \
+            + size // 2
+        uv = uv[np.all((uv >= 0) & (uv < size), axis=1)]
+        if not len(uv):
+            continue
+        grid = np.zeros((size, size), dtype=bool)
+        grid[uv[:, 0], uv[:, 1]] = True
+        label, _ = ndimage.label(grid, structure=np.ones((3, 3)))
+        own = label[tuple(uv[np.argmin(np.abs(uv - size // 2).sum(axis=1))])]
+        area[i] = np.count_nonzero(label == own)
+    widest = len(area) - 1 - int(np.argmax(area[::-1]))  # of equals the top: the shoulders'
+    return float(s[widest] / top)
 
 
 def _adjacency(edges: npt.NDArray[np.int64], m: int) -> list[list[int]]:
@@ -129,7 +205,7 @@ def _path(parent: npt.NDArray[np.int64], src: int, dst: int) -> list[int]:
     return out[::-1]
 
 
-def _nearest_fraction(poly: npt.NDArray[np.float64], p: npt.NDArray[np.float64]) -> float:
+def nearest_fraction(poly: npt.NDArray[np.float64], p: npt.NDArray[np.float64]) -> float:
     """Arc-length fraction of the point of polyline ``poly`` (K, 3) nearest to ``p`` (3,)."""
     a, b = poly[:-1], poly[1:]
     ab = b - a
@@ -476,7 +552,7 @@ class FrameKinematics:
         if "torso" in chains:
             inner = np.flatnonzero(curve.shell == 0)
             c0 = nodes[inner[np.argmax(size[inner])]] if len(inner) else nodes[hip]
-            centre = _nearest_fraction(chains["torso"], c0)
+            centre = nearest_fraction(chains["torso"], c0)
         if not note and len(chains) < len(CHAINS):
             note = f"chains {sorted(set(CHAINS) - set(chains))} of a single node left out"
         return FrameModel(chains, joints, note, centre)

@@ -20,7 +20,13 @@ arms one bone from the neck to the hand). Chain bases and ends are joints too: t
 where the torso passes nearest the volume's centre (the innermost NSS shell, median over
 frames; the paper roots its model at the torso), the neck at the torso's top where the
 arms fork, an end site at every chain's end, and a ball joint ``<arm>_base`` for each arm
-at no offset from the neck, so each arm turns on its own. A leg's chain starts at its hip
+at no offset from the ``neck_base``, so each arm turns on its own. The neck's base is a
+torso joint at each frame's widest cross-section below the fork
+(:func:`~core.capture.kinematic.neck_base`): the curve's arms fork at the top of the
+shoulders, 8-14 cm above the clavicles' roots, and hung from there the arms' bases were
+the model's worst joints (80-110 mm on the capture suite). The torso's joints below the
+base keep their share of the hips-to-base length, which is rigid where the fork moves with
+the arms. A leg's chain starts at its hip
 (placed on the thigh's axis by :class:`~core.capture.kinematic.FrameKinematics`, not at
 the fork of the curve at the crotch): ``<leg>_hip``, a child of the root, which is the
 pelvis (the hips a rigid offset from it; a ball joint at no offset from the root for each
@@ -47,6 +53,10 @@ __all__ = ["CommonModel", "CommonModeller", "joint_density"]
 _POOLS = {"arm1": ("arm1", "arm2"), "arm2": ("arm1", "arm2"),
           "leg1": ("leg1", "leg2"), "leg2": ("leg1", "leg2")}
 
+NECK_BASE = "neck_base"
+"""The torso's joint the arms hang from, at each frame's own fraction
+(:attr:`~core.capture.align.AlignedChains.neck_base`)."""
+
 LIMB_JOINTS = {"arm": (0.47, 0.76), "leg": (0.46, 0.91)}
 """Arc-length fractions of the elbow and the wrist along an arm's chain (neck to hand), of
 the knee and the ankle along a leg's (hip to toes), where the capture finds them when they
@@ -66,7 +76,8 @@ class CommonModel:
     chains: tuple[str, ...]
     """The chain each joint lies on."""
     fractions: npt.NDArray[np.float64]
-    """(J,) arc-length fraction of each joint along its chain, 0 at the chain's base."""
+    """(J,) arc-length fraction of each joint along its chain, 0 at the chain's base; NaN:
+    at its parent's point (a ball joint of its own)."""
     peaks: npt.NDArray[np.float64]
     """(J,) density peak of each found joint (1: in every frame), NaN for bases and ends."""
 
@@ -98,15 +109,27 @@ class CommonModel:
         n_t = aligned.n_frames
         out = np.empty((n_t, self.n_joints, 3))
         fr = aligned.fractions
+        # The torso is rigid from the hips to the neck's base; above it the fork moves with
+        # the arms. Joints below the base keep their share of the hips-to-base length.
+        own_base = np.full(n_t, np.nan)
+        base = np.nan
+        if NECK_BASE in self.names and aligned.neck_base is not None:
+            base = float(self.fractions[self.names.index(NECK_BASE)])
+            own_base = aligned.neck_base
+        stretch = np.where(np.isfinite(own_base), own_base / base, 1.0) if base > 0 else \
+            np.ones(n_t)
         for j, (chain, f) in enumerate(zip(self.chains, self.fractions, strict=True)):
+            if np.isnan(f):  # a ball joint at no offset from its parent
+                out[:, j] = out[:, self.parents[j]]
+                continue
             s = aligned.samples[:, aligned.index(chain)]  # (T, S, 3)
-            f_t = np.full(n_t, f)
+            f_t = f * stretch if chain == "torso" and f <= base else np.full(n_t, f)
             if snap > 0 and np.isfinite(self.peaks[j]) and aligned.frame_joints:
                 for t, found in enumerate(aligned.frame_joints):
                     own = found.get(chain)
                     if own is not None and len(own):
-                        near = own[np.argmin(np.abs(own - f))]
-                        if abs(near - f) <= snap:
+                        near = own[np.argmin(np.abs(own - f_t[t]))]
+                        if abs(near - f_t[t]) <= snap:
                             f_t[t] = near
             k = np.clip(np.searchsorted(fr, f_t) - 1, 0, len(fr) - 2)
             w = ((f_t - fr[k]) / (fr[k + 1] - fr[k]))[:, None]
@@ -154,6 +177,9 @@ class CommonModeller:
         min_whole: limbs are completed only when at least this share of the frames found
             every chain of the model: with 4 cameras, whose hulls grow ghost limbs in most
             frames, knees on them cost lying on the side 80 mm and the spin 44.
+        neck_base: the arms hang from a joint ``neck_base`` on the torso, at each frame's
+            neck base (:func:`~core.capture.kinematic.neck_base`), not from the neck at the
+            torso's top where the curve's arms fork (False: the old model).
     """
 
     _constraints = {
@@ -165,12 +191,15 @@ class CommonModeller:
         "pool_tolerance": [Interval("real", 0, None)],
         "complete_limbs": [SubsetOf(tuple(LIMB_JOINTS))],
         "min_whole": [Interval("real", 0, 1)],
+        "neck_base": [bool],
     }
 
     def __init__(self, *, bandwidth: float = 0.03, min_peak: float = 0.15,
                  margin: float = 0.08, min_valid: float = 0.05, min_gap: float = 0.15,
                  pool_tolerance: float = 0.25,
-                 complete_limbs: tuple[str, ...] = ("leg",), min_whole: float = 0.5) -> None:
+                 complete_limbs: tuple[str, ...] = ("leg",), min_whole: float = 0.5,
+                 neck_base: bool = True) -> None:
+        self.neck_base = neck_base
         self.min_whole = min_whole
         self.pool_tolerance = pool_tolerance
         self.complete_limbs = complete_limbs
@@ -265,16 +294,24 @@ class CommonModeller:
             else 0.0
         root = add("root", -1, "torso", c, np.nan)
         parent = root
-        for k, (f, p) in enumerate((f, p) for f, p in inner("torso") if f > c + self.margin):
+        nb = aligned.neck_base if self.neck_base else None
+        top = float(np.nanmedian(nb)) if nb is not None and np.isfinite(nb).any() else 1.0
+        if top >= 1 - self.margin:  # the arms fork at the neck's base: the neck is the base
+            top = 1.0
+        for k, (f, p) in enumerate((f, p) for f, p in inner("torso")
+                                   if c + self.margin < f < top - self.margin):
             parent = add(f"spine{k + 1}", parent, "torso", f, p)
+        if top < 1:
+            parent = add(NECK_BASE, parent, "torso", top, np.nan)
         neck = add("neck", parent, "torso", 1.0, np.nan)
+        hang = parent if top < 1 else neck
         for chain in ("head", "arm1", "arm2", "leg1", "leg2"):
             if chain not in have:
                 continue
             if chain == "head":
                 base = neck
-            elif chain.startswith("arm"):  # a ball joint at the neck: each arm turns alone
-                base = add(f"{chain}_base", neck, chain, 0.0, np.nan)
+            elif chain.startswith("arm"):  # a ball joint at the neck's base: each arm turns alone
+                base = add(f"{chain}_base", hang, chain, np.nan if top < 1 else 0.0, np.nan)
             else:  # a leg's chain starts at its hip, a rigid pelvis offset from the root
                 base = add(f"{chain}_hip", root, chain, 0.0, np.nan)
             chain_joints(chain, base, f"{chain}_")

@@ -49,7 +49,13 @@ from core.capture.align import AlignedChains, align_frames
 from core.capture.cameras import common_bounds
 from core.capture.carve import Carver, Volume, hull_bounds
 from core.capture.errors import CaptureError, EmptyVolumeError
-from core.capture.kinematic import FrameKinematics, FrameModel
+from core.capture.kinematic import (
+    FrameKinematics,
+    FrameModel,
+    arc_length,
+    nearest_fraction,
+    neck_base,
+)
 from core.capture.model import CommonModel, CommonModeller
 from core.capture.nss import NonlinearSphericalShells, SkeletonCurve
 from core.capture.reapply import SMOOTH_S, reapply
@@ -168,6 +174,7 @@ def frame_outcome(volume: Volume | None, bounds: npt.ArrayLike | None,
     seconds["nss"] = time.perf_counter() - t
     t = time.perf_counter()
     models = []
+    neck: npt.NDArray[np.float64] | None = None  # (3,) the neck's base [m]
     for kin in (kinematics, *((upright,) if upright is not None else ())):
         model = kin.fit(curve)
         if box is not None:  # a limb ending on the volume's edge is cut short
@@ -178,6 +185,14 @@ def frame_outcome(volume: Volume | None, bounds: npt.ArrayLike | None,
                 model = FrameModel({c: p for c, p in model.chains.items() if c not in cut},
                                    {c: j for c, j in model.joints.items() if c not in cut},
                                    "; ".join(x for x in (model.note, note) if x), model.centre)
+        if "torso" in model.chains and "head" in model.chains:
+            torso = model.chains["torso"]
+            if neck is None:  # the sections once a frame; another reading projects the point
+                f = neck_base(torso, model.chains["head"], volume.points, volume.voxel_size)
+                neck = _at_fraction(torso, f) if np.isfinite(f) else None
+            else:
+                f = nearest_fraction(torso, neck)
+            model = replace(model, neck_base=f)
         models.append(model)
     seconds["kinematic"] = time.perf_counter() - t
     model = models[0]
@@ -189,6 +204,12 @@ def frame_outcome(volume: Volume | None, bounds: npt.ArrayLike | None,
                         curve if "curves" in keep else None, seconds,
                         (curve.nodes, curve.edges), models[1] if len(models) > 1 else None,
                         surface)
+
+
+def _at_fraction(poly: npt.NDArray[np.float64], f: float) -> npt.NDArray[np.float64]:
+    """(3,) the point at arc-length fraction ``f`` of polyline ``poly`` (K, 3)."""
+    arc = arc_length(poly)
+    return np.array([np.interp(f * arc[-1], arc, poly[:, i]) for i in range(3)])
 
 
 def _same_legs(a: FrameModel | None, b: FrameModel | None) -> bool | None:

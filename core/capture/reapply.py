@@ -99,7 +99,9 @@ def torso_frames(model: CommonModel, positions: npt.NDArray[np.float64]
                  ) -> npt.NDArray[np.float64]:
     """(T, 3, 3) ``R_world_root``: columns lateral, forward, up, from (T, J, 3) positions."""
     names = model.names
-    up = _unit(positions[:, names.index("neck")] - positions[:, 0])  # root to neck
+    # Root to the neck's base, the torso's rigid part (the neck's top moves with the arms).
+    top = names.index("neck_base") if "neck_base" in names else names.index("neck")
+    up = _unit(positions[:, top] - positions[:, 0])
     side = None
     # The hips first: a rigid pelvis width apart, where the elbows swing with the arms (a
     # punch would turn the root, and every angle below it, with the elbow).

@@ -297,9 +297,12 @@ def captured_mapping(motion: Motion) -> dict[str, str]:
                 out[inner[-1]] = s + bodies[1]
             if end:
                 out[end[0]] = s + bodies[2]
-    for n in ("neck", "head_1"):
+    # With a neck base (the arms' root) the neck above it is the upper neck.
+    necks = {"neck_base": "lowerneck", "neck": "upperneck"} if "neck_base" in idx else \
+        {"neck": "lowerneck"}
+    for n, body in (*necks.items(), ("head_1", "head")):
         if n in idx:
-            out[n] = "lowerneck" if n == "neck" else "head"
+            out[n] = body
     return out
 
 

@@ -226,3 +226,34 @@ def test_the_legs_are_found_from_the_trees_shape_in_any_posture():
                                   {k: v for k, v in thick.items() if k != 13})
     assert sorted(legs) == [5, 7] and hip == 0
     assert _legs_by_topology(adj, lengths, [5, 7, 9], thick) is None
+
+
+def _grid_points(inside, lo=(-0.6, -0.3, 0.8), hi=(0.6, 0.3, 1.9)):
+    axes = [np.arange(a, b, VS) for a, b in zip(lo, hi, strict=True)]
+    g = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, 3)
+    return g[inside(g)]
+
+
+def _upper_body(x, y, z, raised_arm=False):
+    """A torso widening up to the shoulders at z = 1.45, a neck up to 1.57, a head; with
+    ``raised_arm`` a slab beside the neck and head, touching nothing, whose sections are
+    wider than the shoulders'."""
+    half = 0.10 + 0.08 * np.clip((z - 1.0) / 0.45, 0, 1)  # half-width, widest at 1.45
+    body = (z >= 1.0) & (z < 1.45) & (np.abs(x) < half) & (np.abs(y) < 0.1)
+    neck = (z >= 1.45) & (z < 1.57) & (x ** 2 + y ** 2 < 0.055 ** 2)
+    head = x ** 2 + y ** 2 + (z - 1.66) ** 2 < 0.1 ** 2
+    arm = raised_arm & (np.abs(x - 0.33) < 0.1) & (np.abs(y) < 0.2) & (z > 1.5)
+    return body | neck | head | arm
+
+
+@pytest.mark.parametrize("raised_arm", [False, True])
+def test_the_neck_base_is_the_widest_section_below_the_fork(raised_arm):
+    from core.capture.kinematic import neck_base
+
+    pts = _grid_points(lambda g: _upper_body(*g.T, raised_arm=raised_arm))
+    torso = np.array([[0.0, 0.0, 1.0], [0.0, 0.0, 1.3], [0.0, 0.0, 1.56]])  # forks at 1.56
+    head = np.array([[0.0, 0.0, 1.56], [0.0, 0.0, 1.75]])
+    f = neck_base(torso, head, pts, VS)
+    assert abs(1.0 + f * 0.56 - 1.45) <= 1.5 * VS  # at the shoulders, not at the fork
+    short = np.array([[0.0, 0.0, 1.4], [0.0, 0.0, 1.56]])  # a torso shorter than the reach
+    assert np.isnan(neck_base(short, head, pts, VS))

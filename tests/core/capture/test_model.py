@@ -307,3 +307,45 @@ def test_limbs_are_completed_only_when_most_frames_found_the_whole_body():
     aligned = align_frames(frames)
     assert "leg1_2" not in CommonModeller().fit(aligned).names
     assert "leg1_2" in CommonModeller(min_whole=0.3).fit(aligned).names
+
+
+def _with_neck_base(t, f):
+    m = frame(t)
+    return FrameModel(m.chains, m.joints, m.note, m.centre, f)
+
+
+def test_the_arms_hang_from_the_neck_base_at_each_frames_own_fraction():
+    from core.capture.model import NECK_BASE
+
+    own = [0.78 if t % 2 else 0.82 for t in range(30)]
+    aligned = align_frames([_with_neck_base(t, f) for t, f in enumerate(own)], median=1)
+    model = CommonModeller().fit(aligned)
+    names = model.names
+    base = names.index(NECK_BASE)
+    assert model.parents[names.index("neck")] == base
+    assert model.fractions[base] == pytest.approx(0.8)
+    for arm in ("arm1_base", "arm2_base"):
+        assert model.parents[names.index(arm)] == base
+    pos = model.positions(aligned)
+    # The torso runs straight up from z = 0.9 to 1.4: the base is at each frame's fraction.
+    assert np.allclose(pos[:, base, 2], 0.9 + 0.5 * np.array(own))
+    assert np.allclose(pos[:, names.index("arm1_base")], pos[:, base])
+    assert np.allclose(pos[:, names.index("neck"), 2], 1.4)
+    # The root keeps its share of the hips-to-base length (the fork above moves).
+    assert np.allclose(pos[:, 0, 2], 0.9 + 0.5 * 0.4 * np.array(own) / 0.8)
+    motion, _ = reapply(model, aligned, 30.0, smooth_s=0)
+    fk = motion.positions()
+    assert np.allclose(fk[:, names.index("arm2_base")], fk[:, base])
+
+
+def test_without_a_measured_neck_base_the_arms_hang_from_the_neck(aligned):
+    from core.capture.model import NECK_BASE
+
+    measured = align_frames([_with_neck_base(t, 0.8) for t in range(30)])
+    for model in (CommonModeller().fit(aligned), CommonModeller(neck_base=False).fit(measured)):
+        assert NECK_BASE not in model.names
+        neck = model.names.index("neck")
+        assert model.parents[model.names.index("arm1_base")] == neck
+    assert aligned.neck_base is None
+    with pytest.raises(ParameterError, match="neck_base"):
+        CommonModeller(neck_base="yes").fit(measured)
