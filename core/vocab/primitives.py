@@ -9,7 +9,7 @@ from scipy.sparse.csgraph import dijkstra
 from scipy.spatial import cKDTree
 
 from core.cluster import SweepAndPrune
-from core.manifold import StIsomap
+from core.manifold import DIFF_BLOCK, StIsomap
 
 __all__ = ["cluster_primitives", "transition_matrix", "renumber", "unassign_rare",
            "UNASSIGNED"]
@@ -114,8 +114,8 @@ def _nearest_other(m: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
     """(M,) distance of each row of ``m`` (M, q) to its nearest other row."""
     near = np.empty(len(m))
     if len(m) <= _EXACT_MAX:
-        # Rows in blocks of at most ~32 MB of differences; the same numbers as whole.
-        step = max(1, 2**22 // max(1, m.size))
+        # Rows in blocks of DIFF_BLOCK differences; the same numbers as whole.
+        step = max(1, DIFF_BLOCK // max(1, m.size))
         for a in range(0, len(m), step):
             d = np.linalg.norm(m[a:a + step, None] - m[None], axis=2)  # (B, M)
             d[np.arange(len(d)), np.arange(a, a + len(d))] = np.inf
