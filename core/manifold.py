@@ -36,12 +36,12 @@ __all__ = ["Isomap", "StIsomap", "classical_mds", "landmark_mds", "knn", "geodes
            "common_temporal_neighbours", "connect_components", "MdsResult", "sparse_knn"]
 
 _EPS_EDGE = 1e-12
+"""Weight given to zero-length edges: csgraph reads an explicit 0 as 'no edge'."""
 
 DIFF_BLOCK = 2**18
 """Elements of point differences held at once where distances are taken from the
 differences themselves (about 2 MB: in cache, 3x faster than blocks of 32 MB, which also
 page-faulted afresh in each derivation); each distance is the same number in any block."""
-"""Weight given to zero-length edges: csgraph reads an explicit 0 as 'no edge'."""
 
 _DENSE_EIGH_MAX = 600
 """Above this many points MDS uses ARPACK for the few leading eigenvectors."""
