@@ -296,8 +296,6 @@ class CommonModeller:
         parent = root
         nb = aligned.neck_base if self.neck_base else None
         top = float(np.nanmedian(nb)) if nb is not None and np.isfinite(nb).any() else 1.0
-        if top >= 1 - self.margin:  # the arms fork at the neck's base: the neck is the base
-            top = 1.0
         for k, (f, p) in enumerate((f, p) for f, p in inner("torso")
                                    if c + self.margin < f < top - self.margin):
             parent = add(f"spine{k + 1}", parent, "torso", f, p)
