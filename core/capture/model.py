@@ -179,7 +179,11 @@ class CommonModeller:
             frames, knees on them cost lying on the side 80 mm and the spin 44.
         neck_base: the arms hang from a joint ``neck_base`` on the torso, at each frame's
             neck base (:func:`~core.capture.kinematic.neck_base`), not from the neck at the
-            torso's top where the curve's arms fork (False: the old model).
+            torso's top where the curve's arms fork; only when at least ``min_whole`` of
+            the frames found every chain (False: never). On the capture suite's 8-camera
+            trials this takes 86_01 from 43.6 to 34.2 mm and kneeling on one knee from
+            52.8 to 34.2; without the ``min_whole`` condition, 4-camera hulls (whose ghosts
+            widen the sections) lost up to 50 mm and the toe touch, mostly fitted, 16.
     """
 
     _constraints = {
@@ -294,7 +298,10 @@ class CommonModeller:
             else 0.0
         root = add("root", -1, "torso", c, np.nan)
         parent = root
-        nb = aligned.neck_base if self.neck_base else None
+        # Only from a good reading, as the limbs' priors: a hull of few cameras, whose
+        # ghosts widen its sections, or a session mostly fitted (a body folded to the
+        # floor) keeps the arms at the fork.
+        nb = aligned.neck_base if self.neck_base and whole else None
         top = float(np.nanmedian(nb)) if nb is not None and np.isfinite(nb).any() else 1.0
         for k, (f, p) in enumerate((f, p) for f, p in inner("torso")
                                    if c + self.margin < f < top - self.margin):

@@ -349,3 +349,19 @@ def test_without_a_measured_neck_base_the_arms_hang_from_the_neck(aligned):
     assert aligned.neck_base is None
     with pytest.raises(ParameterError, match="neck_base"):
         CommonModeller(neck_base="yes").fit(measured)
+
+
+def test_the_neck_base_needs_most_frames_to_find_the_whole_body():
+    from core.capture.model import NECK_BASE
+
+    frames = []
+    for t in range(30):
+        m = _with_neck_base(t, 0.8)
+        if t % 3:  # an arm against the body in two frames of three
+            chains = {c: p for c, p in m.chains.items() if c != "arm2"}
+            m = FrameModel(chains, {c: j for c, j in m.joints.items() if c != "arm2"},
+                           "1 arm(s) not found", m.centre, m.neck_base)
+        frames.append(m)
+    aligned = align_frames(frames)
+    assert NECK_BASE not in CommonModeller().fit(aligned).names
+    assert NECK_BASE in CommonModeller(min_whole=0.3).fit(aligned).names
