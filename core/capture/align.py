@@ -296,7 +296,6 @@ def align_frames(models: Sequence[FrameModel | None], *, n_samples: int = 41,
                          centre, tracked, neck if np.isfinite(neck).any() else None)
 
 
-
 _Tree = tuple[npt.NDArray[np.float64], npt.NDArray[np.int64]]
 """A skeleton curve: nodes (M, 3) [m], edges (E, 2) node indices."""
 

@@ -111,13 +111,10 @@ class CommonModel:
         fr = aligned.fractions
         # The torso is rigid from the hips to the neck's base; above it the fork moves with
         # the arms. Joints below the base keep their share of the hips-to-base length.
-        own_base = np.full(n_t, np.nan)
-        base = np.nan
+        base, stretch = np.nan, np.ones(n_t)
         if NECK_BASE in self.names and aligned.neck_base is not None:
-            base = float(self.fractions[self.names.index(NECK_BASE)])
-            own_base = aligned.neck_base
-        stretch = np.where(np.isfinite(own_base), own_base / base, 1.0) if base > 0 else \
-            np.ones(n_t)
+            base = float(self.fractions[self.names.index(NECK_BASE)])  # > 0: a median fraction
+            stretch = np.where(np.isfinite(aligned.neck_base), aligned.neck_base / base, 1.0)
         for j, (chain, f) in enumerate(zip(self.chains, self.fractions, strict=True)):
             if np.isnan(f):  # a ball joint at no offset from its parent
                 out[:, j] = out[:, self.parents[j]]

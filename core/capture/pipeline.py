@@ -45,14 +45,13 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from core.capture.align import AlignedChains, align_frames
+from core.capture.align import AlignedChains, align_frames, resample_polyline
 from core.capture.cameras import common_bounds
 from core.capture.carve import Carver, Volume, hull_bounds
 from core.capture.errors import CaptureError, EmptyVolumeError
 from core.capture.kinematic import (
     FrameKinematics,
     FrameModel,
-    arc_length,
     nearest_fraction,
     neck_base,
 )
@@ -189,7 +188,7 @@ def frame_outcome(volume: Volume | None, bounds: npt.ArrayLike | None,
             torso = model.chains["torso"]
             if neck is None:  # the sections once a frame; another reading projects the point
                 f = neck_base(torso, model.chains["head"], volume.points, volume.voxel_size)
-                neck = _at_fraction(torso, f) if np.isfinite(f) else None
+                neck = resample_polyline(torso, [f])[0] if np.isfinite(f) else None
             else:
                 f = nearest_fraction(torso, neck)
             model = replace(model, neck_base=f)
@@ -204,12 +203,6 @@ def frame_outcome(volume: Volume | None, bounds: npt.ArrayLike | None,
                         curve if "curves" in keep else None, seconds,
                         (curve.nodes, curve.edges), models[1] if len(models) > 1 else None,
                         surface)
-
-
-def _at_fraction(poly: npt.NDArray[np.float64], f: float) -> npt.NDArray[np.float64]:
-    """(3,) the point at arc-length fraction ``f`` of polyline ``poly`` (K, 3)."""
-    arc = arc_length(poly)
-    return np.array([np.interp(f * arc[-1], arc, poly[:, i]) for i in range(3)])
 
 
 def _same_legs(a: FrameModel | None, b: FrameModel | None) -> bool | None:
