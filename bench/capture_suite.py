@@ -13,7 +13,9 @@ cached under ``bench/.cache/capture_suite/<VERSION>/<trial>/``:
 - subject groups, each on the reference and on the squats: ``scale`` (0.8, 1.2),
   ``thickness`` (limb radius x0.8, x1.3), ``amputee`` (no left forearm, no left leg below
   the knee), ``holding`` (a stick in the right hand). An option ``make_session`` does not
-  have yet is reported as "n/a (make_session has no <opt>)".
+  have yet is reported as "n/a (make_session has no <opt>)";
+- ``checks`` (only with ``--groups checks``): eight trials of other motions on other
+  subjects, for a new default's figures on trials it was not tuned on (:data:`CHECKS`).
 
 Each trial is captured at 128^3 with 8 cameras and with 4 (0, 2, 4, 6) and scored as issue
 #16 defines it (:func:`score_trial`): every joint of the captured skeleton but its end sites
@@ -116,6 +118,21 @@ SUBJECTS: tuple[tuple[str, str, dict[str, Any]], ...] = (
 )
 """(group, description, make_session options) of the subject trials."""
 
+CHECKS: tuple[tuple[str, int | None, dict[str, Any]], ...] = (
+    ("exercise_jumping_jacks", 40, {"scale": 0.9}),
+    ("exercise_trunk_twists", 41, {"thickness": 1.15}),
+    ("exercise_squats", 42, {"scale": 1.1}),
+    ("spin", None, {"scale": 1.1}),
+    ("kneel_one", None, {"scale": 0.85}),
+    ("lie_side", None, {"thickness": 0.9}),
+    ("arms_crossed", None, {"scale": 1.1}),
+    ("sit_floor", None, {"thickness": 1.15}),
+)
+"""Group ``checks``, not in the default run (``--groups checks``): other postures and
+exercises (new routine seeds) on other subjects than the suite's, made after its defaults
+were chosen, to measure a new default on trials it was not tuned on. (base trial, routine
+seed of an exercise or None, make_session options)."""
+
 
 @lru_cache(maxsize=1)
 def trials() -> tuple[Trial, ...]:
@@ -129,6 +146,13 @@ def trials() -> tuple[Trial, ...]:
     out.append(Trial("reference_86_01", "reference", "CMU 86_01 at 30 fps, frames 600:690",
                      _reference, motion_name="reference_86_01", reground=False))
     base = {t.name: t for t in out}
+    for name, seed, opts in CHECKS:
+        what = ", ".join(f"{k} {v}" for k, v in opts.items())
+        b = base[name]
+        motion = b.motion if seed is None else _exercise(name[len("exercise_"):], seed)
+        out.append(Trial(f"check_{name}+{'+'.join(f'{k}-{v}' for k, v in opts.items())}"
+                         + ("" if seed is None else f"@{seed}"), "checks",
+                         f"{b.description}, {what}", motion, dict(opts), name, b.reground))
     for group, desc, opts in SUBJECTS:
         slug = "_".join(f"{k}-{'-'.join(v) if isinstance(v, tuple) else v}"
                         for k, v in opts.items())
@@ -140,7 +164,7 @@ def trials() -> tuple[Trial, ...]:
 
 def select(groups: Sequence[str] | None = None, quick: bool = False) -> list[Trial]:
     """Trials whose group or name is in ``groups`` (all when None); ``quick``: a few."""
-    chosen = list(trials())
+    chosen = [t for t in trials() if groups or t.group != "checks"]
     if quick:
         chosen = [t for t in chosen if t.name in QUICK]
     if groups:
