@@ -7,7 +7,9 @@ answered here directly:
 
 * which arm (leg) of frame t is which arm (leg) of frame t-1: the pairing with the smaller
   summed distance between the chains' resampled points (temporal continuity, the zero
-  distance links of the paper), carried across frames where a chain is missing; and, where
+  distance links of the paper), carried across frames where a chain is missing or cut
+  short (a track keeps its last whole chain: thighs folded under a kneeling body had the
+  legs swap sides, and the arms with them, for half of a session); and, where
   the body shows it, the arm on the side of ``leg1``'s hip is ``arm1`` (an arm that comes
   back after a while against the body keeps its own name, not its neighbour's);
 * where along a chain a point lies: its arc-length fraction from the chain's base, the
@@ -50,6 +52,15 @@ __all__ = ["AlignedChains", "align_frames", "follow", "resample_polyline"]
 
 LIMBS = ("arm1", "arm2", "leg1", "leg2")
 """The chains held to ``short_tolerance``."""
+
+UNEQUAL = 0.75
+"""A pair of limbs whose shorter is under this share of the other's length in most frames
+(median) are unlike (an amputee's), each with its typical length."""
+
+MIN_PLAUSIBLE = 0.6
+"""Share of a pair's chains that must be whole (within the length tolerances of the pair's
+typical length) for its tracks to skip the others: kneeling on both knees at 8 cameras has
+0.63 of its legs whole, lying on the back at 4 cameras 0.53, a shank amputee 0.84."""
 
 NEW_TRACK = 0.25
 """A lone chain further than this, in [m] (mean over its samples), from the one track seen
@@ -233,6 +244,24 @@ def align_frames(models: Sequence[FrameModel | None], *, n_samples: int = 41,
     last: dict[str, npt.NDArray[np.float64]] = {}
     centre = np.full(n, np.nan)
     neck = np.full(n, np.nan)
+    # A track follows only whole chains: a thigh folded under a kneeling body, its length
+    # changing frame by frame, led the legs' tracks to swap sides. Whole is against the
+    # pair's typical length (one each for an amputee's pair, the shorter well under the
+    # other in most frames), and only where most of the pair's chains are whole: a loose
+    # hull of few cameras cuts and grows limbs so often that its tracks, held, went stale.
+    typical: dict[str, tuple[float, ...]] = {}
+    for twins in (("leg1", "leg2"), ("arm1", "arm2")):
+        per = [[arc_length(m.chains[c])[-1] for c in twins if c in m.chains]
+               for m in models if m is not None]
+        both = np.array([sorted(x) for x in per if len(x) == 2]).reshape(-1, 2)
+        every = np.array([x for xs in per for x in xs])
+        if len(both) and float(np.median(both[:, 0] / both[:, 1])) < UNEQUAL:
+            ls: tuple[float, ...] = (float(np.median(both[:, 0])), float(np.median(both[:, 1])))
+        else:
+            ls = (float(np.median(every)),) if len(every) else ()
+        whole = [any(-short <= x / ref - 1 <= length_tolerance for ref in ls) for x in every]
+        for c in twins:
+            typical[c] = ls if whole and np.mean(whole) >= MIN_PLAUSIBLE else ()
     for t, m in enumerate(models):
         if m is None:
             continue
@@ -258,6 +287,8 @@ def align_frames(models: Sequence[FrameModel | None], *, n_samples: int = 41,
         for c, r in res.items():
             samples[t, col[c]] = r
             lengths[t, col[c]] = lens[c]
+            if typical.get(c) and not any(-short <= lens[c] / x - 1 for x in typical[c]):
+                continue  # the track keeps its last whole chain
             last[c] = r
         per_frame[t] = jts
     valid = np.isfinite(lengths)

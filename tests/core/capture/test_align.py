@@ -169,3 +169,38 @@ def test_a_chain_the_model_lost_is_followed_into_the_curve():
     assert not plain.valid[3:6, arm].any() and np.allclose(plain.samples[5, arm, -1, 2], 1.4)
     far = [_tree(t, 0.5 if 3 <= t <= 5 else 0.0) for t in range(8)]  # a jump: not the arm
     assert not align_frames(models, trees=far, median=1).tracked.any()
+
+
+
+def _legs_frame(t):
+    """A body standing still, legs 0.9 m long."""
+    p = np.array([0.0, 0.0, 0.9])
+    chains = {"torso": line(p, p + (0, 0, 0.5)), "head": line(p + (0, 0, 0.5), p + (0, 0, 0.8)),
+              "arm1": line(p + (0, 0, 0.5), p + (-0.6, 0, 0.5)),
+              "arm2": line(p + (0, 0, 0.5), p + (0.6, 0, 0.5)),
+              "leg1": line(p + (-0.1, 0, 0), p + (-0.1, 0, -0.9), 9),
+              "leg2": line(p + (0.1, 0, 0), p + (0.1, 0, -0.9), 9)}
+    return FrameModel(chains, {c: np.zeros(0) for c in chains}, "", 0.3)
+
+
+def _leg2_on_its_side(al):
+    hip = al.samples[:, al.index("leg2"), 0]
+    pelvis = al.samples[:, al.index("torso"), 0]
+    return (hip - pelvis)[:, 0] > 0
+
+def test_folded_legs_do_not_lead_their_tracks_astray():
+    """Kneeling (frames 3-6): each leg is a thigh folded under the body towards the
+    midline, 0.15 or 0.45 m long by turns (a tenth to a half of its 0.9). Matched by
+    equal fractions of such chains the thighs swap names; standing again, each leg keeps
+    its own, since a track keeps its last whole chain."""
+    frames = [_legs_frame(t) for t in range(3)]
+    for t in range(3, 7):
+        fm = _legs_frame(t)
+        chains = dict(fm.chains)
+        short, long_ = (0.15, 0.45) if t % 2 else (0.45, 0.15)
+        chains["leg1"] = line((-0.1, 0, 0.9), (-0.01, 0, 0.9 - short))
+        chains["leg2"] = line((0.1, 0, 0.9), (0.01, 0, 0.9 - long_))
+        frames.append(FrameModel(chains, fm.joints, "", 0.3))
+    frames += [_legs_frame(t) for t in range(7, 10)]
+    al = align_frames(frames, median=1)
+    assert _leg2_on_its_side(al)[7:].all()
