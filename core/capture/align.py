@@ -249,10 +249,12 @@ def align_frames(models: Sequence[FrameModel | None], *, n_samples: int = 41,
     # pair's typical length (one each for an amputee's pair, the shorter well under the
     # other in most frames), and only where most of the pair's chains are whole: a loose
     # hull of few cameras cuts and grows limbs so often that its tracks, held, went stale.
+    chain_lengths = [{} if m is None else
+                     {c: float(np.sum(np.linalg.norm(np.diff(p, axis=0), axis=1)))
+                      for c, p in m.chains.items()} for m in models]  # per frame [m]
     typical: dict[str, tuple[float, ...]] = {}
     for twins in (("leg1", "leg2"), ("arm1", "arm2")):
-        per = [[arc_length(m.chains[c])[-1] for c in twins if c in m.chains]
-               for m in models if m is not None]
+        per = [[lf[c] for c in twins if c in lf] for lf in chain_lengths if lf]
         both = np.array([sorted(x) for x in per if len(x) == 2]).reshape(-1, 2)
         every = np.array([x for xs in per for x in xs])
         if len(both) and float(np.median(both[:, 0] / both[:, 1])) < UNEQUAL:
@@ -268,8 +270,7 @@ def align_frames(models: Sequence[FrameModel | None], *, n_samples: int = 41,
         centre[t] = m.centre
         neck[t] = m.neck_base
         res = {c: resample_polyline(p, frac) for c, p in m.chains.items()}
-        lens = {c: float(np.sum(np.linalg.norm(np.diff(p, axis=0), axis=1)))
-                for c, p in m.chains.items()}
+        lens = dict(chain_lengths[t])
         jts = dict(m.joints)
         pair: tuple[str, str]
         for pair in (("leg1", "leg2"), ("arm1", "arm2")):
