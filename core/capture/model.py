@@ -13,7 +13,10 @@ so that a joint found at the same place in every one of the chain's ``n_c`` vali
 peaks at 1. Left and right limbs are pooled (one density for the arms, one for the legs)
 so both sides get the same joints; a pair of alike legs that never shows a knee or an
 ankle bend (a subject standing straight) gets it where captures find it (:data:`LIMB_JOINTS`),
-since a leg without a knee is no human's. A joint seen in at least ``min_peak`` = 15% of the
+since a leg without a knee is no human's. A whole arm gets its elbow and wrist at their
+distance from the hand, scaled by the subject's size (:data:`LIMB_REACH`,
+:func:`body_size`): an arm held straight shows no bend, and its chain's base, the curve's
+fork, moves with it. A joint seen in at least ``min_peak`` = 15% of the
 frames is a joint: an elbow held straight most of the time bends in few frames (on the
 synthetic 86_01 punches its peak is 0.22, the wrists' 0.19; at 0.25 both were missed, the
 arms one bone from the neck to the hand). Chain bases and ends are joints too: the root
@@ -48,7 +51,7 @@ from core._validation import Interval, SubsetOf, check_params
 from core.capture.align import AlignedChains
 from core.capture.errors import CaptureError
 
-__all__ = ["CommonModel", "CommonModeller", "joint_density"]
+__all__ = ["CommonModel", "CommonModeller", "body_size", "joint_density"]
 
 _POOLS = {"arm1": ("arm1", "arm2"), "arm2": ("arm1", "arm2"),
           "leg1": ("leg1", "leg2"), "leg2": ("leg1", "leg2")}
@@ -63,6 +66,20 @@ the knee and the ankle along a leg's (hip to toes), where the capture finds them
 bend: the 86_01 reference at 8 cameras (the same at scale 1.2: 0.48 / 0.74, 0.46 / 0.91).
 A limb held straight never shows its joint: a knee of a standing subject, a wrist of an arm
 pressed to the body."""
+
+LIMB_REACH = {"arm": (0.47, 0.28)}
+"""Distances of the elbow and the wrist from an arm chain's end (the fingertips), as
+multiples of :func:`body_size`: the median over the capture suite's trials at 8 cameras
+(subjects scaled 0.8-1.2, limbs 0.8-1.3 thick, amputees; the two holding a stick left
+out), where the humanoid's elbow lay at 0.435-0.51 and its wrist at 0.27-0.30. Measured
+from the end because the curve's fork, the chain's base, moves with the arm (raised, the
+elbow lies at 0.50-0.53 of the chain; lowered, at 0.43-0.45), while the hand is where the
+chain ends."""
+
+REACH_LENGTH = (0.7, 1.1)
+"""The typical chain length, as a multiple of :func:`body_size`, of a limb that gets joints
+by reach: the suite's whole arms are 0.8-1.0, a forearm's stump about 0.5, an arm holding
+a stick 1.15."""
 
 
 @dataclass(frozen=True, eq=False)
@@ -80,6 +97,10 @@ class CommonModel:
     at its parent's point (a ball joint of its own)."""
     peaks: npt.NDArray[np.float64]
     """(J,) density peak of each found joint (1: in every frame), NaN for bases and ends."""
+    from_end: npt.NDArray[np.float64] | None = None
+    """(J,) float64 distance in metres along its chain from the chain's end of a joint
+    placed by reach (:data:`LIMB_REACH`), NaN for a joint at its fixed fraction; None: no
+    such joint. Its ``fractions`` entry is then the median over frames."""
 
     def __post_init__(self) -> None:
         f = np.array(self.fractions, dtype=np.float64)
@@ -89,6 +110,12 @@ class CommonModel:
                                f"fractions of shape {f.shape}.")
         object.__setattr__(self, "fractions", f)
         object.__setattr__(self, "peaks", np.array(self.peaks, dtype=np.float64))
+        e = np.full(len(self.names), np.nan) if self.from_end is None \
+            else np.array(self.from_end, dtype=np.float64)
+        if e.shape != (len(self.names),):
+            raise CaptureError(f"a common model needs one from_end distance per joint; got "
+                               f"shape {e.shape} for {len(self.names)} joints.")
+        object.__setattr__(self, "from_end", e)
 
     @property
     def n_joints(self) -> int:
@@ -109,6 +136,7 @@ class CommonModel:
         n_t = aligned.n_frames
         out = np.empty((n_t, self.n_joints, 3))
         fr = aligned.fractions
+        ends = self.from_end
         # The torso is rigid from the hips to the neck's base; above it the fork moves with
         # the arms. Joints below the base keep their share of the hips-to-base length.
         base, stretch = np.nan, np.ones(n_t)
@@ -121,6 +149,16 @@ class CommonModel:
                 continue
             s = aligned.samples[:, aligned.index(chain)]  # (T, S, 3)
             f_t = f * stretch if chain == "torso" and f <= base else np.full(n_t, f)
+            if ends is not None and np.isfinite(ends[j]):
+                # Each frame's own length: the fork, the chain's base, moves with the limb.
+                # A frame that did not see the chain has it blended from its neighbours,
+                # shorter than either: its fraction is theirs, blended alike.
+                length = np.linalg.norm(np.diff(s, axis=1), axis=2).sum(axis=1)  # (T,) m
+                seen = aligned.valid[:, aligned.index(chain)] & (length > ends[j])
+                if seen.any():
+                    when = np.arange(n_t)
+                    f_t = np.interp(when, when[seen], 1 - ends[j] / length[seen])
+                f_t = np.clip(f_t, 0.02, 0.98)
             if snap > 0 and np.isfinite(self.peaks[j]) and aligned.frame_joints:
                 for t, found in enumerate(aligned.frame_joints):
                     own = found.get(chain)
@@ -133,6 +171,33 @@ class CommonModel:
             rows = np.arange(n_t)
             out[:, j] = (1 - w) * s[rows, k] + w * s[rows, k + 1]
         return out
+
+
+def body_size(aligned: AlignedChains) -> float:
+    """A length in metres that scales with the subject, whatever the posture; NaN if unknown.
+
+    The median of three readings of it: the longer arm's chain and the longer leg's (90th
+    percentile over the frames that found them: a limb is cut short, never grown, by a
+    fold or a touch), and the torso and head together (median). Any one of them fails
+    somewhere (legs merge in sitting, thick legs end early, the head sinks between raised
+    arms); the median of three, over the subject's scale, stayed within 0.84-1.03 m on the
+    capture suite's 28 trials at 8 cameras.
+    """
+    lengths = np.where(aligned.valid, aligned.lengths, np.nan)  # (T, C) m
+
+    def longest(pair: tuple[str, str]) -> float:
+        cols = [aligned.index(c) for c in pair if c in aligned.names]
+        x = lengths[:, cols].ravel() if cols else np.array([])
+        x = x[np.isfinite(x)]
+        return float(np.percentile(x, 90)) if len(x) else np.nan
+
+    readings = [longest(("arm1", "arm2")), longest(("leg1", "leg2"))]
+    if "torso" in aligned.names and "head" in aligned.names:
+        th = lengths[:, aligned.index("torso")] + lengths[:, aligned.index("head")]
+        readings.append(float(np.median(th[np.isfinite(th)])) if np.isfinite(th).any()
+                        else np.nan)
+    r = np.array([x for x in readings if np.isfinite(x)])
+    return float(np.median(r)) if len(r) >= 2 else np.nan
 
 
 def joint_density(fractions: npt.ArrayLike, n_frames: int, bandwidth: float,
@@ -174,6 +239,14 @@ class CommonModeller:
         min_whole: limbs are completed only when at least this share of the frames found
             every chain of the model: with 4 cameras, whose hulls grow ghost limbs in most
             frames, knees on them cost lying on the side 80 mm and the spin 44.
+        reach_limbs: the kinds of limb (``"arm"``) whose elbow and wrist are put at their
+            :data:`LIMB_REACH` distances from the chain's end, scaled by :func:`body_size`,
+            in place of any density peak within ``min_gap`` of them: only when most frames
+            found the whole body (``min_whole``) and the chain's typical length is a whole
+            limb's (:data:`REACH_LENGTH` times the body size; a forearm's stump, or an arm
+            lengthened by a held stick, keeps what it shows). A bend a capture finds on an
+            arm held straight is rare (an elbow's peak is 0.22 on the 86_01 punches) and
+            often spurious (0.33-0.37 of straight arms).
         neck_base: the arms hang from a joint ``neck_base`` on the torso, at each frame's
             neck base (:func:`~core.capture.kinematic.neck_base`), not from the neck at the
             torso's top where the curve's arms fork; only when at least ``min_whole`` of
@@ -192,6 +265,7 @@ class CommonModeller:
         "pool_tolerance": [Interval("real", 0, None)],
         "complete_limbs": [SubsetOf(tuple(LIMB_JOINTS))],
         "min_whole": [Interval("real", 0, 1)],
+        "reach_limbs": [SubsetOf(tuple(LIMB_REACH))],
         "neck_base": [bool],
     }
 
@@ -199,8 +273,10 @@ class CommonModeller:
                  margin: float = 0.08, min_valid: float = 0.05, min_gap: float = 0.15,
                  pool_tolerance: float = 0.25,
                  complete_limbs: tuple[str, ...] = ("leg",), min_whole: float = 0.5,
+                 reach_limbs: tuple[str, ...] = ("arm",),
                  neck_base: bool = True) -> None:
         self.neck_base = neck_base
+        self.reach_limbs = reach_limbs
         self.min_whole = min_whole
         self.pool_tolerance = pool_tolerance
         self.complete_limbs = complete_limbs
@@ -230,13 +306,16 @@ class CommonModeller:
         chains: list[str] = []
         fracs: list[float] = []
         peaks: list[float] = []
+        ends: list[float] = []
 
-        def add(name: str, parent: int, chain: str, f: float, peak: float) -> int:
+        def add(name: str, parent: int, chain: str, f: float, peak: float,
+                end: float = np.nan) -> int:
             names.append(name)
             parents.append(parent)
             chains.append(chain)
             fracs.append(f)
             peaks.append(peak)
+            ends.append(end)
             return len(names) - 1
 
         # Joints from a prior are hung on chains the frames found: only when most frames
@@ -248,7 +327,9 @@ class CommonModeller:
                                                          aligned.index(c)]))
                    for c in have}
 
-        def inner(chain: str) -> list[tuple[float, float]]:
+        size = body_size(aligned)
+
+        def inner(chain: str) -> list[tuple[float, float, float]]:
             # Left and right pool their joints only when they are alike: a leg that ends at
             # the knee (an amputee) has its own joints, not its other leg's at its fractions.
             pool = [c for c in _POOLS.get(chain, (chain,)) if c in have
@@ -268,9 +349,20 @@ class CommonModeller:
                     kept.append(i)
             found = [(float(grid[i]), float(d[i])) for i in sorted(kept)]
             kind = chain.rstrip("12")
+            reach = LIMB_REACH.get(kind) if kind in self.reach_limbs and whole else None
+            if reach is not None and np.isfinite(size) and \
+                    REACH_LENGTH[0] <= typical[chain] / size <= REACH_LENGTH[1]:
+                placed = [(1 - r * size / typical[chain], r * size) for r in reach]
+                placed = [(min(max(f, self.margin), 1 - self.margin), e) for f, e in placed]
+                # A joint by reach takes the density where it lies, so a frame that bends
+                # near it snaps there (CommonModel.positions); other peaks stay if apart.
+                out = [(f, float(np.interp(f, grid, d)), e) for f, e in placed]
+                out += [(f, p, np.nan) for f, p in found
+                        if all(abs(f - q) >= gap for q, _ in placed)]
+                return sorted(out)
             prior = LIMB_JOINTS.get(kind) if kind in self.complete_limbs and whole else None
             if prior is None or len(pool) < 2 or len(found) >= 2:
-                return found
+                return [(f, p, np.nan) for f, p in found]
             # A found joint is the prior's nearer one, and the missing one keeps the prior's
             # proportion to it (a chain whose hip sits lower, as in sitting, has its ankle
             # and knee nearer its base alike); none found: both from the prior. No density
@@ -283,11 +375,11 @@ class CommonModeller:
                           for k, q in enumerate(prior) if k != k0]
             else:
                 found = [(q, float("nan")) for q in prior]
-            return sorted(found)
+            return [(f, p, np.nan) for f, p in sorted(found)]
 
         def chain_joints(chain: str, parent: int, prefix: str) -> None:
-            for k, (f, p) in enumerate(inner(chain), start=1):
-                parent = add(f"{prefix}{k}", parent, chain, f, p)
+            for k, (f, p, e) in enumerate(inner(chain), start=1):
+                parent = add(f"{prefix}{k}", parent, chain, f, p, e)
             add(f"{prefix}end", parent, chain, 1.0, np.nan)
 
         centre = aligned.centre
@@ -300,7 +392,7 @@ class CommonModeller:
         # floor) keeps the arms at the fork.
         nb = aligned.neck_base if self.neck_base and whole else None
         top = float(np.nanmedian(nb)) if nb is not None and np.isfinite(nb).any() else 1.0
-        for k, (f, p) in enumerate((f, p) for f, p in inner("torso")
+        for k, (f, p) in enumerate((f, p) for f, p, _ in inner("torso")
                                    if c + self.margin < f < top - self.margin):
             parent = add(f"spine{k + 1}", parent, "torso", f, p)
         if top < 1:
@@ -318,4 +410,4 @@ class CommonModeller:
                 base = add(f"{chain}_hip", root, chain, 0.0, np.nan)
             chain_joints(chain, base, f"{chain}_")
         return CommonModel(tuple(names), tuple(parents), tuple(chains), np.array(fracs),
-                           np.array(peaks))
+                           np.array(peaks), np.array(ends))

@@ -1,5 +1,7 @@
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from core.capture.align import align_frames
 from core.capture.kinematic import FrameModel
@@ -44,7 +46,7 @@ def test_the_density_is_one_where_every_frame_has_the_joint():
 
 
 def test_the_common_model_has_a_torso_and_five_chains_with_elbows_and_knees(aligned):
-    m = CommonModeller(complete_limbs=()).fit(aligned)
+    m = CommonModeller(complete_limbs=(), reach_limbs=()).fit(aligned)
     assert m.chain_names() == ("torso", "head", "arm1", "arm2", "leg1", "leg2")
     assert m.names[0] == "root" and m.parents[0] == -1
     for limb in ("arm1", "arm2", "leg1", "leg2"):
@@ -226,7 +228,7 @@ def test_two_joints_a_few_centimetres_apart_are_one():
         return [f for f, c, n in zip(m.fractions, m.chains, m.names, strict=True)
                 if c == "arm1" and not n.endswith(("_end", "_base"))]
 
-    plain = CommonModeller(complete_limbs=())
+    plain = CommonModeller(complete_limbs=(), reach_limbs=())
     assert arm_joints(plain.fit(frames(0.5 + 0.08 / 0.7))) == pytest.approx([0.5], abs=0.02)
     assert arm_joints(plain.fit(frames(0.83))) == pytest.approx([0.5, 0.83], abs=0.02)
 
@@ -254,7 +256,7 @@ def test_alike_limbs_that_show_one_joint_get_the_other_at_its_typical_fraction(a
     """The synthetic limbs bend only at half their length (an elbow, a knee): the wrist and
     the ankle, never seen to bend, are added in the proportion a capture finds them when
     they do (the ankle at most a margin short of the chain's end)."""
-    m = CommonModeller(complete_limbs=("arm", "leg")).fit(aligned)
+    m = CommonModeller(complete_limbs=("arm", "leg"), reach_limbs=()).fit(aligned)
     elbow, wrist = LIMB_JOINTS["arm"]
     knee, ankle = LIMB_JOINTS["leg"]
     expected = {"arm": [0.5, wrist * 0.5 / elbow], "leg": [0.5, min(ankle * 0.5 / knee, 0.92)]}
@@ -275,7 +277,7 @@ def test_a_limb_never_seen_to_bend_gets_both_joints_and_a_found_one_keeps_its_pl
         joints["leg1"] = joints["leg2"] = np.zeros(0)  # straight legs: no knee, no ankle
         joints["arm1"] = joints["arm2"] = np.array([0.8])  # a wrist, the elbow held straight
         frames.append(FrameModel(fm.chains, joints, "", 0.4))
-    m = CommonModeller(complete_limbs=("arm", "leg")).fit(align_frames(frames))
+    m = CommonModeller(complete_limbs=("arm", "leg"), reach_limbs=()).fit(align_frames(frames))
 
     def inner(limb):
         return [float(f) for f, c, n in zip(m.fractions, m.chains, m.names, strict=True)
@@ -286,10 +288,15 @@ def test_a_limb_never_seen_to_bend_gets_both_joints_and_a_found_one_keeps_its_pl
     assert inner("arm1") == pytest.approx([elbow * 0.8 / wrist, 0.8], abs=0.01)
 
 
-def test_by_default_only_the_legs_are_completed(aligned):
+def test_by_default_the_legs_are_completed_and_the_arms_placed_by_reach(aligned):
     m = CommonModeller().fit(aligned)
     assert "leg1_2" in m.names and "leg2_2" in m.names
-    assert "arm1_2" not in m.names and "arm2_2" not in m.names
+    for arm in ("arm1", "arm2"):  # elbow and wrist by reach, no joint by proportion
+        assert [n for n, c in zip(m.names, m.chains, strict=True) if c == arm] == \
+            [f"{arm}_base", f"{arm}_1", f"{arm}_2", f"{arm}_end"]
+        assert np.isfinite(m.from_end[m.names.index(f"{arm}_1")])
+    plain = CommonModeller(reach_limbs=()).fit(aligned)
+    assert "arm1_2" not in plain.names
     with pytest.raises(ParameterError, match="'complete_limbs'.*among 'arm', 'leg'"):
         CommonModeller(complete_limbs=("tail",)).fit(aligned)
 
@@ -365,3 +372,61 @@ def test_the_neck_base_needs_most_frames_to_find_the_whole_body():
     aligned = align_frames(frames)
     assert NECK_BASE not in CommonModeller().fit(aligned).names
     assert NECK_BASE in CommonModeller(min_whole=0.3).fit(aligned).names
+
+
+def _straight_arms(t, scale=1.0, stump=False):
+    """The fixture's frame with straight arms (no bend found) out to the sides, their fork
+    (the chain's base) moving 0-10 cm along the arm from frame to frame, the hand fixed at
+    0.75 m from the neck, as a capture's arm does when the shoulder rises, and the neck's
+    base 10 cm below the neck; all lengths times ``scale``. ``stump``: arm2 ends 0.3 m from
+    the neck."""
+    fm = frame(t)
+    chains = {c: p.copy() for c, p in fm.chains.items()}
+    joints = dict(fm.joints)
+    x, fork = 0.02 * t, 0.1 * (t % 5) / 4
+    for arm, side in (("arm1", -1), ("arm2", 1)):
+        reach = 0.3 if stump and arm == "arm2" else 0.75
+        chains[arm] = np.linspace((x + side * fork, 0, 1.4), (x + side * reach, 0, 1.4), 16)
+        joints[arm] = np.zeros(0)
+    return FrameModel({c: p * scale for c, p in chains.items()}, joints, "", 0.4, 0.8)
+
+
+@settings(max_examples=8, deadline=None)
+@given(st.floats(0.5, 2.0))
+def test_the_body_size_scales_with_the_subject(k):
+    from core.capture.model import body_size
+
+    one = body_size(align_frames([_straight_arms(t) for t in range(20)]))
+    # Arms 0.65-0.75 m, legs 0.9, torso and head 0.8: the median of the three readings.
+    assert one == pytest.approx(0.8, abs=0.01)
+    assert body_size(align_frames([_straight_arms(t, k) for t in range(20)])) == \
+        pytest.approx(k * one, rel=1e-9)
+
+
+def test_an_arm_gets_its_elbow_and_wrist_at_their_reach_from_the_hand():
+    """Straight arms never show a joint, and their base moves: the elbow and the wrist are
+    at fixed distances from the hand in every frame (at a fixed fraction they would slide
+    by up to 5 cm)."""
+    from core.capture.model import LIMB_REACH, body_size
+
+    aligned = align_frames([_straight_arms(t) for t in range(30)], median=1)
+    size = body_size(aligned)
+    m = CommonModeller().fit(aligned)
+    pos = m.positions(aligned)
+    for arm in ("arm1", "arm2"):
+        hand = pos[:, m.names.index(f"{arm}_end")]
+        # The chain's length changes by 10 cm: a fixed fraction would slide with the fork.
+        length = np.linalg.norm(hand - aligned.samples[:, aligned.index(arm), 0], axis=1)
+        assert np.ptp(length) > 0.09
+        for k, r in zip((1, 2), LIMB_REACH["arm"], strict=True):
+            j = m.names.index(f"{arm}_{k}")
+            assert np.linalg.norm(pos[:, j] - hand, axis=1) == pytest.approx(r * size, abs=1e-3)
+
+
+def test_a_stump_keeps_what_it_shows():
+    """arm2 ends 0.3 m from the neck (a forearm missing): it is no whole arm, so it gets no
+    joints by reach (and no elbow in mid-air), while arm1 does."""
+    m = CommonModeller().fit(align_frames([_straight_arms(t, stump=True) for t in range(30)]))
+    assert [n for n, c in zip(m.names, m.chains, strict=True) if c == "arm2"] == \
+        ["arm2_base", "arm2_end"]
+    assert "arm1_2" in m.names and np.isfinite(m.from_end[m.names.index("arm1_2")])
