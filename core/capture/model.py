@@ -10,30 +10,30 @@ pooled into a Gaussian kernel density; its peaks above a threshold are the commo
     \\mathcal N(0;\\, 0,\\, h^2)
 
 so that a joint found at the same place in every one of the chain's ``n_c`` valid frames
-peaks at 1. Left and right limbs are pooled (one density for the arms, one for the legs)
-so both sides get the same joints; a pair of alike legs that never shows a knee or an
-ankle bend (a subject standing straight) gets it where captures find it (:data:`LIMB_JOINTS`),
+peaks at 1. Left and right limbs are pooled (one density for the arms, one for the legs) so
+both sides get the same joints; a pair of alike legs that never shows a knee or an ankle
+bend (a subject standing straight) gets it where captures find it (:data:`LIMB_JOINTS`),
 since a leg without a knee is no human's. A whole arm gets its elbow and wrist at their
 distance from the hand, scaled by the subject's size (:data:`LIMB_REACH`,
 :func:`body_size`): an arm held straight shows no bend, and its chain's base, the curve's
-fork, moves with it. A joint seen in at least ``min_peak`` = 15% of the
-frames is a joint: an elbow held straight most of the time bends in few frames (on the
-synthetic 86_01 punches its peak is 0.22, the wrists' 0.19; at 0.25 both were missed, the
-arms one bone from the neck to the hand). Chain bases and ends are joints too: the root
-where the torso passes nearest the volume's centre (the innermost NSS shell, median over
-frames; the paper roots its model at the torso), the neck at the torso's top where the
-arms fork, an end site at every chain's end, and a ball joint ``<arm>_base`` for each arm
-at no offset from the ``neck_base``, so each arm turns on its own. The neck's base is a
-torso joint at each frame's widest cross-section below the fork
+fork, moves with it; two such arms get shoulders (:data:`SHOULDER`). A joint seen in at
+least ``min_peak`` = 15% of the frames is a joint: an elbow held straight most of the time
+bends in few frames (on the synthetic 86_01 punches its peak is 0.22, the wrists' 0.19; at
+0.25 both were missed, the arms one bone from the neck to the hand). Chain bases and ends
+are joints too: the root where the torso passes nearest the volume's centre (the innermost
+NSS shell, median over frames; the paper roots its model at the torso), the neck at the
+torso's top where the arms fork, an end site at every chain's end, and a ball joint
+``<arm>_base`` for each arm at no offset from the ``neck_base``, so each arm turns on its
+own. The neck's base is a torso joint at each frame's widest cross-section below the fork
 (:func:`~core.capture.kinematic.neck_base`): the curve's arms fork at the top of the
-shoulders, 8-14 cm above the clavicles' roots, and hung from there the arms' bases were
-the model's worst joints (80-110 mm on the capture suite). The torso's joints below the
-base keep their share of the hips-to-base length, which is rigid where the fork moves with
-the arms. A leg's chain starts at its hip
-(placed on the thigh's axis by :class:`~core.capture.kinematic.FrameKinematics`, not at
-the fork of the curve at the crotch): ``<leg>_hip``, a child of the root, which is the
-pelvis (the hips a rigid offset from it; a ball joint at no offset from the root for each
-leg put two joints at one point, 9 and 13 cm from any body joint of the humanoid).
+shoulders, 8-14 cm above the clavicles' roots, and hung from there the arms' bases were the
+model's worst joints (80-110 mm on the capture suite). The torso's joints below the base
+keep their share of the hips-to-base length, which is rigid where the fork moves with the
+arms. A leg's chain starts at its hip (placed on the thigh's axis by
+:class:`~core.capture.kinematic.FrameKinematics`, not at the fork of the curve at the
+crotch): ``<leg>_hip``, a child of the root, which is the pelvis (the hips a rigid offset
+from it; a ball joint at no offset from the root for each leg put two joints at one point,
+9 and 13 cm from any body joint of the humanoid).
 
 Reference: C.-W. Chu, O. C. Jenkins and M. J. Mataric, "Markerless kinematic model and
 motion capture from volume sequences", CVPR 2003.
@@ -76,6 +76,16 @@ from the end because the curve's fork, the chain's base, moves with the arm (rai
 elbow lies at 0.50-0.53 of the chain; lowered, at 0.43-0.45), while the hand is where the
 chain ends."""
 
+SHOULDER = (0.20, 0.085, 0.22, 0.30)
+"""The shoulder ``<arm>_shoulder`` of a pair of arms placed by reach, as multiples of
+:func:`body_size`: the point at the third from the neck's base and the fourth from the
+elbow (the humanoid's clavicle, 0.198 m, and humerus, 0.277 m, over a body size of 0.91)
+nearest the point out to the side of the neck's base by the first and up the torso by
+the second (0.183 and 0.077 m: the humanoid's shoulder is rigid in its thorax). One bone
+from the neck's base to the elbow cannot follow an arm whose shoulder it leaves out: in
+jumping jacks that distance changes by 17 cm, and the skeleton put the elbow, found
+within 2 cm, 4.7 cm off."""
+
 REACH_LENGTH = (0.7, 1.1)
 """The typical chain length, as a multiple of :func:`body_size`, of a limb that gets joints
 by reach: the suite's whole arms are 0.8-1.0, a forearm's stump about 0.5, an arm holding
@@ -101,6 +111,9 @@ class CommonModel:
     """(J,) float64 distance in metres along its chain from the chain's end of a joint
     placed by reach (:data:`LIMB_REACH`), NaN for a joint at its fixed fraction; None: no
     such joint. Its ``fractions`` entry is then the median over frames."""
+    spans: tuple[tuple[int, int, int, float], ...] = ()
+    """Shoulders, placed in each frame between their parent (the neck's base) and their
+    elbow: ``(joint, elbow, the other arm's elbow, body size [m])`` (:data:`SHOULDER`)."""
 
     def __post_init__(self) -> None:
         f = np.array(self.fractions, dtype=np.float64)
@@ -170,7 +183,52 @@ class CommonModel:
             w = ((f_t - fr[k]) / (fr[k + 1] - fr[k]))[:, None]
             rows = np.arange(n_t)
             out[:, j] = (1 - w) * s[rows, k] + w * s[rows, k + 1]
+        for j, elbow, other, size in self.spans:
+            # Out to the side of the neck's base, across the two elbows (both arms' chains
+            # start at one fork of the curve, which gives no side), then where the arm's
+            # bones reach.
+            hang = out[:, self.parents[j]]
+            up = _unit(hang - out[:, 0])
+            across = out[:, elbow] - out[:, other]
+            across = _unit(across - np.sum(across * up, axis=1, keepdims=True) * up)
+            if "leg1_hip" in self.names and "leg2_hip" in self.names:
+                # The elbows' axis turns with an arm held forward, the hips' with a
+                # twisted trunk: between the two.
+                hips = out[:, self.names.index("leg1_hip")] - \
+                    out[:, self.names.index("leg2_hip")]
+                hips = _unit(hips - np.sum(hips * up, axis=1, keepdims=True) * up)
+                hips *= np.where(np.sum(hips * across, axis=1, keepdims=True) < 0, -1.0, 1.0)
+                across = _unit(across + hips)
+            rigid = hang + size * (SHOULDER[0] * across + SHOULDER[1] * up)
+            out[:, j] = _between(hang, out[:, elbow], SHOULDER[2] * size, SHOULDER[3] * size,
+                                 rigid)
         return out
+
+
+def _unit(v: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
+    """(T, 3) rows of ``v`` scaled to unit length (zero rows stay zero)."""
+    out: npt.NDArray[np.float64] = v / np.maximum(np.linalg.norm(v, axis=1, keepdims=True),
+                                                  1e-12)
+    return out
+
+
+def _between(p: npt.NDArray[np.float64], c: npt.NDArray[np.float64], a: float, b: float,
+             toward: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
+    """(T, 3) points at distance ``a`` from ``p`` and ``b`` from ``c`` nearest ``toward``
+    (all (T, 3)); where the spheres do not meet, on the line from ``p`` to ``c`` in the
+    proportion ``a : b``."""
+    pc = c - p
+    d = np.linalg.norm(pc, axis=1, keepdims=True)  # (T, 1)
+    u = pc / np.maximum(d, 1e-12)
+    x = (d * d + a * a - b * b) / (2 * np.maximum(d, 1e-12))  # along u from p
+    r2 = a * a - x * x
+    off = toward - p
+    v = _unit(off - np.sum(off * u, axis=1, keepdims=True) * u)
+    meet = (r2 > 0) & (d > 1e-9)
+    on_line = p + u * d * (a / (a + b))
+    out: npt.NDArray[np.float64] = np.where(meet, p + x * u + np.sqrt(np.maximum(r2, 0)) * v,
+                                            on_line)
+    return out
 
 
 def body_size(aligned: AlignedChains) -> float:
@@ -246,7 +304,8 @@ class CommonModeller:
             limb's (:data:`REACH_LENGTH` times the body size; a forearm's stump, or an arm
             lengthened by a held stick, keeps what it shows). A bend a capture finds on an
             arm held straight is rare (an elbow's peak is 0.22 on the 86_01 punches) and
-            often spurious (0.33-0.37 of straight arms).
+            often spurious (0.33-0.37 of straight arms). When both arms are placed so, each
+            elbow hangs from a shoulder (:data:`SHOULDER`).
         neck_base: the arms hang from a joint ``neck_base`` on the torso, at each frame's
             neck base (:func:`~core.capture.kinematic.neck_base`), not from the neck at the
             torso's top where the curve's arms fork; only when at least ``min_whole`` of
@@ -377,9 +436,19 @@ class CommonModeller:
                 found = [(q, float("nan")) for q in prior]
             return [(f, p, np.nan) for f, p in sorted(found)]
 
+        reached = {c for c in ("arm1", "arm2") if c in have and inner(c)
+                   and np.isfinite(inner(c)[0][2])}
+        shoulders: dict[str, int] = {}
+        elbows: dict[str, int] = {}
+
         def chain_joints(chain: str, parent: int, prefix: str) -> None:
+            if len(reached) == 2 and chain in reached:
+                parent = shoulders[chain] = add(f"{prefix}shoulder", parent, chain, np.nan,
+                                                np.nan)
             for k, (f, p, e) in enumerate(inner(chain), start=1):
                 parent = add(f"{prefix}{k}", parent, chain, f, p, e)
+                if k == 1:
+                    elbows[chain] = parent
             add(f"{prefix}end", parent, chain, 1.0, np.nan)
 
         centre = aligned.centre
@@ -409,5 +478,7 @@ class CommonModeller:
             else:  # a leg's chain starts at its hip, a rigid pelvis offset from the root
                 base = add(f"{chain}_hip", root, chain, 0.0, np.nan)
             chain_joints(chain, base, f"{chain}_")
+        spans = tuple((shoulders[c], elbows[c], elbows[o], size)
+                      for c, o in (("arm1", "arm2"), ("arm2", "arm1")) if c in shoulders)
         return CommonModel(tuple(names), tuple(parents), tuple(chains), np.array(fracs),
-                           np.array(peaks), np.array(ends))
+                           np.array(peaks), np.array(ends), spans)

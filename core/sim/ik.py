@@ -289,8 +289,11 @@ def captured_mapping(motion: Motion) -> dict[str, str]:
         side = [float(((pos[:, [idx[n] for n in chains[c]]] - pos[:, :1]) @ left).mean())
                 for c in found]
         for c, s in zip(found, ("l", "r") if side[0] >= side[1] else ("r", "l"), strict=True):
-            inner = [n for n in chains[c] if not n.endswith("_end")]
+            inner = [n for n in chains[c] if not n.endswith(("_end", "_shoulder"))]
             end = [n for n in chains[c] if n.endswith("_end")]
+            for n in chains[c]:
+                if n.endswith("_shoulder"):
+                    out[n] = s + "humerus"
             if inner:
                 out[inner[0]] = s + bodies[0]
             if len(inner) > 1:

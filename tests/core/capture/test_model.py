@@ -1,3 +1,5 @@
+import dataclasses
+
 import numpy as np
 import pytest
 from hypothesis import given, settings
@@ -293,10 +295,10 @@ def test_by_default_the_legs_are_completed_and_the_arms_placed_by_reach(aligned)
     assert "leg1_2" in m.names and "leg2_2" in m.names
     for arm in ("arm1", "arm2"):  # elbow and wrist by reach, no joint by proportion
         assert [n for n, c in zip(m.names, m.chains, strict=True) if c == arm] == \
-            [f"{arm}_base", f"{arm}_1", f"{arm}_2", f"{arm}_end"]
+            [f"{arm}_base", f"{arm}_shoulder", f"{arm}_1", f"{arm}_2", f"{arm}_end"]
         assert np.isfinite(m.from_end[m.names.index(f"{arm}_1")])
     plain = CommonModeller(reach_limbs=()).fit(aligned)
-    assert "arm1_2" not in plain.names
+    assert "arm1_2" not in plain.names and "arm1_shoulder" not in plain.names
     with pytest.raises(ParameterError, match="'complete_limbs'.*among 'arm', 'leg'"):
         CommonModeller(complete_limbs=("tail",)).fit(aligned)
 
@@ -430,3 +432,50 @@ def test_a_stump_keeps_what_it_shows():
     assert [n for n, c in zip(m.names, m.chains, strict=True) if c == "arm2"] == \
         ["arm2_base", "arm2_end"]
     assert "arm1_2" in m.names and np.isfinite(m.from_end[m.names.index("arm1_2")])
+
+
+def _swinging_arms(t):
+    """Straight arms swinging from hanging to level about a shoulder 16 cm out and 7 cm up
+    from the neck's base (the torso's 0.8), so the neck's base to the elbow changes by
+    several cm; the body's proportions are :data:`SHOULDER`'s and :data:`LIMB_REACH`'s for
+    a body size of 0.8 m."""
+    fm = frame(t)
+    chains, joints = dict(fm.chains), dict(fm.joints)
+    x, phi = 0.02 * t, np.radians(-60 + 2.4 * t)
+    for arm, side in (("arm1", -1), ("arm2", 1)):
+        shoulder = np.array([x + side * 0.16, 0, 1.3 + 0.0733])
+        hand = shoulder + 0.616 * np.array([side * np.cos(phi), 0, np.sin(phi)])
+        chains[arm] = np.vstack([shoulder + (0, 0, 0.05), np.linspace(shoulder, hand, 15)])
+        joints[arm] = np.zeros(0)
+    return FrameModel(chains, joints, "", 0.4, 0.8)
+
+
+def test_an_arm_placed_by_reach_hangs_from_a_shoulder_its_bones_reach():
+    """The shoulder is at fixed distances from the neck's base and the elbow, out on the
+    elbow's side and above the base; so the rigid skeleton's elbow is where the model put
+    it, which one bone from the neck's base to the elbow cannot do as the arm swings."""
+    from core.capture.model import SHOULDER, body_size
+
+    aligned = align_frames([_swinging_arms(t) for t in range(30)], median=1)
+    size = body_size(aligned)
+    m = CommonModeller().fit(aligned)
+    pos = m.positions(aligned)
+    fk = reapply(m, aligned, 30.0, smooth_s=0.0)[0].positions()
+    plain = dataclasses.replace(m, spans=())  # the same joints, no shoulder constraint
+    for arm, side in (("arm1", -1), ("arm2", 1)):
+        sh, el = m.names.index(f"{arm}_shoulder"), m.names.index(f"{arm}_1")
+        base = pos[:, m.names.index(f"{arm}_base")]
+        assert np.linalg.norm(pos[:, sh] - base, axis=1) == pytest.approx(SHOULDER[2] * size)
+        assert np.linalg.norm(pos[:, el] - pos[:, sh], axis=1) == \
+            pytest.approx(SHOULDER[3] * size)
+        assert np.all(side * (pos[:, sh, 0] - base[:, 0]) > 0.1)  # out on its own side
+        assert np.all(pos[:, sh, 2] > base[:, 2])
+        assert np.linalg.norm(fk[:, el] - pos[:, el], axis=1).max() < 2e-3
+    # Hung straight from the neck's base (the shoulder at the base), the elbow is missed.
+    flat = plain.positions(aligned)
+    for arm in ("arm1", "arm2"):
+        j = plain.names.index(f"{arm}_shoulder")
+        flat[:, j] = flat[:, plain.names.index(f"{arm}_base")]
+    stiff = reapply(_Placed(plain, flat), aligned, 30.0, smooth_s=0.0)[0].positions()
+    el = plain.names.index("arm1_1")
+    assert np.linalg.norm(stiff[:, el] - flat[:, el], axis=1).max() > 0.01
