@@ -71,7 +71,7 @@ from core.capture.nss import SkeletonCurve
 from core.errors import ParameterError
 
 __all__ = ["CHAINS", "FrameModel", "FrameKinematics", "arc_length", "nearest_fraction",
-           "neck_base"]
+           "neck_base", "unit"]
 
 CHAINS = ("torso", "head", "arm1", "arm2", "leg1", "leg2")
 """Chain names of the template; ``arm1``/``arm2`` (and legs) are matched across frames later."""
@@ -215,6 +215,13 @@ def nearest_fraction(poly: npt.NDArray[np.float64], p: npt.NDArray[np.float64]) 
     seg = np.linalg.norm(ab, axis=1)
     total = float(seg.sum())
     return float((seg[:k].sum() + w[k] * seg[k]) / total) if total > 0 else 0.0
+
+
+def unit(v: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
+    """``v`` (..., 3) scaled to unit length along its last axis (zero vectors stay zero)."""
+    out: npt.NDArray[np.float64] = v / np.maximum(np.linalg.norm(v, axis=-1, keepdims=True),
+                                                  1e-9)
+    return out
 
 
 def arc_length(poly: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:

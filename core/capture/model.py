@@ -50,6 +50,7 @@ import numpy.typing as npt
 from core._validation import Interval, SubsetOf, check_params
 from core.capture.align import AlignedChains
 from core.capture.errors import CaptureError
+from core.capture.kinematic import unit
 
 __all__ = ["CommonModel", "CommonModeller", "body_size", "joint_density"]
 
@@ -188,28 +189,24 @@ class CommonModel:
             # start at one fork of the curve, which gives no side), then where the arm's
             # bones reach.
             hang = out[:, self.parents[j]]
-            up = _unit(hang - out[:, 0])
-            across = out[:, elbow] - out[:, other]
-            across = _unit(across - np.sum(across * up, axis=1, keepdims=True) * up)
+            up = unit(hang - out[:, 0])
+            across = _level(out[:, elbow] - out[:, other], up)
             if "leg1_hip" in self.names and "leg2_hip" in self.names:
                 # The elbows' axis turns with an arm held forward, the hips' with a
                 # twisted trunk: between the two.
-                hips = out[:, self.names.index("leg1_hip")] - \
-                    out[:, self.names.index("leg2_hip")]
-                hips = _unit(hips - np.sum(hips * up, axis=1, keepdims=True) * up)
+                hips = _level(out[:, self.names.index("leg1_hip")] -
+                              out[:, self.names.index("leg2_hip")], up)
                 hips *= np.where(np.sum(hips * across, axis=1, keepdims=True) < 0, -1.0, 1.0)
-                across = _unit(across + hips)
+                across = unit(across + hips)
             rigid = hang + size * (SHOULDER[0] * across + SHOULDER[1] * up)
             out[:, j] = _between(hang, out[:, elbow], SHOULDER[2] * size, SHOULDER[3] * size,
                                  rigid)
         return out
 
 
-def _unit(v: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
-    """(T, 3) rows of ``v`` scaled to unit length (zero rows stay zero)."""
-    out: npt.NDArray[np.float64] = v / np.maximum(np.linalg.norm(v, axis=1, keepdims=True),
-                                                  1e-12)
-    return out
+def _level(v: npt.NDArray[np.float64], up: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
+    """(T, 3) unit directions of ``v`` without their part along unit ``up`` (both (T, 3))."""
+    return unit(v - np.sum(v * up, axis=1, keepdims=True) * up)
 
 
 def _between(p: npt.NDArray[np.float64], c: npt.NDArray[np.float64], a: float, b: float,
@@ -223,7 +220,7 @@ def _between(p: npt.NDArray[np.float64], c: npt.NDArray[np.float64], a: float, b
     x = (d * d + a * a - b * b) / (2 * np.maximum(d, 1e-12))  # along u from p
     r2 = a * a - x * x
     off = toward - p
-    v = _unit(off - np.sum(off * u, axis=1, keepdims=True) * u)
+    v = _level(off, u)
     meet = (r2 > 0) & (d > 1e-9)
     on_line = p + u * d * (a / (a + b))
     out: npt.NDArray[np.float64] = np.where(meet, p + x * u + np.sqrt(np.maximum(r2, 0)) * v,
@@ -436,8 +433,9 @@ class CommonModeller:
                 found = [(q, float("nan")) for q in prior]
             return [(f, p, np.nan) for f, p in sorted(found)]
 
-        reached = {c for c in ("arm1", "arm2") if c in have and inner(c)
-                   and np.isfinite(inner(c)[0][2])}
+        joints_of = {c: inner(c) for c in have}
+        reached = {c for c in ("arm1", "arm2") if c in have and joints_of[c]
+                   and np.isfinite(joints_of[c][0][2])}
         shoulders: dict[str, int] = {}
         elbows: dict[str, int] = {}
 
@@ -445,7 +443,7 @@ class CommonModeller:
             if len(reached) == 2 and chain in reached:
                 parent = shoulders[chain] = add(f"{prefix}shoulder", parent, chain, np.nan,
                                                 np.nan)
-            for k, (f, p, e) in enumerate(inner(chain), start=1):
+            for k, (f, p, e) in enumerate(joints_of[chain], start=1):
                 parent = add(f"{prefix}{k}", parent, chain, f, p, e)
                 if k == 1:
                     elbows[chain] = parent
@@ -461,7 +459,7 @@ class CommonModeller:
         # floor) keeps the arms at the fork.
         nb = aligned.neck_base if self.neck_base and whole else None
         top = float(np.nanmedian(nb)) if nb is not None and np.isfinite(nb).any() else 1.0
-        for k, (f, p) in enumerate((f, p) for f, p, _ in inner("torso")
+        for k, (f, p) in enumerate((f, p) for f, p, _ in joints_of["torso"]
                                    if c + self.margin < f < top - self.margin):
             parent = add(f"spine{k + 1}", parent, "torso", f, p)
         if top < 1:

@@ -36,6 +36,7 @@ from scipy.spatial.transform import Rotation
 
 from core.capture.align import AlignedChains
 from core.capture.errors import CaptureError
+from core.capture.kinematic import unit as _unit
 from core.capture.model import CommonModel
 from core.motion import Motion, continuous_angles
 from core.skeleton import Skeleton
@@ -61,12 +62,6 @@ mm (0.033 s: 30.8 / 29.8, 0.1 s: 32.0 / 33.0, where fast punches start to be cut
 MIN_WIDTH = 0.05
 """Two joints closer than this [m] across the spine (median over frames) cannot give the
 root's lateral axis; the next pair is tried."""
-
-
-def _unit(v: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
-    out: npt.NDArray[np.float64] = v / np.maximum(np.linalg.norm(v, axis=-1, keepdims=True),
-                                                  _EPS)
-    return out
 
 
 def _swing(v: npt.NDArray[np.float64], u: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
